@@ -1,0 +1,124 @@
+//! The `Backend` trait every renderer implements, and what a frame returns: linear RGB pixels,
+//! counters and timings.
+//!
+//! Backends: `cpu` (float64 reference), `wgpu` (compute, the main path), `opencl`.
+
+pub mod cpu;
+pub mod opencl;
+pub mod wgpu;
+
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+use std::path::Path;
+
+/// Work counted by every backend in the same way, so backends can be compared number by number.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Counters {
+    /// Primary rays cast (one per pixel).
+    pub rays: u64,
+    /// Rays whose segment inside the box has positive length.
+    pub hits: u64,
+    /// Volume samples evaluated (each is one reconstruction + TF lookup).
+    pub samples: u64,
+    /// Rays whose accumulated opacity reached the termination threshold.
+    pub terminated: u64,
+}
+
+impl Counters {
+    pub fn add(&mut self, o: &Counters) {
+        self.rays += o.rays;
+        self.hits += o.hits;
+        self.samples += o.samples;
+        self.terminated += o.terminated;
+    }
+    /// `(name, value)` pairs, in a fixed order, for tables.
+    pub fn fields(&self) -> [(&'static str, u64); 4] {
+        [("rays", self.rays), ("hits", self.hits), ("samples", self.samples), ("terminated", self.terminated)]
+    }
+}
+
+/// One rendered image with what it cost.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// Linear RGB, row-major from the top row.
+    pub rgb: Vec<[f32; 3]>,
+    pub counters: Counters,
+    /// GPU time of the frame's dispatches from timestamp queries, when the device has them.
+    pub gpu_time_ms: Option<f64>,
+    /// Host wall time of `render`, upload excluded where the backend caches uploads.
+    pub wall_time_ms: f64,
+}
+
+impl Frame {
+    pub fn pixel(&self, x: u32, y: u32) -> [f32; 3] {
+        self.rgb[(y * self.width + x) as usize]
+    }
+
+    /// 8-bit RGBA per model section 6: round(255 * clamp(c, 0, 1)), alpha 255, no sRGB curve.
+    pub fn to_rgba8(&self) -> image::RgbaImage {
+        let q = |c: f32| (255.0 * c.clamp(0.0, 1.0)).round() as u8;
+        image::RgbaImage::from_fn(self.width, self.height, |x, y| {
+            let p = self.pixel(x, y);
+            image::Rgba([q(p[0]), q(p[1]), q(p[2]), 255])
+        })
+    }
+
+    /// Writes a PNG through a temporary file and a rename, so a failed write never leaves a
+    /// truncated image behind.
+    pub fn save_png(&self, path: &Path) -> Result<()> {
+        save_png_atomic(&self.to_rgba8(), path)
+    }
+}
+
+pub fn save_png_atomic(img: &image::RgbaImage, path: &Path) -> Result<()> {
+    let tmp = path.with_extension("png.partial");
+    img.save_with_format(&tmp, image::ImageFormat::Png)
+        .map_err(|e| Error::format(path, format!("cannot write PNG: {e}")))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// A renderer of scenes. Backends keep their device, pipelines and uploaded volume between
+/// frames; `render` re-uploads only what changed.
+pub trait Backend {
+    /// `cpu`, `wgpu` or `opencl`.
+    fn name(&self) -> &'static str;
+    /// The adapter / device the frames run on.
+    fn device_name(&self) -> String;
+    fn render(&mut self, scene: &Scene) -> Result<Frame>;
+}
+
+/// Backends by name, for the CLI and tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    Cpu,
+    Wgpu,
+    Opencl,
+}
+
+impl BackendKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Cpu => "cpu",
+            BackendKind::Wgpu => "wgpu",
+            BackendKind::Opencl => "opencl",
+        }
+    }
+}
+
+/// Options that pick a device within a backend.
+#[derive(Debug, Clone, Default)]
+pub struct BackendOptions {
+    /// OpenCL `platform:device` indices or a name substring.
+    pub cl_device: Option<String>,
+}
+
+pub fn create(kind: BackendKind, opts: &BackendOptions) -> Result<Box<dyn Backend>> {
+    Ok(match kind {
+        BackendKind::Cpu => Box::new(cpu::CpuBackend::new()),
+        BackendKind::Wgpu => Box::new(wgpu::WgpuBackend::new()?),
+        BackendKind::Opencl => Box::new(opencl::OpenClBackend::new(opts.cl_device.as_deref())?),
+    })
+}

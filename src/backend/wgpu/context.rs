@@ -1,0 +1,110 @@
+//! The wgpu device context: instance, adapter, device and queue, built once and shared.
+//!
+//! Requests the optional features the ray caster benefits from (timestamp queries, 16-bit
+//! unorm textures, filterable f32 textures) only where the adapter has them, and the adapter's
+//! own limits, so the 3-D texture limit checked at upload is the real one.
+
+use crate::error::{Error, Result};
+use std::sync::{Arc, Mutex, OnceLock};
+
+pub struct GpuContext {
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    /// Timestamp queries inside compute passes.
+    pub timestamps: bool,
+    /// R16Unorm textures (else u16 volumes upload as R32Float).
+    pub unorm16: bool,
+    /// Linear filtering of R32Float (else f32 volumes use the exact filter).
+    pub float32_filterable: bool,
+}
+
+impl GpuContext {
+    pub fn new() -> Result<GpuContext> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| {
+            Error::Device(format!(
+                "no wgpu adapter found ({e}). On Debian/Ubuntu without a GPU install Mesa's lavapipe: \
+                 apt-get install mesa-vulkan-drivers; on NVIDIA set VK_DRIVER_FILES to the driver's ICD json"
+            ))
+        })?;
+        let have = adapter.features();
+        let wanted = wgpu::Features::TIMESTAMP_QUERY
+            | wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
+            | wgpu::Features::FLOAT32_FILTERABLE;
+        let required_features = have & wanted;
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("volcast.device"),
+            required_features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| Error::Device(format!("request_device failed: {e}")))?;
+        let info = adapter.get_info();
+        Ok(GpuContext {
+            timestamps: required_features.contains(wgpu::Features::TIMESTAMP_QUERY),
+            unorm16: required_features.contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM),
+            float32_filterable: required_features.contains(wgpu::Features::FLOAT32_FILTERABLE),
+            adapter,
+            device,
+            queue,
+            info,
+            limits,
+        })
+    }
+
+    /// The process-wide context: tests and benches build it once and reuse it (device creation
+    /// on lavapipe takes far longer than a small frame).
+    pub fn shared() -> Result<Arc<GpuContext>> {
+        static CTX: OnceLock<Mutex<Option<Arc<GpuContext>>>> = OnceLock::new();
+        let cell = CTX.get_or_init(|| Mutex::new(None));
+        let mut guard = cell.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(c) = guard.as_ref() {
+            return Ok(c.clone());
+        }
+        let c = Arc::new(GpuContext::new()?);
+        *guard = Some(c.clone());
+        Ok(c)
+    }
+
+    pub fn adapter_name(&self) -> String {
+        format!("{} ({:?}, driver {} {})", self.info.name, self.info.backend, self.info.driver, self.info.driver_info)
+    }
+
+    /// Blocks until the queue is idle.
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| Error::Device(format!("device poll failed: {e}")))
+    }
+
+    /// Maps `buffer` for reading, waits, and copies out its bytes.
+    pub fn read_buffer(&self, buffer: &wgpu::Buffer) -> Result<Vec<u8>> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        buffer.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .map_err(|_| Error::Device("buffer map callback never ran".into()))?
+            .map_err(|e| Error::Device(format!("buffer map failed: {e}")))?;
+        let bytes = buffer
+            .get_mapped_range(..)
+            .map_err(|e| Error::Device(format!("mapped range: {e}")))?
+            .to_vec();
+        buffer.unmap();
+        Ok(bytes)
+    }
+}

@@ -1,0 +1,336 @@
+//! The wgpu compute backend: the main path. One dispatch per frame of `wgsl/raycast.wgsl`,
+//! pipelines specialised by `FeatureKey` and cached, GPU time from timestamp queries.
+//!
+//! The context (device, queue) is shared process-wide; a backend keeps its pipelines, the
+//! uploaded volume and TF, and its frame buffers, and re-creates only what a new scene changes.
+
+pub mod context;
+pub mod shaders;
+pub mod upload;
+
+use super::{Backend, Counters, Frame};
+use crate::error::{Error, Result};
+use crate::layout::{FeatureKey, RaycastParams, WgCounters, WORKGROUP};
+use crate::scene::{Filter, Scene};
+use context::GpuContext;
+use shaders::{PipelineCache, Stage};
+use std::sync::Arc;
+use upload::{TfTexture, VolumeTexture};
+
+/// What `render_with` reads back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Readback {
+    /// Image, counters and timestamps.
+    Full,
+    /// Counters and timestamps only (benchmarks: no 16 MiB image copy per frame).
+    CountersOnly,
+}
+
+/// Buffers that depend only on the image size.
+struct FrameBuffers {
+    width: u32,
+    height: u32,
+    groups: [u32; 2],
+    out: wgpu::Buffer,
+    out_read: wgpu::Buffer,
+    counters: wgpu::Buffer,
+    counters_read: wgpu::Buffer,
+}
+
+struct Timer {
+    queries: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    read: wgpu::Buffer,
+}
+
+pub struct WgpuBackend {
+    ctx: Arc<GpuContext>,
+    layouts: [(wgpu::BindGroupLayout, wgpu::PipelineLayout); 2],
+    pipelines: PipelineCache,
+    params: wgpu::Buffer,
+    linear_sampler: wgpu::Sampler,
+    nearest_sampler: wgpu::Sampler,
+    volume: Option<VolumeTexture>,
+    tf: Option<TfTexture>,
+    frame: Option<FrameBuffers>,
+    timer: Option<Timer>,
+    /// The key the last frame actually ran with (hardware filter can fall back to exact).
+    pub last_key: Option<FeatureKey>,
+}
+
+impl WgpuBackend {
+    /// A backend on the shared process-wide context.
+    pub fn new() -> Result<WgpuBackend> {
+        Ok(Self::with_context(GpuContext::shared()?))
+    }
+
+    pub fn with_context(ctx: Arc<GpuContext>) -> WgpuBackend {
+        let device = &ctx.device;
+        let layouts = [false, true].map(|filterable| {
+            let bgl = bind_group_layout(device, filterable);
+            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(if filterable { "raycast.layout.filtering" } else { "raycast.layout.nonfiltering" }),
+                bind_group_layouts: &[Some(&bgl)],
+                immediate_size: 0,
+            });
+            (bgl, pl)
+        });
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raycast.params"),
+            size: std::mem::size_of::<RaycastParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let sampler = |filter, label| {
+            device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some(label),
+                address_mode_u: wgpu::AddressMode::ClampToEdge,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                address_mode_w: wgpu::AddressMode::ClampToEdge,
+                mag_filter: filter,
+                min_filter: filter,
+                ..Default::default()
+            })
+        };
+        let timer = ctx.timestamps.then(|| Timer {
+            queries: device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("raycast.timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            }),
+            resolve: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("raycast.timestamps.resolve"),
+                size: 16,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            read: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("raycast.timestamps.read"),
+                size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        });
+        WgpuBackend {
+            linear_sampler: sampler(wgpu::FilterMode::Linear, "raycast.sampler.linear"),
+            nearest_sampler: sampler(wgpu::FilterMode::Nearest, "raycast.sampler.nearest"),
+            ctx,
+            layouts,
+            pipelines: PipelineCache::default(),
+            params,
+            volume: None,
+            tf: None,
+            frame: None,
+            timer,
+            last_key: None,
+        }
+    }
+
+    pub fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+
+    /// Number of pipelines built so far (each feature key compiles once).
+    pub fn pipeline_count(&self) -> usize {
+        self.pipelines.len()
+    }
+
+    fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {
+        let fresh = !matches!(&self.volume, Some(v) if Arc::ptr_eq(&v.source, &scene.volume));
+        if fresh {
+            self.volume = None;
+            self.volume = Some(upload::upload_volume(&self.ctx, &scene.volume)?);
+        }
+        if !matches!(&self.tf, Some(t) if t.source == scene.transfer) {
+            self.tf = Some(upload::upload_transfer(&self.ctx, &scene.transfer));
+        }
+        Ok(())
+    }
+
+    fn ensure_frame(&mut self, w: u32, h: u32) -> Result<()> {
+        if matches!(&self.frame, Some(f) if f.width == w && f.height == h) {
+            return Ok(());
+        }
+        let out_size = w as u64 * h as u64 * 16;
+        let lim = &self.ctx.limits;
+        let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        if out_size > max {
+            return Err(Error::DeviceLimit(format!(
+                "image {w}x{h} needs a {out_size}-byte output buffer; {} allows {max}",
+                self.ctx.info.name
+            )));
+        }
+        let groups = [w.div_ceil(WORKGROUP[0]), h.div_ceil(WORKGROUP[1])];
+        let max_groups = lim.max_compute_workgroups_per_dimension;
+        if groups[0] > max_groups || groups[1] > max_groups {
+            return Err(Error::DeviceLimit(format!(
+                "image {w}x{h} needs {}x{} workgroups; the device allows {max_groups} per dimension",
+                groups[0], groups[1]
+            )));
+        }
+        let counter_size = groups[0] as u64 * groups[1] as u64 * std::mem::size_of::<WgCounters>() as u64;
+        let d = &self.ctx.device;
+        let buf = |label, size, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
+        use wgpu::BufferUsages as U;
+        self.frame = Some(FrameBuffers {
+            width: w,
+            height: h,
+            groups,
+            out: buf("raycast.out", out_size, U::STORAGE | U::COPY_SRC),
+            out_read: buf("raycast.out.read", out_size, U::MAP_READ | U::COPY_DST),
+            counters: buf("raycast.counters", counter_size, U::STORAGE | U::COPY_SRC),
+            counters_read: buf("raycast.counters.read", counter_size, U::MAP_READ | U::COPY_DST),
+        });
+        Ok(())
+    }
+
+    /// Renders one frame; `readback` says whether the image comes back.
+    pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        scene.validate()?;
+        let start = std::time::Instant::now();
+        self.ensure_volume(scene)?;
+        self.ensure_frame(scene.width, scene.height)?;
+        let vol = self.volume.as_ref().expect("volume uploaded above");
+        let tf = self.tf.as_ref().expect("tf uploaded above");
+        let frame = self.frame.as_ref().expect("frame buffers made above");
+
+        let mut key = FeatureKey::of(scene);
+        if !vol.filterable {
+            // The texture unit cannot filter this format here: blend in the shader instead.
+            key.filter = Filter::Exact;
+        }
+        self.last_key = Some(key);
+        let params = RaycastParams::new(scene, vol.texel_affine, tf.size);
+        self.ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+
+        let li = vol.filterable as usize;
+        let (bgl, pl) = &self.layouts[li];
+        let sampler = if vol.filterable { &self.linear_sampler } else { &self.nearest_sampler };
+        let device = &self.ctx.device;
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("raycast.bind"),
+            layout: bgl,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: self.params.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&vol.view) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(sampler) },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&tf.view) },
+                wgpu::BindGroupEntry { binding: 4, resource: frame.out.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 5, resource: frame.counters.as_entire_binding() },
+            ],
+        });
+        let pipeline = self.pipelines.get(device, Stage::Raycast, key, vol.filterable, pl);
+
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("raycast.frame") });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("raycast.dispatch"),
+                timestamp_writes: self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
+                    query_set: &t.queries,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(frame.groups[0], frame.groups[1], 1);
+        }
+        if readback == Readback::Full {
+            enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());
+        }
+        enc.copy_buffer_to_buffer(&frame.counters, 0, &frame.counters_read, 0, frame.counters.size());
+        if let Some(t) = &self.timer {
+            enc.resolve_query_set(&t.queries, 0..2, &t.resolve, 0);
+            enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+
+        let counter_bytes = self.ctx.read_buffer(&frame.counters_read)?;
+        let mut counters = Counters::default();
+        for c in bytemuck::cast_slice::<u8, WgCounters>(&counter_bytes) {
+            counters.rays += c.rays as u64;
+            counters.hits += c.hits as u64;
+            counters.samples += c.samples as u64;
+            counters.terminated += c.terminated as u64;
+        }
+        let gpu_time_ms = match &self.timer {
+            Some(t) => {
+                let b = self.ctx.read_buffer(&t.read)?;
+                let ts: &[u64] = bytemuck::cast_slice(&b);
+                let period = self.ctx.queue.get_timestamp_period() as f64;
+                Some(ts[1].saturating_sub(ts[0]) as f64 * period * 1e-6)
+            }
+            None => None,
+        };
+        let rgb = if readback == Readback::Full {
+            let bytes = self.ctx.read_buffer(&frame.out_read)?;
+            bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).iter().map(|p| [p[0], p[1], p[2]]).collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Frame {
+            width: scene.width,
+            height: scene.height,
+            rgb,
+            counters,
+            gpu_time_ms,
+            wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+}
+
+impl Backend for WgpuBackend {
+    fn name(&self) -> &'static str {
+        "wgpu"
+    }
+    fn device_name(&self) -> String {
+        self.ctx.adapter_name()
+    }
+    fn render(&mut self, scene: &Scene) -> Result<Frame> {
+        self.render_with(scene, Readback::Full)
+    }
+}
+
+fn bind_group_layout(device: &wgpu::Device, filterable: bool) -> wgpu::BindGroupLayout {
+    use wgpu::{BindingType as B, ShaderStages as S};
+    let entry = |binding, ty| wgpu::BindGroupLayoutEntry { binding, visibility: S::COMPUTE, ty, count: None };
+    let storage = |read_only| B::Buffer {
+        ty: wgpu::BufferBindingType::Storage { read_only },
+        has_dynamic_offset: false,
+        min_binding_size: None,
+    };
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(if filterable { "raycast.bgl.filtering" } else { "raycast.bgl.nonfiltering" }),
+        entries: &[
+            entry(0, B::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None }),
+            entry(
+                1,
+                B::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable },
+                    view_dimension: wgpu::TextureViewDimension::D3,
+                    multisampled: false,
+                },
+            ),
+            entry(
+                2,
+                B::Sampler(if filterable {
+                    wgpu::SamplerBindingType::Filtering
+                } else {
+                    wgpu::SamplerBindingType::NonFiltering
+                }),
+            ),
+            entry(
+                3,
+                B::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D1,
+                    multisampled: false,
+                },
+            ),
+            entry(4, storage(false)),
+            entry(5, storage(false)),
+        ],
+    })
+}

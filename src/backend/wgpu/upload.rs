@@ -1,0 +1,134 @@
+//! Volume and TF textures: format choice, device-limit checks, upload.
+//!
+//! u8 volumes go up as R8Unorm and u16 as R16Unorm (where the adapter has it), so the texture
+//! unit can filter them; every other type goes up as R32Float holding `(v - min) / (max - min)`
+//! of the data range, which keeps f32 precision for large-offset integers. The shader undoes
+//! the upload map and applies the window after interpolation (clamping does not commute with
+//! interpolation, so windowing before upload would change the image).
+
+use super::context::GpuContext;
+use crate::error::{Error, Result};
+use crate::transfer::TransferFunction;
+use crate::volume::{Volume, VoxelData};
+use std::sync::Arc;
+
+pub struct VolumeTexture {
+    /// The uploaded volume, held so that `Arc::ptr_eq` identifies it safely.
+    pub source: Arc<Volume>,
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    pub format: wgpu::TextureFormat,
+    /// `raw = texel * a + b`.
+    pub texel_affine: (f64, f64),
+    /// Whether the format can be sampled with a filtering sampler on this device.
+    pub filterable: bool,
+}
+
+/// Checks the volume against the device's limits before anything is allocated.
+pub fn check_volume_limits(ctx: &GpuContext, vol: &Volume) -> Result<()> {
+    let max = ctx.limits.max_texture_dimension_3d;
+    let [nx, ny, nz] = vol.dims;
+    if nx > max || ny > max || nz > max {
+        return Err(Error::DeviceLimit(format!(
+            "volume {} is {nx}x{ny}x{nz} voxels; {} allows at most {max} per side of a 3-D texture",
+            vol.name, ctx.info.name
+        )));
+    }
+    Ok(())
+}
+
+pub fn upload_volume(ctx: &GpuContext, vol: &Arc<Volume>) -> Result<VolumeTexture> {
+    check_volume_limits(ctx, vol)?;
+    let (format, bytes, affine): (wgpu::TextureFormat, Vec<u8>, (f64, f64)) = match &vol.data {
+        VoxelData::U8(v) => (wgpu::TextureFormat::R8Unorm, v.clone(), (255.0, 0.0)),
+        VoxelData::U16(v) if ctx.unorm16 => {
+            (wgpu::TextureFormat::R16Unorm, bytemuck::cast_slice(v).to_vec(), (65535.0, 0.0))
+        }
+        data => {
+            let [lo, hi] = vol.range;
+            let span = hi - lo;
+            let inv = if span > 0.0 { 1.0 / span } else { 0.0 };
+            let texels: Vec<f32> = (0..data.len()).map(|i| ((data.get(i) - lo) * inv) as f32).collect();
+            (wgpu::TextureFormat::R32Float, bytemuck::cast_slice(&texels).to_vec(), (span, lo))
+        }
+    };
+    let bpp = format.block_copy_size(None).unwrap_or(1) as u64;
+    let [nx, ny, nz] = vol.dims;
+    let total = bpp * nx as u64 * ny as u64 * nz as u64;
+    let filterable = match format {
+        wgpu::TextureFormat::R32Float => ctx.float32_filterable,
+        _ => true,
+    };
+    let size = wgpu::Extent3d { width: nx, height: ny, depth_or_array_layers: nz };
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("raycast.volume"),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    // Upload in slabs of z so a large volume never needs a second full-size staging copy.
+    let slice_bytes = bpp * nx as u64 * ny as u64;
+    let slabs = ((64u64 << 20) / slice_bytes.max(1)).clamp(1, nz as u64) as u32;
+    let mut z = 0;
+    while z < nz {
+        let depth = slabs.min(nz - z);
+        let start = (z as u64 * slice_bytes) as usize;
+        let end = ((z + depth) as u64 * slice_bytes).min(total) as usize;
+        ctx.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d { x: 0, y: 0, z },
+                aspect: wgpu::TextureAspect::All,
+            },
+            &bytes[start..end],
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(bpp as u32 * nx),
+                rows_per_image: Some(ny),
+            },
+            wgpu::Extent3d { width: nx, height: ny, depth_or_array_layers: depth },
+        );
+        z += depth;
+    }
+    let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("raycast.volume.view"), ..Default::default() });
+    Ok(VolumeTexture { source: vol.clone(), texture, view, format, texel_affine: affine, filterable })
+}
+
+pub struct TfTexture {
+    pub source: TransferFunction,
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    pub size: usize,
+}
+
+pub fn upload_transfer(ctx: &GpuContext, tf: &TransferFunction) -> TfTexture {
+    let table = tf.bake();
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("raycast.transfer"),
+        size: wgpu::Extent3d { width: table.len() as u32, height: 1, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D1,
+        format: wgpu::TextureFormat::Rgba32Float,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytemuck::cast_slice(&table),
+        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(16 * table.len() as u32), rows_per_image: Some(1) },
+        wgpu::Extent3d { width: table.len() as u32, height: 1, depth_or_array_layers: 1 },
+    );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("raycast.transfer.view"), ..Default::default() });
+    TfTexture { source: tf.clone(), texture, view, size: table.len() }
+}

@@ -1,0 +1,218 @@
+//! The `volcast` command line: render, demo, info (and the commands later issues add).
+//!
+//! Every subcommand's `--help` explains its inputs; errors print the whole cause chain and
+//! exit with status 1, never a panic.
+
+use crate::backend::{self, BackendKind, BackendOptions, Frame};
+use crate::camera::{Camera, Projection};
+use crate::error::Error;
+use crate::scene::{Mode, Scene};
+use crate::transfer::TransferFunction;
+use crate::volume::{self, procedural};
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use glam::DVec3;
+use std::path::{Path, PathBuf};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "volcast",
+    version,
+    about = "GPU volume ray caster: wgpu compute, OpenCL and a float64 CPU reference",
+    long_about = "volcast renders scalar volumes (NRRD or raw) by ray casting, as described by a TOML \
+scene file (see the README's \"Scene files\"). Backends: wgpu (compute shaders, the main path), \
+cpu (float64 reference, the ground truth) and opencl.\n\nQuick start:\n  volcast demo -o demo.png\n  \
+volcast info ../shared/data/volumes/engine_256x256x128_uint8.nhdr\n  volcast render scene.toml -o out.png --stats out.json"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render a scene file to a PNG.
+    Render {
+        /// The scene (TOML); volume paths in it are relative to this file.
+        scene: PathBuf,
+        /// Output PNG (8-bit, linear values, as the model's section 6 says).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Which renderer to use.
+        #[arg(long, value_enum, default_value = "wgpu")]
+        backend: BackendKind,
+        /// Override the scene's image size, e.g. 1024x768.
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Write frame statistics (backend, adapter, GPU time, counters) as JSON.
+        #[arg(long)]
+        stats: Option<PathBuf>,
+        /// OpenCL device: `PLATFORM:DEVICE` indices or part of the device name.
+        #[arg(long)]
+        cl_device: Option<String>,
+    },
+    /// Render the built-in demo scene (a procedural Shepp-Logan head phantom, no data files).
+    Demo {
+        #[arg(short, long, default_value = "demo.png")]
+        output: PathBuf,
+        #[arg(long, value_enum, default_value = "wgpu")]
+        backend: BackendKind,
+        #[arg(long, value_parser = parse_size, default_value = "512x512")]
+        size: (u32, u32),
+    },
+    /// Describe a volume: dims, type, spacing, value range and a histogram.
+    Info {
+        /// A NRRD file (.nrrd / .nhdr), or a scene file (.toml) whose volume to describe.
+        volume: PathBuf,
+        /// Histogram bins.
+        #[arg(long, default_value_t = 16)]
+        bins: usize,
+    },
+}
+
+fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT, e.g. 512x512"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("{s:?}: bad width"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("{s:?}: bad height"))?;
+    if w == 0 || h == 0 {
+        return Err(format!("{s:?}: width and height must be > 0"));
+    }
+    Ok((w, h))
+}
+
+/// Entry point of the binary; returns the process exit code.
+pub fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("volcast: error: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
+pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
+    match cli.command {
+        Command::Render { scene, output, backend, size, stats, cl_device } => {
+            let mut sc = Scene::from_file(&scene)?;
+            if let Some((w, h)) = size {
+                sc.width = w;
+                sc.height = h;
+            }
+            let opts = BackendOptions { cl_device };
+            let mut b = backend::create(backend, &opts)?;
+            let frame = b.render(&sc).with_context(|| format!("rendering {}", scene.display()))?;
+            frame.save_png(&output)?;
+            if let Some(p) = stats {
+                write_stats(&p, &sc, b.as_ref(), &frame)?;
+            }
+            eprintln!(
+                "{}: {}x{} with {} on {}{}",
+                output.display(),
+                frame.width,
+                frame.height,
+                b.name(),
+                b.device_name(),
+                frame.gpu_time_ms.map(|t| format!(", GPU {t:.3} ms")).unwrap_or_default()
+            );
+        }
+        Command::Demo { output, backend, size } => {
+            let sc = demo_scene(size)?;
+            let mut b = backend::create(backend, &BackendOptions::default())
+                .context("try `volcast demo --backend cpu` if no GPU driver is installed")?;
+            let frame = b.render(&sc)?;
+            frame.save_png(&output)?;
+            eprintln!("{}: demo rendered with {} on {}", output.display(), b.name(), b.device_name());
+        }
+        Command::Info { volume, bins } => {
+            let (vol, window) = if volume.extension().is_some_and(|e| e == "toml") {
+                let sc = Scene::from_file(&volume)?;
+                ((*sc.volume).clone(), sc.window)
+            } else {
+                let v = volume::load(&volume)?;
+                let w = v.natural_window;
+                (v, w)
+            };
+            print_info(&vol, window, bins.clamp(1, 256));
+        }
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// The demo: the 3-D Shepp-Logan phantom, skull faint, inner ellipsoids in colour.
+pub fn demo_scene(size: (u32, u32)) -> crate::Result<Scene> {
+    let vol = procedural::phantom("shepp-logan", [128, 128, 128])?;
+    let mut sc = Scene::new(vol);
+    sc.transfer = TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.15, 0.2, 0.3, 0.8, 0.0],
+        [0.2, 0.3, 0.45, 0.9, 0.015],
+        [0.25, 0.9, 0.5, 0.2, 0.05],
+        [0.3, 1.0, 0.6, 0.2, 0.5],
+        [0.35, 1.0, 0.8, 0.5, 0.0],
+        [0.9, 1.0, 1.0, 1.0, 0.0],
+        [1.0, 1.0, 0.95, 0.9, 0.04],
+    ])?;
+    sc.camera = Camera {
+        eye: DVec3::new(1.4, 0.9, 1.6),
+        target: DVec3::ZERO,
+        up: DVec3::Z,
+        projection: Projection::Perspective { fov_deg: 35.0 },
+    };
+    sc.width = size.0;
+    sc.height = size.1;
+    sc.background = [0.05, 0.05, 0.08];
+    sc.mode = Mode::Composite;
+    sc.validate()?;
+    Ok(sc)
+}
+
+fn write_stats(path: &Path, sc: &Scene, b: &dyn backend::Backend, f: &Frame) -> Result<()> {
+    let v = serde_json::json!({
+        "backend": b.name(),
+        "adapter": b.device_name(),
+        "volume": sc.volume.name,
+        "mode": sc.mode.name(),
+        "width": f.width,
+        "height": f.height,
+        "step": sc.step,
+        "gpu_time_ms": f.gpu_time_ms,
+        "wall_time_ms": f.wall_time_ms,
+        "rays": f.counters.rays,
+        "hits": f.counters.hits,
+        "samples": f.counters.samples,
+        "terminated": f.counters.terminated,
+    });
+    let text = serde_json::to_string_pretty(&v)?;
+    let tmp = path.with_extension("json.partial");
+    std::fs::write(&tmp, text + "\n").map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
+    Ok(())
+}
+
+fn print_info(vol: &volume::Volume, window: volume::Window, bins: usize) {
+    let [nx, ny, nz] = vol.dims;
+    println!("volume:   {}", vol.name);
+    println!("dims:     {nx} x {ny} x {nz} ({} voxels)", vol.voxel_count());
+    println!("type:     {}", vol.data.scalar_type().name());
+    println!("spacing:  {} x {} x {}", vol.spacing[0], vol.spacing[1], vol.spacing[2]);
+    let e = vol.extent();
+    println!("extent:   {} x {} x {} (world box longest side 1)", e[0], e[1], e[2]);
+    println!("range:    {} .. {}", vol.range[0], vol.range[1]);
+    println!("window:   {} .. {} (s = clamp((v - lo) / (hi - lo), 0, 1))", window.lo, window.hi);
+    let h = vol.histogram(window, bins);
+    let total = vol.voxel_count() as f64;
+    let peak = h.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let sum: f64 = (0..vol.voxel_count()).map(|i| window.normalize(vol.data.get(i))).sum();
+    println!("mean s:   {:.4}", sum / total);
+    let nonzero = (0..vol.voxel_count()).filter(|&i| window.normalize(vol.data.get(i)) > 0.0).count();
+    println!("s > 0:    {:.2} % of voxels", 100.0 * nonzero as f64 / total);
+    println!("histogram of s ({bins} bins, log-scaled bars):");
+    for (i, &c) in h.iter().enumerate() {
+        let lo = i as f64 / bins as f64;
+        let hi = (i + 1) as f64 / bins as f64;
+        let bar = if c == 0 { 0 } else { (((c as f64).ln_1p() / peak.ln_1p()) * 40.0).round() as usize };
+        println!("  [{lo:.3}, {hi:.3}) {:>6.2} % {}", 100.0 * c as f64 / total, "#".repeat(bar));
+    }
+}

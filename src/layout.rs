@@ -1,0 +1,133 @@
+//! `#[repr(C)]` structs shared with the shaders, and the one place their layout is written down.
+//!
+//! Twins: `RaycastParams` is `struct Params` in `wgsl/common.wgsl` and `struct Params` in
+//! `opencl/common.h`; `WgCounters` is `struct WgCounters` in both. `tests/layout.rs` checks
+//! sizes and offsets against the WGSL (through naga's layouter) and the OpenCL compiler.
+//! Every member is a 16-byte vector so that std430, std140 and OpenCL agree without padding.
+
+use crate::scene::{Filter, Mode, Scene};
+use bytemuck::{Pod, Zeroable};
+
+/// Workgroup shape of the single-pass ray caster; passed to `@workgroup_size` as override
+/// constants and used for the dispatch, so the two cannot drift apart.
+pub const WORKGROUP: [u32; 2] = [8, 8];
+
+/// Uniform parameters of one frame.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
+pub struct RaycastParams {
+    /// xyz: q = eye + D f (see `Camera::gpu_frame`); w: D.
+    pub focus: [f32; 4],
+    /// xyz: right axis r; w: tan_x (half width of the image plane at distance 1, or in world
+    /// units for orthographic).
+    pub right: [f32; 4],
+    /// xyz: up axis u; w: tan_y.
+    pub up: [f32; 4],
+    /// xyz: forward axis f; w: 1 for orthographic, 0 for perspective.
+    pub forward: [f32; 4],
+    /// xyz: box minimum corner; w: world step dt.
+    pub box_min: [f32; 4],
+    /// xyz: box maximum corner; w: reference length dref.
+    pub box_max: [f32; 4],
+    /// rgb: background; w: termination threshold on 1 - T.
+    pub background: [f32; 4],
+    /// x, y: s = clamp(texel * x + y, 0, 1); z: TF table size; w: unused.
+    pub norm: [f32; 4],
+    /// xyz: volume dims; w: unused.
+    pub dims: [u32; 4],
+    /// x, y: image width, height; z, w: unused.
+    pub image: [u32; 4],
+}
+
+/// Per-workgroup counters, summed on the host in u64 so no global atomic can overflow.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
+pub struct WgCounters {
+    pub rays: u32,
+    pub hits: u32,
+    pub samples: u32,
+    pub terminated: u32,
+}
+
+/// What a pipeline is specialised on. Each field becomes a WGSL override constant (and an
+/// OpenCL `-D` option), so a frame compiles in only the effects its scene asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FeatureKey {
+    pub mode: Mode,
+    pub filter: Filter,
+}
+
+impl FeatureKey {
+    pub fn of(scene: &Scene) -> FeatureKey {
+        FeatureKey { mode: scene.mode, filter: scene.filter }
+    }
+
+    /// Every key, for validating all shader permutations.
+    pub fn all() -> Vec<FeatureKey> {
+        let mut v = Vec::new();
+        for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
+            for filter in [Filter::Hardware, Filter::Exact] {
+                v.push(FeatureKey { mode, filter });
+            }
+        }
+        v
+    }
+
+    /// The override constants, named as in `wgsl/common.wgsl`.
+    pub fn constants(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("MODE", self.mode_id() as f64),
+            ("EXACT_FILTER", if self.filter == Filter::Exact { 1.0 } else { 0.0 }),
+            ("WG_X", WORKGROUP[0] as f64),
+            ("WG_Y", WORKGROUP[1] as f64),
+        ]
+    }
+
+    pub fn mode_id(&self) -> u32 {
+        match self.mode {
+            Mode::Composite => 0,
+            Mode::Mip => 1,
+            Mode::Xray => 2,
+        }
+    }
+
+    /// Short label for pipeline names and stats: `composite+hardware`.
+    pub fn label(&self) -> String {
+        format!("{}+{}", self.mode.name(), if self.filter == Filter::Exact { "exact" } else { "hardware" })
+    }
+}
+
+impl RaycastParams {
+    /// `texel_affine`: the map from the texture's value to the window's input (`tv * a + b`
+    /// gives the raw-value form the window expects), set by the backend's upload format.
+    pub fn new(scene: &Scene, texel_affine: (f64, f64), tf_size: usize) -> RaycastParams {
+        let cam = &scene.camera;
+        let b = cam.basis();
+        let (tx, ty) = cam.half_extents(scene.width, scene.height);
+        let (q, d) = cam.gpu_frame(glam::DVec3::ZERO);
+        let (bmin, bmax) = scene.volume.world_box();
+        // s = clamp((tv * ta + tb) * wa + wb) = clamp(tv * (ta wa) + (tb wa + wb)).
+        let (wa, wb) = scene.window.affine();
+        let (ta, tb) = texel_affine;
+        let ortho = matches!(cam.projection, crate::camera::Projection::Orthographic { .. });
+        let v4 = |v: glam::DVec3, w: f64| [v.x as f32, v.y as f32, v.z as f32, w as f32];
+        let dims = scene.volume.dims;
+        RaycastParams {
+            focus: v4(q, d),
+            right: v4(b.r, tx),
+            up: v4(b.u, ty),
+            forward: v4(b.f, if ortho { 1.0 } else { 0.0 }),
+            box_min: [bmin[0] as f32, bmin[1] as f32, bmin[2] as f32, scene.world_step() as f32],
+            box_max: [bmax[0] as f32, bmax[1] as f32, bmax[2] as f32, scene.volume.reference_length() as f32],
+            background: [
+                scene.background[0] as f32,
+                scene.background[1] as f32,
+                scene.background[2] as f32,
+                scene.termination as f32,
+            ],
+            norm: [(ta * wa) as f32, (tb * wa + wb) as f32, tf_size as f32, 0.0],
+            dims: [dims[0], dims[1], dims[2], 0],
+            image: [scene.width, scene.height, 0, 0],
+        }
+    }
+}

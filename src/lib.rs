@@ -1,0 +1,21 @@
+//! volcast: a GPU volume ray caster (wgpu compute, OpenCL, float64 CPU reference) that
+//! reimplements the techniques of "Use of GPU Functionality in Volume Rendering" (2005).
+//!
+//! The stages are laid out as the system is: `volume` (grid, loaders, phantoms), `transfer`
+//! (the TF), `camera`, `scene` (the TOML scene file), `layout` (structs shared with WGSL and
+//! OpenCL), `backend::{cpu, wgpu, opencl}` (the renderers), `compare` (image statistics), and
+//! `cli`. Every backend approximates the model in `../shared/design/rendering-model.md`.
+
+pub mod backend;
+pub mod camera;
+pub mod cli;
+pub mod compare;
+pub mod error;
+pub mod layout;
+pub mod scene;
+pub mod transfer;
+pub mod volume;
+
+pub use backend::{Backend, Counters, Frame};
+pub use error::{Error, Result};
+pub use scene::Scene;

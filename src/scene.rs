@@ -1,0 +1,330 @@
+//! Scenes: the TOML scene file (format in the README) and the resolved `Scene` every backend takes.
+//!
+//! Paths in a scene file are relative to the scene file. Unknown keys are errors, so a typo never
+//! silently falls back to a default. Scenes built in code (tests, the demo) use `Scene::new`.
+
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::transfer::TransferFunction;
+use crate::volume::{self, procedural, raw, Endian, ScalarType, Volume, Window};
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// How samples along a ray become a pixel (README "Render modes" gives the formulas).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    #[default]
+    Composite,
+    Mip,
+    Xray,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Composite => "composite",
+            Mode::Mip => "mip",
+            Mode::Xray => "xray",
+        }
+    }
+}
+
+/// How the GPU backends reconstruct f(p): the texture unit's trilinear filter (fast; on many
+/// GPUs its weights have only 8 fractional bits) or eight loads blended in f32 (exact to f32).
+/// The CPU reference is always exact in f64.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Filter {
+    #[default]
+    Hardware,
+    Exact,
+}
+
+/// The default sampling step, in voxels of the finest axis.
+pub const DEFAULT_STEP: f64 = 0.5;
+/// The default early-termination threshold on accumulated opacity `1 - T`.
+pub const DEFAULT_TERMINATION: f64 = 0.99;
+/// Smallest step a scene may ask for: below it a 256^3 volume needs > 10^5 samples a ray.
+pub const MIN_STEP: f64 = 1e-3;
+
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub volume: Arc<Volume>,
+    /// The window in force: the scene's, else the volume's natural one.
+    pub window: Window,
+    pub transfer: TransferFunction,
+    pub camera: Camera,
+    pub width: u32,
+    pub height: u32,
+    pub background: [f64; 3],
+    pub mode: Mode,
+    /// Sampling step in voxels of the finest axis.
+    pub step: f64,
+    pub termination: f64,
+    pub filter: Filter,
+}
+
+impl Scene {
+    /// A scene with the defaults of the file format around `volume`.
+    pub fn new(volume: Volume) -> Scene {
+        let window = volume.natural_window;
+        Scene {
+            volume: Arc::new(volume),
+            window,
+            transfer: TransferFunction::linear_ramp(1.0),
+            camera: default_camera(),
+            width: 256,
+            height: 256,
+            background: [0.0; 3],
+            mode: Mode::Composite,
+            step: DEFAULT_STEP,
+            termination: DEFAULT_TERMINATION,
+            filter: Filter::Hardware,
+        }
+    }
+
+    /// World-space step `dt = step * dref`.
+    pub fn world_step(&self) -> f64 {
+        self.step * self.volume.reference_length()
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.camera.validate()?;
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::Scene(format!("[image] size {}x{} has a zero side", self.width, self.height)));
+        }
+        if !(self.step >= MIN_STEP && self.step.is_finite()) {
+            return Err(Error::Scene(format!("[render] step {} must be >= {MIN_STEP} voxels", self.step)));
+        }
+        if !(self.termination > 0.0 && self.termination <= 1.0) {
+            return Err(Error::Scene(format!("[render] termination {} must lie in (0, 1]", self.termination)));
+        }
+        if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return Err(Error::Scene(format!("[image] background {:?} must lie in [0, 1]", self.background)));
+        }
+        Ok(())
+    }
+
+    /// Loads and resolves a scene file; errors name the file.
+    pub fn from_file(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let file: SceneFile =
+            toml::from_str(&text).map_err(|e| Error::format(path, format!("scene file: {e}")))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        file.resolve(dir).map_err(|e| match e {
+            Error::Scene(msg) => Error::format(path, msg),
+            other => other,
+        })
+    }
+}
+
+fn default_camera() -> Camera {
+    Camera {
+        eye: DVec3::new(0.0, 0.0, 2.0),
+        target: DVec3::ZERO,
+        up: DVec3::Y,
+        projection: Projection::Perspective { fov_deg: 40.0 },
+    }
+}
+
+/// The scene file as written (README "Scene files").
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub volume: VolumeSection,
+    #[serde(default)]
+    pub transfer: Option<TransferSection>,
+    #[serde(default)]
+    pub camera: Option<CameraSection>,
+    #[serde(default)]
+    pub image: Option<ImageSection>,
+    #[serde(default)]
+    pub render: Option<RenderSection>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct VolumeSection {
+    pub path: Option<PathBuf>,
+    pub phantom: Option<String>,
+    /// Phantom size: one number for a cube or [nx, ny, nz].
+    pub size: Option<SizeSpec>,
+    /// Raw files only.
+    pub dims: Option<[u32; 3]>,
+    #[serde(rename = "type")]
+    pub scalar: Option<String>,
+    pub endian: Option<Endian>,
+    pub header_bytes: Option<u64>,
+    pub spacing: Option<[f64; 3]>,
+    pub window: Option<[f64; 2]>,
+    /// Replace NaN voxels by this value instead of refusing the volume.
+    pub nan: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum SizeSpec {
+    Cube(u32),
+    Dims([u32; 3]),
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransferSection {
+    pub points: Vec<[f64; 5]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    pub eye: [f64; 3],
+    #[serde(default)]
+    pub target: Option<[f64; 3]>,
+    #[serde(default)]
+    pub up: Option<[f64; 3]>,
+    pub fov: Option<f64>,
+    pub projection: Option<String>,
+    pub half_height: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageSection {
+    pub size: Option<[u32; 2]>,
+    pub background: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSection {
+    pub mode: Option<Mode>,
+    pub step: Option<f64>,
+    pub termination: Option<f64>,
+    pub filter: Option<Filter>,
+}
+
+impl SceneFile {
+    /// Loads the volume (relative to `dir`) and checks every value.
+    pub fn resolve(&self, dir: &Path) -> Result<Scene> {
+        let volume = self.volume.load(dir)?;
+        let window = match self.volume.window {
+            Some([lo, hi]) if lo.is_finite() && hi.is_finite() && hi > lo => Window { lo, hi },
+            Some(w) => return Err(Error::Scene(format!("[volume] window {w:?} needs finite lo < hi"))),
+            None => volume.natural_window,
+        };
+        let mut scene = Scene::new(volume);
+        scene.window = window;
+        if let Some(t) = &self.transfer {
+            scene.transfer = TransferFunction::new(t.points.clone())?;
+        }
+        if let Some(c) = &self.camera {
+            let projection = match c.projection.as_deref().unwrap_or("perspective") {
+                "perspective" => {
+                    if c.half_height.is_some() {
+                        return Err(Error::Scene("[camera] half_height is for projection = \"orthographic\"".into()));
+                    }
+                    Projection::Perspective { fov_deg: c.fov.unwrap_or(40.0) }
+                }
+                "orthographic" => Projection::Orthographic {
+                    half_height: c.half_height.ok_or_else(|| {
+                        Error::Scene("[camera] projection = \"orthographic\" needs half_height".into())
+                    })?,
+                },
+                other => {
+                    return Err(Error::Scene(format!(
+                        "[camera] projection {other:?}: use \"perspective\" or \"orthographic\""
+                    )))
+                }
+            };
+            scene.camera = Camera {
+                eye: DVec3::from_array(c.eye),
+                target: DVec3::from_array(c.target.unwrap_or([0.0; 3])),
+                up: DVec3::from_array(c.up.unwrap_or([0.0, 1.0, 0.0])),
+                projection,
+            };
+        }
+        if let Some(i) = &self.image {
+            if let Some([w, h]) = i.size {
+                scene.width = w;
+                scene.height = h;
+            }
+            if let Some(bg) = i.background {
+                scene.background = bg;
+            }
+        }
+        if let Some(r) = &self.render {
+            scene.mode = r.mode.unwrap_or_default();
+            scene.step = r.step.unwrap_or(DEFAULT_STEP);
+            scene.termination = r.termination.unwrap_or(DEFAULT_TERMINATION);
+            scene.filter = r.filter.unwrap_or_default();
+        }
+        scene.validate()?;
+        Ok(scene)
+    }
+}
+
+impl VolumeSection {
+    fn load(&self, dir: &Path) -> Result<Volume> {
+        let mut vol = match (&self.path, &self.phantom) {
+            (Some(_), Some(_)) => {
+                return Err(Error::Scene("[volume] give either path or phantom, not both".into()))
+            }
+            (None, None) => return Err(Error::Scene("[volume] needs path = \"...\" or phantom = \"...\"".into())),
+            (None, Some(name)) => {
+                if self.dims.is_some() || self.scalar.is_some() {
+                    return Err(Error::Scene("[volume] dims/type are for raw files, not phantoms".into()));
+                }
+                let size = match self.size {
+                    Some(SizeSpec::Cube(n)) => [n; 3],
+                    Some(SizeSpec::Dims(d)) => d,
+                    None => [64; 3],
+                };
+                procedural::phantom(name, size)?
+            }
+            (Some(p), None) => {
+                let path = dir.join(p);
+                if !path.exists() {
+                    return Err(Error::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "volume file not found")));
+                }
+                let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+                let is_nrrd = matches!(ext.as_str(), "nrrd" | "nhdr");
+                if is_nrrd {
+                    if self.dims.is_some() || self.scalar.is_some() || self.header_bytes.is_some() {
+                        return Err(Error::Scene(
+                            "[volume] dims/type/header_bytes are for raw files; a NRRD header gives them".into(),
+                        ));
+                    }
+                    volume::nrrd::load(&path)?
+                } else {
+                    let dims = self.dims.ok_or_else(|| {
+                        Error::Scene(format!("[volume] raw file {} needs dims = [nx, ny, nz]", path.display()))
+                    })?;
+                    let tname = self.scalar.as_deref().ok_or_else(|| {
+                        Error::Scene(format!("[volume] raw file {} needs type = \"u8\" (or i8, u16, i16, u32, i32, f32, f64)", path.display()))
+                    })?;
+                    let scalar = ScalarType::parse(tname).ok_or_else(|| {
+                        Error::Scene(format!("[volume] unknown type {tname:?}: use u8, i8, u16, i16, u32, i32, f32 or f64"))
+                    })?;
+                    let spec = raw::RawSpec {
+                        dims,
+                        scalar,
+                        endian: self.endian.unwrap_or_default(),
+                        spacing: self.spacing.unwrap_or([1.0; 3]),
+                        header_bytes: self.header_bytes.unwrap_or(0),
+                    };
+                    raw::load(&path, &spec)?
+                }
+            }
+        };
+        if let Some(sp) = self.spacing {
+            if sp.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+                return Err(Error::Scene(format!("[volume] spacing {sp:?} must be finite and > 0")));
+            }
+            vol.spacing = sp;
+        }
+        Ok(vol)
+    }
+}

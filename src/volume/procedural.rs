@@ -1,0 +1,127 @@
+//! Procedural volumes for tests and the demo: no data files needed.
+//!
+//! Each is sampled at voxel centres over the cube [-1, 1]^3, stored as f32 in [0, 1], and carries
+//! the natural window [0, 1] so that its normalisation does not depend on the sampled extremes.
+
+use super::{Volume, VoxelData, Window};
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// The phantoms a scene may name in `[volume] phantom = "..."`.
+pub const PHANTOMS: &[&str] = &["sphere", "marschner-lobb", "shepp-logan"];
+
+/// Builds phantom `name` with `size^3` voxels.
+pub fn phantom(name: &str, size: [u32; 3]) -> Result<Volume> {
+    let f: fn([f64; 3]) -> f64 = match name {
+        "sphere" => sphere_field,
+        "marschner-lobb" => marschner_lobb_field,
+        "shepp-logan" => shepp_logan_field,
+        _ => {
+            return Err(Error::Scene(format!(
+                "unknown phantom {name:?}; known phantoms: {}",
+                PHANTOMS.join(", ")
+            )))
+        }
+    };
+    from_fn(name, size, f)
+}
+
+/// Samples `f` at voxel centres of `[-1, 1]^3`.
+pub fn from_fn(name: &str, size: [u32; 3], f: impl Fn([f64; 3]) -> f64) -> Result<Volume> {
+    if size.iter().any(|&d| d == 0) {
+        return Err(Error::Scene(format!("phantom {name:?}: size {size:?} has a zero axis")));
+    }
+    let mut data = Vec::with_capacity(size.iter().map(|&d| d as usize).product());
+    let c = |i: u32, n: u32| (i as f64 + 0.5) / n as f64 * 2.0 - 1.0;
+    for k in 0..size[2] {
+        for j in 0..size[1] {
+            for i in 0..size[0] {
+                data.push(f([c(i, size[0]), c(j, size[1]), c(k, size[2])]).clamp(0.0, 1.0) as f32);
+            }
+        }
+    }
+    let mut v = Volume::new(Path::new(name), size, [1.0; 3], VoxelData::F32(data))?;
+    v.name = format!("phantom:{name}");
+    v.natural_window = Window { lo: 0.0, hi: 1.0 };
+    Ok(v)
+}
+
+/// A radial ramp: 1 at the centre falling linearly to 0 at radius 0.9.
+fn sphere_field(p: [f64; 3]) -> f64 {
+    let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    1.0 - r / 0.9
+}
+
+/// Marschner and Lobb's test signal (1994), f_M = 6, alpha = 0.25, in [0, 1].
+fn marschner_lobb_field(p: [f64; 3]) -> f64 {
+    use std::f64::consts::PI;
+    const FM: f64 = 6.0;
+    const ALPHA: f64 = 0.25;
+    let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let rho_r = (2.0 * PI * FM * (PI * r / 2.0).cos()).cos();
+    (1.0 - (PI * p[2] / 2.0).sin() + ALPHA * (1.0 + rho_r)) / (2.0 * (1.0 + ALPHA))
+}
+
+/// One ellipsoid of the phantom: added intensity, semi-axes, centre, rotation about z (deg).
+struct Ellipsoid {
+    value: f64,
+    axes: [f64; 3],
+    centre: [f64; 3],
+    phi_deg: f64,
+}
+
+/// The 3-D Shepp-Logan head phantom with the contrast-enhanced ("modified") intensities, so that
+/// the inner structures are visible in [0, 1].
+const SHEPP_LOGAN: [Ellipsoid; 10] = [
+    Ellipsoid { value: 1.0, axes: [0.69, 0.92, 0.81], centre: [0.0, 0.0, 0.0], phi_deg: 0.0 },
+    Ellipsoid { value: -0.8, axes: [0.6624, 0.874, 0.78], centre: [0.0, -0.0184, 0.0], phi_deg: 0.0 },
+    Ellipsoid { value: -0.2, axes: [0.11, 0.31, 0.22], centre: [0.22, 0.0, 0.0], phi_deg: -18.0 },
+    Ellipsoid { value: -0.2, axes: [0.16, 0.41, 0.28], centre: [-0.22, 0.0, 0.0], phi_deg: 18.0 },
+    Ellipsoid { value: 0.1, axes: [0.21, 0.25, 0.41], centre: [0.0, 0.35, -0.15], phi_deg: 0.0 },
+    Ellipsoid { value: 0.1, axes: [0.046, 0.046, 0.05], centre: [0.0, 0.1, 0.25], phi_deg: 0.0 },
+    Ellipsoid { value: 0.1, axes: [0.046, 0.046, 0.05], centre: [0.0, -0.1, 0.25], phi_deg: 0.0 },
+    Ellipsoid { value: 0.1, axes: [0.046, 0.023, 0.05], centre: [-0.08, -0.605, 0.0], phi_deg: 0.0 },
+    Ellipsoid { value: 0.1, axes: [0.023, 0.023, 0.02], centre: [0.0, -0.606, 0.0], phi_deg: 0.0 },
+    Ellipsoid { value: 0.1, axes: [0.023, 0.046, 0.02], centre: [0.06, -0.605, 0.0], phi_deg: 0.0 },
+];
+
+fn shepp_logan_field(p: [f64; 3]) -> f64 {
+    SHEPP_LOGAN
+        .iter()
+        .filter(|e| {
+            let (s, c) = e.phi_deg.to_radians().sin_cos();
+            let d = [p[0] - e.centre[0], p[1] - e.centre[1], p[2] - e.centre[2]];
+            let x = c * d[0] + s * d[1];
+            let y = -s * d[0] + c * d[1];
+            let z = d[2];
+            (x / e.axes[0]).powi(2) + (y / e.axes[1]).powi(2) + (z / e.axes[2]).powi(2) <= 1.0
+        })
+        .map(|e| e.value)
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn marschner_lobb_stays_in_unit_range_and_peaks_near_one() {
+        let v = phantom("marschner-lobb", [41, 41, 41]).unwrap();
+        assert!(v.range[0] >= 0.0 && v.range[1] <= 1.0);
+        // The analytic maximum is 1 at z = -1, r = 0; the sampled grid gets within 5 %.
+        assert!(v.range[1] > 0.95, "max {}", v.range[1]);
+    }
+
+    #[test]
+    fn shepp_logan_centre_is_brain_intensity() {
+        // At the origin the outer (1.0) and inner (-0.8) ellipsoids overlap: 0.2.
+        assert!((shepp_logan_field([0.0, 0.0, 0.0]) - 0.2).abs() < 1e-12);
+        assert_eq!(shepp_logan_field([0.99, 0.99, 0.99]), 0.0);
+    }
+
+    #[test]
+    fn unknown_phantom_is_a_clear_error() {
+        let e = phantom("teapot", [4, 4, 4]).unwrap_err().to_string();
+        assert!(e.contains("teapot") && e.contains("sphere"), "{e}");
+    }
+}
