@@ -1,0 +1,114 @@
+//! Shared test support: backend construction, the shared-data rule, scene builders, and the
+//! macro that runs one test body over every GPU backend.
+#![allow(dead_code)]
+
+use glam::DVec3;
+use std::path::PathBuf;
+use volcast::backend::{self, BackendKind, BackendOptions, Frame};
+use volcast::camera::{Camera, Projection};
+use volcast::transfer::TransferFunction;
+use volcast::volume::{Volume, VoxelData};
+use volcast::Scene;
+
+/// Runs each listed test body (a `fn(BackendKind)`) once per GPU backend, as
+/// `<backend>::<test name>`, so every claim is checked on wgpu and OpenCL alike.
+#[macro_export]
+macro_rules! for_each_gpu_backend {
+    ($($name:ident => $body:ident;)*) => {
+        mod wgpu {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Wgpu) } )*
+        }
+        mod opencl {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Opencl) } )*
+        }
+    };
+}
+
+pub fn backend(kind: BackendKind) -> Box<dyn volcast::Backend> {
+    match backend::create(kind, &BackendOptions::default()) {
+        Ok(b) => b,
+        Err(e) => panic!("cannot create the {} backend: {e}", kind.name()),
+    }
+}
+
+pub fn render(kind: BackendKind, scene: &Scene) -> Frame {
+    backend(kind).render(scene).unwrap_or_else(|e| panic!("{} render failed: {e}", kind.name()))
+}
+
+pub fn cpu(scene: &Scene) -> Frame {
+    render(BackendKind::Cpu, scene)
+}
+
+/// `../shared/data/volumes`, or None (with a skip message) when it is missing outside CI.
+/// Under CI a missing data directory is a failure, never a silent skip.
+pub fn shared_volumes() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/volumes");
+    if dir.join("MANIFEST.json").exists() {
+        return Some(dir);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set but the shared data is missing: {} (needed by this test)", dir.display());
+    }
+    eprintln!("skipping: ../shared/data/volumes not found ({})", dir.display());
+    None
+}
+
+/// Looking at the origin from `eye`, with y up.
+pub fn look_from(eye: [f64; 3], fov_deg: f64) -> Camera {
+    Camera {
+        eye: DVec3::from_array(eye),
+        target: DVec3::ZERO,
+        up: if eye[0] == 0.0 && eye[2] == 0.0 { DVec3::Z } else { DVec3::Y },
+        projection: Projection::Perspective { fov_deg },
+    }
+}
+
+pub fn ortho_from(eye: [f64; 3], half_height: f64) -> Camera {
+    Camera { projection: Projection::Orthographic { half_height }, ..look_from(eye, 30.0) }
+}
+
+/// A u8 volume holding `value` everywhere.
+pub fn uniform_u8(dims: [u32; 3], value: u8) -> Volume {
+    let n = dims.iter().map(|&d| d as usize).product();
+    Volume::new(std::path::Path::new("uniform"), dims, [1.0; 3], VoxelData::U8(vec![value; n])).unwrap()
+}
+
+/// A u8 volume of deterministic pseudo-random values (so interpolation matters everywhere).
+pub fn hashed_u8(dims: [u32; 3]) -> Volume {
+    let n: usize = dims.iter().map(|&d| d as usize).product();
+    let data = (0..n as u32)
+        .map(|i| {
+            let mut x = i.wrapping_mul(0x9E37_79B9) ^ 0x5bd1_e995;
+            x ^= x >> 15;
+            x = x.wrapping_mul(0x2c1b_3c6d);
+            (x >> 24) as u8
+        })
+        .collect();
+    Volume::new(std::path::Path::new("hashed"), dims, [1.0; 3], VoxelData::U8(data)).unwrap()
+}
+
+/// A TF with a colour ramp and moderate opacity: every sample matters, few rays terminate.
+pub fn soft_tf() -> TransferFunction {
+    TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.2, 0.1, 0.2, 0.9, 0.02],
+        [0.5, 0.9, 0.5, 0.1, 0.1],
+        [1.0, 1.0, 1.0, 1.0, 0.3],
+    ])
+    .unwrap()
+}
+
+pub fn scene(volume: Volume, camera: Camera, size: u32) -> Scene {
+    let mut sc = Scene::new(volume);
+    sc.camera = camera;
+    sc.width = size;
+    sc.height = size;
+    sc.transfer = soft_tf();
+    sc.background = [0.1, 0.2, 0.3];
+    sc
+}
+
+pub fn assert_finite(f: &Frame, what: &str) {
+    let bad = f.rgb.iter().filter(|p| p.iter().any(|c| !c.is_finite())).count();
+    assert_eq!(bad, 0, "{what}: {bad} pixels are NaN or infinite");
+}
