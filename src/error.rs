@@ -25,6 +25,13 @@ pub enum Error {
     /// The device cannot take this work (texture size, buffer size, missing feature).
     #[error("device limit: {0}")]
     DeviceLimit(String),
+    /// An error in a file a scene refers to, with the scene named too.
+    #[error("{scene}: {source}")]
+    InScene {
+        scene: PathBuf,
+        #[source]
+        source: Box<Error>,
+    },
     /// No usable adapter / platform, or the driver failed.
     #[error("device: {0}")]
     Device(String),

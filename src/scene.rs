@@ -116,7 +116,7 @@ impl Scene {
         let dir = path.parent().unwrap_or(Path::new("."));
         file.resolve(dir).map_err(|e| match e {
             Error::Scene(msg) => Error::format(path, msg),
-            other => other,
+            other => Error::InScene { scene: path.to_path_buf(), source: Box::new(other) },
         })
     }
 }
@@ -297,7 +297,7 @@ impl VolumeSection {
                             "[volume] dims/type/header_bytes are for raw files; a NRRD header gives them".into(),
                         ));
                     }
-                    volume::nrrd::load(&path)?
+                    volume::nrrd::load_with(&path, self.nan)?
                 } else {
                     let dims = self.dims.ok_or_else(|| {
                         Error::Scene(format!("[volume] raw file {} needs dims = [nx, ny, nz]", path.display()))
@@ -315,7 +315,7 @@ impl VolumeSection {
                         spacing: self.spacing.unwrap_or([1.0; 3]),
                         header_bytes: self.header_bytes.unwrap_or(0),
                     };
-                    raw::load(&path, &spec)?
+                    raw::load_with(&path, &spec, self.nan)?
                 }
             }
         };

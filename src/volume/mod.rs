@@ -217,20 +217,29 @@ pub struct Volume {
 
 impl Volume {
     /// Checks dims, spacing, length and NaNs; `origin` names the file for errors.
-    pub fn new(
+    pub fn new(origin: &Path, dims: [u32; 3], spacing: [f64; 3], data: VoxelData) -> Result<Volume> {
+        Self::new_with_nan(origin, dims, spacing, data, None)
+    }
+
+    /// `new`, but NaN voxels are replaced by `nan` when it is given instead of refused.
+    pub fn new_with_nan(
         origin: &Path,
         dims: [u32; 3],
         spacing: [f64; 3],
-        data: VoxelData,
+        mut data: VoxelData,
+        nan: Option<f64>,
     ) -> Result<Volume> {
-        if dims.iter().any(|&d| d == 0) {
+        if let Some(v) = nan {
+            if !v.is_finite() {
+                return Err(Error::format(origin, format!("nan replacement {v} must be finite")));
+            }
+            data.replace_nan(v);
+        }
+        if dims.contains(&0) {
             return Err(Error::format(origin, format!("dims {:?} has a zero axis", dims)));
         }
-        if let Some(bad) = spacing.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
-            return Err(Error::format(
-                origin,
-                format!("spacing {:?} must be finite and > 0 (found {bad})", spacing),
-            ));
+        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(Error::format(origin, format!("spacing {spacing:?}: every axis must be finite and > 0")));
         }
         let n = dims.iter().map(|&d| d as u64).product::<u64>();
         if n != data.len() as u64 {

@@ -56,6 +56,11 @@ struct Fields {
 
 /// Loads a `.nrrd` (attached) or `.nhdr` (detached) volume.
 pub fn load(path: &Path) -> Result<Volume> {
+    load_with(path, None)
+}
+
+/// `load`, replacing NaN voxels by `nan` when given (a scene's `nan = <value>`).
+pub fn load_with(path: &Path, nan: Option<f64>) -> Result<Volume> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = BufReader::new(file);
     let (mut fields, ended_by_blank_line) = read_header(path, &mut reader)?;
@@ -141,7 +146,7 @@ pub fn load(path: &Path) -> Result<Volume> {
             )?
         }
     };
-    Volume::new(path, dims, spacing, data)
+    Volume::new_with_nan(path, dims, spacing, data, nan)
 }
 
 /// Reads header lines up to the blank line (or the end of a detached header). Returns the fields

@@ -28,7 +28,7 @@ pub fn phantom(name: &str, size: [u32; 3]) -> Result<Volume> {
 
 /// Samples `f` at voxel centres of `[-1, 1]^3`.
 pub fn from_fn(name: &str, size: [u32; 3], f: impl Fn([f64; 3]) -> f64) -> Result<Volume> {
-    if size.iter().any(|&d| d == 0) {
+    if size.contains(&0) {
         return Err(Error::Scene(format!("phantom {name:?}: size {size:?} has a zero axis")));
     }
     let mut data = Vec::with_capacity(size.iter().map(|&d| d as usize).product());

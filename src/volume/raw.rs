@@ -34,6 +34,11 @@ const OVERRUN_COUNT_CAP: u64 = 256 << 20;
 
 /// Loads a headerless volume: `.gz` names are gunzipped on the fly.
 pub fn load(path: &Path, spec: &RawSpec) -> Result<Volume> {
+    load_with(path, spec, None)
+}
+
+/// `load`, replacing NaN voxels by `nan` when given (a scene's `nan = <value>`).
+pub fn load_with(path: &Path, spec: &RawSpec, nan: Option<f64>) -> Result<Volume> {
     // Checked before reading so that a bad scene does not cost a read of a large file.
     check_dims_and_spacing(path, spec.dims, spec.spacing)?;
     let expected = expected_bytes(path, spec.dims, spec.scalar)?;
@@ -43,7 +48,7 @@ pub fn load(path: &Path, spec: &RawSpec) -> Result<Volume> {
     let bytes =
         read_payload_from(path, BufReader::new(file), gzip, spec.header_bytes, expected, &what)?;
     let data = decode(spec.scalar, spec.endian, bytes);
-    Volume::new(path, spec.dims, spec.spacing, data)
+    Volume::new_with_nan(path, spec.dims, spec.spacing, data, nan)
 }
 
 /// Reads exactly `expected_bytes` after skipping `skip` (decompressed) bytes; a shorter or longer

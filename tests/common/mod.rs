@@ -24,6 +24,18 @@ macro_rules! for_each_gpu_backend {
     };
 }
 
+/// As `for_each_gpu_backend!`, plus the CPU reference: for known-answer tests, where the CPU
+/// is checked against the analytic value too.
+#[macro_export]
+macro_rules! for_each_backend {
+    ($($name:ident => $body:ident;)*) => {
+        mod cpu {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Cpu) } )*
+        }
+        $crate::for_each_gpu_backend! { $($name => $body;)* }
+    };
+}
+
 pub fn backend(kind: BackendKind) -> Box<dyn volcast::Backend> {
     match backend::create(kind, &BackendOptions::default()) {
         Ok(b) => b,

@@ -1,0 +1,245 @@
+//! common.h: what the OpenCL ray caster shares with wgsl/common.wgsl: the frame parameters and the
+//! phases of the ray-march skeleton (setup, march, composite, finish), named as in the WGSL.
+//!
+//! Limits: OpenCL C 1.2 (no generic address space, no images in structs), so every phase takes
+//! the frame's `params` and, where it reads them, the volume and the TF table as arguments.
+//! Features are `-D MODE=<0|1|2>` and `-D EXACT_FILTER=<0|1>` from `layout::FeatureKey`
+//! (`backend::opencl::build_options`), so a program compiles in only what its scene uses.
+//! `backend::opencl` prepends this file to raycast.cl (include_str!, one program string), so
+//! the binary needs no kernel files at run time; this file and raycast.cl are the source.
+
+// Contraction to fma would round differently from the WGSL path and the CPU reference.
+#pragma OPENCL FP_CONTRACT OFF
+
+#ifndef MODE
+#error "MODE must be given: -D MODE=<0|1|2> (0 composite, 1 mip, 2 xray; FeatureKey::mode_id)"
+#endif
+#ifndef EXACT_FILTER
+#error "EXACT_FILTER must be given: -D EXACT_FILTER=<0|1> (FeatureKey::filter)"
+#endif
+
+// Twin of layout::RaycastParams (Rust) and Params in wgsl/common.wgsl: ten 16-byte vectors,
+// so OpenCL, std140 and std430 agree with no padding (tests/opencl_backend.rs checks offsets).
+struct Params {
+    float4 focus;      // xyz q = eye + D f, w D
+    float4 right;      // xyz r, w tan_x
+    float4 up;         // xyz u, w tan_y
+    float4 forward;    // xyz f, w 1 = orthographic
+    float4 box_min;    // xyz, w world step dt
+    float4 box_max;    // xyz, w reference length dref
+    float4 background; // rgb, w termination threshold
+    float4 norm;       // s = clamp(texel * x + y, 0, 1); z TF table size
+    uint4 dims;
+    uint4 image;
+};
+
+// Twin of layout::WgCounters. The kernel writes one per pixel as a uint4 in this field order.
+struct WgCounters {
+    uint rays;
+    uint hits;
+    uint samples;
+    uint terminated;
+};
+
+#if EXACT_FILTER
+// Texel values (the wgpu upload's, as f32), x fastest; blended by texel_exact.
+#define VOLUME_T __global const float*
+#else
+#define VOLUME_T __read_only image3d_t
+// The texture unit's trilinear filter with clamp to edge: model section 2 in hardware.
+__constant sampler_t volume_sampler = CLK_NORMALIZED_COORDS_TRUE | CLK_ADDRESS_CLAMP_TO_EDGE | CLK_FILTER_LINEAR;
+#endif
+
+// Opacity cap for X-ray's optical depth, so that an opaque TF entry has a finite sigma.
+#define XRAY_ALPHA_MAX 0.999999f
+#define BIG 3.0e38f
+
+struct Ray {
+    float3 origin;
+    float3 dir;
+    // The eye's parameter on this ray: the segment is clipped to t >= t_eye.
+    float t_eye;
+};
+
+// ---- setup ---------------------------------------------------------------------------------
+
+// The ray through pixel (px, py), starting near the box (see camera.rs: q + D (x r + y u)).
+struct Ray setup_ray(const struct Params* params, uint px, uint py) {
+    float w = (float)params->image.x;
+    float h = (float)params->image.y;
+    float x = (2.0f * ((float)px + 0.5f) / w - 1.0f) * params->right.w;
+    float y = (1.0f - 2.0f * ((float)py + 0.5f) / h) * params->up.w;
+    float3 lateral = x * params->right.xyz + y * params->up.xyz;
+    float d = params->focus.w;
+    struct Ray ray;
+    if (params->forward.w > 0.5f) {
+        ray.origin = params->focus.xyz + lateral;
+        ray.dir = params->forward.xyz;
+        ray.t_eye = -d;
+        return ray;
+    }
+    float3 dir = params->forward.xyz + lateral;
+    float len = length(dir);
+    ray.origin = params->focus.xyz + d * lateral;
+    ray.dir = dir / len;
+    ray.t_eye = -d * len;
+    return ray;
+}
+
+// One axis of setup_span; false when the ray runs parallel to this slab outside it. (OpenCL C
+// has no portable dynamic vector indexing, so the WGSL loop over axes is three calls.)
+bool span_axis(float o, float dd, float lo, float hi, float* t0, float* t1) {
+    if (fabs(dd) < 1e-30f) {
+        return !(o < lo || o > hi);
+    }
+    float inv = 1.0f / dd;
+    float ta = (lo - o) * inv;
+    float tb = (hi - o) * inv;
+    *t0 = fmax(*t0, fmin(ta, tb));
+    *t1 = fmin(*t1, fmax(ta, tb));
+    return true;
+}
+
+// Entry and exit parameters of the ray in the box (exit <= entry: miss). A direction component
+// of zero is tested as a slab containment, so 0 * inf never makes a NaN.
+float2 setup_span(const struct Params* params, struct Ray ray) {
+    float t0 = ray.t_eye;
+    float t1 = BIG;
+    if (!span_axis(ray.origin.x, ray.dir.x, params->box_min.x, params->box_max.x, &t0, &t1)
+        || !span_axis(ray.origin.y, ray.dir.y, params->box_min.y, params->box_max.y, &t0, &t1)
+        || !span_axis(ray.origin.z, ray.dir.z, params->box_min.z, params->box_max.z, &t0, &t1)) {
+        return (float2)(1.0f, 0.0f);
+    }
+    return (float2)(t0, t1);
+}
+
+// Number of samples on a span: ceil(length / dt); the last segment may be shorter.
+uint march_count(const struct Params* params, float2 span) {
+    if (!(span.y > span.x)) {
+        return 0u;
+    }
+    return (uint)ceil((span.y - span.x) / params->box_min.w);
+}
+
+// ---- march ---------------------------------------------------------------------------------
+
+#if EXACT_FILTER
+// Trilinear blend of eight texel loads in f32, clamped to the outermost voxel centres (model 2).
+float texel_exact(const struct Params* params, VOLUME_T volume, float3 uvw) {
+    int3 n = convert_int3(params->dims.xyz);
+    float3 g = clamp(uvw * convert_float3(n) - 0.5f, (float3)(0.0f), convert_float3(n - 1));
+    int3 i0 = clamp(convert_int3(floor(g)), (int3)(0), max(n - 2, (int3)(0)));
+    int3 i1 = min(i0 + 1, n - 1);
+    float3 f = g - convert_float3(i0);
+    // size_t: a 2048^3 volume has more voxels than a u32 counts.
+    size_t nx = (size_t)n.x;
+    size_t nxy = nx * (size_t)n.y;
+    size_t x0 = (size_t)i0.x, x1 = (size_t)i1.x;
+    size_t y0 = (size_t)i0.y * nx, y1 = (size_t)i1.y * nx;
+    size_t z0 = (size_t)i0.z * nxy, z1 = (size_t)i1.z * nxy;
+    float c000 = volume[x0 + y0 + z0];
+    float c100 = volume[x1 + y0 + z0];
+    float c010 = volume[x0 + y1 + z0];
+    float c110 = volume[x1 + y1 + z0];
+    float c001 = volume[x0 + y0 + z1];
+    float c101 = volume[x1 + y0 + z1];
+    float c011 = volume[x0 + y1 + z1];
+    float c111 = volume[x1 + y1 + z1];
+    float x00 = mix(c000, c100, f.x);
+    float x10 = mix(c010, c110, f.x);
+    float x01 = mix(c001, c101, f.x);
+    float x11 = mix(c011, c111, f.x);
+    return mix(mix(x00, x10, f.y), mix(x01, x11, f.y), f.z);
+}
+#endif
+
+// Normalised scalar s in [0, 1] at world point p (model section 2).
+float march_sample(const struct Params* params, VOLUME_T volume, float3 p) {
+    float3 uvw = (p - params->box_min.xyz) / (params->box_max.xyz - params->box_min.xyz);
+#if EXACT_FILTER
+    float v = texel_exact(params, volume, uvw);
+#else
+    float v = read_imagef(volume, volume_sampler, (float4)(uvw, 0.0f)).x;
+#endif
+    return clamp(v * params->norm.x + params->norm.y, 0.0f, 1.0f);
+}
+
+// TF(s) from the baked table, interpolated between entries.
+float4 transfer(const struct Params* params, __global const float4* tf, float s) {
+    float last = params->norm.z - 1.0f;
+    float x = s * last;
+    uint i0 = min((uint)x, (uint)last - 1u);
+    float f = x - (float)i0;
+    return mix(tf[i0], tf[i0 + 1u], f);
+}
+
+// ---- composite -----------------------------------------------------------------------------
+
+struct Accum {
+    float3 rgb;
+    // Composite: transparency T. X-ray: optical depth.
+    float trans;
+    // MIP: the largest s seen (-1: no sample yet).
+    float max_s;
+    bool done;
+};
+
+struct Accum composite_init(void) {
+    struct Accum acc;
+    acc.rgb = (float3)(0.0f);
+    acc.trans = MODE == 2 ? 0.0f : 1.0f;
+    acc.max_s = -1.0f;
+    acc.done = false;
+    return acc;
+}
+
+// Opacity of a segment of length seg from a TF opacity per dref (model 4).
+float slab_alpha(const struct Params* params, float a, float seg) {
+    if (a >= 1.0f) {
+        return 1.0f;
+    }
+    return 1.0f - exp2(log2(1.0f - a) * (seg / params->box_max.w));
+}
+
+// Folds one sample (scalar s over a segment of length seg) into the accumulator.
+void composite_sample(const struct Params* params, __global const float4* tf, struct Accum* acc, float s, float seg) {
+#if MODE == 1
+    acc->max_s = fmax(acc->max_s, s);
+#else
+    float4 c = transfer(params, tf, s);
+#if MODE == 2
+    float tau = -log(1.0f - fmin(c.w, XRAY_ALPHA_MAX)) * (seg / params->box_max.w);
+    acc->trans += tau;
+    acc->rgb += tau * c.xyz;
+#else
+    float alpha = slab_alpha(params, c.w, seg);
+    acc->rgb += acc->trans * alpha * c.xyz;
+    acc->trans *= 1.0f - alpha;
+    if (1.0f - acc->trans >= params->background.w) {
+        acc->done = true;
+    }
+#endif
+#endif
+}
+
+// ---- finish --------------------------------------------------------------------------------
+
+float3 finish(const struct Params* params, __global const float4* tf, struct Accum acc) {
+    float3 bg = params->background.xyz;
+#if MODE == 1
+    if (acc.max_s < 0.0f) {
+        return bg;
+    }
+    float4 c = transfer(params, tf, acc.max_s);
+    return c.w * c.xyz + (1.0f - c.w) * bg;
+#elif MODE == 2
+    float tr = exp(-acc.trans);
+    float3 mean_rgb = (float3)(0.0f);
+    if (acc.trans > 0.0f) {
+        mean_rgb = acc.rgb / acc.trans;
+    }
+    return tr * bg + (1.0f - tr) * mean_rgb;
+#else
+    return acc.rgb + acc.trans * bg;
+#endif
+}

@@ -1,0 +1,91 @@
+//! The `volcast` binary as a user runs it: demo, render with stats, info, help, and clear
+//! errors (exit status 1, a message naming the file, no panic, no half-written output).
+
+mod common;
+use std::process::{Command, Output};
+
+fn volcast(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_volcast")).args(args).output().expect("run volcast")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// One 8-bit level: PNG quantisation of two renders that agree to 1e-4 differs by at most it.
+const PNG_LEVEL_TOL: i32 = 1;
+
+#[test]
+fn demo_renders_the_same_picture_on_cpu_and_wgpu() {
+    let d = tempfile::tempdir().unwrap();
+    let mut imgs = Vec::new();
+    for backend in ["cpu", "wgpu"] {
+        let out = d.path().join(format!("demo-{backend}.png"));
+        let o = volcast(&["demo", "-o", out.to_str().unwrap(), "--size", "48x40", "--backend", backend]);
+        assert!(o.status.success(), "{backend}: {}", stderr(&o));
+        let img = image::open(&out).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), (48, 40));
+        imgs.push(img);
+    }
+    let worst = imgs[0].pixels().zip(imgs[1].pixels()).flat_map(|(a, b)| (0..3).map(move |c| (a[c] as i32 - b[c] as i32).abs())).max().unwrap();
+    assert!(worst <= PNG_LEVEL_TOL, "cpu and wgpu demo differ by {worst} levels");
+    // Not a blank image: the phantom shows.
+    assert!(imgs[0].pixels().any(|p| p[0] > 100));
+}
+
+#[test]
+fn render_writes_png_and_stats() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = d.path().join("s.toml");
+    std::fs::write(&scene, "[volume]\nphantom = \"sphere\"\nsize = 16\n[image]\nsize = [20, 10]\n").unwrap();
+    let out = d.path().join("o.png");
+    let stats = d.path().join("o.json");
+    let o = volcast(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--stats", stats.to_str().unwrap(), "--size", "24x12"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(image::open(&out).unwrap().to_rgba8().dimensions(), (24, 12));
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(j["backend"], "wgpu");
+    assert_eq!(j["rays"], 24 * 12);
+    assert!(j["samples"].as_u64().unwrap() > 0);
+    assert!(j["adapter"].as_str().unwrap().len() > 3);
+}
+
+#[test]
+fn bad_scene_is_a_clear_error_and_leaves_no_output() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = d.path().join("broken.toml");
+    std::fs::write(&scene, "[volume]\nphantom = \"sphere\"\n[render]\nmode = \"glow\"\n").unwrap();
+    let out = d.path().join("o.png");
+    let o = volcast(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("broken.toml") && e.contains("glow"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!out.exists());
+    let o = volcast(&["render", "/nonexistent/scene.toml", "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/nonexistent/scene.toml"));
+}
+
+#[test]
+fn info_describes_a_shared_volume() {
+    let Some(dir) = common::shared_volumes() else { return };
+    let o = volcast(&["info", dir.join("headsq_quarter_64x64x93_int16.nhdr").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("64 x 64 x 93"), "{s}");
+    assert!(s.contains("i16"), "{s}");
+    assert!(s.contains("3.2 x 3.2 x 1.5"), "{s}");
+    assert!(s.contains("0 .. 3926"), "{s}");
+}
+
+#[test]
+fn help_teaches_the_commands() {
+    let o = volcast(&["--help"]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    for cmd in ["render", "demo", "info"] {
+        assert!(s.contains(cmd), "--help must list {cmd}: {s}");
+    }
+    let o = volcast(&["render", "--help"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("--stats"));
+}

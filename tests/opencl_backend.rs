@@ -1,0 +1,392 @@
+//! The OpenCL backend against the float64 CPU reference: images per mode and filter, counters,
+//! the struct layout the OpenCL compiler sees, device selection and its errors.
+//!
+//! Needs an OpenCL platform (PoCL is enough). Scenes are small (64x64 pixels, volumes <= 48^3)
+//! so the suite stays fast on a 2-core CPU device. Images that fail a comparison are written
+//! under target/volcast-failures.
+
+use glam::DVec3;
+use std::sync::Arc;
+use volcast::backend::cpu::{setup_span, CpuBackend};
+use volcast::backend::opencl::{list_devices, OpenClBackend, LAYOUT_PROBE};
+use volcast::backend::{Backend, Frame};
+use volcast::camera::{Camera, Projection};
+use volcast::compare::{compare, Tolerance};
+use volcast::error::Error;
+use volcast::layout::{RaycastParams, WgCounters};
+use volcast::scene::{Filter, Mode};
+use volcast::transfer::TransferFunction;
+use volcast::volume::{procedural, Volume, VoxelData};
+use volcast::Scene;
+
+// ---------------------------------------------------------------- tolerances
+
+// OpenCL vs the CPU reference at the same step. Measured on PoCL 3.1: mean ~3e-6, max ~2e-4
+// (composite, both filters; see the report in the module's history). What is left is f32
+// rounding along the ray and the baked TF table (4096 entries: an error up to the TF's slope
+// over 1/4096). The bounds leave ~10x room so another device's f32 rounding passes, while a
+// half-voxel offset or a wrong normalisation (>= 1e-2 at the sphere's rim) still fails.
+
+/// Mean |diff| in 0..1 units over pixels (max over r, g, b).
+const MEAN_TOL: f64 = 1e-4;
+/// Largest |diff| at any one pixel: a ray whose sample count differs by one (f32 vs f64 ceil of
+/// span / dt) changes its last segment's weight; near the box silhouette that stays < 1e-2.
+const MAX_TOL: f64 = 1e-2;
+/// 99th percentile of |diff|: all but a few silhouette pixels are at rounding level.
+const P99_TOL: f64 = 1e-3;
+
+const TOL: Tolerance = Tolerance { mean: MEAN_TOL, max: MAX_TOL, p99: P99_TOL };
+
+// ---------------------------------------------------------------- scenes
+
+fn camera() -> Camera {
+    // Off-axis, so rays cross voxel planes at generic angles and no pixel centre runs along a
+    // box face (those rays "graze" the box and may hit in one precision and miss in the other).
+    Camera {
+        eye: DVec3::new(0.9, 0.7, 1.8),
+        target: DVec3::ZERO,
+        up: DVec3::Y,
+        projection: Projection::Perspective { fov_deg: 40.0 },
+    }
+}
+
+fn tf() -> TransferFunction {
+    TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.3, 0.9, 0.4, 0.1, 0.02],
+        [0.7, 0.2, 0.8, 0.3, 0.2],
+        [1.0, 1.0, 1.0, 1.0, 0.6],
+    ])
+    .unwrap()
+}
+
+fn scene_of(volume: Volume, mode: Mode, filter: Filter) -> Scene {
+    let mut sc = Scene::new(volume);
+    sc.width = 64;
+    sc.height = 64;
+    sc.camera = camera();
+    sc.transfer = tf();
+    sc.background = [0.1, 0.2, 0.3];
+    sc.mode = mode;
+    sc.filter = filter;
+    sc
+}
+
+fn sphere(mode: Mode, filter: Filter) -> Scene {
+    scene_of(procedural::phantom("sphere", [32; 3]).unwrap(), mode, filter)
+}
+
+fn opencl() -> OpenClBackend {
+    OpenClBackend::new(None).unwrap_or_else(|e| panic!("these tests need an OpenCL device: {e}"))
+}
+
+fn render(b: &mut dyn Backend, sc: &Scene) -> Frame {
+    b.render(sc).unwrap_or_else(|e| panic!("{} render: {e}", b.name()))
+}
+
+/// OpenCL vs CPU for one scene, with both filters; returns nothing, panics with the stats.
+fn check_against_cpu(name: &str, sc: &Scene) {
+    let cpu = render(&mut CpuBackend::new(), sc);
+    let mut cl = opencl();
+    for filter in [Filter::Exact, Filter::Hardware] {
+        let mut sc = sc.clone();
+        sc.filter = filter;
+        let f = render(&mut cl, &sc);
+        let ran = cl.last_key.expect("a frame ran");
+        assert_eq!(ran.filter, filter, "{name}: {filter:?} filter fell back on {}", cl.device_name());
+        let label = format!("{name}_{filter:?}").to_lowercase();
+        let c = compare(&f, &cpu, TOL, ("opencl", "cpu"));
+        eprintln!("{label}: mean {:.2e} max {:.2e} p99 {:.2e}", c.stats.mean, c.stats.max, c.stats.p99);
+        c.check(&label).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+// ---------------------------------------------------------------- images
+
+#[test]
+fn opencl_matches_cpu_on_sphere_phantom_composite() {
+    check_against_cpu("sphere_composite", &sphere(Mode::Composite, Filter::Exact));
+}
+
+#[test]
+fn opencl_matches_cpu_on_sphere_phantom_mip() {
+    check_against_cpu("sphere_mip", &sphere(Mode::Mip, Filter::Exact));
+}
+
+#[test]
+fn opencl_matches_cpu_on_sphere_phantom_xray() {
+    check_against_cpu("sphere_xray", &sphere(Mode::Xray, Filter::Exact));
+}
+
+/// u8 and u16 volumes take the unorm image formats and their texel affine; a mistake there
+/// (e.g. normalising twice) shows as a factor-of-255 error, far outside the tolerance.
+#[test]
+fn opencl_matches_cpu_on_integer_volumes_with_both_filters() {
+    let n = 24u32;
+    let field = |i: u32, j: u32, k: u32| {
+        let c = |x: u32| (x as f64 + 0.5) / n as f64 * 2.0 - 1.0;
+        let r = (c(i).powi(2) + c(j).powi(2) + c(k).powi(2)).sqrt();
+        (1.0 - r / 0.9).clamp(0.0, 1.0)
+    };
+    let mut u8s = Vec::new();
+    let mut u16s = Vec::new();
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                u8s.push((field(i, j, k) * 255.0).round() as u8);
+                u16s.push((field(i, j, k) * 65535.0).round() as u16);
+            }
+        }
+    }
+    let dims = [n; 3];
+    let spacing = [1.0, 1.0, 1.25];
+    let v8 = Volume::new(std::path::Path::new("u8-sphere"), dims, spacing, VoxelData::U8(u8s)).unwrap();
+    let v16 = Volume::new(std::path::Path::new("u16-sphere"), dims, spacing, VoxelData::U16(u16s)).unwrap();
+    check_against_cpu("u8_sphere_composite", &scene_of(v8, Mode::Composite, Filter::Exact));
+    check_against_cpu("u16_sphere_composite", &scene_of(v16, Mode::Composite, Filter::Exact));
+}
+
+/// A cached upload keyed wrongly would render the previous volume or TF: each frame of the
+/// sequence must match the CPU image of its own scene.
+#[test]
+fn opencl_follows_scene_changes_of_volume_and_tf() {
+    let mut cl = opencl();
+    let mut cpu = CpuBackend::new();
+    let a = sphere(Mode::Composite, Filter::Exact);
+    let mut b = a.clone();
+    b.transfer = TransferFunction::linear_ramp(0.3);
+    let mut c = b.clone();
+    c.volume = Arc::new(procedural::phantom("marschner-lobb", [40; 3]).unwrap());
+    c.window = c.volume.natural_window;
+    let mut d = c.clone();
+    d.filter = Filter::Hardware;
+    for (i, sc) in [&a, &b, &c, &d, &a].into_iter().enumerate() {
+        let f = render(&mut cl, sc);
+        let r = render(&mut cpu, sc);
+        compare(&f, &r, TOL, ("opencl", "cpu")).check(&format!("scene_change_{i}")).unwrap_or_else(|e| panic!("{e}"));
+    }
+    // Five frames, three feature keys (composite+exact, composite+hardware): programs are cached.
+    assert_eq!(cl.program_count(), 2);
+}
+
+// ---------------------------------------------------------------- counters
+
+// Rays are one per pixel on both sides. Hits agree except for rays that graze the box (their
+// f64 and f32 spans can differ in sign): the test counts those in f64 by growing and shrinking
+// the box by GRAZE_EPS and allows exactly that many. Samples per ray are ceil(span / dt) in f32
+// against f64; the spans differ by ~1e-6 world units (~1e-4 of a step), so a ray's count
+// changes, by one, only when span / dt lies within ~1e-4 of an integer: ~2e-4 of the hits in
+// expectation. SAMPLE_SLACK allows 1% of the hits (plus one), which no systematic error (a
+// sample lost or added on every ray) can pass.
+
+/// World-units margin for "grazing" rays: ~100x the f32 error of the span endpoints.
+const GRAZE_EPS: f64 = 1e-5;
+/// Allowed |samples(opencl) - samples(cpu)| as a fraction of the hits.
+const SAMPLE_SLACK: f64 = 0.01;
+
+fn grazing_rays(sc: &Scene) -> u64 {
+    let (lo, hi) = sc.volume.world_box();
+    let (lo, hi) = (DVec3::from_array(lo), DVec3::from_array(hi));
+    let g = DVec3::splat(GRAZE_EPS);
+    let mut n = 0;
+    for py in 0..sc.height {
+        for px in 0..sc.width {
+            let (o, d) = sc.camera.ray(px, py, sc.width, sc.height);
+            let outer = setup_span(o, d, lo - g, hi + g).is_some();
+            let inner = setup_span(o, d, lo + g, hi - g).is_some();
+            n += (outer != inner) as u64;
+        }
+    }
+    n
+}
+
+#[test]
+fn opencl_counts_equal_cpu_within_bound() {
+    let mut cl = opencl();
+    for mode in [Mode::Mip, Mode::Composite] {
+        for filter in [Filter::Exact, Filter::Hardware] {
+            let mut sc = sphere(mode, filter);
+            // A camera that sees the box edge-on from close by: many rays cross a corner region.
+            sc.camera.eye = DVec3::new(1.2, 0.9, 1.5);
+            let cpu = render(&mut CpuBackend::new(), &sc).counters;
+            let got = render(&mut cl, &sc).counters;
+            let label = format!("{mode:?}+{filter:?}");
+            eprintln!("{label}: opencl {got:?}\n{:width$}  cpu    {cpu:?}", "", width = label.len());
+            assert_eq!(got.rays, cpu.rays, "{label}: rays");
+            assert_eq!(cpu.rays, (sc.width * sc.height) as u64);
+            let graze = grazing_rays(&sc);
+            assert!(got.hits.abs_diff(cpu.hits) <= graze, "{label}: hits {} vs {} ({graze} grazing)", got.hits, cpu.hits);
+            let slack = (SAMPLE_SLACK * cpu.hits as f64) as u64 + 1;
+            assert!(
+                got.samples.abs_diff(cpu.samples) <= slack,
+                "{label}: samples {} vs {} (allowed {slack})",
+                got.samples,
+                cpu.samples
+            );
+            if mode == Mode::Mip {
+                // MIP never terminates early: every hit ray takes all its samples.
+                assert_eq!(got.terminated, 0, "{label}: terminated");
+            } else {
+                // A ray near the threshold may stop one sample earlier or later, never change
+                // whether it stops unless its last sample straddles the threshold.
+                assert!(got.terminated.abs_diff(cpu.terminated) <= slack, "{label}: terminated");
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------- layout
+
+#[test]
+fn opencl_layout_matches_rust() {
+    use std::mem::{offset_of, size_of};
+    let expected: [usize; 17] = [
+        size_of::<RaycastParams>(),
+        offset_of!(RaycastParams, focus),
+        offset_of!(RaycastParams, right),
+        offset_of!(RaycastParams, up),
+        offset_of!(RaycastParams, forward),
+        offset_of!(RaycastParams, box_min),
+        offset_of!(RaycastParams, box_max),
+        offset_of!(RaycastParams, background),
+        offset_of!(RaycastParams, norm),
+        offset_of!(RaycastParams, dims),
+        offset_of!(RaycastParams, image),
+        size_of::<WgCounters>(),
+        offset_of!(WgCounters, rays),
+        offset_of!(WgCounters, hits),
+        offset_of!(WgCounters, samples),
+        offset_of!(WgCounters, terminated),
+        // The kernel writes each pixel's counters as one uint4 that the host reads as WgCounters.
+        size_of::<WgCounters>(),
+    ];
+    let got = opencl().layout_probe().unwrap();
+    assert_eq!(got.len(), LAYOUT_PROBE.len());
+    let mismatches: Vec<String> = got
+        .iter()
+        .zip(expected)
+        .filter(|((_, cl), rust)| *cl != *rust)
+        .map(|((name, cl), rust)| format!("{name}: OpenCL {cl}, Rust {rust}"))
+        .collect();
+    assert!(mismatches.is_empty(), "layout differs: {}", mismatches.join("; "));
+}
+
+// ---------------------------------------------------------------- devices
+
+#[test]
+fn unknown_cl_device_lists_available_devices() {
+    let devices = list_devices().unwrap();
+    assert!(!devices.is_empty(), "an OpenCL platform with no device");
+    let err = match OpenClBackend::new(Some("no-such-device-xyz")) {
+        Ok(_) => panic!("a device matched \"no-such-device-xyz\""),
+        Err(e) => e,
+    };
+    assert!(matches!(err, Error::Device(_)), "{err:?}");
+    let msg = err.to_string();
+    assert!(msg.contains("no-such-device-xyz") && msg.contains("available devices"), "{msg}");
+    for d in &devices {
+        assert!(msg.contains(d.as_str()), "message lacks device {d:?}: {msg}");
+    }
+    // Indices out of range are "no match" too, not a panic.
+    assert!(OpenClBackend::new(Some("99:99")).is_err());
+}
+
+#[test]
+fn cl_device_selects_by_index_and_by_name() {
+    let devices = list_devices().unwrap();
+    let first = &devices[0];
+    let by_index = OpenClBackend::new(Some("0:0")).unwrap();
+    // The listing line is "P:D name [kind] (platform)": the device name is its second field.
+    let name = first.split_once(' ').unwrap().1.split(" [").next().unwrap();
+    assert!(by_index.device_name().starts_with(name), "{} vs {first}", by_index.device_name());
+    let by_name = OpenClBackend::new(Some(&name[..name.len().min(6)].to_uppercase())).unwrap();
+    assert!(by_name.device_name().to_lowercase().contains(&name[..name.len().min(6)].to_lowercase()));
+}
+
+/// Runs this test binary again with no OpenCL vendors visible to the ICD loader (a second
+/// process, since the loader reads its vendor list once per process).
+#[test]
+fn no_opencl_platform_error_names_the_packages() {
+    let empty = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "no_platform_child", "--ignored", "--nocapture"])
+        .env("OCL_ICD_VENDORS", empty.path())
+        .env("OCL_ICD_FILENAMES", "")
+        .env("VOLCAST_NO_PLATFORM_CHILD", "1")
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success() && text.contains("1 passed"), "child failed:\n{text}");
+}
+
+#[test]
+#[ignore = "run by no_opencl_platform_error_names_the_packages in a process without vendors"]
+fn no_platform_child() {
+    assert_eq!(std::env::var("VOLCAST_NO_PLATFORM_CHILD").as_deref(), Ok("1"), "run through its parent test");
+    let err = match OpenClBackend::new(None) {
+        Ok(b) => panic!("found a device with no vendors: {}", b.device_name()),
+        Err(e) => e,
+    };
+    let msg = err.to_string();
+    assert!(matches!(err, Error::Device(_)), "{err:?}");
+    assert!(msg.contains("no OpenCL platform") && msg.contains("pocl-opencl-icd") && msg.contains("ocl-icd-libopencl1"), "{msg}");
+    assert!(list_devices().is_err());
+}
+
+// ---------------------------------------------------------------- wgpu, where it runs
+
+/// OpenCL and wgpu run the same phases in f32: they agree with each other at least as well as
+/// each agrees with the CPU. Skipped (passes) where no wgpu adapter exists.
+#[test]
+fn opencl_matches_wgpu_where_wgpu_runs() {
+    let mut gpu = match volcast::backend::wgpu::WgpuBackend::new() {
+        Ok(g) => g,
+        Err(e) => {
+            eprintln!("skipped: no wgpu adapter ({e})");
+            return;
+        }
+    };
+    let mut cl = opencl();
+    let mut cpu = CpuBackend::new();
+    for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
+        for filter in [Filter::Exact, Filter::Hardware] {
+            let sc = sphere(mode, filter);
+            let (a, b, r) = (render(&mut cl, &sc), render(&mut gpu, &sc), render(&mut cpu, &sc));
+            let label = format!("wgpu_{mode:?}_{filter:?}").to_lowercase();
+            let s = |x: &Frame, y: &Frame| compare(x, y, TOL, ("", "")).stats;
+            let (cw, cc, wc) = (s(&a, &b), s(&a, &r), s(&b, &r));
+            eprintln!(
+                "{label} on {}: opencl-wgpu mean {:.2e} max {:.2e} | opencl-cpu mean {:.2e} max {:.2e} | wgpu-cpu mean {:.2e} max {:.2e}",
+                gpu.device_name(),
+                cw.mean,
+                cw.max,
+                cc.mean,
+                cc.max,
+                wc.mean,
+                wc.max
+            );
+            compare(&a, &b, TOL, ("opencl", "wgpu")).check(&label).unwrap_or_else(|e| panic!("{e}"));
+        }
+    }
+}
+
+// ---------------------------------------------------------------- timing (not a check)
+
+/// Kernel time of both filter paths on a 128^3 phantom at 256x256, for the note at the top of
+/// opencl/raycast.cl. `cargo test --test opencl_backend -- --ignored --nocapture filter_paths`.
+#[test]
+#[ignore = "a measurement, not a check"]
+fn filter_paths_timing() {
+    let mut cl = opencl();
+    let mut sc = Scene::new(procedural::phantom("shepp-logan", [128; 3]).unwrap());
+    sc.width = 256;
+    sc.height = 256;
+    sc.transfer = tf();
+    for filter in [Filter::Exact, Filter::Hardware, Filter::Exact, Filter::Hardware] {
+        sc.filter = filter;
+        render(&mut cl, &sc); // program build and upload
+        let mut t: Vec<f64> = (0..5).map(|_| render(&mut cl, &sc).gpu_time_ms.unwrap_or(f64::NAN)).collect();
+        t.sort_by(f64::total_cmp);
+        eprintln!("{filter:?} on {}: kernel ms median {:.1} (min {:.1}, max {:.1})", cl.device_name(), t[2], t[0], t[4]);
+    }
+}

@@ -1,0 +1,109 @@
+//! Shader permutations and shared layouts: every stage under every feature key parses,
+//! validates, specialises and compiles to SPIR-V with naga; the `#[repr(C)]` twins in
+//! layout.rs match the WGSL structs member by member; the device builds one pipeline per key.
+
+mod common;
+use std::mem::{offset_of, size_of};
+use volcast::backend::wgpu::shaders::Stage;
+use volcast::backend::wgpu::WgpuBackend;
+use volcast::backend::Backend;
+use volcast::layout::{FeatureKey, RaycastParams, WgCounters};
+
+fn parse(stage: Stage) -> (naga::Module, naga::valid::ModuleInfo) {
+    let module = naga::front::wgsl::parse_str(&stage.source())
+        .unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&stage.source())));
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&stage.source())));
+    (module, info)
+}
+
+#[test]
+fn every_stage_permutation_validates_with_naga() {
+    for stage in Stage::ALL {
+        let (module, info) = parse(stage);
+        for key in FeatureKey::all() {
+            let mut constants = naga::back::PipelineConstants::default();
+            for (name, value) in key.constants() {
+                constants.insert(name.to_string(), value);
+            }
+            let (m, i) = naga::back::pipeline_constants::process_overrides(
+                &module,
+                &info,
+                Some((naga::ShaderStage::Compute, stage.entry_point())),
+                &constants,
+            )
+            .unwrap_or_else(|e| panic!("{} {}: overrides: {e}", stage.file(), key.label()));
+            let words = naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None)
+                .unwrap_or_else(|e| panic!("{} {}: SPIR-V: {e}", stage.file(), key.label()));
+            assert!(words.len() > 100);
+        }
+    }
+}
+
+/// Member names and byte offsets of WGSL struct `name`, with its size.
+fn wgsl_struct(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
+    for (_, ty) in module.types.iter() {
+        if ty.name.as_deref() == Some(name) {
+            if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                return (members.iter().map(|m| (m.name.clone().unwrap_or_default(), m.offset)).collect(), *span);
+            }
+        }
+    }
+    panic!("struct {name} not found in WGSL");
+}
+
+#[test]
+fn raycast_params_layout_matches_wgsl() {
+    let (module, _) = parse(Stage::Raycast);
+    let (members, span) = wgsl_struct(&module, "Params");
+    let rust = [
+        ("focus", offset_of!(RaycastParams, focus)),
+        ("right", offset_of!(RaycastParams, right)),
+        ("up", offset_of!(RaycastParams, up)),
+        ("forward", offset_of!(RaycastParams, forward)),
+        ("box_min", offset_of!(RaycastParams, box_min)),
+        ("box_max", offset_of!(RaycastParams, box_max)),
+        ("background", offset_of!(RaycastParams, background)),
+        ("norm", offset_of!(RaycastParams, norm)),
+        ("dims", offset_of!(RaycastParams, dims)),
+        ("image", offset_of!(RaycastParams, image)),
+    ];
+    let rust: Vec<(String, u32)> = rust.iter().map(|(n, o)| (n.to_string(), *o as u32)).collect();
+    assert_eq!(members, rust);
+    assert_eq!(span as usize, size_of::<RaycastParams>());
+}
+
+#[test]
+fn wg_counters_layout_matches_wgsl() {
+    let (module, _) = parse(Stage::Raycast);
+    let (members, span) = wgsl_struct(&module, "WgCounters");
+    let rust: Vec<(String, u32)> = [
+        ("rays", offset_of!(WgCounters, rays)),
+        ("hits", offset_of!(WgCounters, hits)),
+        ("samples", offset_of!(WgCounters, samples)),
+        ("terminated", offset_of!(WgCounters, terminated)),
+    ]
+    .iter()
+    .map(|(n, o)| (n.to_string(), *o as u32))
+    .collect();
+    assert_eq!(members, rust);
+    assert_eq!(span as usize, size_of::<WgCounters>());
+}
+
+#[test]
+fn each_feature_key_compiles_one_cached_pipeline() {
+    let mut b = WgpuBackend::new().expect("wgpu adapter");
+    let mut sc = common::scene(common::hashed_u8([4, 4, 4]), common::look_from([1.0, 1.0, 1.5], 40.0), 8);
+    let keys = FeatureKey::all();
+    for round in 0..2 {
+        for key in &keys {
+            sc.mode = key.mode;
+            sc.filter = key.filter;
+            b.render(&sc).unwrap();
+            assert_eq!(b.last_key, Some(*key));
+        }
+        // The second round reuses every pipeline of the first.
+        assert_eq!(b.pipeline_count(), keys.len(), "round {round}");
+    }
+}
