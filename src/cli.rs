@@ -60,6 +60,28 @@ pub enum Command {
         #[arg(long, value_parser = parse_size, default_value = "512x512")]
         size: (u32, u32),
     },
+    /// Render a scene with several backends and compare every pair: image statistics and counters.
+    ///
+    /// Prints, for each pair, mean / max / 99th percentile of the per-pixel difference (largest
+    /// |a - b| over r, g, b, linear 0..1 units), the pixels over the p99 tolerance, and every
+    /// counter side by side. Exits with status 2 when a pair is over its tolerance.
+    Crosscheck {
+        /// Scene files (each is checked in turn).
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        /// Backends to compare, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "cpu,wgpu,opencl")]
+        backends: Vec<BackendKind>,
+        /// Override the scenes' image size, e.g. 256x256.
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Write each image and a difference heat map per pair as PNG into this directory.
+        #[arg(long)]
+        save: Option<PathBuf>,
+        /// OpenCL device: `PLATFORM:DEVICE` indices or part of the device name.
+        #[arg(long)]
+        cl_device: Option<String>,
+    },
     /// Describe a volume: dims, type, spacing, value range and a histogram.
     Info {
         /// A NRRD file (.nrrd / .nhdr), or a scene file (.toml) whose volume to describe.
@@ -125,6 +147,28 @@ pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
             frame.save_png(&output)?;
             eprintln!("{}: demo rendered with {} on {}", output.display(), b.name(), b.device_name());
         }
+        Command::Crosscheck { scenes, backends, size, save, cl_device } => {
+            let opts = BackendOptions { cl_device };
+            let mut made = Vec::new();
+            for k in &backends {
+                if !made.iter().any(|(kk, _): &(BackendKind, _)| kk == k) {
+                    made.push((*k, backend::create(*k, &opts)?));
+                }
+            }
+            let mut ok = true;
+            for path in &scenes {
+                let mut sc = Scene::from_file(path)?;
+                if let Some((w, h)) = size {
+                    sc.width = w;
+                    sc.height = h;
+                }
+                ok &= crosscheck(path, &sc, &mut made, save.as_deref())?;
+            }
+            if !ok {
+                eprintln!("volcast: crosscheck: some pairs are over tolerance");
+                return Ok(std::process::ExitCode::from(2));
+            }
+        }
         Command::Info { volume, bins } => {
             let (vol, window) = if volume.extension().is_some_and(|e| e == "toml") {
                 let sc = Scene::from_file(&volume)?;
@@ -166,6 +210,102 @@ pub fn demo_scene(size: (u32, u32)) -> crate::Result<Scene> {
     sc.mode = Mode::Composite;
     sc.validate()?;
     Ok(sc)
+}
+
+/// Renders `sc` on every backend and prints the comparison tables; false when a pair fails.
+fn crosscheck(
+    path: &Path,
+    sc: &Scene,
+    backends: &mut [(BackendKind, Box<dyn backend::Backend>)],
+    save: Option<&Path>,
+) -> Result<bool> {
+    use crate::compare::{diff, heat_map, counters_within_bound, CROSSCHECK_EXACT_TOL, CROSSCHECK_HARDWARE_TOL};
+    use crate::scene::Filter;
+    println!(
+        "crosscheck {} ({}x{}, {}, step {}, filter {:?}, volume {})",
+        path.display(),
+        sc.width,
+        sc.height,
+        sc.mode.name(),
+        sc.step,
+        sc.filter,
+        sc.volume.name
+    );
+    let mut frames: Vec<(BackendKind, Frame)> = Vec::new();
+    println!("  {:<8} {:>10} {:>10}  device", "backend", "gpu ms", "wall ms");
+    for (kind, b) in backends.iter_mut() {
+        let f = b.render(sc).with_context(|| format!("{} on {}", kind.name(), path.display()))?;
+        let gpu = f.gpu_time_ms.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into());
+        println!("  {:<8} {:>10} {:>10.1}  {}", kind.name(), gpu, f.wall_time_ms, b.device_name());
+        frames.push((*kind, f));
+    }
+    if let Some(dir) = save {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
+    let mut all_ok = true;
+    println!(
+        "  {:<14} {:>10} {:>10} {:>10} {:>8}  {:<22} {}",
+        "pair", "mean", "max", "p99", "over", "tol mean/max/p99", "result"
+    );
+    for i in 0..frames.len() {
+        for j in (i + 1)..frames.len() {
+            let (ka, fa) = &frames[i];
+            let (kb, fb) = &frames[j];
+            // The CPU reference always reconstructs exactly; a GPU image follows the scene.
+            let hardware = |k: &BackendKind| *k != BackendKind::Cpu && sc.filter == Filter::Hardware;
+            let tol = if hardware(ka) || hardware(kb) { CROSSCHECK_HARDWARE_TOL } else { CROSSCHECK_EXACT_TOL };
+            let d = diff(fb, fa, &tol);
+            let counters = counters_within_bound(&fa.counters, &fb.counters);
+            let pass = d.within(&tol) && counters.is_ok();
+            all_ok &= pass;
+            println!(
+                "  {:<14} {:>10.3e} {:>10.3e} {:>10.3e} {:>8}  {:<22} {}",
+                format!("{}-{}", kb.name(), ka.name()),
+                d.mean,
+                d.max,
+                d.p99,
+                d.over,
+                format!("{:.0e}/{:.0e}/{:.0e}", tol.mean, tol.max, tol.p99),
+                match (&counters, d.within(&tol)) {
+                    (Ok(()), true) => "ok".to_string(),
+                    (Ok(()), false) => "IMAGE OVER TOLERANCE".to_string(),
+                    (Err(m), _) => format!("COUNTERS: {m}"),
+                }
+            );
+            if let Some(dir) = save {
+                let p = dir.join(format!("{stem}.{}-{}.diff.png", kb.name(), ka.name()));
+                backend::save_png_atomic(&heat_map(fb, fa, tol.max), &p)?;
+            }
+        }
+    }
+    let names: Vec<&str> = frames.iter().map(|(k, _)| k.name()).collect();
+    print!("  {:<12}", "counter");
+    for n in &names {
+        print!(" {:>12}", n);
+    }
+    for i in 1..names.len() {
+        print!(" {:>12}", format!("{}-{}", names[i], names[0]));
+    }
+    println!();
+    for (fi, (cname, _)) in frames[0].1.counters.fields().iter().enumerate() {
+        print!("  {:<12}", cname);
+        let vals: Vec<u64> = frames.iter().map(|(_, f)| f.counters.fields()[fi].1).collect();
+        for v in &vals {
+            print!(" {:>12}", v);
+        }
+        for v in &vals[1..] {
+            print!(" {:>+12}", *v as i64 - vals[0] as i64);
+        }
+        println!();
+    }
+    if let Some(dir) = save {
+        for (k, f) in &frames {
+            f.save_png(&dir.join(format!("{stem}.{}.png", k.name())))?;
+        }
+        println!("  images written to {}", dir.display());
+    }
+    Ok(all_ok)
 }
 
 fn write_stats(path: &Path, sc: &Scene, b: &dyn backend::Backend, f: &Frame) -> Result<()> {

@@ -18,6 +18,37 @@ pub struct Tolerance {
     pub p99: f64,
 }
 
+/// `volcast crosscheck`'s bound for two backends that both use the exact filter (or one is
+/// the CPU reference and the other exact): f32 ray setup and the 4096-entry TF table only.
+pub const CROSSCHECK_EXACT_TOL: Tolerance = Tolerance { mean: 1e-5, max: 1e-3, p99: 1e-4 };
+/// `volcast crosscheck`'s bound when a hardware-filtered image takes part: texture units
+/// interpolate with fixed-point weights (8 fractional bits), up to ~1/256 voxel per sample.
+pub const CROSSCHECK_HARDWARE_TOL: Tolerance = Tolerance { mean: 2e-3, max: 5e-2, p99: 1e-2 };
+
+/// How far two backends' counters may differ and why (`volcast crosscheck`).
+/// Rays are exact. A ray that grazes the box within f32 rounding may hit in one backend and
+/// miss in the other, and `ceil(L / dt)` or the termination test can flip for a ray whose value
+/// sits within rounding of the boundary: each such flip moves hits or terminated by one and
+/// samples by at most the samples of one ray. The bound allows 0.1 % of rays to flip.
+pub fn counters_within_bound(a: &crate::Counters, b: &crate::Counters) -> Result<(), String> {
+    if a.rays != b.rays {
+        return Err(format!("rays differ: {} vs {}", a.rays, b.rays));
+    }
+    let flips = a.rays / 1000 + 2;
+    let per_ray = (a.samples.max(b.samples) / a.hits.max(1)).max(1) * 4;
+    let checks = [
+        ("hits", a.hits, b.hits, flips),
+        ("terminated", a.terminated, b.terminated, flips),
+        ("samples", a.samples, b.samples, flips * per_ray),
+    ];
+    for (name, x, y, bound) in checks {
+        if x.abs_diff(y) > bound {
+            return Err(format!("{name} differ by {} (bound {bound}): {x} vs {y}", x.abs_diff(y)));
+        }
+    }
+    Ok(())
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct DiffStats {
     pub mean: f64,
@@ -141,5 +172,43 @@ impl Comparison<'_> {
     pub fn check(&self, name: &str) -> Result<(), String> {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target").join("volcast-failures");
         self.check_in(&dir, name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::{Counters, Frame};
+
+    fn frame(v: f32) -> Frame {
+        Frame { width: 10, height: 10, rgb: vec![[v; 3]; 100], counters: Counters::default(), gpu_time_ms: None, wall_time_ms: 0.0 }
+    }
+
+    #[test]
+    fn one_bad_pixel_moves_max_not_p99() {
+        let a = frame(0.5);
+        let mut b = frame(0.5);
+        b.rgb[7] = [0.5, 0.9, 0.5];
+        let tol = Tolerance { mean: 1e-2, max: 0.1, p99: 1e-3 };
+        let d = diff(&a, &b, &tol);
+        assert!((d.max - 0.4).abs() < 1e-6 && d.p99 == 0.0 && d.over == 1);
+        assert!((d.mean - 0.004).abs() < 1e-6);
+        assert!(!d.within(&tol), "max 0.4 is over 0.1");
+        b.rgb[8] = [f32::NAN; 3];
+        assert_eq!(diff(&a, &b, &tol).non_finite, 1);
+    }
+
+    #[test]
+    fn counters_bound_allows_few_flips_only() {
+        let a = Counters { rays: 10_000, hits: 8_000, samples: 800_000, terminated: 1_000 };
+        let mut b = a;
+        b.hits += 3;
+        b.samples += 300;
+        assert!(counters_within_bound(&a, &b).is_ok());
+        b.hits += 100;
+        assert!(counters_within_bound(&a, &b).unwrap_err().contains("hits"));
+        let mut c = a;
+        c.rays += 1;
+        assert!(counters_within_bound(&a, &c).is_err());
     }
 }

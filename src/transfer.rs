@@ -53,11 +53,12 @@ impl TransferFunction {
         let p = &self.points;
         let first = p[0];
         let last = p[p.len() - 1];
-        if s <= first[0] {
-            return [first[1], first[2], first[3], first[4]];
-        }
+        // Right-continuous at a step (two points with the same s): the later point wins.
         if s >= last[0] {
             return [last[1], last[2], last[3], last[4]];
+        }
+        if s < first[0] {
+            return [first[1], first[2], first[3], first[4]];
         }
         // First point strictly above s; the one before is at or below it.
         let hi = p.partition_point(|q| q[0] <= s);

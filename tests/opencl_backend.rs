@@ -373,20 +373,41 @@ fn opencl_matches_wgpu_where_wgpu_runs() {
 // ---------------------------------------------------------------- timing (not a check)
 
 /// Kernel time of both filter paths on a 128^3 phantom at 256x256, for the note at the top of
-/// opencl/raycast.cl. `cargo test --test opencl_backend -- --ignored --nocapture filter_paths`.
+/// opencl/raycast.cl; rounds alternate the filters so that load from other processes hits both.
+/// `cargo test --test opencl_backend -- --ignored --nocapture filter_paths`.
 #[test]
 #[ignore = "a measurement, not a check"]
 fn filter_paths_timing() {
+    const ROUNDS: usize = 4;
+    const FRAMES: usize = 3;
     let mut cl = opencl();
     let mut sc = Scene::new(procedural::phantom("shepp-logan", [128; 3]).unwrap());
     sc.width = 256;
     sc.height = 256;
     sc.transfer = tf();
-    for filter in [Filter::Exact, Filter::Hardware, Filter::Exact, Filter::Hardware] {
-        sc.filter = filter;
-        render(&mut cl, &sc); // program build and upload
-        let mut t: Vec<f64> = (0..5).map(|_| render(&mut cl, &sc).gpu_time_ms.unwrap_or(f64::NAN)).collect();
+    let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    for round in 0..ROUNDS {
+        for (i, filter) in [Filter::Exact, Filter::Hardware].into_iter().enumerate() {
+            sc.filter = filter;
+            if round == 0 {
+                render(&mut cl, &sc); // program build and upload
+            }
+            for _ in 0..FRAMES {
+                let f = render(&mut cl, &sc);
+                times[i].push(f.gpu_time_ms.unwrap_or(f64::NAN));
+            }
+        }
+    }
+    for (i, name) in ["exact (buffer)", "hardware (image)"].into_iter().enumerate() {
+        let t = &mut times[i];
         t.sort_by(f64::total_cmp);
-        eprintln!("{filter:?} on {}: kernel ms median {:.1} (min {:.1}, max {:.1})", cl.device_name(), t[2], t[0], t[4]);
+        eprintln!(
+            "{name} on {}: kernel ms median {:.1} (min {:.1}, max {:.1}, {} frames)",
+            cl.device_name(),
+            t[t.len() / 2],
+            t[0],
+            t[t.len() - 1],
+            t.len()
+        );
     }
 }

@@ -67,13 +67,31 @@ pub fn build_options(key: &FeatureKey) -> String {
     format!("-D MODE={} -D EXACT_FILTER={}", key.mode_id(), u32::from(key.filter == Filter::Exact))
 }
 
+/// An ocl error in one line: its API status where it has one (ocl's own text is a banner).
+fn describe(e: &ocl::OclCoreError) -> String {
+    match e.api_status() {
+        Some(status) => format!("{status:?}"),
+        None => e.to_string().trim().to_string(),
+    }
+}
+
 fn cl_err(what: &str) -> impl FnOnce(ocl::Error) -> Error + '_ {
-    move |e| Error::Device(format!("OpenCL {what}: {e}"))
+    move |e| {
+        let text = match &e {
+            ocl::Error::OclCore(core) => describe(core),
+            other => other.to_string().trim().to_string(),
+        };
+        Error::Device(format!("OpenCL {what}: {text}"))
+    }
 }
 
 fn cl_core_err(what: &str) -> impl FnOnce(ocl::OclCoreError) -> Error + '_ {
-    move |e| Error::Device(format!("OpenCL {what}: {e}"))
+    move |e| Error::Device(format!("OpenCL {what}: {}", describe(&e)))
 }
+
+/// Held while enumerating: PoCL 3.1 initialises its devices on the first clGetDeviceIDs and
+/// answers CL_DEVICE_NOT_FOUND to a second thread that asks meanwhile (seen with parallel tests).
+static ENUMERATE: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// One device of one platform, as `list_devices` shows it.
 struct DeviceEntry {
@@ -95,6 +113,7 @@ impl DeviceEntry {
 
 /// Every device of every platform, or the install hint when there is no platform.
 fn enumerate() -> Result<Vec<DeviceEntry>> {
+    let _serial = ENUMERATE.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     // Ask the ICD loader directly first: ocl-core retries a missing platform list for ten
     // seconds before it gives up, which is only a delay for a machine that has no OpenCL.
     let mut count: ocl::ffi::cl_uint = 0;
@@ -108,7 +127,12 @@ fn enumerate() -> Result<Vec<DeviceEntry>> {
     for (pi, id) in ids.into_iter().enumerate() {
         let platform = Platform::new(id);
         let platform_name = platform.name().unwrap_or_else(|e| format!("<platform name: {e}>"));
-        let devices = Device::list_all(platform).map_err(cl_err("device list"))?;
+        // Not Device::list_all: it turns an error into an empty list.
+        let devices: Vec<Device> = ocl::core::get_device_ids(platform, None, None)
+            .map_err(|e| Error::Device(format!("OpenCL device list of platform {pi} ({platform_name}): {}", describe(&e))))?
+            .into_iter()
+            .map(Device::from)
+            .collect();
         let platform_name = &platform_name;
         for (di, device) in devices.into_iter().enumerate() {
             let device_name = device.name().unwrap_or_else(|e| format!("<device name: {e}>"));
@@ -495,7 +519,7 @@ impl OpenClBackend {
         let out = Buffer::<u32>::builder()
             .context(&self.context)
             .len(LAYOUT_PROBE.len())
-            .fill_val(u32::MAX)
+            .copy_host_slice(&[u32::MAX; LAYOUT_PROBE.len()])
             .build()
             .map_err(cl_err("layout probe buffer"))?;
         let kernel = Kernel::builder()
@@ -530,7 +554,10 @@ fn build_program(context: &Context, device: &Device, options: &str, label: &str)
             Ok(other) => format!("{other:?}"),
             Err(e) => format!("<no build log: {e}>"),
         };
-        let why = built.err().map(|e| e.to_string()).unwrap_or_else(|| format!("build status {status:?}"));
+        let why = match (built, status) {
+            (Err(e), _) => describe(&e),
+            (Ok(()), s) => format!("build status {s:?}"),
+        };
         return Err(Error::Device(format!(
             "OpenCL program raycast.{label} ({options}) failed to build: {why}\nbuild log:\n{log}"
         )));

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Device side of a GPU run (the device tool runs it from the repo root with .gl and .device
+# carried): installs the Vulkan loader, points it at NVIDIA's ICD, records the driver, runs
+# the criterion bench and the CLI on the staged data, and leaves logs in $OUT.
+set -uo pipefail
+for f in .gl/*.deb; do dpkg -x "$f" /; done
+ldconfig
+export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+export VOLCAST_DATA=$PWD/.device/data
+out=${OUT:-/tmp/out}
+mkdir -p "$out"
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$out/gpu.txt"
+date -u +%Y-%m-%dT%H:%MZ | tee -a "$out/gpu.txt"
+.device/bin/volcast render .device/scenes/engine.toml -o "$out/engine.png" --size 1024x1024 --stats "$out/engine.json"
+cat "$out/engine.json"
+.device/bin/render-bench --bench 2>&1 | tee "$out/bench.txt"
