@@ -5,19 +5,23 @@
 //! Counters: each work-item writes its own uint4 (rays, hits, samples, terminated), the host
 //! sums them in u64. No global atomics (one contended address per counter), no work-group
 //! barrier (on PoCL a barrier splits the kernel into work-item loops), and no u32 overflow: one
-//! ray takes at most ceil(sqrt(3) * 2048 / MIN_STEP) ~ 3.5e6 samples.
+//! ray takes ceil(diagonal / step) samples, 3.5e6 for a 2048^3 volume at MIN_STEP, far below 2^32.
 //!
-//! Filter paths, measured on PoCL 3.1 (pthread, 2 cores of a Xeon, AVX-512), 256x256 image of
-//! the 128^3 f32 shepp-logan phantom, composite, step 0.5, debug host build (kernel code is
-//! compiled by PoCL at -O3 either way), median of 5 frames of kernel time:
-//!   EXACT_FILTER=1 (f32 buffer, eight loads blended in the kernel): ~MEASURED_EXACT ms
-//!   EXACT_FILTER=0 (image3d_t, read_imagef with CLK_FILTER_LINEAR):    ~MEASURED_HW ms
-//! PoCL has no texture unit: read_imagef is a software routine that decodes the channel format
-//! and the sampler's addressing and filter mode at run time on every call, and it is an opaque
-//! call that stops PoCL's work-group vectoriser; the buffer path is eight plain loads and seven
-//! mixes that inline and vectorise. `Filter::Hardware` (the default) maps to EXACT_FILTER=0
-//! (the image) on every device, as the wgpu path does, since on a GPU the texture unit is the
-//! fast one; on PoCL choose `filter = "exact"` for speed.
+//! Filter paths on PoCL 3.1 (pthread device, 2 shared cores of a Xeon with AVX-512), 256x256
+//! image of the 128^3 f32 shepp-logan phantom, composite, step 0.5, kernel time from event
+//! profiling, median of 12 frames alternating the two paths, two runs under load from other
+//! work (tests/opencl_backend.rs::filter_paths_timing):
+//!   EXACT_FILTER=1 (f32 buffer, eight loads blended here):          1.2 s, 1.5 s
+//!   EXACT_FILTER=0 (image3d_t, read_imagef with CLK_FILTER_LINEAR): 1.6 s, 2.1 s
+//! so the buffer path is 1.35-1.4x faster on PoCL. PoCL has no texture unit: its read_imagef is a
+//! software routine (lib/kernel/read_image.cl) that, per call, applies the sampler's addressing
+//! and filter modes at run time and, for each of the eight texels, reads the image descriptor,
+//! branches on channel order, element size and data type and builds a float4 (four channels for
+//! one CL_R value). The buffer path is eight plain float loads and seven scalar mixes.
+//! The two agree to f32 rounding on PoCL (its filter weights are full f32).
+//! `Filter::Hardware`, the default, maps to EXACT_FILTER=0 (the image) on every device, as on
+//! the wgpu path: on a GPU the texture unit is the fast one. On PoCL, `filter = "exact"` is both
+//! faster and the same image.
 
 __kernel void raycast(
     struct Params params,

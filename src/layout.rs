@@ -5,12 +5,15 @@
 //! sizes and offsets against the WGSL (through naga's layouter) and the OpenCL compiler.
 //! Every member is a 16-byte vector so that std430, std140 and OpenCL agree without padding.
 
-use crate::scene::{Filter, Mode, Scene};
+use crate::scene::{Filter, Mode, Scene, SkipMode};
 use bytemuck::{Pod, Zeroable};
 
 /// Workgroup shape of the single-pass ray caster; passed to `@workgroup_size` as override
 /// constants and used for the dispatch, so the two cannot drift apart.
 pub const WORKGROUP: [u32; 2] = [8, 8];
+
+/// Threads per workgroup of the 1-D multi-pass stages (`LINEAR_WG` in wgsl/multipass.wgsl).
+pub const LINEAR_WORKGROUP: u32 = 64;
 
 /// Uniform parameters of one frame.
 #[repr(C)]
@@ -49,17 +52,65 @@ pub struct WgCounters {
     pub terminated: u32,
 }
 
+/// Skip-structure parameters. Twin: `struct SkipParams` in wgsl/skip.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
+pub struct SkipParams {
+    /// xyz: cells per axis; w: block edge in cells.
+    pub cells: [u32; 4],
+    /// xyz: blocks per axis; w: samples per main pass (M).
+    pub blocks: [u32; 4],
+    /// x: passes; y: rays; z: 1 for naive dispatch (no compaction); w: unused.
+    pub misc: [u32; 4],
+}
+
+/// Per-ray multi-pass state. Twin: `struct RayState` in wgsl/multipass.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
+pub struct RayState {
+    pub rgb: [f32; 3],
+    pub trans: f32,
+    pub span: [f32; 2],
+    pub max_s: f32,
+    pub flags: u32,
+    pub next: u32,
+    pub count: u32,
+    pub resume: u32,
+    pub main_pass: u32,
+}
+
+/// The multi-pass frame's control block. Twin: `struct PassFrame` in wgsl/multipass.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
+pub struct PassFrame {
+    /// Incremented by `begin_pass`; starts at u32::MAX so the first pass is 0.
+    pub pass_index: u32,
+    pub list_len: u32,
+    pub main_len: u32,
+    pub terminated: u32,
+}
+
+/// Indirect dispatch arguments of the two work lists. Twin: `DispatchArgs` in
+/// wgsl/pass_control.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
+pub struct DispatchArgs {
+    pub list_args: [u32; 4],
+    pub main_args: [u32; 4],
+}
+
 /// What a pipeline is specialised on. Each field becomes a WGSL override constant (and an
 /// OpenCL `-D` option), so a frame compiles in only the effects its scene asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct FeatureKey {
     pub mode: Mode,
     pub filter: Filter,
+    pub skip: SkipMode,
 }
 
 impl FeatureKey {
     pub fn of(scene: &Scene) -> FeatureKey {
-        FeatureKey { mode: scene.mode, filter: scene.filter }
+        FeatureKey { mode: scene.mode, filter: scene.filter, skip: scene.skip }
     }
 
     /// Every key, for validating all shader permutations.
@@ -67,7 +118,9 @@ impl FeatureKey {
         let mut v = Vec::new();
         for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
             for filter in [Filter::Hardware, Filter::Exact] {
-                v.push(FeatureKey { mode, filter });
+                for skip in SkipMode::ALL {
+                    v.push(FeatureKey { mode, filter, skip });
+                }
             }
         }
         v
@@ -78,6 +131,7 @@ impl FeatureKey {
         vec![
             ("MODE", self.mode_id() as f64),
             ("EXACT_FILTER", if self.filter == Filter::Exact { 1.0 } else { 0.0 }),
+            ("SKIP_MODE", self.skip.id() as f64),
             ("WG_X", WORKGROUP[0] as f64),
             ("WG_Y", WORKGROUP[1] as f64),
         ]
@@ -93,7 +147,12 @@ impl FeatureKey {
 
     /// Short label for pipeline names and stats: `composite+hardware`.
     pub fn label(&self) -> String {
-        format!("{}+{}", self.mode.name(), if self.filter == Filter::Exact { "exact" } else { "hardware" })
+        format!(
+            "{}+{}+{}",
+            self.mode.name(),
+            if self.filter == Filter::Exact { "exact" } else { "hardware" },
+            self.skip.name()
+        )
     }
 }
 

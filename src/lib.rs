@@ -13,6 +13,7 @@ pub mod compare;
 pub mod error;
 pub mod layout;
 pub mod scene;
+pub mod skip;
 pub mod transfer;
 pub mod volume;
 

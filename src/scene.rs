@@ -43,6 +43,59 @@ pub enum Filter {
     Exact,
 }
 
+/// What the ray caster culls or skips (README "Skip modes"). Every mode gives the same image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SkipMode {
+    /// Nothing is culled: saturated rays are marched to the end of the box (not composited).
+    None,
+    /// Early ray termination: saturated rays stop (Kruger-Westermann).
+    #[default]
+    Ert,
+    /// ERT plus empty 8^3 blocks skipped.
+    Block,
+    /// ERT plus the omnidirectional near-neighbour distance map.
+    NnOmni,
+    /// ERT plus the thesis's eight directional (octant) distance maps.
+    NnOctant,
+    /// ERT plus a distance map for the current view's cone of directions, rebuilt per view.
+    NnView,
+}
+
+impl SkipMode {
+    pub const ALL: [SkipMode; 6] =
+        [SkipMode::None, SkipMode::Ert, SkipMode::Block, SkipMode::NnOmni, SkipMode::NnOctant, SkipMode::NnView];
+    pub fn name(self) -> &'static str {
+        match self {
+            SkipMode::None => "none",
+            SkipMode::Ert => "ert",
+            SkipMode::Block => "block",
+            SkipMode::NnOmni => "nn-omni",
+            SkipMode::NnOctant => "nn-octant",
+            SkipMode::NnView => "nn-view",
+        }
+    }
+    pub fn parse(s: &str) -> Option<SkipMode> {
+        SkipMode::ALL.into_iter().find(|m| m.name() == s)
+    }
+    /// Shader id (`SKIP_MODE` override, OpenCL `-D SKIP_MODE`).
+    pub fn id(self) -> u32 {
+        SkipMode::ALL.iter().position(|m| *m == self).unwrap_or(1) as u32
+    }
+}
+
+/// Single pass (one dispatch, in-loop skipping) or the thesis's multi-pass structure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Passes {
+    #[default]
+    Single,
+    Multi,
+}
+
+/// Default samples per main pass (the thesis's M).
+pub const DEFAULT_SAMPLES_PER_PASS: u32 = 8;
+
 /// The default sampling step, in voxels of the finest axis.
 pub const DEFAULT_STEP: f64 = 0.5;
 /// The default early-termination threshold on accumulated opacity `1 - T`.
@@ -65,6 +118,13 @@ pub struct Scene {
     pub step: f64,
     pub termination: f64,
     pub filter: Filter,
+    pub skip: SkipMode,
+    pub passes: Passes,
+    /// Samples each ray advances per main pass (multi-pass only).
+    pub samples_per_pass: u32,
+    /// Multi-pass: dispatch over compacted lists of active rays (true) or launch every ray and
+    /// let culled ones return at once (false, the naive variant).
+    pub compaction: bool,
 }
 
 impl Scene {
@@ -83,6 +143,10 @@ impl Scene {
             step: DEFAULT_STEP,
             termination: DEFAULT_TERMINATION,
             filter: Filter::Hardware,
+            skip: SkipMode::Ert,
+            passes: Passes::Single,
+            samples_per_pass: DEFAULT_SAMPLES_PER_PASS,
+            compaction: true,
         }
     }
 
@@ -101,6 +165,9 @@ impl Scene {
         }
         if !(self.termination > 0.0 && self.termination <= 1.0) {
             return Err(Error::Scene(format!("[render] termination {} must lie in (0, 1]", self.termination)));
+        }
+        if self.samples_per_pass == 0 || self.samples_per_pass > 4096 {
+            return Err(Error::Scene(format!("[render] samples_per_pass {} must lie in 1..=4096", self.samples_per_pass)));
         }
         if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return Err(Error::Scene(format!("[image] background {:?} must lie in [0, 1]", self.background)));
@@ -204,6 +271,10 @@ pub struct RenderSection {
     pub step: Option<f64>,
     pub termination: Option<f64>,
     pub filter: Option<Filter>,
+    pub skip: Option<SkipMode>,
+    pub passes: Option<Passes>,
+    pub samples_per_pass: Option<u32>,
+    pub compaction: Option<bool>,
 }
 
 impl SceneFile {
@@ -260,6 +331,10 @@ impl SceneFile {
             scene.step = r.step.unwrap_or(DEFAULT_STEP);
             scene.termination = r.termination.unwrap_or(DEFAULT_TERMINATION);
             scene.filter = r.filter.unwrap_or_default();
+            scene.skip = r.skip.unwrap_or_default();
+            scene.passes = r.passes.unwrap_or_default();
+            scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
+            scene.compaction = r.compaction.unwrap_or(true);
         }
         scene.validate()?;
         Ok(scene)

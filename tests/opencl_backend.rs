@@ -8,12 +8,12 @@
 use glam::DVec3;
 use std::sync::Arc;
 use volcast::backend::cpu::{setup_span, CpuBackend};
-use volcast::backend::opencl::{list_devices, OpenClBackend, LAYOUT_PROBE};
+use volcast::backend::opencl::{build_options, list_devices, program_source, OpenClBackend, LAYOUT_PROBE};
 use volcast::backend::{Backend, Frame};
 use volcast::camera::{Camera, Projection};
 use volcast::compare::{compare, Tolerance};
 use volcast::error::Error;
-use volcast::layout::{RaycastParams, WgCounters};
+use volcast::layout::{FeatureKey, RaycastParams, WgCounters};
 use volcast::scene::{Filter, Mode};
 use volcast::transfer::TransferFunction;
 use volcast::volume::{procedural, Volume, VoxelData};
@@ -21,21 +21,41 @@ use volcast::Scene;
 
 // ---------------------------------------------------------------- tolerances
 
-// OpenCL vs the CPU reference at the same step. Measured on PoCL 3.1: mean ~3e-6, max ~2e-4
-// (composite, both filters; see the report in the module's history). What is left is f32
-// rounding along the ray and the baked TF table (4096 entries: an error up to the TF's slope
-// over 1/4096). The bounds leave ~10x room so another device's f32 rounding passes, while a
-// half-voxel offset or a wrong normalisation (>= 1e-2 at the sphere's rim) still fails.
+// OpenCL vs the CPU reference at the same step, per filter, in linear 0..1 units of the
+// per-pixel difference (max over r, g, b). Sample positions and counts are the same on both
+// sides (a ray whose f32 count is one higher adds a segment of ~zero length), so what is left
+// is f32 rounding along the ray and the baked TF (4096 entries; at a TF kink between two
+// entries the table is off by up to ~1e-4 for samples within one entry of the kink).
+// Measured on PoCL 3.1, 64x64, all three modes, both filters: mean <= 3e-8, p99 <= 2e-7,
+// max <= 1e-5; llvmpipe's wgpu against the CPU is within the same bounds. A half-voxel offset
+// or a wrong normalisation moves the mean by > 1e-3, far outside every bound here.
 
-/// Mean |diff| in 0..1 units over pixels (max over r, g, b).
-const MEAN_TOL: f64 = 1e-4;
-/// Largest |diff| at any one pixel: a ray whose sample count differs by one (f32 vs f64 ceil of
-/// span / dt) changes its last segment's weight; near the box silhouette that stays < 1e-2.
-const MAX_TOL: f64 = 1e-2;
-/// 99th percentile of |diff|: all but a few silhouette pixels are at rounding level.
-const P99_TOL: f64 = 1e-3;
+/// Exact filter, mean |diff| over pixels: f32 rounding only (~30x the PoCL value).
+const EXACT_MEAN_TOL: f64 = 1e-6;
+/// Exact filter, 99th percentile of |diff|: the few pixels whose samples straddle a TF kink.
+const EXACT_P99_TOL: f64 = 1e-5;
+/// Exact filter, largest |diff| at any pixel: the TF bake error at a kink, ~1e-4, with room.
+const EXACT_MAX_TOL: f64 = 2e-4;
 
-const TOL: Tolerance = Tolerance { mean: MEAN_TOL, max: MAX_TOL, p99: P99_TOL };
+// The hardware filter is a texture unit's trilinear blend. PoCL computes it in f32 (so it
+// matches like the exact one), but GPU texture units blend with 8-bit fractional weights: an
+// error in s up to ~1/512 of a voxel-to-voxel step per axis (sphere phantom at 32^3: ~4e-4),
+// times the TF's slope (<= 1.8 here). Measured on an H100 (NVIDIA OpenCL 3.0, driver 580):
+// mean <= 6.4e-6, p99 <= 1.2e-4, max <= 4.9e-4 (mip); the bounds leave ~10x.
+
+/// Hardware filter, mean |diff| over pixels.
+const HW_MEAN_TOL: f64 = 1e-4;
+/// Hardware filter, 99th percentile of |diff|.
+const HW_P99_TOL: f64 = 1e-3;
+/// Hardware filter, largest |diff| at any pixel.
+const HW_MAX_TOL: f64 = 5e-3;
+
+fn tol(filter: Filter) -> Tolerance {
+    match filter {
+        Filter::Exact => Tolerance { mean: EXACT_MEAN_TOL, max: EXACT_MAX_TOL, p99: EXACT_P99_TOL },
+        Filter::Hardware => Tolerance { mean: HW_MEAN_TOL, max: HW_MAX_TOL, p99: HW_P99_TOL },
+    }
+}
 
 // ---------------------------------------------------------------- scenes
 
@@ -95,7 +115,7 @@ fn check_against_cpu(name: &str, sc: &Scene) {
         let ran = cl.last_key.expect("a frame ran");
         assert_eq!(ran.filter, filter, "{name}: {filter:?} filter fell back on {}", cl.device_name());
         let label = format!("{name}_{filter:?}").to_lowercase();
-        let c = compare(&f, &cpu, TOL, ("opencl", "cpu"));
+        let c = compare(&f, &cpu, tol(filter), ("opencl", "cpu"));
         eprintln!("{label}: mean {:.2e} max {:.2e} p99 {:.2e}", c.stats.mean, c.stats.max, c.stats.p99);
         c.check(&label).unwrap_or_else(|e| panic!("{e}"));
     }
@@ -163,9 +183,11 @@ fn opencl_follows_scene_changes_of_volume_and_tf() {
     for (i, sc) in [&a, &b, &c, &d, &a].into_iter().enumerate() {
         let f = render(&mut cl, sc);
         let r = render(&mut cpu, sc);
-        compare(&f, &r, TOL, ("opencl", "cpu")).check(&format!("scene_change_{i}")).unwrap_or_else(|e| panic!("{e}"));
+        compare(&f, &r, tol(sc.filter), ("opencl", "cpu"))
+            .check(&format!("scene_change_{i}"))
+            .unwrap_or_else(|e| panic!("{e}"));
     }
-    // Five frames, three feature keys (composite+exact, composite+hardware): programs are cached.
+    // Five frames, two feature keys (composite+exact, composite+hardware): programs are cached.
     assert_eq!(cl.program_count(), 2);
 }
 
@@ -206,7 +228,7 @@ fn opencl_counts_equal_cpu_within_bound() {
     for mode in [Mode::Mip, Mode::Composite] {
         for filter in [Filter::Exact, Filter::Hardware] {
             let mut sc = sphere(mode, filter);
-            // A camera that sees the box edge-on from close by: many rays cross a corner region.
+            // Closer than the image tests, so the box's silhouette (where rays graze) is long.
             sc.camera.eye = DVec3::new(1.2, 0.9, 1.5);
             let cpu = render(&mut CpuBackend::new(), &sc).counters;
             let got = render(&mut cl, &sc).counters;
@@ -227,8 +249,8 @@ fn opencl_counts_equal_cpu_within_bound() {
                 // MIP never terminates early: every hit ray takes all its samples.
                 assert_eq!(got.terminated, 0, "{label}: terminated");
             } else {
-                // A ray near the threshold may stop one sample earlier or later, never change
-                // whether it stops unless its last sample straddles the threshold.
+                // A ray whose 1 - T reaches the threshold within f32 rounding stops one sample
+                // apart (or, at its last sample, stops in one precision only): same slack.
                 assert!(got.terminated.abs_diff(cpu.terminated) <= slack, "{label}: terminated");
             }
         }
@@ -269,6 +291,51 @@ fn opencl_layout_matches_rust() {
         .map(|((name, cl), rust)| format!("{name}: OpenCL {cl}, Rust {rust}"))
         .collect();
     assert!(mismatches.is_empty(), "layout differs: {}", mismatches.join("; "));
+}
+
+// ---------------------------------------------------------------- programs
+
+#[test]
+fn opencl_build_failure_returns_the_build_log() {
+    let cl = opencl();
+    let err = cl
+        .build_source("__kernel void k(__global float* o) { o[0] = not_declared_anywhere; }", "", "broken")
+        .err()
+        .expect("a kernel with an undeclared name built");
+    let msg = err.to_string();
+    eprintln!("{msg}");
+    assert!(matches!(err, Error::Device(_)), "{err:?}");
+    assert!(msg.contains("broken") && msg.contains("build log") && msg.contains("not_declared_anywhere"), "{msg}");
+    // The real program without its -D options stops at common.h's #error, which says what to pass.
+    let err = cl.build_source(&program_source(), "", "raycast.no-options").err().expect("built without -D MODE");
+    let msg = err.to_string();
+    eprintln!("{msg}");
+    // (program_source's #line marks make clang-based compilers such as PoCL name the file,
+    // "opencl/common.h:15"; NVIDIA's ignores them and counts lines of the whole string.)
+    assert!(msg.contains("MODE must be given"), "{msg}");
+    // Every feature key builds.
+    for key in FeatureKey::all() {
+        cl.build_source(&program_source(), &build_options(&key), &key.label()).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+// ---------------------------------------------------------------- limits
+
+/// 65536 voxels along x: over every known device's 3-D image width (PoCL 2048, GPUs <= 16384),
+/// yet only 256 KiB, so the exact filter's buffer takes it.
+#[test]
+fn volume_over_image_limit_is_a_device_limit_error_naming_both() {
+    let vol = procedural::from_fn("long", [65536, 1, 1], |p| 0.5 + 0.5 * p[0]).unwrap();
+    let mut sc = scene_of(vol, Mode::Mip, Filter::Hardware);
+    sc.width = 8;
+    sc.height = 8;
+    let mut cl = opencl();
+    let err = cl.render(&sc).err().expect("a 65536-wide 3-D image was accepted");
+    let msg = err.to_string();
+    assert!(matches!(err, Error::DeviceLimit(_)), "{err:?}");
+    assert!(msg.contains("65536x1x1") && msg.contains("CL_DEVICE_IMAGE3D_MAX_WIDTH"), "{msg}");
+    sc.filter = Filter::Exact;
+    cl.render(&sc).unwrap_or_else(|e| panic!("exact filter, buffer of 256 KiB: {e}"));
 }
 
 // ---------------------------------------------------------------- devices
@@ -353,7 +420,7 @@ fn opencl_matches_wgpu_where_wgpu_runs() {
             let sc = sphere(mode, filter);
             let (a, b, r) = (render(&mut cl, &sc), render(&mut gpu, &sc), render(&mut cpu, &sc));
             let label = format!("wgpu_{mode:?}_{filter:?}").to_lowercase();
-            let s = |x: &Frame, y: &Frame| compare(x, y, TOL, ("", "")).stats;
+            let s = |x: &Frame, y: &Frame| compare(x, y, tol(filter), ("", "")).stats;
             let (cw, cc, wc) = (s(&a, &b), s(&a, &r), s(&b, &r));
             eprintln!(
                 "{label} on {}: opencl-wgpu mean {:.2e} max {:.2e} | opencl-cpu mean {:.2e} max {:.2e} | wgpu-cpu mean {:.2e} max {:.2e}",
@@ -365,7 +432,7 @@ fn opencl_matches_wgpu_where_wgpu_runs() {
                 wc.mean,
                 wc.max
             );
-            compare(&a, &b, TOL, ("opencl", "wgpu")).check(&label).unwrap_or_else(|e| panic!("{e}"));
+            compare(&a, &b, tol(filter), ("opencl", "wgpu")).check(&label).unwrap_or_else(|e| panic!("{e}"));
         }
     }
 }
@@ -374,16 +441,20 @@ fn opencl_matches_wgpu_where_wgpu_runs() {
 
 /// Kernel time of both filter paths on a 128^3 phantom at 256x256, for the note at the top of
 /// opencl/raycast.cl; rounds alternate the filters so that load from other processes hits both.
+/// `VOLCAST_TIMING=<pixels>,<voxels>` changes the sizes (e.g. `1024,256` for a GPU).
 /// `cargo test --test opencl_backend -- --ignored --nocapture filter_paths`.
 #[test]
 #[ignore = "a measurement, not a check"]
 fn filter_paths_timing() {
     const ROUNDS: usize = 4;
     const FRAMES: usize = 3;
+    let sizes = std::env::var("VOLCAST_TIMING").unwrap_or_else(|_| "256,128".into());
+    let (px, vx) = sizes.split_once(',').expect("VOLCAST_TIMING=<pixels>,<voxels>");
+    let (px, vx): (u32, u32) = (px.trim().parse().unwrap(), vx.trim().parse().unwrap());
     let mut cl = opencl();
-    let mut sc = Scene::new(procedural::phantom("shepp-logan", [128; 3]).unwrap());
-    sc.width = 256;
-    sc.height = 256;
+    let mut sc = Scene::new(procedural::phantom("shepp-logan", [vx; 3]).unwrap());
+    sc.width = px;
+    sc.height = px;
     sc.transfer = tf();
     let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for round in 0..ROUNDS {
@@ -402,7 +473,7 @@ fn filter_paths_timing() {
         let t = &mut times[i];
         t.sort_by(f64::total_cmp);
         eprintln!(
-            "{name} on {}: kernel ms median {:.1} (min {:.1}, max {:.1}, {} frames)",
+            "{name}, {px}x{px} of {vx}^3 on {}: kernel ms median {:.3} (min {:.3}, max {:.3}, {} frames)",
             cl.device_name(),
             t[t.len() / 2],
             t[0],

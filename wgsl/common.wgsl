@@ -166,18 +166,19 @@ fn slab_alpha(a: f32, seg: f32) -> f32 {
     return 1.0 - exp2(log2(1.0 - a) * (seg / params.box_max.w));
 }
 
-// Folds one sample (scalar s over a segment of length seg) into the accumulator.
-fn composite_sample(acc: ptr<function, Accum>, s: f32, seg: f32) {
+// Folds one sample (scalar s over a segment of length seg) into the accumulator; returns
+// whether the sample was invisible (opacity 0), which tells the skipping code to probe.
+fn composite_sample(acc: ptr<function, Accum>, s: f32, seg: f32) -> bool {
     if (MODE == 1u) {
         (*acc).max_s = max((*acc).max_s, s);
-        return;
+        return false;
     }
     let c = transfer(s);
     if (MODE == 2u) {
         let tau = -log(1.0 - min(c.a, XRAY_ALPHA_MAX)) * (seg / params.box_max.w);
         (*acc).trans += tau;
         (*acc).rgb += tau * c.rgb;
-        return;
+        return c.a == 0.0;
     }
     let alpha = slab_alpha(c.a, seg);
     (*acc).rgb += (*acc).trans * alpha * c.rgb;
@@ -185,6 +186,7 @@ fn composite_sample(acc: ptr<function, Accum>, s: f32, seg: f32) {
     if (1.0 - (*acc).trans >= params.background.w) {
         (*acc).done = true;
     }
+    return c.a == 0.0;
 }
 
 // ---- finish --------------------------------------------------------------------------------

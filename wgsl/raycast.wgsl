@@ -1,7 +1,8 @@
 //! raycast.wgsl: the single-pass compute ray caster: one invocation per pixel runs the whole
 //! skeleton (setup, march, composite, finish) and stops at early termination.
 //!
-//! Needs common.wgsl in front. Counters are reduced per workgroup (no global atomics), the
+//! Needs common.wgsl and skip.wgsl in front. With a skip structure (block, nn-*) it skips
+//! empty space inside the loop, the way modern single-pass ray casters do. Counters are reduced per workgroup (no global atomics), the
 //! host sums them in u64. Workgroup shape comes from layout::WORKGROUP via WG_X / WG_Y.
 
 override WG_X: u32 = 8u;
@@ -30,16 +31,34 @@ fn raycast(
         let n = march_count(span);
         var acc = composite_init();
         var taken = 0u;
-        let dt = params.box_min.w;
-        for (var i = 0u; i < n; i++) {
-            let ta = span.x + f32(i) * dt;
-            let tb = min(ta + dt, span.y);
-            let s = march_sample(ray.origin + (0.5 * (ta + tb)) * ray.dir);
-            composite_sample(&acc, s, tb - ta);
-            taken += 1u;
-            if (acc.done) {
+        var i = 0u;
+        // Probe the skip structure only after an invisible sample: inside visible matter the
+        // next cell is almost always visible too, and a probe costs a texture load.
+        var probe = true;
+        loop {
+            if (i >= n) {
                 break;
             }
+            if (SKIP_MODE >= 2u && probe) {
+                let j = skip_to(ray, span, i, n);
+                if (j > i) {
+                    i = j;
+                    probe = false;
+                    continue;
+                }
+            }
+            let ta = span.x + f32(i) * params.box_min.w;
+            let tb = min(ta + params.box_min.w, span.y);
+            let s = march_sample(ray.origin + (0.5 * (ta + tb)) * ray.dir);
+            taken += 1u;
+            // Mode none keeps marching a saturated ray (the cost ERT saves) but composites no more.
+            if (!acc.done) {
+                probe = composite_sample(&acc, s, tb - ta);
+            }
+            if (acc.done && SKIP_MODE != 0u) {
+                break;
+            }
+            i += 1u;
         }
         out_rgba[gid.y * w + gid.x] = vec4<f32>(finish(acc), 1.0);
         atomicAdd(&wg_rays, 1u);

@@ -4,11 +4,12 @@
 # the device tool carries. The volumes are staged, never committed.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+target=${CARGO_TARGET_DIR:-target}
 cargo build --release --bin volcast
 cargo bench --bench render --no-run 2>&1 | tee /tmp/volcast-bench-build.log
-bench=$(grep -o 'target/release/deps/render-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
+bench=$(grep -o '[^ (]*/release/deps/render-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
 rm -rf .device && mkdir -p .device/bin .device/data/volumes .device/scenes
-cp target/release/volcast .device/bin/
+cp "$target/release/volcast" .device/bin/
 cp "$bench" .device/bin/render-bench
 for v in engine_256x256x128_uint8 vispy_mri_head_256x256x256_uint8 neghip_66x66x66_uint8; do
     cp "../shared/data/volumes/$v.nhdr" "../shared/data/volumes/$v.raw.gz" .device/data/volumes/

@@ -68,6 +68,8 @@ impl Backend for CpuBackend {
             height: h,
             rgb,
             counters,
+            passes: Vec::new(),
+            skip_build_ms: None,
             gpu_time_ms: None,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

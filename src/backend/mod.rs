@@ -37,6 +37,17 @@ impl Counters {
     }
 }
 
+/// Work of one multi-pass pass: the compute analogue of the thesis's fragment counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PassCounts {
+    /// Rays processed by the intermediate stage.
+    pub intermediate: u64,
+    /// Rays processed by the main stage.
+    pub main: u64,
+    /// Samples the main stage took.
+    pub samples: u64,
+}
+
 /// One rendered image with what it cost.
 #[derive(Debug, Clone)]
 pub struct Frame {
@@ -45,6 +56,10 @@ pub struct Frame {
     /// Linear RGB, row-major from the top row.
     pub rgb: Vec<[f32; 3]>,
     pub counters: Counters,
+    /// Per-pass counts of a multi-pass frame (empty for single pass).
+    pub passes: Vec<PassCounts>,
+    /// Build time of the skip structures when this frame had to (re)build them.
+    pub skip_build_ms: Option<f64>,
     /// GPU time of the frame's dispatches from timestamp queries, when the device has them.
     pub gpu_time_ms: Option<f64>,
     /// Host wall time of `render`, upload excluded where the backend caches uploads.

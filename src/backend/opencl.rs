@@ -7,7 +7,7 @@
 //! and cached. Volume and TF are uploaded once and again only when the scene's `Arc<Volume>` or
 //! `TransferFunction` changes. GPU time is the kernel's event profiling interval.
 //!
-//! Limits: `Filter::Hardware` needs image support and an `CL_R` image format for the volume's
+//! Limits: `Filter::Hardware` needs image support and a `CL_R` 3-D image format for the volume's
 //! texel type; without them the frame runs with the exact filter instead (`last_key` says
 //! which ran), as the wgpu backend does. Errors are `Error::Device` / `Error::DeviceLimit`, never
 //! panics; with no OpenCL platform at all the message names the packages to install.
@@ -101,13 +101,13 @@ struct DeviceEntry {
     device: Device,
     platform_name: String,
     device_name: String,
-    is_gpu: bool,
+    /// CL_DEVICE_TYPE in a word: GPU, CPU, accelerator or other.
+    kind: &'static str,
 }
 
 impl DeviceEntry {
     fn label(&self) -> String {
-        let kind = if self.is_gpu { "GPU" } else { "other" };
-        format!("{}:{} {} [{}] ({})", self.platform_idx, self.device_idx, self.device_name, kind, self.platform_name)
+        format!("{}:{} {} [{}] ({})", self.platform_idx, self.device_idx, self.device_name, self.kind, self.platform_name)
     }
 }
 
@@ -133,10 +133,14 @@ fn enumerate() -> Result<Vec<DeviceEntry>> {
             .into_iter()
             .map(Device::from)
             .collect();
-        let platform_name = &platform_name;
         for (di, device) in devices.into_iter().enumerate() {
             let device_name = device.name().unwrap_or_else(|e| format!("<device name: {e}>"));
-            let is_gpu = matches!(device.info(DeviceInfo::Type), Ok(DeviceInfoResult::Type(t)) if t.contains(DeviceType::GPU));
+            let kind = match device.info(DeviceInfo::Type) {
+                Ok(DeviceInfoResult::Type(t)) if t.contains(DeviceType::GPU) => "GPU",
+                Ok(DeviceInfoResult::Type(t)) if t.contains(DeviceType::CPU) => "CPU",
+                Ok(DeviceInfoResult::Type(t)) if t.contains(DeviceType::ACCELERATOR) => "accelerator",
+                _ => "other",
+            };
             out.push(DeviceEntry {
                 platform_idx: pi,
                 device_idx: di,
@@ -144,15 +148,15 @@ fn enumerate() -> Result<Vec<DeviceEntry>> {
                 device,
                 platform_name: platform_name.clone(),
                 device_name,
-                is_gpu,
+                kind,
             });
         }
     }
     Ok(out)
 }
 
-/// One line per OpenCL device: `P:D name [GPU|other] (platform)`; `P:D` is what `--cl-device`
-/// takes.
+/// One line per OpenCL device: `P:D name [GPU|CPU|accelerator|other] (platform)`; `P:D` is what
+/// `--cl-device` takes.
 pub fn list_devices() -> Result<Vec<String>> {
     Ok(enumerate()?.iter().map(DeviceEntry::label).collect())
 }
@@ -168,7 +172,7 @@ fn select(entries: Vec<DeviceEntry>, spec: Option<&str>) -> Result<DeviceEntry> 
         }
     };
     let pos = match spec {
-        None => entries.iter().position(|e| e.is_gpu).or(if entries.is_empty() { None } else { Some(0) }),
+        None => entries.iter().position(|e| e.kind == "GPU").or((!entries.is_empty()).then_some(0)),
         Some(s) => {
             let idx = s.split_once(':').and_then(|(p, d)| Some((p.trim().parse::<usize>().ok()?, d.trim().parse::<usize>().ok()?)));
             match idx {
@@ -296,6 +300,8 @@ fn image_type(vol: &Volume) -> ImageChannelDataType {
     }
 }
 
+/// The OpenCL renderer: one device with its context and profiling queue, the programs built so
+/// far, and the uploads of the scenes it last rendered.
 pub struct OpenClBackend {
     device: Device,
     context: Context,
@@ -370,7 +376,7 @@ impl OpenClBackend {
 
     fn program(&mut self, key: FeatureKey) -> Result<&Program> {
         if !self.programs.contains_key(&key) {
-            let program = build_program(&self.context, &self.device, &build_options(&key), &key.label())?;
+            let program = self.build_source(&program_source(), &build_options(&key), &format!("raycast.{}", key.label()))?;
             self.programs.insert(key, program);
         }
         Ok(&self.programs[&key])
@@ -511,10 +517,43 @@ impl OpenClBackend {
         Ok(())
     }
 
+    /// Builds OpenCL C `source` with `options` for this backend's device (`label` names it in
+    /// errors). A failure is an `Error::Device` holding the compiler's build log.
+    pub fn build_source(&self, source: &str, options: &str, label: &str) -> Result<Program> {
+        let src = CString::new(source).map_err(|_| Error::Device(format!("OpenCL program {label}: source holds a NUL byte")))?;
+        let opts =
+            CString::new(options).map_err(|_| Error::Device(format!("OpenCL program {label}: options hold a NUL byte")))?;
+        let core = ocl::core::create_program_with_source(&self.context, &[src]).map_err(cl_core_err("program creation"))?;
+        let device = &self.device;
+        let built = ocl::core::build_program(&core, Some(&[device]), &opts, None, None);
+        // Read the status as well: ocl-core reports a failed build with an empty log as success.
+        let status = ocl::core::get_program_build_info(&core, device, ocl::enums::ProgramBuildInfo::BuildStatus);
+        let ok = built.is_ok()
+            && matches!(status, Ok(ocl::enums::ProgramBuildInfoResult::BuildStatus(ocl::enums::ProgramBuildStatus::Success)));
+        if !ok {
+            let log = match ocl::core::get_program_build_info(&core, device, ocl::enums::ProgramBuildInfo::BuildLog) {
+                Ok(ocl::enums::ProgramBuildInfoResult::BuildLog(l)) => l,
+                Ok(other) => format!("{other:?}"),
+                Err(e) => format!("<no build log: {}>", describe(&e)),
+            };
+            let why = match (built, status) {
+                // ocl-core wraps CL_BUILD_PROGRAM_FAILURE with the log, which is printed below.
+                (Err(e), _) => e.api_status().map_or("CL_BUILD_PROGRAM_FAILURE".to_string(), |s| format!("{s:?}")),
+                (Ok(()), s) => format!("build status {s:?}"),
+            };
+            return Err(Error::Device(format!(
+                "OpenCL program {label} ({options}) failed to build on {}: {why}\nbuild log:\n{}",
+                self.label,
+                log.trim_end()
+            )));
+        }
+        Ok(Program::from(core))
+    }
+
     /// Sizes and member offsets of the shared structs as this device's compiler lays them out,
     /// named by `LAYOUT_PROBE`.
     pub fn layout_probe(&mut self) -> Result<Vec<(&'static str, usize)>> {
-        let key = FeatureKey { mode: crate::scene::Mode::Composite, filter: Filter::Exact };
+        let key = FeatureKey { mode: crate::scene::Mode::Composite, filter: Filter::Exact, skip: crate::scene::SkipMode::Ert };
         let program = self.program(key)?.clone();
         let out = Buffer::<u32>::builder()
             .context(&self.context)
@@ -536,33 +575,6 @@ impl OpenClBackend {
         out.read(&mut host).queue(&self.queue).enq().map_err(cl_err("layout probe readback"))?;
         Ok(LAYOUT_PROBE.iter().zip(host).map(|(n, v)| (*n, v as usize)).collect())
     }
-}
-
-/// Builds the program for one key; a failure returns the compiler's log.
-fn build_program(context: &Context, device: &Device, options: &str, label: &str) -> Result<Program> {
-    let src = CString::new(program_source()).map_err(|_| Error::Device("OpenCL source holds a NUL byte".into()))?;
-    let opts = CString::new(options).map_err(|_| Error::Device("OpenCL build options hold a NUL byte".into()))?;
-    let core = ocl::core::create_program_with_source(context, &[src]).map_err(cl_core_err("program creation"))?;
-    let built = ocl::core::build_program(&core, Some(&[device]), &opts, None, None);
-    // Read the status as well: ocl-core reports a failed build with an empty log as success.
-    let status = ocl::core::get_program_build_info(&core, device, ocl::enums::ProgramBuildInfo::BuildStatus);
-    let ok = built.is_ok()
-        && matches!(status, Ok(ocl::enums::ProgramBuildInfoResult::BuildStatus(ocl::enums::ProgramBuildStatus::Success)));
-    if !ok {
-        let log = match ocl::core::get_program_build_info(&core, device, ocl::enums::ProgramBuildInfo::BuildLog) {
-            Ok(ocl::enums::ProgramBuildInfoResult::BuildLog(l)) => l,
-            Ok(other) => format!("{other:?}"),
-            Err(e) => format!("<no build log: {e}>"),
-        };
-        let why = match (built, status) {
-            (Err(e), _) => describe(&e),
-            (Ok(()), s) => format!("build status {s:?}"),
-        };
-        return Err(Error::Device(format!(
-            "OpenCL program raycast.{label} ({options}) failed to build: {why}\nbuild log:\n{log}"
-        )));
-    }
-    Ok(Program::from(core))
 }
 
 impl Backend for OpenClBackend {
@@ -635,6 +647,6 @@ impl Backend for OpenClBackend {
             counters.terminated += c.terminated as u64;
         }
         let rgb = frame.host_out.chunks_exact(4).map(|p| [p[0], p[1], p[2]]).collect();
-        Ok(Frame { width: w, height: h, rgb, counters, gpu_time_ms, wall_time_ms: start.elapsed().as_secs_f64() * 1e3 })
+        Ok(Frame { width: w, height: h, rgb, counters, passes: Vec::new(), skip_build_ms: None, gpu_time_ms, wall_time_ms: start.elapsed().as_secs_f64() * 1e3 })
     }
 }

@@ -5,13 +5,16 @@
 //! uploaded volume and TF, and its frame buffers, and re-creates only what a new scene changes.
 
 pub mod context;
+pub mod multipass;
 pub mod shaders;
+pub mod skip_res;
 pub mod upload;
 
 use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
 use crate::layout::{FeatureKey, RaycastParams, WgCounters, WORKGROUP};
-use crate::scene::{Filter, Scene};
+use crate::scene::{Filter, Passes, Scene};
+use skip_res::SkipResources;
 use context::GpuContext;
 use shaders::{PipelineCache, Stage};
 use std::sync::Arc;
@@ -45,7 +48,15 @@ struct Timer {
 
 pub struct WgpuBackend {
     ctx: Arc<GpuContext>,
-    layouts: [(wgpu::BindGroupLayout, wgpu::PipelineLayout); 2],
+    /// Group 0 layouts (non-filtering, filtering sampler) and the skip / state / args groups.
+    group0: [wgpu::BindGroupLayout; 2],
+    group_skip: wgpu::BindGroupLayout,
+    group_state: wgpu::BindGroupLayout,
+    group_args: wgpu::BindGroupLayout,
+    /// Pipeline layouts by (filterable, number of groups).
+    pipeline_layouts: std::collections::HashMap<(bool, usize), wgpu::PipelineLayout>,
+    skip: SkipResources,
+    mp: Option<multipass::MultiPassBuffers>,
     pipelines: PipelineCache,
     params: wgpu::Buffer,
     linear_sampler: wgpu::Sampler,
@@ -61,20 +72,30 @@ pub struct WgpuBackend {
 impl WgpuBackend {
     /// A backend on the shared process-wide context.
     pub fn new() -> Result<WgpuBackend> {
-        Ok(Self::with_context(GpuContext::shared()?))
+        Self::with_context(GpuContext::shared()?)
     }
 
-    pub fn with_context(ctx: Arc<GpuContext>) -> WgpuBackend {
+    pub fn with_context(ctx: Arc<GpuContext>) -> Result<WgpuBackend> {
         let device = &ctx.device;
-        let layouts = [false, true].map(|filterable| {
-            let bgl = bind_group_layout(device, filterable);
-            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(if filterable { "raycast.layout.filtering" } else { "raycast.layout.nonfiltering" }),
-                bind_group_layouts: &[Some(&bgl)],
-                immediate_size: 0,
-            });
-            (bgl, pl)
-        });
+        let group0 = [false, true].map(|filterable| bind_group_layout(device, filterable));
+        let group_skip = skip_group_layout(device);
+        let group_state = multipass::state_group_layout(device);
+        let group_args = multipass::args_group_layout(device);
+        let mut pipeline_layouts = std::collections::HashMap::new();
+        for filterable in [false, true] {
+            for groups in 2..=4usize {
+                let all = [&group0[filterable as usize], &group_skip, &group_state, &group_args];
+                let bgls: Vec<Option<&wgpu::BindGroupLayout>> = all[..groups].iter().map(|b| Some(*b)).collect();
+                let label = format!("raycast.layout.{}.{groups}", if filterable { "filtering" } else { "nonfiltering" });
+                let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some(&label),
+                    bind_group_layouts: &bgls,
+                    immediate_size: 0,
+                });
+                pipeline_layouts.insert((filterable, groups), pl);
+            }
+        }
+        let skip = SkipResources::new(&ctx)?;
         let params = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("raycast.params"),
             size: std::mem::size_of::<RaycastParams>() as u64,
@@ -111,11 +132,17 @@ impl WgpuBackend {
                 mapped_at_creation: false,
             }),
         });
-        WgpuBackend {
+        Ok(WgpuBackend {
             linear_sampler: sampler(wgpu::FilterMode::Linear, "raycast.sampler.linear"),
             nearest_sampler: sampler(wgpu::FilterMode::Nearest, "raycast.sampler.nearest"),
             ctx,
-            layouts,
+            group0,
+            group_skip,
+            group_state,
+            group_args,
+            pipeline_layouts,
+            skip,
+            mp: None,
             pipelines: PipelineCache::default(),
             params,
             volume: None,
@@ -123,7 +150,7 @@ impl WgpuBackend {
             frame: None,
             timer,
             last_key: None,
-        }
+        })
     }
 
     pub fn context(&self) -> &Arc<GpuContext> {
@@ -133,6 +160,11 @@ impl WgpuBackend {
     /// Number of pipelines built so far (each feature key compiles once).
     pub fn pipeline_count(&self) -> usize {
         self.pipelines.len()
+    }
+
+    /// Build time of the skip structures in the last frame, if they were rebuilt for it.
+    pub fn skip_build_ms(&self) -> Option<f64> {
+        self.skip.last_build_ms
     }
 
     fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {
@@ -192,9 +224,9 @@ impl WgpuBackend {
         let start = std::time::Instant::now();
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
+        self.skip.ensure(&self.ctx, scene)?;
         let vol = self.volume.as_ref().expect("volume uploaded above");
         let tf = self.tf.as_ref().expect("tf uploaded above");
-        let frame = self.frame.as_ref().expect("frame buffers made above");
 
         let mut key = FeatureKey::of(scene);
         if !vol.filterable {
@@ -204,14 +236,18 @@ impl WgpuBackend {
         self.last_key = Some(key);
         let params = RaycastParams::new(scene, vol.texel_affine, tf.size);
         self.ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+        let multi = scene.passes == Passes::Multi;
+        let passes = if multi { multipass::pass_count(scene) } else { 0 };
+        let skip_params = self.skip.params(scene, passes, multi && !scene.compaction);
+        self.ctx.queue.write_buffer(&self.skip.params, 0, bytemuck::bytes_of(&skip_params));
 
-        let li = vol.filterable as usize;
-        let (bgl, pl) = &self.layouts[li];
-        let sampler = if vol.filterable { &self.linear_sampler } else { &self.nearest_sampler };
+        let filterable = vol.filterable;
         let device = &self.ctx.device;
-        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("raycast.bind"),
-            layout: bgl,
+        let frame = self.frame.as_ref().expect("frame buffers made above");
+        let sampler = if filterable { &self.linear_sampler } else { &self.nearest_sampler };
+        let bind0 = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("raycast.bind.frame"),
+            layout: &self.group0[filterable as usize],
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: self.params.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&vol.view) },
@@ -221,20 +257,63 @@ impl WgpuBackend {
                 wgpu::BindGroupEntry { binding: 5, resource: frame.counters.as_entire_binding() },
             ],
         });
-        let pipeline = self.pipelines.get(device, Stage::Raycast, key, vol.filterable, pl);
+        let skip_entries: Vec<wgpu::BindGroupEntry> = std::iter::once(wgpu::BindGroupEntry {
+            binding: 0,
+            resource: self.skip.params.as_entire_binding(),
+        })
+        .chain((1..10).map(|b| wgpu::BindGroupEntry {
+            binding: b,
+            resource: wgpu::BindingResource::TextureView(self.skip.view(b as usize)),
+        }))
+        .collect();
+        let bind1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("raycast.bind.skip"),
+            layout: &self.group_skip,
+            entries: &skip_entries,
+        });
 
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("raycast.frame") });
-        {
+        let timestamp_writes = self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
+            query_set: &t.queries,
+            beginning_of_pass_write_index: Some(0),
+            end_of_pass_write_index: Some(1),
+        });
+        if multi {
+            let rays = scene.width * scene.height;
+            if !matches!(&self.mp, Some(m) if m.fits(rays, passes)) {
+                self.mp = Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
+            }
+            let mp = self.mp.as_ref().expect("made above");
+            mp.reset(&self.ctx.queue);
+            let layouts = &self.pipeline_layouts;
+            let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
+                let pl = &layouts[&(filterable, stage.group_count())];
+                self.pipelines.get(device, stage, key, filterable, pl).clone()
+            };
+            let stages = multipass::Pipelines {
+                setup: pipe(Stage::RaySetup),
+                begin: pipe(Stage::BeginPass),
+                cull: pipe(Stage::Cull),
+                list_args: pipe(Stage::ListArgs),
+                intermediate: pipe(Stage::Intermediate),
+                main_args: pipe(Stage::MainArgs),
+                march: pipe(Stage::MarchPass),
+            };
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("raycast.multipass"),
+                timestamp_writes,
+            });
+            mp.encode(&mut pass, &stages, &bind0, &bind1, rays, passes, scene.compaction);
+        } else {
+            let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];
+            let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("raycast.dispatch"),
-                timestamp_writes: self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
-                    query_set: &t.queries,
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
-                }),
+                timestamp_writes,
             });
             pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &bind, &[]);
+            pass.set_bind_group(0, &bind0, &[]);
+            pass.set_bind_group(1, &bind1, &[]);
             pass.dispatch_workgroups(frame.groups[0], frame.groups[1], 1);
         }
         if readback == Readback::Full {
@@ -245,6 +324,9 @@ impl WgpuBackend {
             enc.resolve_query_set(&t.queries, 0..2, &t.resolve, 0);
             enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16);
         }
+        if multi {
+            self.mp.as_ref().expect("made above").copy_results(&mut enc);
+        }
         self.ctx.queue.submit([enc.finish()]);
 
         let counter_bytes = self.ctx.read_buffer(&frame.counters_read)?;
@@ -254,6 +336,13 @@ impl WgpuBackend {
             counters.hits += c.hits as u64;
             counters.samples += c.samples as u64;
             counters.terminated += c.terminated as u64;
+        }
+        let mut pass_counts = Vec::new();
+        if multi {
+            let (pc, terminated) = self.mp.as_ref().expect("made above").read_results(&self.ctx, passes)?;
+            counters.samples = pc.iter().map(|p| p.samples).sum();
+            counters.terminated = terminated;
+            pass_counts = pc;
         }
         let gpu_time_ms = match &self.timer {
             Some(t) => {
@@ -275,6 +364,8 @@ impl WgpuBackend {
             height: scene.height,
             rgb,
             counters,
+            passes: pass_counts,
+            skip_build_ms: self.skip.last_build_ms,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })
@@ -333,4 +424,26 @@ fn bind_group_layout(device: &wgpu::Device, filterable: bool) -> wgpu::BindGroup
             entry(5, storage(false)),
         ],
     })
+}
+
+fn skip_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let mut entries = vec![wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    }];
+    for b in 1..10 {
+        entries.push(wgpu::BindGroupLayoutEntry {
+            binding: b,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Uint,
+                view_dimension: wgpu::TextureViewDimension::D3,
+                multisampled: false,
+            },
+            count: None,
+        });
+    }
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("skip.bgl"), entries: &entries })
 }

@@ -8,41 +8,106 @@ use crate::layout::FeatureKey;
 use std::collections::HashMap;
 
 pub const COMMON_WGSL: &str = include_str!("../../../wgsl/common.wgsl");
+pub const SKIP_WGSL: &str = include_str!("../../../wgsl/skip.wgsl");
+pub const MULTIPASS_WGSL: &str = include_str!("../../../wgsl/multipass.wgsl");
 pub const RAYCAST_WGSL: &str = include_str!("../../../wgsl/raycast.wgsl");
+pub const RAY_SETUP_WGSL: &str = include_str!("../../../wgsl/ray_setup.wgsl");
+pub const CULL_WGSL: &str = include_str!("../../../wgsl/cull.wgsl");
+pub const INTERMEDIATE_WGSL: &str = include_str!("../../../wgsl/intermediate.wgsl");
+pub const MARCH_PASS_WGSL: &str = include_str!("../../../wgsl/march_pass.wgsl");
+pub const PASS_CONTROL_WGSL: &str = include_str!("../../../wgsl/pass_control.wgsl");
 
 /// A compute stage: its WGSL file and entry point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stage {
     /// Single-pass ray casting, `wgsl/raycast.wgsl`.
     Raycast,
+    /// Multi-pass: per-ray setup, `wgsl/ray_setup.wgsl`.
+    RaySetup,
+    /// Multi-pass: start of a pass, `wgsl/pass_control.wgsl`.
+    BeginPass,
+    /// Multi-pass: candidate list of the pass, `wgsl/cull.wgsl`.
+    Cull,
+    /// Multi-pass: indirect arguments of the candidate list, `wgsl/pass_control.wgsl`.
+    ListArgs,
+    /// Multi-pass: the thesis's intermediate pass, `wgsl/intermediate.wgsl`.
+    Intermediate,
+    /// Multi-pass: indirect arguments of the main list, `wgsl/pass_control.wgsl`.
+    MainArgs,
+    /// Multi-pass: the thesis's main pass, `wgsl/march_pass.wgsl`.
+    MarchPass,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 1] = [Stage::Raycast];
+    pub const ALL: [Stage; 8] = [
+        Stage::Raycast,
+        Stage::RaySetup,
+        Stage::BeginPass,
+        Stage::Cull,
+        Stage::ListArgs,
+        Stage::Intermediate,
+        Stage::MainArgs,
+        Stage::MarchPass,
+    ];
 
     pub fn entry_point(self) -> &'static str {
         match self {
             Stage::Raycast => "raycast",
+            Stage::RaySetup => "ray_setup",
+            Stage::BeginPass => "begin_pass",
+            Stage::Cull => "cull",
+            Stage::ListArgs => "list_args",
+            Stage::Intermediate => "intermediate",
+            Stage::MainArgs => "main_args",
+            Stage::MarchPass => "march_pass",
         }
     }
     pub fn file(self) -> &'static str {
         match self {
             Stage::Raycast => "wgsl/raycast.wgsl",
+            Stage::RaySetup => "wgsl/ray_setup.wgsl",
+            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => "wgsl/pass_control.wgsl",
+            Stage::Cull => "wgsl/cull.wgsl",
+            Stage::Intermediate => "wgsl/intermediate.wgsl",
+            Stage::MarchPass => "wgsl/march_pass.wgsl",
         }
     }
-    /// The full source of the stage: common code, then the stage file.
+    /// Bind groups the stage's pipeline layout has: 0 frame, 1 skip, 2 multi-pass state,
+    /// 3 indirect arguments (only the control stages write those).
+    pub fn group_count(self) -> usize {
+        match self {
+            Stage::Raycast => 2,
+            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => 4,
+            _ => 3,
+        }
+    }
+    /// The full source of the stage: shared files in dependency order, then the stage file.
     pub fn source(self) -> String {
         let body = match self {
             Stage::Raycast => RAYCAST_WGSL,
+            Stage::RaySetup => RAY_SETUP_WGSL,
+            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => PASS_CONTROL_WGSL,
+            Stage::Cull => CULL_WGSL,
+            Stage::Intermediate => INTERMEDIATE_WGSL,
+            Stage::MarchPass => MARCH_PASS_WGSL,
         };
-        format!("{COMMON_WGSL}\n{body}")
+        if self == Stage::Raycast {
+            format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{body}")
+        } else {
+            format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{MULTIPASS_WGSL}\n{body}")
+        }
+    }
+    /// The key's override constants that this stage declares (WebGPU refuses unknown ones).
+    pub fn constants(self, key: &FeatureKey) -> Vec<(&'static str, f64)> {
+        let src = self.source();
+        key.constants().into_iter().filter(|(name, _)| src.contains(&format!("override {name}:"))).collect()
     }
 }
 
 /// Compute pipelines built on demand and kept for the backend's lifetime.
 #[derive(Default)]
 pub struct PipelineCache {
-    modules: HashMap<Stage, wgpu::ShaderModule>,
+    modules: HashMap<&'static str, wgpu::ShaderModule>,
     pipelines: HashMap<(Stage, FeatureKey, bool), wgpu::ComputePipeline>,
 }
 
@@ -57,14 +122,14 @@ impl PipelineCache {
         filterable: bool,
         layout: &wgpu::PipelineLayout,
     ) -> &wgpu::ComputePipeline {
-        let module = self.modules.entry(stage).or_insert_with(|| {
+        let module = self.modules.entry(stage.file()).or_insert_with(|| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(stage.file()),
                 source: wgpu::ShaderSource::Wgsl(stage.source().into()),
             })
         });
         self.pipelines.entry((stage, key, filterable)).or_insert_with(|| {
-            let constants = key.constants();
+            let constants = stage.constants(&key);
             let label = format!("{}.{}", stage.entry_point(), key.label());
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&label),

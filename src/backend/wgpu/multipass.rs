@@ -1,0 +1,202 @@
+//! The multi-pass ray caster on wgpu: setup, then per pass begin / cull / intermediate / main,
+//! with the work lists compacted and the heavy stages dispatched indirectly over them.
+//!
+//! All passes go into one compute pass of one command buffer: the host never waits between
+//! passes. The pass count is fixed up front from the longest chord the box allows, and a pass
+//! with nothing to do costs a cull over the ray states and three empty dispatches.
+
+use super::context::GpuContext;
+use crate::backend::PassCounts;
+use crate::error::{Error, Result};
+use crate::layout::{DispatchArgs, PassFrame, RayState, LINEAR_WORKGROUP};
+use crate::scene::Scene;
+
+/// Passes needed for the longest possible ray: the box diagonal in samples, over M.
+pub fn pass_count(scene: &Scene) -> u32 {
+    let (lo, hi) = scene.volume.world_box();
+    let diag = ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
+    let samples = (diag / scene.world_step()).ceil() + 2.0;
+    ((samples / scene.samples_per_pass as f64).ceil() as u32).max(1)
+}
+
+pub struct Pipelines {
+    pub setup: wgpu::ComputePipeline,
+    pub begin: wgpu::ComputePipeline,
+    pub cull: wgpu::ComputePipeline,
+    pub list_args: wgpu::ComputePipeline,
+    pub intermediate: wgpu::ComputePipeline,
+    pub main_args: wgpu::ComputePipeline,
+    pub march: wgpu::ComputePipeline,
+}
+
+pub struct MultiPassBuffers {
+    rays: u32,
+    passes: u32,
+    frame: wgpu::Buffer,
+    pass_counts: wgpu::Buffer,
+    args: wgpu::Buffer,
+    frame_read: wgpu::Buffer,
+    counts_read: wgpu::Buffer,
+    state_group: wgpu::BindGroup,
+    args_group: wgpu::BindGroup,
+}
+
+fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: false },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+pub fn state_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("multipass.state.bgl"),
+        entries: &[storage_entry(0), storage_entry(1), storage_entry(2), storage_entry(3)],
+    })
+}
+
+pub fn args_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("multipass.args.bgl"),
+        entries: &[storage_entry(0)],
+    })
+}
+
+/// Workgroups for `n` threads of a 1-D stage, folded into y past the per-dimension limit.
+fn linear_groups(n: u32) -> (u32, u32) {
+    let g = n.div_ceil(LINEAR_WORKGROUP).max(1);
+    let x = g.min(65535);
+    (x, g.div_ceil(x))
+}
+
+impl MultiPassBuffers {
+    pub fn new(
+        ctx: &GpuContext,
+        rays: u32,
+        passes: u32,
+        state_layout: &wgpu::BindGroupLayout,
+        args_layout: &wgpu::BindGroupLayout,
+    ) -> Result<MultiPassBuffers> {
+        let d = &ctx.device;
+        let state_size = rays as u64 * std::mem::size_of::<RayState>() as u64;
+        let list_size = 2 * rays as u64 * 4;
+        let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
+        if state_size > max || list_size > max {
+            return Err(Error::DeviceLimit(format!(
+                "multi-pass state for {rays} rays needs {state_size} bytes; {} allows {max} per buffer",
+                ctx.info.name
+            )));
+        }
+        use wgpu::BufferUsages as U;
+        let buf = |label, size, usage| d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
+        let states = buf("multipass.states", state_size, U::STORAGE);
+        let lists = buf("multipass.lists", list_size, U::STORAGE);
+        let frame = buf("multipass.frame", std::mem::size_of::<PassFrame>() as u64, U::STORAGE | U::COPY_DST | U::COPY_SRC);
+        let counts_size = passes as u64 * 3 * 4;
+        let pass_counts = buf("multipass.pass_counts", counts_size, U::STORAGE | U::COPY_DST | U::COPY_SRC);
+        let args = buf("multipass.args", std::mem::size_of::<DispatchArgs>() as u64, U::STORAGE | U::INDIRECT);
+        let frame_read = buf("multipass.frame.read", std::mem::size_of::<PassFrame>() as u64, U::MAP_READ | U::COPY_DST);
+        let counts_read = buf("multipass.pass_counts.read", counts_size, U::MAP_READ | U::COPY_DST);
+        let state_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("multipass.state"),
+            layout: state_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: states.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: lists.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: frame.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: pass_counts.as_entire_binding() },
+            ],
+        });
+        let args_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("multipass.args"),
+            layout: args_layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() }],
+        });
+        Ok(MultiPassBuffers { rays, passes, frame, pass_counts, args, frame_read, counts_read, state_group, args_group })
+    }
+
+    pub fn fits(&self, rays: u32, passes: u32) -> bool {
+        self.rays == rays && self.passes == passes
+    }
+
+    /// Resets the control block (pass index to u32::MAX so `begin_pass` makes it 0) and the
+    /// per-pass counts.
+    pub fn reset(&self, queue: &wgpu::Queue) {
+        let f = PassFrame { pass_index: u32::MAX, ..Default::default() };
+        queue.write_buffer(&self.frame, 0, bytemuck::bytes_of(&f));
+        queue.write_buffer(&self.pass_counts, 0, &vec![0u8; self.passes as usize * 12]);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode(
+        &self,
+        pass: &mut wgpu::ComputePass<'_>,
+        p: &Pipelines,
+        frame_group: &wgpu::BindGroup,
+        skip_group: &wgpu::BindGroup,
+        rays: u32,
+        passes: u32,
+        compaction: bool,
+    ) {
+        let (gx, gy) = linear_groups(rays);
+        pass.set_bind_group(0, frame_group, &[]);
+        pass.set_bind_group(1, skip_group, &[]);
+        pass.set_bind_group(2, &self.state_group, &[]);
+        pass.set_pipeline(&p.setup);
+        pass.dispatch_workgroups(gx, gy, 1);
+        let list_offset = 0;
+        let main_offset = 16;
+        for _ in 0..passes {
+            pass.set_bind_group(3, &self.args_group, &[]);
+            pass.set_pipeline(&p.begin);
+            pass.dispatch_workgroups(1, 1, 1);
+            if compaction {
+                pass.set_pipeline(&p.cull);
+                pass.dispatch_workgroups(gx, gy, 1);
+                pass.set_pipeline(&p.list_args);
+                pass.dispatch_workgroups(1, 1, 1);
+                pass.set_pipeline(&p.intermediate);
+                pass.dispatch_workgroups_indirect(&self.args, list_offset);
+                pass.set_pipeline(&p.main_args);
+                pass.dispatch_workgroups(1, 1, 1);
+                pass.set_pipeline(&p.march);
+                pass.dispatch_workgroups_indirect(&self.args, main_offset);
+            } else {
+                pass.set_pipeline(&p.intermediate);
+                pass.dispatch_workgroups(gx, gy, 1);
+                pass.set_pipeline(&p.march);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+        }
+    }
+
+    pub fn copy_results(&self, enc: &mut wgpu::CommandEncoder) {
+        enc.copy_buffer_to_buffer(&self.frame, 0, &self.frame_read, 0, self.frame.size());
+        enc.copy_buffer_to_buffer(&self.pass_counts, 0, &self.counts_read, 0, self.pass_counts.size());
+    }
+
+    /// Per-pass counts (trailing empty passes dropped) and the frame's terminated rays.
+    pub fn read_results(&self, ctx: &GpuContext, passes: u32) -> Result<(Vec<PassCounts>, u64)> {
+        let f = ctx.read_buffer(&self.frame_read)?;
+        let frame: PassFrame = *bytemuck::from_bytes(&f);
+        let c = ctx.read_buffer(&self.counts_read)?;
+        let words: &[u32] = bytemuck::cast_slice(&c);
+        let mut out: Vec<PassCounts> = (0..passes as usize)
+            .map(|p| PassCounts {
+                intermediate: words[3 * p] as u64,
+                main: words[3 * p + 1] as u64,
+                samples: words[3 * p + 2] as u64,
+            })
+            .collect();
+        while out.last().is_some_and(|p| *p == PassCounts::default()) {
+            out.pop();
+        }
+        Ok((out, frame.terminated as u64))
+    }
+}

@@ -1,0 +1,147 @@
+//! Skip structures on the GPU: the block grid and distance maps as R8Uint 3-D textures, the
+//! `SkipParams` uniform, and a cache that rebuilds only what a changed volume, window, TF,
+//! skip mode (or, for nn-view, view) invalidates.
+
+use super::context::GpuContext;
+use crate::error::{Error, Result};
+use crate::layout::SkipParams;
+use crate::scene::{Scene, SkipMode};
+use crate::skip::{SkipData, BLOCK_SIZE};
+use std::sync::Arc;
+
+/// What the cached structures were built from.
+#[derive(Clone)]
+struct SkipKey {
+    volume: Arc<crate::volume::Volume>,
+    window: (u64, u64),
+    tf: crate::transfer::TransferFunction,
+    mode: SkipMode,
+    /// nn-view only: the view cone (axis, half angle) bits.
+    view: Option<[u64; 4]>,
+}
+
+impl SkipKey {
+    fn of(scene: &Scene) -> SkipKey {
+        let view = (scene.skip == SkipMode::NnView).then(|| {
+            let (a, h) = crate::skip::view_cone(scene);
+            [a[0].to_bits(), a[1].to_bits(), a[2].to_bits(), h.to_bits()]
+        });
+        SkipKey {
+            volume: scene.volume.clone(),
+            window: (scene.window.lo.to_bits(), scene.window.hi.to_bits()),
+            tf: scene.transfer.clone(),
+            mode: scene.skip,
+            view,
+        }
+    }
+    fn same(&self, o: &SkipKey) -> bool {
+        Arc::ptr_eq(&self.volume, &o.volume)
+            && self.window == o.window
+            && self.tf == o.tf
+            && self.mode == o.mode
+            && self.view == o.view
+    }
+}
+
+pub struct SkipResources {
+    key: Option<SkipKey>,
+    pub params: wgpu::Buffer,
+    /// Block grid (slot 1) then distance maps 0..8 (slots 2..10); unused slots hold `dummy`.
+    views: Vec<wgpu::TextureView>,
+    dummy: wgpu::TextureView,
+    pub cells: [u32; 3],
+    pub blocks: [u32; 3],
+    /// Build time of the structures now cached (0 when the cache was reused).
+    pub last_build_ms: Option<f64>,
+    pub data: Option<SkipData>,
+}
+
+fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Result<wgpu::TextureView> {
+    let max = ctx.limits.max_texture_dimension_3d;
+    if dims.iter().any(|&d| d > max) {
+        return Err(Error::DeviceLimit(format!("{label} {dims:?} exceeds the 3-D texture limit {max}")));
+    }
+    let tex = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width: dims[0], height: dims[1], depth_or_array_layers: dims[2] },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format: wgpu::TextureFormat::R8Uint,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo { texture: &tex, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+        bytes,
+        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(dims[0]), rows_per_image: Some(dims[1]) },
+        wgpu::Extent3d { width: dims[0], height: dims[1], depth_or_array_layers: dims[2] },
+    );
+    Ok(tex.create_view(&wgpu::TextureViewDescriptor { label: Some(label), ..Default::default() }))
+}
+
+impl SkipResources {
+    pub fn new(ctx: &GpuContext) -> Result<SkipResources> {
+        let dummy = r8_texture(ctx, "skip.dummy", [1, 1, 1], &[0])?;
+        Ok(SkipResources {
+            key: None,
+            params: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("skip.params"),
+                size: std::mem::size_of::<SkipParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            views: Vec::new(),
+            dummy,
+            cells: [1; 3],
+            blocks: [1; 3],
+            last_build_ms: None,
+            data: None,
+        })
+    }
+
+    /// Builds (or reuses) the structures for `scene`; returns whether anything was rebuilt.
+    pub fn ensure(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<bool> {
+        let key = SkipKey::of(scene);
+        if self.key.as_ref().is_some_and(|k| k.same(&key)) {
+            self.last_build_ms = None;
+            return Ok(false);
+        }
+        let data = SkipData::build(scene);
+        self.views.clear();
+        self.cells = data.cells;
+        self.blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));
+        if let Some(bg) = &data.block {
+            let bytes: Vec<u8> = bg.empty.iter().map(|&e| e as u8).collect();
+            self.blocks = bg.blocks;
+            self.views.push(r8_texture(ctx, "skip.blocks", bg.blocks, &bytes)?);
+        }
+        for (i, m) in data.maps.iter().enumerate() {
+            self.views.push(r8_texture(ctx, &format!("skip.distance{i}"), m.cells, &m.dist)?);
+        }
+        self.last_build_ms = Some(data.build_ms);
+        self.data = Some(data);
+        self.key = Some(key);
+        Ok(true)
+    }
+
+    /// Texture for binding slot `slot` (1 = blocks, 2.. = distance maps).
+    pub fn view(&self, slot: usize) -> &wgpu::TextureView {
+        let has_block = self.data.as_ref().is_some_and(|d| d.block.is_some());
+        let idx = match (slot, has_block) {
+            (1, true) => Some(0),
+            (1, false) => None,
+            (s, true) => Some(s - 1),
+            (s, false) => Some(s - 2),
+        };
+        idx.and_then(|i| self.views.get(i)).unwrap_or(&self.dummy)
+    }
+
+    pub fn params(&self, scene: &Scene, passes: u32, naive: bool) -> SkipParams {
+        SkipParams {
+            cells: [self.cells[0], self.cells[1], self.cells[2], BLOCK_SIZE],
+            blocks: [self.blocks[0], self.blocks[1], self.blocks[2], scene.samples_per_pass],
+            misc: [passes, scene.width * scene.height, naive as u32, 0],
+        }
+    }
+}

@@ -1,0 +1,159 @@
+//! Skip structures of the thesis's chapter 5: which cells can hold a visible sample, 8^3 empty
+//! blocks, and near-neighbour distance maps (omnidirectional, per octant, per view).
+//!
+//! Everything is conservative: a skip never jumps over a sample whose opacity can be non-zero.
+//! The unit is the *cell*, the box between 2x2x2 neighbouring voxel centres: a sample's value is
+//! a convex combination of its cell's eight voxels, so the cell's [min, max] bounds it. Cell
+//! `c` spans `[c, c + 1]` in continuous voxel coordinates `g = uvw * dims - 0.5` (clamped to
+//! `[0, dims - 1]`), so there are `max(dims - 1, 1)` cells per axis.
+//!
+//! Distances are in cell (= voxel index) units, Euclidean, between cell *boxes*, stored as u8
+//! rounded down (255 = at least 255). Semantics of a distance map value `D(c)`: for any point
+//! `p` in box `c`, no point `q` with `|q - p| < D(c)` (index space) lies in a visible cell box,
+//! restricted for octant maps to points `q` with `(q - p)_i * s_i >= 0` for the octant's signs
+//! `s`, and for view maps to the view's cone of ray directions.
+
+pub mod block;
+pub mod classify;
+pub mod distance;
+
+pub use block::BlockGrid;
+pub use classify::Visibility;
+pub use distance::DistanceMap;
+
+/// Edge of an empty-space block, in cells (the thesis's 8^3).
+pub const BLOCK_SIZE: u32 = 8;
+
+/// Octant index of a direction: bit 0 set when x < 0, bit 1 when y < 0, bit 2 when z < 0.
+/// A zero component counts as positive (the ray stays in its cell's slab on that axis).
+pub fn octant_of(d: [f64; 3]) -> usize {
+    (d[0] < 0.0) as usize | ((d[1] < 0.0) as usize) << 1 | ((d[2] < 0.0) as usize) << 2
+}
+
+/// Cells per axis of a volume with `dims` voxels.
+pub fn cell_dims(dims: [u32; 3]) -> [u32; 3] {
+    dims.map(|n| n.saturating_sub(1).max(1))
+}
+
+use crate::scene::{Scene, SkipMode};
+use glam::DVec3;
+
+/// The skip structures a scene's skip mode needs, built on the CPU (for every backend).
+pub struct SkipData {
+    pub mode: SkipMode,
+    pub cells: [u32; 3],
+    pub block: Option<BlockGrid>,
+    /// Omni and view: one map; octant: eight, indexed by `octant_of`.
+    pub maps: Vec<DistanceMap>,
+    /// Wall time of classification plus the structure's build.
+    pub build_ms: f64,
+}
+
+impl SkipData {
+    pub fn build(scene: &Scene) -> SkipData {
+        let start = std::time::Instant::now();
+        let cells = cell_dims(scene.volume.dims);
+        let mut data = SkipData { mode: scene.skip, cells, block: None, maps: Vec::new(), build_ms: 0.0 };
+        let needs = matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView);
+        if needs {
+            let vis = classify::classify(&scene.volume, scene.window, &scene.transfer);
+            match scene.skip {
+                SkipMode::Block => data.block = Some(BlockGrid::build(&vis)),
+                SkipMode::NnOmni => data.maps.push(DistanceMap::omni(&vis)),
+                SkipMode::NnOctant => data.maps.extend(DistanceMap::octants(&vis)),
+                SkipMode::NnView => {
+                    let (axis, half) = view_cone(scene);
+                    data.maps.push(DistanceMap::view(&vis, axis, half));
+                }
+                _ => {}
+            }
+        }
+        data.build_ms = start.elapsed().as_secs_f64() * 1e3;
+        data
+    }
+
+    /// CPU twin of `skip_to` in wgsl/skip.wgsl: the first sample index >= i that may be
+    /// visible, for a ray `o + t d` (world) whose sample i sits at world `p`.
+    pub fn skip_to(&self, scene: &Scene, bmin: DVec3, bmax: DVec3, d: DVec3, p: DVec3, i: u64, n: u64, dt: f64) -> u64 {
+        if scene.mode == crate::scene::Mode::Mip {
+            return i;
+        }
+        let dims = scene.volume.dims;
+        let nd = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64);
+        let size = bmax - bmin;
+        let g = (p - bmin) / size * nd - DVec3::splat(0.5);
+        let mut c = [0u32; 3];
+        for a in 0..3 {
+            let gc = g[a].clamp(0.0, nd[a] - 1.0);
+            c[a] = (gc.floor() as u32).min(self.cells[a] - 1);
+        }
+        let dg = d * nd / size;
+        let more = match self.mode {
+            SkipMode::Block => {
+                let Some(bg) = &self.block else { return i };
+                let b = c.map(|x| x / BLOCK_SIZE);
+                if !bg.is_empty(b) {
+                    return i;
+                }
+                let mut t_exit = f64::INFINITY;
+                for a in 0..3 {
+                    let lo = if b[a] == 0 { f64::NEG_INFINITY } else { (b[a] * BLOCK_SIZE) as f64 };
+                    let hi = if b[a] + 1 >= bg.blocks[a] {
+                        f64::INFINITY
+                    } else {
+                        ((b[a] + 1) * BLOCK_SIZE).min(self.cells[a]) as f64
+                    };
+                    if dg[a] > 0.0 {
+                        t_exit = t_exit.min((hi - g[a]) / dg[a]);
+                    } else if dg[a] < 0.0 {
+                        t_exit = t_exit.min((lo - g[a]) / dg[a]);
+                    }
+                }
+                (t_exit / dt - SKIP_EPS_STEPS).floor()
+            }
+            SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView => {
+                let slot = if self.mode == SkipMode::NnOctant { octant_of(d.to_array()) } else { 0 };
+                let Some(map) = self.maps.get(slot) else { return i };
+                let dist = map.at(c) as f64;
+                if dist == 0.0 {
+                    return i;
+                }
+                ((dist - SKIP_EPS_CELLS) / (dg.length() * dt)).floor()
+            }
+            _ => return i,
+        };
+        let skipped = 1.0 + more.max(0.0);
+        ((i as f64 + skipped).min(n as f64)) as u64
+    }
+}
+
+/// Safety margins of `skip_to` (twins of SKIP_EPS_STEPS / SKIP_EPS_CELLS in wgsl/skip.wgsl):
+/// f32 rounding on the GPU can only make a skip shorter than the structure allows.
+pub const SKIP_EPS_STEPS: f64 = 1e-3;
+pub const SKIP_EPS_CELLS: f64 = 1e-2;
+
+/// The view's cone of ray directions in voxel-index space: the unit axis (the view direction)
+/// and the largest angle to it of any pixel's ray. For orthographic views the cone is a line.
+pub fn view_cone(scene: &Scene) -> ([f64; 3], f64) {
+    let dims = scene.volume.dims;
+    let (bmin, bmax) = scene.volume.world_box();
+    let to_idx = DVec3::new(
+        dims[0] as f64 / (bmax[0] - bmin[0]),
+        dims[1] as f64 / (bmax[1] - bmin[1]),
+        dims[2] as f64 / (bmax[2] - bmin[2]),
+    );
+    let b = scene.camera.basis();
+    let axis = (b.f * to_idx).normalize();
+    let mut half: f64 = 0.0;
+    if matches!(scene.camera.projection, crate::camera::Projection::Perspective { .. }) {
+        // Corner rays bound the frustum, a convex cone, also after the linear map to index space.
+        let (w, h) = (scene.width, scene.height);
+        for (px, py) in [(0, 0), (w - 1, 0), (0, h - 1), (w - 1, h - 1)] {
+            let (_, d) = scene.camera.ray(px, py, w, h);
+            let di = (d * to_idx).normalize();
+            half = half.max(di.dot(axis).clamp(-1.0, 1.0).acos());
+        }
+    }
+    // A hair wider than measured, so f32 ray directions stay inside.
+    (axis.to_array(), half + 1e-4)
+}

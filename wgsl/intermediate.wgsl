@@ -1,0 +1,56 @@
+//! intermediate.wgsl: the thesis's intermediate pass: for each candidate ray, read the skip
+//! structure at its position and compute the pass in which its next possibly visible sample
+//! falls. A ray due in this pass goes to the main stage's list; the others store their resume
+//! pass (the per-ray skip counter) and are culled until then. A ray whose skip leaves the box is
+//! finished here.
+//!
+//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front. Over `lists[0, list_len)`, or with
+//! naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
+
+var<workgroup> wg_taken: atomic<u32>;
+
+@compute @workgroup_size(64, 1, 1)
+fn intermediate(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let k = linear_id(gid, nwg);
+    let pass_index = frame.pass_index;
+    var id = 0xffffffffu;
+    if (skip.misc.z == 1u) {
+        if (k < skip.misc.y && eligible(states[k], pass_index)) {
+            id = k;
+        }
+    } else if (k < atomicLoad(&frame.list_len)) {
+        id = lists[k];
+    }
+    if (id != 0xffffffffu) {
+        atomicAdd(&wg_taken, 1u);
+        var st = states[id];
+        let m = skip.blocks.w;
+        // Saturated rays (mode none only) skip nothing: they are marched as they are.
+        var next = st.next;
+        if ((st.flags & FLAG_TERMINATED) == 0u) {
+            next = skip_to(ray_of(id), st.span, st.next, st.count);
+        }
+        st.next = next;
+        if (next >= st.count) {
+            finish_ray(id, &st);
+        } else {
+            st.resume = next / m;
+            if (st.resume == pass_index) {
+                st.main_pass = pass_index;
+                lists[skip.misc.y + atomicAdd(&frame.main_len, 1u)] = id;
+            }
+        }
+        states[id] = st;
+    }
+    workgroupBarrier();
+    if (lid == 0u) {
+        let taken = atomicLoad(&wg_taken);
+        if (taken > 0u) {
+            atomicAdd(&pass_counts[3u * pass_index], taken);
+        }
+    }
+}

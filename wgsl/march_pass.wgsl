@@ -1,0 +1,81 @@
+//! march_pass.wgsl: the thesis's main pass: each ray of the pass's main list takes its samples
+//! up to the end of this pass's M-sample window, at exactly the positions of single-pass
+//! rendering, and composites them front to back into its state.
+//!
+//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front. Over `lists[rays, rays + main_len)`,
+//! or with naive dispatch over every ray, each checking `main_pass` for itself.
+
+var<workgroup> wg_rays: atomic<u32>;
+var<workgroup> wg_samples: atomic<u32>;
+var<workgroup> wg_terminated: atomic<u32>;
+
+@compute @workgroup_size(64, 1, 1)
+fn march_pass(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let k = linear_id(gid, nwg);
+    let pass_index = frame.pass_index;
+    var id = 0xffffffffu;
+    if (skip.misc.z == 1u) {
+        if (k < skip.misc.y && states[k].main_pass == pass_index && (states[k].flags & FLAG_FINISHED) == 0u) {
+            id = k;
+        }
+    } else if (k < atomicLoad(&frame.main_len)) {
+        id = lists[skip.misc.y + k];
+    }
+    if (id != 0xffffffffu) {
+        var st = states[id];
+        let ray = ray_of(id);
+        var acc = state_accum(st);
+        let was_done = acc.done;
+        let end = min((pass_index + 1u) * skip.blocks.w, st.count);
+        var i = st.next;
+        var taken = 0u;
+        let dt = params.box_min.w;
+        loop {
+            if (i >= end) {
+                break;
+            }
+            let ta = st.span.x + f32(i) * dt;
+            let tb = min(ta + dt, st.span.y);
+            let s = march_sample(ray.origin + (0.5 * (ta + tb)) * ray.dir);
+            taken += 1u;
+            if (!acc.done) {
+                composite_sample(&acc, s, tb - ta);
+            }
+            i += 1u;
+            if (acc.done && SKIP_MODE != 0u) {
+                break;
+            }
+        }
+        st.rgb = acc.rgb;
+        st.trans = acc.trans;
+        st.max_s = acc.max_s;
+        st.next = i;
+        st.resume = pass_index + 1u;
+        if (acc.done && !was_done) {
+            st.flags |= FLAG_TERMINATED;
+            atomicAdd(&wg_terminated, 1u);
+        }
+        if (i >= st.count || (acc.done && SKIP_MODE != 0u)) {
+            finish_ray(id, &st);
+        }
+        states[id] = st;
+        atomicAdd(&wg_rays, 1u);
+        atomicAdd(&wg_samples, taken);
+    }
+    workgroupBarrier();
+    if (lid == 0u) {
+        let r = atomicLoad(&wg_rays);
+        if (r > 0u) {
+            atomicAdd(&pass_counts[3u * pass_index + 1u], r);
+            atomicAdd(&pass_counts[3u * pass_index + 2u], atomicLoad(&wg_samples));
+        }
+        let t = atomicLoad(&wg_terminated);
+        if (t > 0u) {
+            atomicAdd(&frame.terminated, t);
+        }
+    }
+}

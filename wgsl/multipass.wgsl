@@ -1,0 +1,75 @@
+//! multipass.wgsl: per-ray state and work lists shared by the multi-pass stages (ray_setup,
+//! cull, intermediate, march_pass, pass_control): the thesis's main/intermediate passes, with
+//! per-ray resume passes standing in for the depth-bounds test.
+//!
+//! Needs common.wgsl and skip.wgsl in front. Twins: layout::{RayState, PassFrame}.
+
+// Twin of layout::RayState (48 bytes).
+struct RayState {
+    rgb: vec3<f32>,
+    // Composite: transparency T; X-ray: optical depth.
+    trans: f32,
+    span: vec2<f32>,
+    max_s: f32,
+    // bit 0 hit, bit 1 terminated, bit 2 finished (pixel written).
+    flags: u32,
+    // Next sample index along the ray, and the ray's sample count.
+    next: u32,
+    count: u32,
+    // First pass in which the ray is processed again.
+    resume: u32,
+    // The pass whose main stage takes this ray (set by the intermediate stage).
+    main_pass: u32,
+}
+
+// Twin of layout::PassFrame: the pass index, the two work lists' lengths, and the rays that
+// terminated this frame. (The indirect arguments live in their own buffer, group 3, because a
+// dispatch may not read a buffer as INDIRECT that it also binds as writable storage.)
+struct PassFrame {
+    pass_index: u32,
+    list_len: atomic<u32>,
+    main_len: atomic<u32>,
+    terminated: atomic<u32>,
+}
+
+const FLAG_HIT: u32 = 1u;
+const FLAG_TERMINATED: u32 = 2u;
+const FLAG_FINISHED: u32 = 4u;
+// Threads per workgroup of every 1-D multi-pass stage (layout::LINEAR_WORKGROUP).
+const LINEAR_WG: u32 = 64u;
+
+@group(2) @binding(0) var<storage, read_write> states: array<RayState>;
+// Two lists of ray ids: [0, rays) the pass's candidates, [rays, 2 rays) its main-stage rays.
+@group(2) @binding(1) var<storage, read_write> lists: array<u32>;
+@group(2) @binding(2) var<storage, read_write> frame: PassFrame;
+// Per pass: rays taken by the intermediate stage, rays taken by the main stage, samples.
+@group(2) @binding(3) var<storage, read_write> pass_counts: array<atomic<u32>>;
+@group(0) @binding(4) var<storage, read_write> out_rgba: array<vec4<f32>>;
+
+// Flat index of this invocation in a 1-D dispatch folded into x and y (x <= 65535 groups).
+fn linear_id(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return gid.x + gid.y * nwg.x * LINEAR_WG;
+}
+
+fn ray_of(id: u32) -> Ray {
+    return setup_ray(id % params.image.x, id / params.image.x);
+}
+
+fn state_accum(st: RayState) -> Accum {
+    return Accum(st.rgb, st.trans, st.max_s, (st.flags & FLAG_TERMINATED) != 0u);
+}
+
+// Whether a ray is a candidate of pass `pass_index`: not finished, its resume pass has come,
+// and (except in mode none, the no-culling baseline) not saturated.
+fn eligible(st: RayState, pass_index: u32) -> bool {
+    if ((st.flags & FLAG_FINISHED) != 0u || st.resume > pass_index) {
+        return false;
+    }
+    return SKIP_MODE == 0u || (st.flags & FLAG_TERMINATED) == 0u;
+}
+
+// Writes the pixel of a ray that has nothing left to do.
+fn finish_ray(id: u32, st: ptr<function, RayState>) {
+    out_rgba[id] = vec4<f32>(finish(state_accum(*st)), 1.0);
+    (*st).flags |= FLAG_FINISHED;
+}

@@ -1,0 +1,38 @@
+//! ray_setup.wgsl: the multi-pass setup stage: each ray's span and sample count, its initial
+//! state, and the pixel of rays that miss the box. Counts rays and hits per workgroup.
+//!
+//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front.
+
+@group(0) @binding(5) var<storage, read_write> wg_counters: array<WgCounters>;
+
+var<workgroup> wg_rays: atomic<u32>;
+var<workgroup> wg_hits: atomic<u32>;
+
+@compute @workgroup_size(64, 1, 1)
+fn ray_setup(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let id = linear_id(gid, nwg);
+    if (id < skip.misc.y) {
+        let ray = ray_of(id);
+        let span = setup_span(ray);
+        let n = march_count(span);
+        let a = composite_init();
+        var st = RayState(a.rgb, a.trans, span, a.max_s, 0u, 0u, n, 0u, 0xffffffffu);
+        atomicAdd(&wg_rays, 1u);
+        if (n > 0u) {
+            st.flags = FLAG_HIT;
+            atomicAdd(&wg_hits, 1u);
+        } else {
+            finish_ray(id, &st);
+        }
+        states[id] = st;
+    }
+    workgroupBarrier();
+    if (lid == 0u) {
+        wg_counters[wid.y * nwg.x + wid.x] = WgCounters(atomicLoad(&wg_rays), atomicLoad(&wg_hits), 0u, 0u);
+    }
+}

@@ -1,0 +1,118 @@
+//! skip.wgsl: skip-structure lookups shared by the single-pass ray caster (in-loop skipping)
+//! and the multi-pass intermediate stage: where is the ray's next possibly visible sample.
+//!
+//! Needs common.wgsl in front. Twin of `skip::SkipLookup` on the CPU and opencl/skip.h. All
+//! decisions are conservative: a sample is skipped only if its cell (or block) cannot give a
+//! non-zero opacity (see src/skip/mod.rs for the cell convention and distance semantics).
+
+// 0 none, 1 ert, 2 block, 3 nn-omni, 4 nn-octant, 5 nn-view (layout::SkipMode ids).
+override SKIP_MODE: u32 = 1u;
+
+// Twin of layout::SkipParams.
+struct SkipParams {
+    cells: vec4<u32>,  // xyz cells per axis, w block edge in cells
+    blocks: vec4<u32>, // xyz blocks per axis, w samples per main pass (M)
+    misc: vec4<u32>,   // x passes, y rays, z naive (1: no compaction), w unused
+}
+
+@group(1) @binding(0) var<uniform> skip: SkipParams;
+// 1 where an 8^3 block is empty.
+@group(1) @binding(1) var block_tex: texture_3d<u32>;
+// Distance maps (u8 cell units): slot 0 holds omni / view; octant o uses slot o.
+@group(1) @binding(2) var dist0: texture_3d<u32>;
+@group(1) @binding(3) var dist1: texture_3d<u32>;
+@group(1) @binding(4) var dist2: texture_3d<u32>;
+@group(1) @binding(5) var dist3: texture_3d<u32>;
+@group(1) @binding(6) var dist4: texture_3d<u32>;
+@group(1) @binding(7) var dist5: texture_3d<u32>;
+@group(1) @binding(8) var dist6: texture_3d<u32>;
+@group(1) @binding(9) var dist7: texture_3d<u32>;
+
+// Safety margins: block exits are shortened by this fraction of a step, distances by this
+// many cells, so f32 rounding can only make a skip shorter.
+const SKIP_EPS_STEPS: f32 = 1e-3;
+const SKIP_EPS_CELLS: f32 = 1e-2;
+
+// World position of sample i of n on span (the midpoint of its segment).
+fn sample_t(span: vec2<f32>, i: u32) -> f32 {
+    let dt = params.box_min.w;
+    let ta = span.x + f32(i) * dt;
+    let tb = min(ta + dt, span.y);
+    return 0.5 * (ta + tb);
+}
+
+// Continuous voxel coordinate of world point p (unclamped).
+fn to_grid(p: vec3<f32>) -> vec3<f32> {
+    return (p - params.box_min.xyz) / (params.box_max.xyz - params.box_min.xyz) * vec3<f32>(params.dims.xyz) - 0.5;
+}
+
+fn cell_of(g: vec3<f32>) -> vec3<u32> {
+    let gc = clamp(g, vec3<f32>(0.0), vec3<f32>(params.dims.xyz - 1u));
+    return min(vec3<u32>(floor(gc)), skip.cells.xyz - 1u);
+}
+
+fn dist_lookup(slot: u32, c: vec3<u32>) -> u32 {
+    switch slot {
+        case 1u: { return textureLoad(dist1, c, 0).r; }
+        case 2u: { return textureLoad(dist2, c, 0).r; }
+        case 3u: { return textureLoad(dist3, c, 0).r; }
+        case 4u: { return textureLoad(dist4, c, 0).r; }
+        case 5u: { return textureLoad(dist5, c, 0).r; }
+        case 6u: { return textureLoad(dist6, c, 0).r; }
+        case 7u: { return textureLoad(dist7, c, 0).r; }
+        default: { return textureLoad(dist0, c, 0).r; }
+    }
+}
+
+fn octant_of(d: vec3<f32>) -> u32 {
+    return select(0u, 1u, d.x < 0.0) | select(0u, 2u, d.y < 0.0) | select(0u, 4u, d.z < 0.0);
+}
+
+// The index (>= i, <= n) of the first sample from i on that may be visible. Modes without a
+// skip structure, and MIP, return i.
+fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
+    // MIP takes the maximum of s, which an invisible sample can still hold: never skip.
+    if (SKIP_MODE < 2u || MODE == 1u) {
+        return i;
+    }
+    let dt = params.box_min.w;
+    let g = to_grid(ray.origin + sample_t(span, i) * ray.dir);
+    let c = cell_of(g);
+    // Grid units per unit of the ray parameter.
+    let dg = ray.dir * vec3<f32>(params.dims.xyz) / (params.box_max.xyz - params.box_min.xyz);
+    var more: f32;
+    if (SKIP_MODE == 2u) {
+        let b = c / skip.cells.w;
+        if (textureLoad(block_tex, b, 0).r == 0u) {
+            return i;
+        }
+        // The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border block
+        // also owns everything beyond the grid, which clamps into it.
+        var lo = vec3<f32>(b * skip.cells.w);
+        var hi = vec3<f32>(min((b + 1u) * skip.cells.w, skip.cells.xyz));
+        lo = select(lo, vec3<f32>(-BIG), b == vec3<u32>(0u));
+        hi = select(hi, vec3<f32>(BIG), b + 1u >= skip.blocks.xyz);
+        var t_exit = BIG;
+        for (var a = 0u; a < 3u; a++) {
+            if (dg[a] > 0.0) {
+                t_exit = min(t_exit, (hi[a] - g[a]) / dg[a]);
+            } else if (dg[a] < 0.0) {
+                t_exit = min(t_exit, (lo[a] - g[a]) / dg[a]);
+            }
+        }
+        more = floor(t_exit / dt - SKIP_EPS_STEPS);
+    } else {
+        var slot = 0u;
+        if (SKIP_MODE == 4u) {
+            slot = octant_of(ray.dir);
+        }
+        let d = f32(dist_lookup(slot, c));
+        if (d == 0.0) {
+            return i;
+        }
+        more = floor((d - SKIP_EPS_CELLS) / (length(dg) * dt));
+    }
+    // Sample i itself and `more` samples after it lie in empty space.
+    let skipped = 1.0 + max(more, 0.0);
+    return u32(min(f32(i) + skipped, f32(n)));
+}
