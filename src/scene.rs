@@ -150,6 +150,15 @@ impl Scene {
         }
     }
 
+    /// Passes a multi-pass frame runs: enough for the longest chord the box allows (its
+    /// diagonal) in samples, over the samples per pass.
+    pub fn pass_count(&self) -> u32 {
+        let (lo, hi) = self.volume.world_box();
+        let diag = ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
+        let samples = (diag / self.world_step()).ceil() + 2.0;
+        ((samples / self.samples_per_pass as f64).ceil() as u32).max(1)
+    }
+
     /// World-space step `dt = step * dref`.
     pub fn world_step(&self) -> f64 {
         self.step * self.volume.reference_length()

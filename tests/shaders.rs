@@ -24,7 +24,7 @@ fn every_stage_permutation_validates_with_naga() {
         let (module, info) = parse(stage);
         for key in FeatureKey::all() {
             let mut constants = naga::back::PipelineConstants::default();
-            for (name, value) in key.constants() {
+            for (name, value) in stage.constants(&key) {
                 constants.insert(name.to_string(), value);
             }
             let (m, i) = naga::back::pipeline_constants::process_overrides(
@@ -96,14 +96,24 @@ fn each_feature_key_compiles_one_cached_pipeline() {
     let mut b = WgpuBackend::new().expect("wgpu adapter");
     let mut sc = common::scene(common::hashed_u8([4, 4, 4]), common::look_from([1.0, 1.0, 1.5], 40.0), 8);
     let keys = FeatureKey::all();
+    let mut after_first = 0;
     for round in 0..2 {
         for key in &keys {
             sc.mode = key.mode;
             sc.filter = key.filter;
-            b.render(&sc).unwrap();
-            assert_eq!(b.last_key, Some(*key));
+            sc.skip = key.skip;
+            for passes in [volcast::scene::Passes::Single, volcast::scene::Passes::Multi] {
+                sc.passes = passes;
+                b.render(&sc).unwrap();
+                assert_eq!(b.last_key, Some(*key));
+            }
         }
-        // The second round reuses every pipeline of the first.
-        assert_eq!(b.pipeline_count(), keys.len(), "round {round}");
+        if round == 0 {
+            // One single-pass pipeline and seven multi-pass stages per key.
+            after_first = b.pipeline_count();
+            assert_eq!(after_first, keys.len() * 8);
+        } else {
+            assert_eq!(b.pipeline_count(), after_first, "the second round must reuse every pipeline");
+        }
     }
 }

@@ -46,6 +46,52 @@ fn every_skip_mode_matches_none(kind: BackendKind) {
     }
 }
 
+
+/// CPU reference against the GPU backend, pass by pass. A float decision can flip between f32
+/// and f64: a sample count ceil(L / dt), a termination test, or a skip length floor(D / step)
+/// whose value lies within rounding of an integer. Each flip moves a ray's work by at most one
+/// pass's worth, so the per-pass counts may differ by a small fraction of the rays.
+fn multipass_counts_match_cpu(kind: BackendKind) {
+    let mut sc = sparse_scene();
+    sc.passes = Passes::Multi;
+    for skip in SkipMode::ALL {
+        sc.skip = skip;
+        let a = cpu(&sc);
+        let b = render(kind, &sc);
+        let d = diff(&b, &a, &SKIP_CPU_TOL);
+        assert!(d.within(&SKIP_CPU_TOL), "{} {}: image vs cpu {d:?}", kind.name(), skip.name());
+        assert_eq!(a.counters.rays, b.counters.rays);
+        assert_eq!(a.counters.hits, b.counters.hits);
+        let bound = |x: u64| x / 50 + 4;
+        assert!(a.passes.len().abs_diff(b.passes.len()) <= 1, "{}: pass count {} vs {}", skip.name(), a.passes.len(), b.passes.len());
+        for (p, (x, y)) in a.passes.iter().zip(&b.passes).enumerate() {
+            assert!(x.intermediate.abs_diff(y.intermediate) <= bound(x.intermediate), "{} pass {p}: intermediate {x:?} vs {y:?}", skip.name());
+            assert!(x.main.abs_diff(y.main) <= bound(x.main), "{} pass {p}: main {x:?} vs {y:?}", skip.name());
+            assert!(x.samples.abs_diff(y.samples) <= bound(x.samples) * 2, "{} pass {p}: samples {x:?} vs {y:?}", skip.name());
+        }
+    }
+}
+
+/// Exact filter, CPU f64 against GPU f32 (as in agreement.rs).
+const SKIP_CPU_TOL: Tolerance = Tolerance { mean: 5e-6, max: 2e-4, p99: 5e-5 };
+
 for_each_gpu_backend! {
     every_skip_mode_matches_none => every_skip_mode_matches_none;
+    multipass_counts_match_cpu => multipass_counts_match_cpu;
+}
+
+#[test]
+fn no_skipped_sample_is_visible_brute_force() {
+    let mut sc = sparse_scene();
+    sc.width = 40;
+    sc.height = 40;
+    for skip in [SkipMode::Block, SkipMode::NnOmni, SkipMode::NnOctant, SkipMode::NnView] {
+        sc.skip = skip;
+        for filter_view in [[1.1, 0.7, 1.4], [0.0, 0.05, 2.0], [-1.3, -0.4, -0.9]] {
+            sc.camera = look_from(filter_view, 45.0);
+            let a = volcast::backend::cpu::audit_skips(&sc);
+            assert!(a.skipped > 1000, "{}: the structure must skip something ({a:?})", skip.name());
+            assert_eq!(a.visible_skipped, 0, "{}: skipped visible samples ({a:?})", skip.name());
+        }
+    }
 }

@@ -5,9 +5,10 @@
 //! carry the shaders' names (setup, march, composite, finish) so the two read side by side.
 //! Multi-threaded over rows with rayon; a progress bar shows on a terminal for large images.
 
-use super::{Backend, Counters, Frame};
+use super::{Backend, Counters, Frame, PassCounts};
 use crate::error::Result;
-use crate::scene::{Mode, Scene};
+use crate::scene::{Mode, Passes, Scene, SkipMode};
+use crate::skip::SkipData;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -42,34 +43,45 @@ impl Backend for CpuBackend {
         } else {
             indicatif::ProgressBar::hidden()
         };
-        let rows: Vec<(Vec<[f32; 3]>, Counters)> = (0..h)
+        let npasses = if scene.passes == Passes::Multi { scene.pass_count() as usize } else { 0 };
+        let rows: Vec<(Vec<[f32; 3]>, Counters, Vec<PassCounts>)> = (0..h)
             .into_par_iter()
             .map(|py| {
                 let mut c = Counters::default();
+                let mut pc = vec![PassCounts::default(); npasses];
                 let row = (0..w)
                     .map(|px| {
-                        let rgb = ctx.trace(px, py, &mut c);
+                        let rgb = ctx.trace(px, py, &mut c, &mut pc);
                         [rgb.x as f32, rgb.y as f32, rgb.z as f32]
                     })
                     .collect();
                 bar.inc(1);
-                (row, c)
+                (row, c, pc)
             })
             .collect();
         bar.finish_and_clear();
         let mut counters = Counters::default();
+        let mut passes = vec![PassCounts::default(); npasses];
         let mut rgb = Vec::with_capacity((w * h) as usize);
-        for (row, c) in rows {
+        for (row, c, pc) in rows {
             rgb.extend(row);
             counters.add(&c);
+            for (a, b) in passes.iter_mut().zip(&pc) {
+                a.intermediate += b.intermediate;
+                a.main += b.main;
+                a.samples += b.samples;
+            }
+        }
+        while passes.last().is_some_and(|p| *p == PassCounts::default()) {
+            passes.pop();
         }
         Ok(Frame {
             width: w,
             height: h,
             rgb,
             counters,
-            passes: Vec::new(),
-            skip_build_ms: None,
+            passes,
+            skip_build_ms: ctx.skip.as_ref().map(|s| s.build_ms),
             gpu_time_ms: None,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })
@@ -83,39 +95,127 @@ struct Context<'a> {
     bmax: DVec3,
     dt: f64,
     dref: f64,
+    skip: Option<SkipData>,
 }
 
 impl<'a> Context<'a> {
     fn new(scene: &'a Scene) -> Self {
         let (lo, hi) = scene.volume.world_box();
+        let needs_skip = !matches!(scene.skip, SkipMode::None | SkipMode::Ert);
         Context {
             scene,
             bmin: DVec3::from_array(lo),
             bmax: DVec3::from_array(hi),
             dt: scene.world_step(),
             dref: scene.volume.reference_length(),
+            skip: needs_skip.then(|| SkipData::build(scene)),
         }
     }
 
-    fn trace(&self, px: u32, py: u32, c: &mut Counters) -> DVec3 {
+    /// The first sample index >= i that may be visible (i itself without a skip structure).
+    fn skip_to(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64, n: u64) -> u64 {
+        match &self.skip {
+            Some(sk) => sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * self.sample_t(t0, t1, i), i, n, self.dt),
+            None => i,
+        }
+    }
+
+    /// Midpoint of segment i of [t0, t1].
+    fn sample_t(&self, t0: f64, t1: f64, i: u64) -> f64 {
+        let ta = t0 + i as f64 * self.dt;
+        0.5 * (ta + (ta + self.dt).min(t1))
+    }
+
+    /// Takes sample i: its value at the segment's midpoint and the segment's length in dref.
+    fn take(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64) -> (f64, f64) {
+        let ta = t0 + i as f64 * self.dt;
+        let tb = (ta + self.dt).min(t1);
+        (self.march_sample(o + d * (0.5 * (ta + tb))), (tb - ta) / self.dref)
+    }
+
+    fn trace(&self, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts]) -> DVec3 {
         let s = self.scene;
         c.rays += 1;
         // setup
         let (o, d) = s.camera.ray(px, py, s.width, s.height);
         let mut acc = Accum::new(s.mode);
-        if let Some((t0, t1)) = setup_span(o, d, self.bmin, self.bmax) {
-            c.hits += 1;
-            // march: n segments of dt, the last one cut at the exit; a sample at each midpoint.
-            let n = ((t1 - t0) / self.dt).ceil() as u64;
-            for i in 0..n {
-                let ta = t0 + i as f64 * self.dt;
-                let tb = (ta + self.dt).min(t1);
-                let v = self.march_sample(o + d * (0.5 * (ta + tb)));
+        let Some((t0, t1)) = setup_span(o, d, self.bmin, self.bmax) else {
+            return acc.finish(s);
+        };
+        c.hits += 1;
+        // march: n segments of dt, the last one cut at the exit; a sample at each midpoint.
+        let n = ((t1 - t0) / self.dt).ceil() as u64;
+        // Mode none keeps marching a saturated ray (what ERT saves) but composites no more.
+        let keep_going = s.skip == SkipMode::None;
+        let mut done = false;
+        if s.passes == Passes::Single {
+            let mut i = 0;
+            let mut probe = true;
+            while i < n {
+                if probe {
+                    let j = self.skip_to(o, d, t0, t1, i, n);
+                    if j > i {
+                        i = j;
+                        probe = false;
+                        continue;
+                    }
+                }
+                let (v, len) = self.take(o, d, t0, t1, i);
                 c.samples += 1;
-                if acc.composite(s, v, (tb - ta) / self.dref) {
-                    c.terminated += 1;
+                if !done {
+                    let (term, invisible) = acc.composite(s, v, len);
+                    probe = invisible;
+                    if term {
+                        done = true;
+                        c.terminated += 1;
+                    }
+                }
+                if done && !keep_going {
                     break;
                 }
+                i += 1;
+            }
+            return acc.finish(s);
+        }
+        // The multi-pass schedule of wgsl/{cull,intermediate,march_pass}.wgsl, per ray.
+        let m = s.samples_per_pass as u64;
+        let (mut next, mut resume) = (0u64, 0u64);
+        for (p, pc) in passes.iter_mut().enumerate() {
+            let p = p as u64;
+            if resume > p || (done && !keep_going) {
+                continue;
+            }
+            pc.intermediate += 1;
+            if !done {
+                next = self.skip_to(o, d, t0, t1, next, n);
+            }
+            if next >= n {
+                break;
+            }
+            resume = next / m;
+            if resume != p {
+                continue;
+            }
+            pc.main += 1;
+            let end = ((p + 1) * m).min(n);
+            let mut i = next;
+            while i < end {
+                let (v, len) = self.take(o, d, t0, t1, i);
+                pc.samples += 1;
+                c.samples += 1;
+                if !done && acc.composite(s, v, len).0 {
+                    done = true;
+                    c.terminated += 1;
+                }
+                i += 1;
+                if done && !keep_going {
+                    break;
+                }
+            }
+            next = i;
+            resume = p + 1;
+            if i >= n || (done && !keep_going) {
+                break;
             }
         }
         acc.finish(s)
@@ -180,27 +280,27 @@ impl Accum {
         Accum { rgb: DVec3::ZERO, trans: if mode == Mode::Xray { 0.0 } else { 1.0 }, max_s: None }
     }
 
-    /// composite: folds sample `s` over a segment `rel_len` reference lengths long; true when
-    /// the ray has reached the termination threshold.
-    fn composite(&mut self, scene: &Scene, s: f64, rel_len: f64) -> bool {
+    /// composite: folds sample `s` over a segment `rel_len` reference lengths long; returns
+    /// (the ray reached the termination threshold, the sample was invisible).
+    fn composite(&mut self, scene: &Scene, s: f64, rel_len: f64) -> (bool, bool) {
         match scene.mode {
             Mode::Mip => {
                 self.max_s = Some(self.max_s.map_or(s, |m| m.max(s)));
-                false
+                (false, false)
             }
             Mode::Xray => {
                 let c = scene.transfer.eval(s);
                 let tau = -(1.0 - c[3].min(XRAY_ALPHA_MAX)).ln() * rel_len;
                 self.trans += tau;
                 self.rgb += tau * DVec3::new(c[0], c[1], c[2]);
-                false
+                (false, c[3] == 0.0)
             }
             Mode::Composite => {
                 let c = scene.transfer.eval(s);
                 let alpha = if c[3] >= 1.0 { 1.0 } else { 1.0 - (1.0 - c[3]).powf(rel_len) };
                 self.rgb += self.trans * alpha * DVec3::new(c[0], c[1], c[2]);
                 self.trans *= 1.0 - alpha;
-                1.0 - self.trans >= scene.termination
+                (1.0 - self.trans >= scene.termination, c[3] == 0.0)
             }
         }
     }
@@ -223,4 +323,51 @@ impl Accum {
             Mode::Composite => self.rgb + self.trans * bg,
         }
     }
+}
+
+/// What `audit_skips` found: how many samples the skip structure let rays jump over, and how
+/// many of those had a non-zero opacity (under the exact TF or the GPUs' baked table).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SkipAudit {
+    pub skipped: u64,
+    pub visible_skipped: u64,
+}
+
+/// Brute-force safety check of a scene's skip structure: marches every pixel's ray, asks the
+/// structure at *every* sample how far it may skip, and evaluates each sample it would jump
+/// over. A correct structure gives `visible_skipped == 0`.
+pub fn audit_skips(scene: &Scene) -> SkipAudit {
+    let ctx = Context::new(scene);
+    let table = scene.transfer.bake();
+    let baked_alpha = |s: f64| {
+        let x = s * (table.len() - 1) as f64;
+        let i0 = (x.floor() as usize).min(table.len() - 2);
+        let f = x - i0 as f64;
+        table[i0][3] as f64 * (1.0 - f) + table[i0 + 1][3] as f64 * f
+    };
+    (0..scene.height)
+        .into_par_iter()
+        .map(|py| {
+            let mut a = SkipAudit::default();
+            for px in 0..scene.width {
+                let (o, d) = scene.camera.ray(px, py, scene.width, scene.height);
+                let Some((t0, t1)) = setup_span(o, d, ctx.bmin, ctx.bmax) else { continue };
+                let n = ((t1 - t0) / ctx.dt).ceil() as u64;
+                for i in 0..n {
+                    let j = ctx.skip_to(o, d, t0, t1, i, n);
+                    for k in i..j {
+                        let (v, _) = ctx.take(o, d, t0, t1, k);
+                        a.skipped += 1;
+                        if scene.transfer.eval(v)[3] > 0.0 || baked_alpha(v) > 0.0 {
+                            a.visible_skipped += 1;
+                        }
+                    }
+                }
+            }
+            a
+        })
+        .reduce(SkipAudit::default, |x, y| SkipAudit {
+            skipped: x.skipped + y.skipped,
+            visible_skipped: x.visible_skipped + y.visible_skipped,
+        })
 }

@@ -11,12 +11,9 @@ use crate::error::{Error, Result};
 use crate::layout::{DispatchArgs, PassFrame, RayState, LINEAR_WORKGROUP};
 use crate::scene::Scene;
 
-/// Passes needed for the longest possible ray: the box diagonal in samples, over M.
+/// Passes of a multi-pass frame (see `Scene::pass_count`).
 pub fn pass_count(scene: &Scene) -> u32 {
-    let (lo, hi) = scene.volume.world_box();
-    let diag = ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
-    let samples = (diag / scene.world_step()).ceil() + 2.0;
-    ((samples / scene.samples_per_pass as f64).ceil() as u32).max(1)
+    scene.pass_count()
 }
 
 pub struct Pipelines {
