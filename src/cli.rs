@@ -82,6 +82,34 @@ pub enum Command {
         #[arg(long)]
         cl_device: Option<String>,
     },
+    /// Count the work of each skip mode, multi-pass, in the layout of the thesis's Tables 1 and 2.
+    ///
+    /// Scenes are columns, skip modes rows; each count is followed by its percentage of the
+    /// `block` row (the thesis's reference). Three tables: rays processed by the intermediate
+    /// stage, rays processed by the main stage, and samples taken, summed over all passes.
+    Counts {
+        /// Scene files (columns).
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        /// Skip modes (rows), comma-separated: none, ert, block, nn-omni, nn-octant, nn-view.
+        #[arg(long, value_delimiter = ',', default_value = "none,ert,block,nn-omni,nn-octant,nn-view")]
+        skip: Vec<String>,
+        /// Which renderer counts (every backend counts the same way).
+        #[arg(long, value_enum, default_value = "wgpu")]
+        backend: BackendKind,
+        /// Override the scenes' image size (the thesis used 500x500).
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Samples per main pass (the thesis's M).
+        #[arg(long, default_value_t = crate::scene::DEFAULT_SAMPLES_PER_PASS)]
+        samples_per_pass: u32,
+        /// Write every count, per pass and in total, as CSV.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// OpenCL device: `PLATFORM:DEVICE` indices or part of the device name.
+        #[arg(long)]
+        cl_device: Option<String>,
+    },
     /// Describe a volume: dims, type, spacing, value range and a histogram.
     Info {
         /// A NRRD file (.nrrd / .nhdr), or a scene file (.toml) whose volume to describe.
@@ -168,6 +196,18 @@ pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
                 eprintln!("volcast: crosscheck: some pairs are over tolerance");
                 return Ok(std::process::ExitCode::from(2));
             }
+        }
+        Command::Counts { scenes, skip, backend, size, samples_per_pass, csv, cl_device } => {
+            let modes: Vec<crate::scene::SkipMode> = skip
+                .iter()
+                .map(|m| {
+                    crate::scene::SkipMode::parse(m).ok_or_else(|| {
+                        anyhow::anyhow!("unknown skip mode {m:?}: use none, ert, block, nn-omni, nn-octant, nn-view")
+                    })
+                })
+                .collect::<Result<_>>()?;
+            let mut b = backend::create(backend, &BackendOptions { cl_device })?;
+            counts(&scenes, &modes, b.as_mut(), size, samples_per_pass, csv.as_deref())?;
         }
         Command::Info { volume, bins } => {
             let (vol, window) = if volume.extension().is_some_and(|e| e == "toml") {
@@ -306,6 +346,117 @@ fn crosscheck(
         println!("  images written to {}", dir.display());
     }
     Ok(all_ok)
+}
+
+/// One column of the counts tables.
+struct CountColumn {
+    name: String,
+    /// Per mode: per-pass counts.
+    rows: Vec<Vec<crate::backend::PassCounts>>,
+    build_ms: Vec<Option<f64>>,
+}
+
+fn counts(
+    scenes: &[PathBuf],
+    modes: &[crate::scene::SkipMode],
+    b: &mut dyn backend::Backend,
+    size: Option<(u32, u32)>,
+    samples_per_pass: u32,
+    csv: Option<&Path>,
+) -> Result<()> {
+    use crate::scene::Passes;
+    let mut cols = Vec::new();
+    let bar = indicatif::ProgressBar::new((scenes.len() * modes.len()) as u64);
+    for path in scenes {
+        let mut sc = Scene::from_file(path)?;
+        if let Some((w, h)) = size {
+            sc.width = w;
+            sc.height = h;
+        }
+        sc.passes = Passes::Multi;
+        sc.samples_per_pass = samples_per_pass;
+        let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
+        let mut col = CountColumn { name, rows: Vec::new(), build_ms: Vec::new() };
+        for &m in modes {
+            sc.skip = m;
+            bar.set_message(format!("{} {}", col.name, m.name()));
+            let f = b.render(&sc).with_context(|| format!("{} with skip {}", path.display(), m.name()))?;
+            col.rows.push(f.passes.clone());
+            col.build_ms.push(f.skip_build_ms);
+            bar.inc(1);
+        }
+        cols.push(col);
+    }
+    bar.finish_and_clear();
+    println!("counts on {} (multi-pass, M = {samples_per_pass})", b.device_name());
+    let block = modes.iter().position(|m| *m == crate::scene::SkipMode::Block);
+    let tables: [(&str, fn(&crate::backend::PassCounts) -> u64); 3] = [
+        ("Table 1: rays processed in the intermediate pass", |p| p.intermediate),
+        ("Table 2: rays processed in the main pass", |p| p.main),
+        ("Table 3: samples taken", |p| p.samples),
+    ];
+    for (title, get) in tables {
+        println!("\n{title}");
+        print!("  {:<10}", "");
+        for c in &cols {
+            print!(" {:>22}", c.name);
+        }
+        println!();
+        for (mi, m) in modes.iter().enumerate() {
+            print!("  {:<10}", m.name());
+            for c in &cols {
+                let v: u64 = c.rows[mi].iter().map(get).sum();
+                let pct = block.map(|bi| c.rows[bi].iter().map(get).sum::<u64>()).filter(|&x| x > 0);
+                let cell = match pct {
+                    Some(base) if Some(mi) != block => format!("{} ({:.0}%)", group_digits(v), 100.0 * v as f64 / base as f64),
+                    _ => group_digits(v),
+                };
+                print!(" {:>22}", cell);
+            }
+            println!();
+        }
+    }
+    println!("\nskip-structure build time (ms, CPU)");
+    for (mi, m) in modes.iter().enumerate() {
+        print!("  {:<10}", m.name());
+        for c in &cols {
+            let t = c.build_ms[mi].map(|t| format!("{t:.1}")).unwrap_or_else(|| "-".into());
+            print!(" {:>22}", t);
+        }
+        println!();
+    }
+    if let Some(p) = csv {
+        let mut out = String::from("scene,skip,pass,intermediate,main,samples\n");
+        for c in &cols {
+            for (mi, m) in modes.iter().enumerate() {
+                let mut total = crate::backend::PassCounts::default();
+                for (pi, pc) in c.rows[mi].iter().enumerate() {
+                    out += &format!("{},{},{pi},{},{},{}\n", c.name, m.name(), pc.intermediate, pc.main, pc.samples);
+                    total.intermediate += pc.intermediate;
+                    total.main += pc.main;
+                    total.samples += pc.samples;
+                }
+                out += &format!("{},{},total,{},{},{}\n", c.name, m.name(), total.intermediate, total.main, total.samples);
+            }
+        }
+        let tmp = p.with_extension("csv.partial");
+        std::fs::write(&tmp, out).map_err(|e| Error::io(&tmp, e))?;
+        std::fs::rename(&tmp, p).map_err(|e| Error::io(p, e))?;
+        println!("\nper-pass counts written to {}", p.display());
+    }
+    Ok(())
+}
+
+fn group_digits(v: u64) -> String {
+    let s = v.to_string();
+    let mut out = String::new();
+    for (i, ch) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(ch);
+    }
+    out
 }
 
 fn write_stats(path: &Path, sc: &Scene, b: &dyn backend::Backend, f: &Frame) -> Result<()> {

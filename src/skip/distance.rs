@@ -128,15 +128,13 @@ fn lin(n: [usize; 3], a: [usize; 3]) -> usize {
     a[0] + n[0] * (a[1] + n[1] * a[2])
 }
 
-/// `floor(sqrt(d2))` clamped to 255, for a squared distance between integer points (exact in f32
-/// below 2^24, and anything at or above 255^2 clamps anyway).
+/// `floor(sqrt(d2))` clamped to 255.
 #[inline]
-fn d2_to_u8(d2: f32) -> u8 {
-    if d2 >= 65025.0 {
+fn d2_to_u8(d2: u64) -> u8 {
+    if d2 >= 255 * 255 {
         return 255;
     }
-    let d2 = d2 as u32;
-    let mut r = (d2 as f64).sqrt() as u32;
+    let mut r = (d2 as f64).sqrt() as u64;
     while r * r > d2 {
         r -= 1;
     }
@@ -144,6 +142,57 @@ fn d2_to_u8(d2: f32) -> u8 {
         r += 1;
     }
     r as u8
+}
+
+#[inline]
+fn int_d2(a: [u32; 3], b: [u32; 3]) -> u64 {
+    (0..3).map(|i| (a[i] as i64 - b[i] as i64).pow(2) as u64).sum()
+}
+
+/// A k-d tree of grid points whose items index their integer coordinates, so distances come out
+/// exact whatever f32 does inside the tree.
+struct PointTree {
+    tree: Tree,
+    pts: Vec<[u32; 3]>,
+}
+
+impl PointTree {
+    fn new() -> Self {
+        PointTree { tree: Tree::new(), pts: Vec::new() }
+    }
+
+    fn add(&mut self, a: [u32; 3]) {
+        self.tree.add(&a.map(|x| x as f32), self.pts.len() as u64);
+        self.pts.push(a);
+    }
+
+    fn is_empty(&self) -> bool {
+        self.pts.is_empty()
+    }
+
+    /// Squared distance to, and position of, the point of the set nearest to `q`. `hint` is
+    /// any point of the set the tree stands for (inserted or not): a neighbouring query's answer
+    /// is within one cell of optimal, and a search bounded by it stays near the answer. An
+    /// unbounded nearest-one search from a query far from every point wanders: the split cells
+    /// around a surface of points reach far into the empty space, so they all look close.
+    fn nearest(&self, q: [u32; 3], hint: Option<[u32; 3]>) -> (u64, [u32; 3]) {
+        let qf = q.map(|x| x as f32);
+        let item = match hint {
+            Some(h) => {
+                // Squared distances of grid points below 2^24 are exact in f32; inclusive, so
+                // the hint's own distance is found.
+                let r2 = int_d2(q, h) as f32;
+                let found = self.tree.nearest_n_within::<SquaredEuclidean>(&qf, r2, std::num::NonZero::<usize>::MIN, false);
+                match found.first() {
+                    Some(nn) => nn.item,
+                    None => self.tree.nearest_one::<SquaredEuclidean>(&qf).item,
+                }
+            }
+            None => self.tree.nearest_one::<SquaredEuclidean>(&qf).item,
+        };
+        let p = self.pts[item as usize];
+        (int_d2(q, p), p)
+    }
 }
 
 /// A cheap bijective scramble, to insert points into the (incrementally built) tree in an order
@@ -190,7 +239,7 @@ fn omni_dist(visible: &[bool], n: [usize; 3]) -> Vec<u8> {
     let masks = dilation_masks(visible, n);
     let w = |i: usize| masks[i] & 1 != 0;
     let layer = n[0] * n[1];
-    let mut pts: Vec<(u64, [f32; 3])> = (0..n[2])
+    let mut pts: Vec<(u64, [u32; 3])> = (0..n[2])
         .into_par_iter()
         .flat_map_iter(|k| {
             let w = &w;
@@ -198,7 +247,7 @@ fn omni_dist(visible: &[bool], n: [usize; 3]) -> Vec<u8> {
                 let a = [r % n[0], r / n[0], k];
                 let i = r + k * layer;
                 (w(i) && has_outside_neighbour(a, n, i, n, |j, _| w(j)))
-                    .then(|| (scramble(i), a.map(|x| x as f32)))
+                    .then(|| (scramble(i), a.map(|x| x as u32)))
             })
         })
         .collect();
@@ -208,15 +257,22 @@ fn omni_dist(visible: &[bool], n: [usize; 3]) -> Vec<u8> {
         return dist;
     }
     pts.par_sort_unstable_by_key(|p| p.0);
-    let mut tree = Tree::with_capacity(pts.len());
-    for (_, p) in &pts {
-        tree.add(p, 0);
+    let mut tree = PointTree::new();
+    for &(_, p) in &pts {
+        tree.add(p);
     }
-    dist.par_chunks_mut(layer).enumerate().for_each(|(k, out)| {
-        for (r, o) in out.iter_mut().enumerate() {
-            if !w(r + k * layer) {
-                let q = [(r % n[0]) as f32, (r / n[0]) as f32, k as f32];
-                *o = d2_to_u8(tree.nearest_one::<SquaredEuclidean>(&q).distance);
+    // Row by row, so each query is bounded by its neighbour's answer.
+    dist.par_chunks_mut(n[0]).enumerate().for_each(|(row, out)| {
+        let (j, k) = ((row % n[1]) as u32, (row / n[1]) as u32);
+        let mut hint = None;
+        for (i, o) in out.iter_mut().enumerate() {
+            let q = [i as u32, j, k];
+            if w(row * n[0] + i) {
+                hint = Some(q);
+            } else {
+                let (d2, p) = tree.nearest(q, hint);
+                *o = d2_to_u8(d2);
+                hint = Some(p);
             }
         }
     });
@@ -290,11 +346,11 @@ fn octant_dist(vis: &Visibility, o: usize) -> Vec<u8> {
     };
     let mut inserted = vec![false; total];
     let mut local = vec![255u8; total];
-    let mut tree = Tree::new();
+    let mut tree = PointTree::new();
     let steps = *n.iter().max().unwrap();
     let mut ep = [0usize; 3];
     let mut shell: Vec<(usize, [usize; 3])> = Vec::new();
-    let mut batch: Vec<(u64, [f32; 3])> = Vec::new();
+    let mut batch: Vec<(u64, [u32; 3])> = Vec::new();
     for t in 1..=steps {
         let e: [usize; 3] = std::array::from_fn(|i| (t * n[i]).div_ceil(steps));
         shell.clear();
@@ -309,7 +365,7 @@ fn octant_dist(vis: &Visibility, o: usize) -> Vec<u8> {
         let mut consider = |i: usize, a: [usize; 3], inserted: &mut Vec<bool>| {
             if !inserted[i] && in_w(i, a, e) && has_outside_neighbour(a, e, i, n, |j, b| in_w(j, b, e)) {
                 inserted[i] = true;
-                batch.push((scramble(i), a.map(|x| x as f32)));
+                batch.push((scramble(i), a.map(|x| x as u32)));
             }
         };
         for &(i, a) in &shell {
@@ -325,27 +381,36 @@ fn octant_dist(vis: &Visibility, o: usize) -> Vec<u8> {
             }
         }
         batch.sort_unstable_by_key(|p| p.0);
-        for (_, p) in &batch {
-            tree.add(p, 0);
+        for &(_, p) in &batch {
+            tree.add(p);
         }
-        let query = |&(i, a): &(usize, [usize; 3])| -> u8 {
-            if in_w(i, a, e) {
-                0
-            } else if tree.size() == 0 {
-                255
-            } else {
-                d2_to_u8(tree.nearest_one::<SquaredEuclidean>(&a.map(|x| x as f32)).distance)
+        // In runs along the shell's rows, each query bounded by the previous one's answer (or
+        // by the previous cell itself when that is in the dilated set).
+        let run = |cells: &[(usize, [usize; 3])], out: &mut [u8]| {
+            let mut hint = None;
+            for (&(i, a), o) in cells.iter().zip(out.iter_mut()) {
+                let q = a.map(|x| x as u32);
+                if in_w(i, a, e) {
+                    *o = 0;
+                    hint = Some(q);
+                } else if tree.is_empty() {
+                    *o = 255;
+                } else {
+                    let (d2, p) = tree.nearest(q, hint);
+                    *o = d2_to_u8(d2);
+                    hint = Some(p);
+                }
             }
         };
-        if shell.len() >= 4096 {
-            let d: Vec<u8> = shell.par_iter().map(query).collect();
-            for (&(i, _), d) in shell.iter().zip(d) {
-                local[i] = d;
-            }
+        let mut d = vec![0u8; shell.len()];
+        const RUN: usize = 1024;
+        if shell.len() > RUN {
+            d.par_chunks_mut(RUN).zip(shell.par_chunks(RUN)).for_each(|(o, c)| run(c, o));
         } else {
-            for s in &shell {
-                local[s.0] = query(s);
-            }
+            run(&shell, &mut d);
+        }
+        for (&(i, _), d) in shell.iter().zip(d) {
+            local[i] = d;
         }
         ep = e;
     }
@@ -424,73 +489,3 @@ fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64
     marched.max(own)
 }
 
-#[cfg(test)]
-mod experiment {
-    use super::*;
-    use crate::skip::classify::classify;
-    use crate::transfer::TransferFunction;
-    use crate::volume::Window;
-
-    #[test]
-    #[ignore]
-    fn kd_variants() {
-        let vol = crate::volume::procedural::phantom("marschner-lobb", [128; 3]).unwrap();
-        let tf = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
-        let vis = classify(&vol, Window { lo: 0.0, hi: 1.0 }, &tf);
-        let n = vis.cells.map(|c| c as usize);
-        let masks = dilation_masks(&vis.visible, n);
-        let w = |i: usize| masks[i] & 1 != 0;
-        let layer = n[0] * n[1];
-        let mut pts: Vec<(u64, [f32; 3])> = (0..vis.visible.len())
-            .filter_map(|i| {
-                let a = [i % n[0], (i / n[0]) % n[1], i / layer];
-                (w(i) && has_outside_neighbour(a, n, i, n, |j, _| w(j))).then(|| (scramble(i), a.map(|x| x as f32)))
-            })
-            .collect();
-        pts.sort_unstable_by_key(|p| p.0);
-        let queries: Vec<[f32; 3]> = (0..vis.visible.len())
-            .filter(|&i| !w(i))
-            .map(|i| [(i % n[0]) as f32, ((i / n[0]) % n[1]) as f32, (i / layer) as f32])
-            .collect();
-        eprintln!("{} points, {} queries", pts.len(), queries.len());
-        let qs = &queries[..200_000];
-        let t = Instant::now();
-        let mut tree = Tree::with_capacity(pts.len());
-        for (k, (_, p)) in pts.iter().enumerate() {
-            tree.add(p, k as u64);
-        }
-        eprintln!("mutable build {:.1} ms", ms(t));
-        let t = Instant::now();
-        let s1: f64 = qs.iter().map(|q| tree.nearest_one::<SquaredEuclidean>(q).distance as f64).sum();
-        eprintln!("mutable plain {:.1} ms ({s1})", ms(t));
-        let t = Instant::now();
-        let s2: f64 = qs
-            .iter()
-            .map(|q| {
-                let qp = [q[0] + 1e-3, q[1] + 3e-4, q[2] + 1e-4];
-                let r = tree.nearest_one::<SquaredEuclidean>(&qp);
-                let p = pts[r.item as usize].1;
-                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)) as f64
-            })
-            .sum();
-        eprintln!("mutable perturbed {:.1} ms ({s2})", ms(t));
-        let raw: Vec<[f32; 3]> = pts.iter().map(|p| p.1).collect();
-        let t = Instant::now();
-        let imm: kiddo::immutable::float::kdtree::ImmutableKdTree<f32, u32, 3, 32> = (&*raw).into();
-        eprintln!("immutable build {:.1} ms", ms(t));
-        let t = Instant::now();
-        let s3: f64 = qs.iter().map(|q| imm.nearest_one::<SquaredEuclidean>(q).distance as f64).sum();
-        eprintln!("immutable plain {:.1} ms ({s3})", ms(t));
-        let t = Instant::now();
-        let s4: f64 = qs
-            .iter()
-            .map(|q| {
-                let qp = [q[0] + 1e-3, q[1] + 3e-4, q[2] + 1e-4];
-                let r = imm.nearest_one::<SquaredEuclidean>(&qp);
-                let p = raw[r.item as usize];
-                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)) as f64
-            })
-            .sum();
-        eprintln!("immutable perturbed {:.1} ms ({s4})", ms(t));
-    }
-}
