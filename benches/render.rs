@@ -46,8 +46,10 @@ pub fn engine_scene(dir: &std::path::Path) -> Scene {
         up: glam::DVec3::Z,
         projection: Projection::Perspective { fov_deg: 40.0 },
     };
-    sc.width = 1024;
-    sc.height = 1024;
+    // Under `cargo test` (no `--bench`) criterion runs each benchmark once: a small smoke frame.
+    let smoke = !std::env::args().any(|a| a == "--bench");
+    sc.width = if smoke { 64 } else { 1024 };
+    sc.height = sc.width;
     sc.step = 0.5;
     sc
 }
