@@ -3,10 +3,11 @@
 //!
 //! Limits: OpenCL C 1.2 (no generic address space, no images in structs), so every phase takes
 //! the frame's `params` and, where it reads them, the volume and the TF table as arguments.
-//! Features are `-D MODE=<0|1|2>` and `-D EXACT_FILTER=<0|1>` from `layout::FeatureKey`
-//! (`backend::opencl::build_options`), so a program compiles in only what its scene uses.
-//! `backend::opencl` prepends this file to raycast.cl (include_str!, one program string), so
-//! the binary needs no kernel files at run time; this file and raycast.cl are the source.
+//! Features are `-D MODE=<0|1|2>`, `-D EXACT_FILTER=<0|1>` and `-D SKIP_MODE=<0..5>` from
+//! `layout::FeatureKey` (`backend::opencl::build_options`), so a program compiles in only what
+//! its scene uses. `backend::opencl` concatenates this file, skip.h, multipass.h, raycast.cl and
+//! multipass.cl (`PROGRAM_FILES`, include_str!, one program string), so the binary needs no
+//! kernel files at run time; these files are the source.
 
 // Contraction to fma would round differently from the WGSL path and the CPU reference.
 #pragma OPENCL FP_CONTRACT OFF
@@ -16,6 +17,9 @@
 #endif
 #ifndef EXACT_FILTER
 #error "EXACT_FILTER must be given: -D EXACT_FILTER=<0|1> (FeatureKey::filter)"
+#endif
+#ifndef SKIP_MODE
+#error "SKIP_MODE must be given: -D SKIP_MODE=<0..5> (0 none, 1 ert, 2 block, 3 nn-omni, 4 nn-octant, 5 nn-view; SkipMode::id)"
 #endif
 
 // Twin of layout::RaycastParams (Rust) and Params in wgsl/common.wgsl: ten 16-byte vectors,
@@ -201,10 +205,12 @@ float slab_alpha(const struct Params* params, float a, float seg) {
     return 1.0f - exp2(log2(1.0f - a) * (seg / params->box_max.w));
 }
 
-// Folds one sample (scalar s over a segment of length seg) into the accumulator.
-void composite_sample(const struct Params* params, __global const float4* tf, struct Accum* acc, float s, float seg) {
+// Folds one sample (scalar s over a segment of length seg) into the accumulator; returns
+// whether the sample was invisible (opacity 0), which tells the skipping code to probe.
+bool composite_sample(const struct Params* params, __global const float4* tf, struct Accum* acc, float s, float seg) {
 #if MODE == 1
     acc->max_s = fmax(acc->max_s, s);
+    return false;
 #else
     float4 c = transfer(params, tf, s);
 #if MODE == 2
@@ -219,6 +225,7 @@ void composite_sample(const struct Params* params, __global const float4* tf, st
         acc->done = true;
     }
 #endif
+    return c.w == 0.0f;
 #endif
 }
 

@@ -1,6 +1,9 @@
 //! raycast.cl: the single-pass OpenCL ray caster, twin of wgsl/raycast.wgsl: one work-item per
-//! pixel runs the whole skeleton (setup, march, composite, finish) and stops at early
-//! termination. Needs common.h in front (backend::opencl concatenates the two).
+//! pixel runs the whole skeleton (setup, march, composite, finish). Needs common.h, skip.h and
+//! (for the layout probe) multipass.h in front; backend::opencl concatenates them. With a skip
+//! structure (block, nn-*) it skips empty space inside the loop; mode none keeps marching a
+//! saturated ray without compositing (the cost early termination saves) and counts those
+//! samples; every other mode stops there.
 //!
 //! Counters: each work-item writes its own uint4 (rays, hits, samples, terminated), the host
 //! sums them in u64. No global atomics (one contended address per counter), no work-group
@@ -25,8 +28,11 @@
 
 __kernel void raycast(
     struct Params params,
+    struct SkipParams skip,
     VOLUME_T volume,
     __global const float4* tf,
+    __global const uchar* block_empty,
+    __global const uchar* dist,
     __global float4* out_rgba,
     __global uint4* counters
 ) {
@@ -45,15 +51,33 @@ __kernel void raycast(
     struct Accum acc = composite_init();
     uint taken = 0u;
     float dt = p->box_min.w;
-    for (uint i = 0u; i < n; i++) {
+    uint i = 0u;
+    // Probe the skip structure only after an invisible sample: inside visible matter the next
+    // cell is almost always visible too, and a probe costs a load.
+    bool probe = true;
+    while (i < n) {
+#if SKIP_MODE >= 2
+        if (probe) {
+            uint j = skip_to(p, &skip, block_empty, dist, ray, span, i, n);
+            if (j > i) {
+                i = j;
+                probe = false;
+                continue;
+            }
+        }
+#endif
         float ta = span.x + (float)i * dt;
         float tb = fmin(ta + dt, span.y);
         float s = march_sample(p, volume, ray.origin + (0.5f * (ta + tb)) * ray.dir);
-        composite_sample(p, tf, &acc, s, tb - ta);
         taken += 1u;
-        if (acc.done) {
+        // Mode none keeps marching a saturated ray (the cost ERT saves) but composites no more.
+        if (!acc.done) {
+            probe = composite_sample(p, tf, &acc, s, tb - ta);
+        }
+        if (acc.done && SKIP_MODE != 0) {
             break;
         }
+        i += 1u;
     }
     size_t idx = (size_t)gy * (size_t)w + (size_t)gx;
     out_rgba[idx] = (float4)(finish(p, tf, acc), 1.0f);
@@ -62,29 +86,50 @@ __kernel void raycast(
 
 // Writes sizeof and member offsets of the structs shared with Rust, in the order of
 // backend::opencl::LAYOUT_PROBE; tests/opencl_backend.rs compares them with offset_of!.
+#define PROBE_OFFSET(var, member) ((uint)((__private char*)&var.member - (__private char*)&var))
 __kernel void layout_probe(__global uint* out) {
     if (get_global_id(0) != 0) {
         return;
     }
     struct Params q;
     struct WgCounters c;
-    __private char* b = (__private char*)&q;
-    __private char* cb = (__private char*)&c;
+    struct SkipParams sk;
+    struct RayState rs;
+    struct PassFrame pf;
     out[0] = (uint)sizeof(struct Params);
-    out[1] = (uint)((__private char*)&q.focus - b);
-    out[2] = (uint)((__private char*)&q.right - b);
-    out[3] = (uint)((__private char*)&q.up - b);
-    out[4] = (uint)((__private char*)&q.forward - b);
-    out[5] = (uint)((__private char*)&q.box_min - b);
-    out[6] = (uint)((__private char*)&q.box_max - b);
-    out[7] = (uint)((__private char*)&q.background - b);
-    out[8] = (uint)((__private char*)&q.norm - b);
-    out[9] = (uint)((__private char*)&q.dims - b);
-    out[10] = (uint)((__private char*)&q.image - b);
+    out[1] = PROBE_OFFSET(q, focus);
+    out[2] = PROBE_OFFSET(q, right);
+    out[3] = PROBE_OFFSET(q, up);
+    out[4] = PROBE_OFFSET(q, forward);
+    out[5] = PROBE_OFFSET(q, box_min);
+    out[6] = PROBE_OFFSET(q, box_max);
+    out[7] = PROBE_OFFSET(q, background);
+    out[8] = PROBE_OFFSET(q, norm);
+    out[9] = PROBE_OFFSET(q, dims);
+    out[10] = PROBE_OFFSET(q, image);
     out[11] = (uint)sizeof(struct WgCounters);
-    out[12] = (uint)((__private char*)&c.rays - cb);
-    out[13] = (uint)((__private char*)&c.hits - cb);
-    out[14] = (uint)((__private char*)&c.samples - cb);
-    out[15] = (uint)((__private char*)&c.terminated - cb);
+    out[12] = PROBE_OFFSET(c, rays);
+    out[13] = PROBE_OFFSET(c, hits);
+    out[14] = PROBE_OFFSET(c, samples);
+    out[15] = PROBE_OFFSET(c, terminated);
     out[16] = (uint)sizeof(uint4);
+    out[17] = (uint)sizeof(struct SkipParams);
+    out[18] = PROBE_OFFSET(sk, cells);
+    out[19] = PROBE_OFFSET(sk, blocks);
+    out[20] = PROBE_OFFSET(sk, misc);
+    out[21] = (uint)sizeof(struct RayState);
+    out[22] = PROBE_OFFSET(rs, rgb);
+    out[23] = PROBE_OFFSET(rs, trans);
+    out[24] = PROBE_OFFSET(rs, span);
+    out[25] = PROBE_OFFSET(rs, max_s);
+    out[26] = PROBE_OFFSET(rs, flags);
+    out[27] = PROBE_OFFSET(rs, next);
+    out[28] = PROBE_OFFSET(rs, count);
+    out[29] = PROBE_OFFSET(rs, resume);
+    out[30] = PROBE_OFFSET(rs, main_pass);
+    out[31] = (uint)sizeof(struct PassFrame);
+    out[32] = PROBE_OFFSET(pf, pass_index);
+    out[33] = PROBE_OFFSET(pf, list_len);
+    out[34] = PROBE_OFFSET(pf, main_len);
+    out[35] = PROBE_OFFSET(pf, terminated);
 }

@@ -47,7 +47,8 @@ pub enum Command {
         /// Write frame statistics (backend, adapter, GPU time, counters) as JSON.
         #[arg(long)]
         stats: Option<PathBuf>,
-        /// OpenCL device: `PLATFORM:DEVICE` indices or part of the device name.
+        /// OpenCL device: `PLATFORM:DEVICE` indices, or part of the device or platform name
+        /// (e.g. `NVIDIA`); an unknown one lists the devices there are.
         #[arg(long)]
         cl_device: Option<String>,
     },
@@ -78,7 +79,8 @@ pub enum Command {
         /// Write each image and a difference heat map per pair as PNG into this directory.
         #[arg(long)]
         save: Option<PathBuf>,
-        /// OpenCL device: `PLATFORM:DEVICE` indices or part of the device name.
+        /// OpenCL device: `PLATFORM:DEVICE` indices, or part of the device or platform name
+        /// (e.g. `NVIDIA`); an unknown one lists the devices there are.
         #[arg(long)]
         cl_device: Option<String>,
     },
@@ -106,7 +108,8 @@ pub enum Command {
         /// Write every count, per pass and in total, as CSV.
         #[arg(long)]
         csv: Option<PathBuf>,
-        /// OpenCL device: `PLATFORM:DEVICE` indices or part of the device name.
+        /// OpenCL device: `PLATFORM:DEVICE` indices, or part of the device or platform name
+        /// (e.g. `NVIDIA`); an unknown one lists the devices there are.
         #[arg(long)]
         cl_device: Option<String>,
     },

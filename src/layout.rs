@@ -1,8 +1,9 @@
 //! `#[repr(C)]` structs shared with the shaders, and the one place their layout is written down.
 //!
 //! Twins: `RaycastParams` is `struct Params` in `wgsl/common.wgsl` and `struct Params` in
-//! `opencl/common.h`; `WgCounters` is `struct WgCounters` in both. `tests/layout.rs` checks
-//! sizes and offsets against the WGSL (through naga's layouter) and the OpenCL compiler.
+//! `opencl/common.h`; `WgCounters` is `struct WgCounters` in both. `tests/shaders.rs` checks
+//! sizes and offsets against the WGSL (naga's struct layout) and
+//! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
 //! Every member is a 16-byte vector so that std430, std140 and OpenCL agree without padding.
 
 use crate::scene::{Filter, Mode, Scene, SkipMode};

@@ -1,20 +1,23 @@
-//! The OpenCL backend against the float64 CPU reference: images per mode and filter, counters,
-//! the struct layout the OpenCL compiler sees, device selection and its errors.
+//! The OpenCL backend against the float64 CPU reference and the wgpu backend: images per mode
+//! and filter, counters, skip modes and multi-pass (images against mode none, per-pass counts
+//! against wgpu, the skip-structure cache, GPU time), the struct layout the OpenCL compiler sees,
+//! device selection and its errors.
 //!
-//! Needs an OpenCL platform (PoCL is enough). Scenes are small (64x64 pixels, volumes <= 48^3)
-//! so the suite stays fast on a 2-core CPU device. Images that fail a comparison are written
-//! under target/volcast-failures.
+//! Needs an OpenCL platform (PoCL is enough); the wgpu comparisons pass with a note where no wgpu
+//! adapter exists. Scenes are small (<= 64x64 pixels, volumes <= 48^3) so the suite stays fast
+//! on a 2-core CPU device. Images that fail a comparison are written under
+//! target/volcast-failures.
 
 use glam::DVec3;
 use std::sync::Arc;
 use volcast::backend::cpu::{setup_span, CpuBackend};
 use volcast::backend::opencl::{build_options, list_devices, program_source, OpenClBackend, LAYOUT_PROBE};
-use volcast::backend::{Backend, Frame};
+use volcast::backend::{Backend, Frame, PassCounts};
 use volcast::camera::{Camera, Projection};
 use volcast::compare::{compare, Tolerance};
 use volcast::error::Error;
-use volcast::layout::{FeatureKey, RaycastParams, WgCounters};
-use volcast::scene::{Filter, Mode};
+use volcast::layout::{FeatureKey, PassFrame, RayState, RaycastParams, SkipParams, WgCounters};
+use volcast::scene::{Filter, Mode, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::volume::{procedural, Volume, VoxelData};
 use volcast::Scene;
@@ -262,7 +265,7 @@ fn opencl_counts_equal_cpu_within_bound() {
 #[test]
 fn opencl_layout_matches_rust() {
     use std::mem::{offset_of, size_of};
-    let expected: [usize; 17] = [
+    let expected: [usize; 36] = [
         size_of::<RaycastParams>(),
         offset_of!(RaycastParams, focus),
         offset_of!(RaycastParams, right),
@@ -281,6 +284,25 @@ fn opencl_layout_matches_rust() {
         offset_of!(WgCounters, terminated),
         // The kernel writes each pixel's counters as one uint4 that the host reads as WgCounters.
         size_of::<WgCounters>(),
+        size_of::<SkipParams>(),
+        offset_of!(SkipParams, cells),
+        offset_of!(SkipParams, blocks),
+        offset_of!(SkipParams, misc),
+        size_of::<RayState>(),
+        offset_of!(RayState, rgb),
+        offset_of!(RayState, trans),
+        offset_of!(RayState, span),
+        offset_of!(RayState, max_s),
+        offset_of!(RayState, flags),
+        offset_of!(RayState, next),
+        offset_of!(RayState, count),
+        offset_of!(RayState, resume),
+        offset_of!(RayState, main_pass),
+        size_of::<PassFrame>(),
+        offset_of!(PassFrame, pass_index),
+        offset_of!(PassFrame, list_len),
+        offset_of!(PassFrame, main_len),
+        offset_of!(PassFrame, terminated),
     ];
     let got = opencl().layout_probe().unwrap();
     assert_eq!(got.len(), LAYOUT_PROBE.len());
@@ -437,6 +459,281 @@ fn opencl_matches_wgpu_where_wgpu_runs() {
     }
 }
 
+// ---------------------------------------------------------------- skip modes and multi-pass
+
+/// The scene of tests/skip_safety.rs: Marschner-Lobb with everything below s = 0.55
+/// transparent, so there is empty space between the ridges for every skip structure to find.
+fn sparse_scene() -> Scene {
+    let mut sc = Scene::new(procedural::phantom("marschner-lobb", [33; 3]).unwrap());
+    sc.width = 48;
+    sc.height = 48;
+    sc.camera = Camera {
+        eye: DVec3::new(1.1, 0.7, 1.4),
+        target: DVec3::ZERO,
+        up: DVec3::Y,
+        projection: Projection::Perspective { fov_deg: 40.0 },
+    };
+    sc.transfer = TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.55, 0.0, 0.0, 0.0, 0.0],
+        [0.7, 0.9, 0.6, 0.3, 0.3],
+        [1.0, 1.0, 1.0, 1.0, 0.9],
+    ])
+    .unwrap();
+    sc.background = [0.1, 0.2, 0.3];
+    sc.filter = Filter::Exact;
+    sc
+}
+
+/// The three ways a frame can run: single pass, multi-pass compacted, multi-pass naive.
+const SCHEDULES: [(Passes, bool); 3] = [(Passes::Single, true), (Passes::Multi, true), (Passes::Multi, false)];
+
+fn with(sc: &Scene, mode: Mode, skip: SkipMode, (passes, compaction): (Passes, bool)) -> Scene {
+    let mut s = sc.clone();
+    s.mode = mode;
+    s.skip = skip;
+    s.passes = passes;
+    s.compaction = compaction;
+    s
+}
+
+fn wgpu_or_skip() -> Option<volcast::backend::wgpu::WgpuBackend> {
+    match volcast::backend::wgpu::WgpuBackend::new() {
+        Ok(g) => Some(g),
+        Err(e) => {
+            eprintln!("skipped: no wgpu adapter ({e})");
+            None
+        }
+    }
+}
+
+// Skipped samples have opacity exactly 0, so colour and transparency are unchanged by them, and
+// the samples that are taken sit at the same positions in the same order: a skip mode's image is
+// the mode-none image. Measured on PoCL 3.1: bit-identical (max 0) for all 6 modes x 3
+// schedules x 3 render modes. The bound allows a device compiler that schedules the float
+// operations of two different kernels (raycast vs march_pass) differently: a few f32 ulps.
+
+/// Largest |diff| between a skip mode's image and the mode-none image, at any pixel.
+const SKIP_IMAGE_MAX: f64 = 1e-6;
+
+#[test]
+fn opencl_skip_modes_match_none_image() {
+    let mut cl = opencl();
+    let sc = sparse_scene();
+    for mode in [Mode::Composite, Mode::Xray, Mode::Mip] {
+        let none = render(&mut cl, &with(&sc, mode, SkipMode::None, SCHEDULES[0]));
+        for skip in SkipMode::ALL {
+            for sched in SCHEDULES {
+                let f = render(&mut cl, &with(&sc, mode, skip, sched));
+                let st = compare(&f, &none, tol(Filter::Exact), ("", "")).stats;
+                let label = format!("{mode:?} {} {:?} compaction={}", skip.name(), sched.0, sched.1);
+                eprintln!("{label}: max {:.1e}, samples {} (none {})", st.max, f.counters.samples, none.counters.samples);
+                assert!(st.max <= SKIP_IMAGE_MAX && st.non_finite == 0, "{label}: image differs from none: {st:?}");
+                assert_eq!((f.counters.rays, f.counters.hits), (none.counters.rays, none.counters.hits), "{label}: rays, hits");
+                // The structures must actually skip (MIP never skips; ERT only cuts saturated rays).
+                let structure = !matches!(skip, SkipMode::None | SkipMode::Ert);
+                if structure && mode != Mode::Mip {
+                    assert!(f.counters.samples < none.counters.samples * 3 / 4, "{label}: skipped too little");
+                }
+                if mode == Mode::Mip {
+                    assert_eq!(f.counters.samples, none.counters.samples, "{label}: MIP must take every sample");
+                }
+            }
+        }
+    }
+}
+
+// Counts against wgpu. Both backends run the same f32 operations per ray, so every count is the
+// same unless a float decision flips between the two devices' arithmetic: a sample count
+// ceil(L / dt), the termination test 1 - T >= threshold, a skip length floor(D / step) or
+// floor(t_exit / dt), an opacity-zero test at the TF's edge (s = 0.55). Such a flip moves one
+// ray's work by at most one pass: one ray in a pass's intermediate or main count and at most M
+// samples in that pass (single pass: at most the ray's whole sample count, when a probe flips).
+// FLIP_FRACTION bounds the share of hit rays with a flip: none is expected between IEEE f32
+// devices with the exact filter (only exp2 / log2 / sqrt may differ by an ulp, and a decision
+// sits within an ulp of its threshold for ~1e-6 of the rays); a systematic error (one sample or
+// one pass off on every ray) is 100x the bound. Measured PoCL 3.1 vs wgpu on llvmpipe (Mesa),
+// composite and xray, all 6 modes x 3 schedules: every count equal, per pass too.
+
+/// Share of the hit rays whose float decisions may differ between two devices.
+const FLIP_FRACTION: f64 = 0.005;
+
+fn flips(hits: u64) -> u64 {
+    (FLIP_FRACTION * hits as f64).ceil() as u64 + 1
+}
+
+/// `a` and `b` per pass within `flips` rays (and `flips * m` samples) per pass.
+fn check_passes(label: &str, a: &[PassCounts], b: &[PassCounts], flips: u64, m: u64) {
+    assert!(a.len().abs_diff(b.len()) <= 1, "{label}: {} passes vs {}", a.len(), b.len());
+    let zero = PassCounts::default();
+    for p in 0..a.len().max(b.len()) {
+        let (x, y) = (a.get(p).unwrap_or(&zero), b.get(p).unwrap_or(&zero));
+        assert!(x.intermediate.abs_diff(y.intermediate) <= flips, "{label} pass {p}: intermediate {x:?} vs {y:?}");
+        assert!(x.main.abs_diff(y.main) <= flips, "{label} pass {p}: main {x:?} vs {y:?}");
+        assert!(x.samples.abs_diff(y.samples) <= flips * m, "{label} pass {p}: samples {x:?} vs {y:?}");
+    }
+}
+
+/// Sum over passes of |a - b| per field, for the log.
+fn pass_diff(a: &[PassCounts], b: &[PassCounts]) -> [u64; 3] {
+    let zero = PassCounts::default();
+    let mut d = [0u64; 3];
+    for p in 0..a.len().max(b.len()) {
+        let (x, y) = (a.get(p).unwrap_or(&zero), b.get(p).unwrap_or(&zero));
+        d[0] += x.intermediate.abs_diff(y.intermediate);
+        d[1] += x.main.abs_diff(y.main);
+        d[2] += x.samples.abs_diff(y.samples);
+    }
+    d
+}
+
+#[test]
+fn opencl_single_pass_skip_counts_equal_wgpu_within_bound() {
+    let Some(mut gpu) = wgpu_or_skip() else { return };
+    let mut cl = opencl();
+    let sc = sparse_scene();
+    for mode in [Mode::Composite, Mode::Xray] {
+        for skip in SkipMode::ALL {
+            let s = with(&sc, mode, skip, SCHEDULES[0]);
+            let (a, b) = (render(&mut cl, &s).counters, render(&mut gpu, &s).counters);
+            let label = format!("{mode:?} {} single", skip.name());
+            eprintln!("{label}: opencl {a:?}\n{:w$}  wgpu   {b:?}", "", w = label.len());
+            assert_eq!((a.rays, a.hits), (b.rays, b.hits), "{label}: rays, hits");
+            let f = flips(a.hits);
+            let per_ray = (s.pass_count() * s.samples_per_pass) as u64;
+            assert!(a.samples.abs_diff(b.samples) <= f * per_ray, "{label}: samples {} vs {}", a.samples, b.samples);
+            assert!(a.terminated.abs_diff(b.terminated) <= f, "{label}: terminated {} vs {}", a.terminated, b.terminated);
+        }
+    }
+}
+
+#[test]
+fn opencl_multipass_counts_equal_wgpu_within_bound() {
+    let Some(mut gpu) = wgpu_or_skip() else { return };
+    let mut cl = opencl();
+    let sc = sparse_scene();
+    for mode in [Mode::Composite, Mode::Xray] {
+        for skip in SkipMode::ALL {
+            for sched in [SCHEDULES[1], SCHEDULES[2]] {
+                let s = with(&sc, mode, skip, sched);
+                let (a, b) = (render(&mut cl, &s), render(&mut gpu, &s));
+                let label = format!("{mode:?} {} multi compaction={}", skip.name(), sched.1);
+                let d = pass_diff(&a.passes, &b.passes);
+                eprintln!(
+                    "{label}: {} passes (wgpu {}), sum |diff| intermediate {} main {} samples {}; opencl {:?} wgpu {:?}",
+                    a.passes.len(),
+                    b.passes.len(),
+                    d[0],
+                    d[1],
+                    d[2],
+                    a.counters,
+                    b.counters
+                );
+                assert_eq!((a.counters.rays, a.counters.hits), (b.counters.rays, b.counters.hits), "{label}: rays, hits");
+                let f = flips(a.counters.hits);
+                check_passes(&label, &a.passes, &b.passes, f, s.samples_per_pass as u64);
+                let per_ray = (s.pass_count() * s.samples_per_pass) as u64;
+                assert!(a.counters.samples.abs_diff(b.counters.samples) <= f * per_ray, "{label}: samples");
+                assert!(a.counters.terminated.abs_diff(b.counters.terminated) <= f, "{label}: terminated");
+                let st = compare(&a, &b, tol(Filter::Exact), ("opencl", "wgpu"));
+                st.check(&format!("multipass_wgpu_{mode:?}_{}_{}", skip.name(), sched.1).to_lowercase())
+                    .unwrap_or_else(|e| panic!("{e}"));
+            }
+        }
+    }
+}
+
+/// Compaction changes which work-items run, never what a ray decides: on one device the per-pass
+/// counts, totals and image are identical with and without it (no float decision is involved).
+#[test]
+fn opencl_naive_and_compacted_multipass_counts_are_identical() {
+    let mut cl = opencl();
+    let sc = sparse_scene();
+    for skip in SkipMode::ALL {
+        let a = render(&mut cl, &with(&sc, Mode::Composite, skip, SCHEDULES[1]));
+        let b = render(&mut cl, &with(&sc, Mode::Composite, skip, SCHEDULES[2]));
+        assert_eq!(a.passes, b.passes, "{}: per-pass counts", skip.name());
+        assert_eq!(a.counters, b.counters, "{}: counters", skip.name());
+        assert!(a.rgb == b.rgb, "{}: images differ", skip.name());
+    }
+}
+
+/// The schedule's invariants, exact on one device: a pass's main rays are among its
+/// intermediate rays; every hit ray is a candidate of pass 0; the frame's samples are the sum of
+/// the passes'; and without a skip structure (none, ert) multi-pass takes exactly the samples
+/// and terminations of single pass (same positions, same compositing, same order).
+#[test]
+fn opencl_multipass_counts_follow_the_schedule() {
+    let mut cl = opencl();
+    let sc = sparse_scene();
+    for skip in SkipMode::ALL {
+        let single = render(&mut cl, &with(&sc, Mode::Composite, skip, SCHEDULES[0]));
+        let multi = render(&mut cl, &with(&sc, Mode::Composite, skip, SCHEDULES[1]));
+        let name = skip.name();
+        assert!(!multi.passes.is_empty() && multi.passes.len() <= sc.pass_count() as usize, "{name}: {} passes", multi.passes.len());
+        assert_eq!(multi.passes[0].intermediate, multi.counters.hits, "{name}: pass 0 candidates");
+        for (p, c) in multi.passes.iter().enumerate() {
+            assert!(c.main <= c.intermediate, "{name} pass {p}: {c:?}");
+            assert!(c.samples <= c.main * sc.samples_per_pass as u64, "{name} pass {p}: {c:?}");
+        }
+        assert_eq!(multi.counters.samples, multi.passes.iter().map(|p| p.samples).sum::<u64>(), "{name}: samples");
+        if matches!(skip, SkipMode::None | SkipMode::Ert) {
+            assert_eq!(multi.counters.samples, single.counters.samples, "{name}: multi vs single samples");
+            assert_eq!(multi.counters.terminated, single.counters.terminated, "{name}: multi vs single terminated");
+        }
+        assert!(single.passes.is_empty(), "{name}: single pass reports passes");
+    }
+}
+
+/// The skip structures are rebuilt exactly when the wgpu cache would rebuild them (here: TF,
+/// mode, and for nn-view only, the camera), and a frame after a change renders that change's
+/// structure: it matches a fresh backend bit for bit.
+#[test]
+fn opencl_skip_structures_are_cached_until_the_scene_changes_them() {
+    let mut cl = opencl();
+    let base = with(&sparse_scene(), Mode::Composite, SkipMode::NnOctant, SCHEDULES[0]);
+    let mut tf = base.clone();
+    tf.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.4, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.8, 0.6, 0.5]]).unwrap();
+    let view = with(&tf, Mode::Composite, SkipMode::NnView, SCHEDULES[1]);
+    let mut view_moved = view.clone();
+    view_moved.camera.eye = DVec3::new(-1.3, -0.4, -0.9);
+    let omni = with(&view_moved, Mode::Composite, SkipMode::NnOmni, SCHEDULES[0]);
+    // A camera move changes nothing for a view-independent structure.
+    let mut omni_moved = omni.clone();
+    omni_moved.camera.eye = DVec3::new(0.2, 1.6, 0.9);
+    let steps: [(&str, &Scene, bool); 7] = [
+        ("first frame", &base, true),
+        ("same scene", &base, false),
+        ("new TF", &tf, true),
+        ("nn-view", &view, true),
+        ("nn-view, camera moved", &view_moved, true),
+        ("nn-omni", &omni, true),
+        ("nn-omni, camera moved", &omni_moved, false),
+    ];
+    for (what, sc, rebuilt) in steps {
+        let f = render(&mut cl, sc);
+        assert_eq!(f.skip_build_ms.is_some(), rebuilt, "{what}: skip_build_ms {:?}", f.skip_build_ms);
+        let fresh = render(&mut opencl(), sc);
+        assert!(f.rgb == fresh.rgb && f.counters == fresh.counters && f.passes == fresh.passes, "{what}: differs from a fresh backend");
+    }
+}
+
+/// `gpu_time_ms` sums the profiled run time of every kernel of the frame: present, positive,
+/// and (kernels of an in-order queue never overlap) no longer than the frame's wall time.
+#[test]
+fn opencl_gpu_time_sums_the_frame_kernels() {
+    let mut cl = opencl();
+    let sc = sparse_scene();
+    for sched in SCHEDULES {
+        let s = with(&sc, Mode::Composite, SkipMode::NnOmni, sched);
+        render(&mut cl, &s); // program build and uploads
+        let f = render(&mut cl, &s);
+        let gpu = f.gpu_time_ms.unwrap_or_else(|| panic!("{sched:?}: no kernel profiling time"));
+        eprintln!("{sched:?}: gpu {gpu:.3} ms, wall {:.3} ms", f.wall_time_ms);
+        assert!(gpu > 0.0 && gpu <= f.wall_time_ms, "{sched:?}: gpu {gpu} ms vs wall {} ms", f.wall_time_ms);
+    }
+}
+
 // ---------------------------------------------------------------- timing (not a check)
 
 /// Kernel time of both filter paths on a 128^3 phantom at 256x256, for the note at the top of
@@ -482,3 +779,4 @@ fn filter_paths_timing() {
         );
     }
 }
+

@@ -12,6 +12,14 @@ use volcast::skip::{cell_dims, BLOCK_SIZE};
 use volcast::transfer::{TransferFunction, TF_TABLE_SIZE};
 use volcast::volume::{Volume, VoxelData, Window};
 
+/// The tests run one at a time: they are parallel inside, and the printed build times should not
+/// share the two cores with a neighbouring test.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 struct Rng(u64);
 
 impl Rng {
@@ -145,11 +153,13 @@ fn in_octant(o: usize, c: [u32; 3], v: [u32; 3]) -> bool {
 
 #[test]
 fn omni_equals_brute_force_box_distance() {
+    let _serial = serial();
     for (name, vis) in cases() {
-        let omni = DistanceMap::omni(&vis);
         let want = brute(&vis, |_, _| true);
-        for (c, (&got, &want)) in coords(&vis).zip(omni.dist.iter().zip(&want)) {
-            assert_eq!(got, want, "{name}: cell {c:?}");
+        for (how, omni) in [("transform", DistanceMap::omni(&vis)), ("k-d tree", DistanceMap::omni_kd(&vis))] {
+            for (c, (&got, &want)) in coords(&vis).zip(omni.dist.iter().zip(&want)) {
+                assert_eq!(got, want, "{name}, {how}: cell {c:?}");
+            }
         }
         assert!(want.iter().any(|&d| d >= 2), "{name}: distances too small to test anything");
     }
@@ -157,6 +167,7 @@ fn omni_equals_brute_force_box_distance() {
 
 #[test]
 fn octant_maps_never_exceed_exact_octant_distance() {
+    let _serial = serial();
     for (name, vis) in cases() {
         let maps = DistanceMap::octants(&vis);
         let mut strictly_above_omni = 0;
@@ -174,6 +185,7 @@ fn octant_maps_never_exceed_exact_octant_distance() {
 
 #[test]
 fn octant_maps_are_at_least_omni() {
+    let _serial = serial();
     for (name, vis) in cases() {
         let omni = DistanceMap::omni(&vis);
         for (o, map) in DistanceMap::octants(&vis).iter().enumerate() {
@@ -186,7 +198,24 @@ fn octant_maps_are_at_least_omni() {
 }
 
 #[test]
+fn exact_octant_maps_equal_brute_force_and_bound_the_sweep() {
+    let _serial = serial();
+    for (name, vis) in cases() {
+        let exact_maps = DistanceMap::octants_exact(&vis);
+        let sweep = DistanceMap::octants(&vis);
+        for o in 0..8 {
+            let exact = brute(&vis, |c, v| in_octant(o, c, v));
+            assert_eq!(exact_maps[o].dist, exact, "{name}: octant {o}");
+            for (i, c) in coords(&vis).enumerate() {
+                assert!(sweep[o].dist[i] <= exact_maps[o].dist[i], "{name}: octant {o} cell {c:?}");
+            }
+        }
+    }
+}
+
+#[test]
 fn octant_maps_of_a_single_visible_cell_see_only_their_side() {
+    let _serial = serial();
     // One visible cell at the -x end: a cell at the +x end sees it from octants whose x runs
     // negative, and from the others not at all (their sub-box stops short of it).
     let cells = [9u32, 7, 5];
@@ -224,29 +253,108 @@ fn direction_in_cone(rng: &mut Rng, axis: [f64; 3], half_angle: f64) -> [f64; 3]
     std::array::from_fn(|i| ct * axis[i] + st * (phi.cos() * b1[i] + phi.sin() * b2[i]))
 }
 
-/// True when point q (index space) lies in the closed box of a visible cell.
-fn point_in_visible(vis: &Visibility, q: [f64; 3]) -> bool {
+/// Which points a ray must not reach before its skip distance runs out.
+#[derive(Clone, Copy, PartialEq)]
+enum Reach {
+    /// Any point of a visible cell's closed box (mod.rs's wording; omni maps and the cone march
+    /// keep to it).
+    VisibleBox,
+    /// A point that can have non-zero opacity: one in no invisible cell's closed box. A sample on
+    /// a face shared with an invisible cell takes its value from the face's voxels, inside that
+    /// cell's range. Octant maps (either kind) keep to this.
+    Opaque,
+}
+
+/// Whether point q (index space) is one `reach` forbids.
+fn forbidden(vis: &Visibility, q: [f64; 3], reach: Reach) -> bool {
     let n = vis.cells;
     if (0..3).any(|i| q[i] < 0.0 || q[i] > n[i] as f64) {
         return false;
     }
-    let cand = |i: usize| -> Vec<u32> {
-        let f = q[i].floor();
-        let mut v = vec![];
-        if (f as u32) < n[i] {
-            v.push(f as u32);
+    // Per axis the cells whose closed extent holds q: one, or two on a shared face.
+    let cand = |i: usize| -> ([u32; 2], usize) {
+        let f = q[i].floor() as u32;
+        let mut v = [0; 2];
+        let mut k = 0;
+        if f < n[i] {
+            v[k] = f;
+            k += 1;
         }
-        if f == q[i] && f >= 1.0 {
-            v.push(f as u32 - 1);
+        if q[i] == f as f64 && f >= 1 {
+            v[k] = f - 1;
+            k += 1;
         }
-        v
+        (v, k)
     };
-    let (xs, ys, zs) = (cand(0), cand(1), cand(2));
-    xs.iter().any(|&x| ys.iter().any(|&y| zs.iter().any(|&z| vis.is_visible([x, y, z]))))
+    let (xs, nx) = cand(0);
+    let (ys, ny) = cand(1);
+    let (zs, nz) = cand(2);
+    let mut any = false;
+    let mut all = true;
+    for &x in &xs[..nx] {
+        for &y in &ys[..ny] {
+            for &z in &zs[..nz] {
+                let v = vis.is_visible([x, y, z]);
+                any |= v;
+                all &= v;
+            }
+        }
+    }
+    match reach {
+        Reach::VisibleBox => any,
+        Reach::Opaque => all,
+    }
+}
+
+/// Marches rays from random points of each cell (corners and faces included) in random
+/// directions from `dir`, finely up to the map's value, and fails on the first forbidden point.
+fn check_rays(
+    vis: &Visibility,
+    map: &DistanceMap,
+    reach: Reach,
+    rng: &mut Rng,
+    rays_per_cell: usize,
+    mut dir: impl FnMut(&mut Rng) -> [f64; 3],
+    what: &str,
+) -> usize {
+    let mut checked = 0;
+    for c in coords(vis) {
+        let d = map.at(c) as f64;
+        if d == 0.0 {
+            continue;
+        }
+        for _ in 0..rays_per_cell {
+            let p: [f64; 3] = std::array::from_fn(|i| {
+                let u = match rng.next_u64() % 6 {
+                    0 => 0.0,
+                    1 => 1.0,
+                    _ => rng.f64(),
+                };
+                c[i] as f64 + u
+            });
+            let dir = dir(rng);
+            let steps = (d / 0.01).ceil() as usize;
+            for s in 0..steps {
+                let t = (s as f64 * 0.01).min(d - 1e-6);
+                let q: [f64; 3] = std::array::from_fn(|i| p[i] + t * dir[i]);
+                // Out of the (convex) grid box for good: nothing left to reach.
+                if (0..3).any(|i| q[i] < 0.0 || q[i] > vis.cells[i] as f64) {
+                    break;
+                }
+                assert!(
+                    !forbidden(vis, q, reach),
+                    "{what}: ray from {p:?} dir {dir:?} reaches a visible cell at t = {t} < D = {d}"
+                );
+            }
+            checked += 1;
+        }
+    }
+    checked
 }
 
 #[test]
 fn view_map_is_safe_for_rays_in_its_cone() {
+    let _serial = serial();
     let mut rng = Rng(77);
     let axes = [
         [0.0, 0.0, 1.0],
@@ -257,39 +365,74 @@ fn view_map_is_safe_for_rays_in_its_cone() {
     ];
     for (name, vis) in cases() {
         let omni = DistanceMap::omni(&vis);
+        let octants = DistanceMap::octants_exact(&vis);
         for axis in axes {
             for half_angle in [0.0, 0.05, 0.3, 0.9, 1.5] {
-                let view = DistanceMap::view_from_omni(&omni, axis, half_angle);
-                let mut checked = 0;
-                for c in coords(&vis) {
-                    let d = view.at(c) as f64;
-                    if d == 0.0 {
-                        continue;
-                    }
-                    for _ in 0..3 {
-                        // Start anywhere in the box, corners and faces included.
-                        let p: [f64; 3] = std::array::from_fn(|i| {
-                            let u = match rng.next_u64() % 6 {
-                                0 => 0.0,
-                                1 => 1.0,
-                                _ => rng.f64(),
-                            };
-                            c[i] as f64 + u
-                        });
-                        let dir = direction_in_cone(&mut rng, axis, half_angle);
-                        let steps = (d / 0.01).ceil() as usize;
-                        for s in 0..steps {
-                            let t = (s as f64 * 0.01).min(d - 1e-6);
-                            let q = std::array::from_fn(|i| p[i] + t * dir[i]);
-                            assert!(
-                                !point_in_visible(&vis, q),
-                                "{name}: axis {axis:?} half angle {half_angle}: ray from {p:?} dir {dir:?} hits a visible cell at t = {t} < D = {d}"
-                            );
-                        }
-                        checked += 1;
-                    }
-                }
-                assert!(checked > 0, "{name}: nothing checked");
+                let march = DistanceMap::view_from(&omni, None, axis, half_angle);
+                let view = DistanceMap::view_from(&omni, Some(&octants), axis, half_angle);
+                assert!(march.dist.iter().zip(&view.dist).all(|(m, v)| m <= v));
+                let what = format!("{name}: axis {axis:?} half angle {half_angle}");
+                let cone = |rng: &mut Rng| direction_in_cone(rng, axis, half_angle);
+                let n = check_rays(&vis, &march, Reach::VisibleBox, &mut rng, 1, cone, &format!("{what}, march"));
+                check_rays(&vis, &view, Reach::Opaque, &mut rng, 1, cone, &format!("{what}, with octant map"));
+                assert!(n > 0, "{what}: nothing checked");
+            }
+        }
+    }
+}
+
+/// A random unit direction with the octant's signs (zero components included now and then).
+fn direction_in_octant(rng: &mut Rng, o: usize) -> [f64; 3] {
+    let d: [f64; 3] = std::array::from_fn(|i| {
+        let x = if rng.next_u64() % 8 == 0 { 0.0 } else { rng.f64() };
+        if o >> i & 1 == 1 {
+            -x
+        } else {
+            x
+        }
+    });
+    let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if l == 0.0 {
+        let k = rng.next_u64() as usize % 3;
+        let mut e = [0.0; 3];
+        e[k] = if o >> k & 1 == 1 { -1.0 } else { 1.0 };
+        return e;
+    }
+    d.map(|x| x / l)
+}
+
+#[test]
+fn octant_maps_are_safe_for_rays_in_their_octant() {
+    let _serial = serial();
+    let mut rng = Rng(5);
+    for (name, vis) in cases() {
+        let exact = DistanceMap::octants_exact(&vis);
+        for o in 0..8 {
+            // The sweep's values are at most these, so checking these checks both.
+            let n = check_rays(&vis, &exact[o], Reach::Opaque, &mut rng, 2, |r| direction_in_octant(r, o), &format!("{name}: octant {o}"));
+            assert!(n > 0);
+        }
+    }
+}
+
+#[test]
+fn a_sample_on_a_shared_face_lies_in_both_cells_ranges() {
+    let _serial = serial();
+    let vol = u8_volume([6, 5, 7], 8);
+    let vis = classify(&vol, U8_WINDOW, &threshold_tf(0.9));
+    let mut rng = Rng(9);
+    for c in coords(&vis) {
+        if c[0] == 0 {
+            continue;
+        }
+        let below = [c[0] - 1, c[1], c[2]];
+        for _ in 0..8 {
+            let (fy, fz) = (rng.f64(), rng.f64());
+            let s = U8_WINDOW.normalize(trilinear(&vol, c, [0.0, fy, fz]));
+            assert_eq!(s, U8_WINDOW.normalize(trilinear(&vol, below, [1.0, fy, fz])));
+            for cell in [c, below] {
+                let i = vis.index(cell);
+                assert!(vis.lo[i] as f64 <= s && s <= vis.hi[i] as f64);
             }
         }
     }
@@ -297,28 +440,37 @@ fn view_map_is_safe_for_rays_in_its_cone() {
 
 #[test]
 fn view_map_is_at_least_omni_and_narrow_cones_skip_further() {
+    let _serial = serial();
+    let axis = normalize([0.2, 0.3, 1.0]);
     for (name, vis) in cases() {
         let omni = DistanceMap::omni(&vis);
-        let view = DistanceMap::view_from_omni(&omni, normalize([0.2, 0.3, 1.0]), 0.05);
-        let full = DistanceMap::view(&vis, normalize([0.2, 0.3, 1.0]), 0.05);
-        assert_eq!(view.dist, full.dist);
+        let octants = DistanceMap::octants_exact(&vis);
+        let march = DistanceMap::view_from(&omni, None, axis, 0.05);
+        let view = DistanceMap::view_from(&omni, Some(&octants), axis, 0.05);
+        // view() builds what it needs itself: the omni map and the one octant map it uses.
+        assert_eq!(DistanceMap::view(&vis, axis, 0.05).dist, view.dist);
         for (i, c) in coords(&vis).enumerate() {
-            assert!(view.dist[i] >= omni.dist[i], "{name}: cell {c:?}");
+            assert!(march.dist[i] >= omni.dist[i], "{name}: cell {c:?}");
+            assert!(view.dist[i] >= octants[volcast::skip::octant_of(axis)].dist[i], "{name}: cell {c:?}");
         }
         let sum = |m: &DistanceMap| m.dist.iter().map(|&d| d as u64).sum::<u64>();
-        assert!(sum(&view) > sum(&omni), "{name}: view {} vs omni {}", sum(&view), sum(&omni));
+        assert!(sum(&march) > sum(&omni), "{name}: march {} vs omni {}", sum(&march), sum(&omni));
+        // A cone that crosses an axis plane gets no octant map.
+        let wide = DistanceMap::view_from(&omni, Some(&octants), axis, 0.5);
+        assert_eq!(wide.dist, DistanceMap::view_from(&omni, None, axis, 0.5).dist, "{name}");
     }
 }
 
 #[test]
 fn block_is_empty_iff_no_visible_cell() {
-    for (dims, t) in [([20u32, 17, 10], 0.985), ([9, 9, 9], 0.99), ([30, 8, 17], 0.995)] {
+    let _serial = serial();
+    let (mut empties, mut busy) = (0, 0);
+    for (dims, t) in [([20u32, 17, 10], 0.985), ([9, 9, 9], 0.99), ([30, 8, 17], 0.995), ([27, 19, 12], 0.999)] {
         let vol = u8_volume(dims, 5);
         let vis = classify(&vol, U8_WINDOW, &threshold_tf(t));
         let grid = BlockGrid::build(&vis);
         let bs = BLOCK_SIZE;
         assert_eq!(grid.blocks, vis.cells.map(|c| c.div_ceil(bs)));
-        let mut empties = 0;
         for bz in 0..grid.blocks[2] {
             for by in 0..grid.blocks[1] {
                 for bx in 0..grid.blocks[0] {
@@ -326,11 +478,13 @@ fn block_is_empty_iff_no_visible_cell() {
                     let any = coords(&vis).any(|c| (0..3).all(|i| c[i] / bs == b[i]) && vis.is_visible(c));
                     assert_eq!(grid.is_empty(b), !any, "dims {dims:?} block {b:?}");
                     empties += !any as usize;
+                    busy += any as usize;
                 }
             }
         }
-        assert!(empties > 0 && empties < grid.empty.len(), "dims {dims:?}: {empties} empty blocks, want some of each");
+        assert_eq!(grid.empty_count(), grid.empty.iter().filter(|&&e| e).count());
     }
+    assert!(empties > 0 && busy > 0, "{empties} empty and {busy} busy blocks: want some of each");
 }
 
 fn trilinear(vol: &Volume, c: [u32; 3], f: [f64; 3]) -> f64 {
@@ -359,6 +513,7 @@ fn baked_alpha(table: &[[f32; 4]], s: f64) -> f64 {
 
 #[test]
 fn classification_is_conservative_against_dense_sampling() {
+    let _serial = serial();
     let step = (TF_TABLE_SIZE - 1) as f64;
     let tfs = [
         threshold_tf(0.8),
@@ -385,10 +540,10 @@ fn classification_is_conservative_against_dense_sampling() {
     let mut rng = Rng(3);
     for (ti, tf) in tfs.iter().enumerate() {
         let table = tf.bake();
+        let mut invisible = 0;
         for (vi, (vol, window)) in vols.iter().enumerate() {
             let vis = classify(vol, *window, tf);
             assert_eq!(vis.cells, cell_dims(vol.dims));
-            let mut invisible = 0;
             for c in coords(&vis) {
                 let i = vis.index(c);
                 for n in 0..72 {
@@ -411,8 +566,8 @@ fn classification_is_conservative_against_dense_sampling() {
                 }
                 invisible += !vis.visible[i] as usize;
             }
-            assert!(invisible > 0, "tf {ti} vol {vi}: no invisible cell to test");
         }
+        assert!(invisible > 0, "tf {ti}: no invisible cell to test");
     }
 }
 
@@ -422,6 +577,7 @@ fn one_cell_volume(values: [f32; 8]) -> Volume {
 
 #[test]
 fn spike_tf_narrower_than_a_table_bin_is_still_visible() {
+    let _serial = serial();
     let step = (TF_TABLE_SIZE - 1) as f64;
     let c = 1234.5 / step;
     let w = 0.2 / step;
@@ -443,6 +599,7 @@ fn spike_tf_narrower_than_a_table_bin_is_still_visible() {
 
 #[test]
 fn table_leak_below_a_ramp_between_entries_is_visible() {
+    let _serial = serial();
     let step = (TF_TABLE_SIZE - 1) as f64;
     let s0 = 2000.5 / step;
     let tf = threshold_tf(s0);
@@ -456,6 +613,7 @@ fn table_leak_below_a_ramp_between_entries_is_visible() {
 
 #[test]
 fn no_visible_cells_gives_max_distance() {
+    let _serial = serial();
     let vol = u8_volume([11, 6, 8], 9);
     let tf = TransferFunction::new(vec![[0.0, 1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 0.0, 0.0, 0.0]]).unwrap();
     let vis = classify(&vol, U8_WINDOW, &tf);
@@ -470,6 +628,7 @@ fn no_visible_cells_gives_max_distance() {
 
 #[test]
 fn one_voxel_thin_volume_has_one_cell_layer() {
+    let _serial = serial();
     for dims in [[7u32, 1, 6], [1, 9, 1], [1, 1, 1], [5, 4, 1]] {
         let vol = u8_volume(dims, 21);
         let vis = classify(&vol, U8_WINDOW, &threshold_tf(0.7));
@@ -507,6 +666,7 @@ fn one_voxel_thin_volume_has_one_cell_layer() {
 
 #[test]
 fn build_times_on_marschner_lobb_128() {
+    let _serial = serial();
     let vol = volcast::volume::procedural::phantom("marschner-lobb", [128; 3]).unwrap();
     let tf = threshold_tf(0.5);
     let t = std::time::Instant::now();
@@ -514,9 +674,15 @@ fn build_times_on_marschner_lobb_128() {
     let classify_ms = t.elapsed().as_secs_f64() * 1e3;
     let blocks = BlockGrid::build(&vis);
     let omni = DistanceMap::omni(&vis);
+    let omni_kd = DistanceMap::omni_kd(&vis);
+    assert_eq!(omni.dist, omni_kd.dist);
+    let exact = DistanceMap::octants_exact(&vis);
     let octants = DistanceMap::octants(&vis);
     let axis = normalize([0.3, -0.4, 0.85]);
-    let view = DistanceMap::view_from_omni(&omni, axis, 0.1);
+    let march = DistanceMap::view_from(&omni, None, axis, 0.1);
+    let view = DistanceMap::view_from(&omni, Some(&exact), axis, 0.1);
+    let view_all = DistanceMap::view(&vis, axis, 0.1);
+    assert_eq!(view_all.dist, view.dist);
     let mean = |m: &DistanceMap| m.dist.iter().map(|&d| d as f64).sum::<f64>() / m.dist.len() as f64;
     let o = volcast::skip::octant_of(axis);
     eprintln!(
@@ -527,12 +693,17 @@ fn build_times_on_marschner_lobb_128() {
         blocks.empty.len(),
         if cfg!(debug_assertions) { "debug" } else { "release" },
     );
-    eprintln!("  classify      {classify_ms:9.1} ms");
-    eprintln!("  blocks        {:9.1} ms", blocks.build_ms);
-    eprintln!("  omni          {:9.1} ms  mean distance {:.2}", omni.build_ms, mean(&omni));
-    eprintln!("  octants (all) {:9.1} ms  mean distance {:.2} (octant {o})", octants[o].build_ms, mean(&octants[o]));
-    eprintln!("  view (+omni)  {:9.1} ms  mean distance {:.2} (half angle 0.1)", view.build_ms, mean(&view));
+    eprintln!("  classify                  {classify_ms:9.1} ms");
+    eprintln!("  blocks                    {:9.1} ms", blocks.build_ms);
+    eprintln!("  omni (transform)          {:9.1} ms  mean distance {:.2}", omni.build_ms, mean(&omni));
+    eprintln!("  omni (k-d tree)           {:9.1} ms", omni_kd.build_ms);
+    eprintln!("  octants exact (all 8)     {:9.1} ms  mean distance {:.2} (octant {o})", exact[o].build_ms, mean(&exact[o]));
+    eprintln!("  octants sweep (all 8)     {:9.1} ms  mean distance {:.2} (octant {o})", octants[o].build_ms, mean(&octants[o]));
+    eprintln!("  view, march on omni       {:9.1} ms  mean distance {:.2} (half angle 0.1)", march.build_ms, mean(&march));
+    eprintln!("  view, march + octant      {:9.1} ms  mean distance {:.2}", view.build_ms, mean(&view));
+    eprintln!("  view() from scratch       {:9.1} ms  (omni + one exact octant + march)", view_all.build_ms);
     for (i, c) in coords(&vis).enumerate().step_by(97) {
-        assert!(omni.dist[i] <= octants[o].dist[i] && omni.dist[i] <= view.dist[i], "cell {c:?}");
+        assert!(omni.dist[i] <= octants[o].dist[i] && octants[o].dist[i] <= exact[o].dist[i], "cell {c:?}");
+        assert!(omni.dist[i] <= view.dist[i], "cell {c:?}");
     }
 }

@@ -60,9 +60,11 @@ pub struct Frame {
     pub passes: Vec<PassCounts>,
     /// Build time of the skip structures when this frame had to (re)build them.
     pub skip_build_ms: Option<f64>,
-    /// GPU time of the frame's dispatches from timestamp queries, when the device has them.
+    /// GPU time of the frame's dispatches: timestamp queries on wgpu (when the adapter has
+    /// them), kernel event profiling on OpenCL; None on the CPU.
     pub gpu_time_ms: Option<f64>,
-    /// Host wall time of `render`, upload excluded where the backend caches uploads.
+    /// Host wall time of `render`. A backend's first frame of a volume includes its upload
+    /// and pipeline builds (wgpu) or excludes them (OpenCL); later frames reuse both.
     pub wall_time_ms: f64,
 }
 

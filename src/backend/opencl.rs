@@ -1,21 +1,28 @@
-//! The OpenCL backend: `opencl/raycast.cl` after `opencl/common.h`, twin of the wgpu compute path
-//! (same phases, sample positions and counters), on any OpenCL 1.2 device, PoCL on a CPU included.
+//! The OpenCL backend: twin of the wgpu compute path (same phases, sample positions, skip
+//! decisions and counters, per pass too), on any OpenCL 1.2 device, PoCL on a CPU included.
+//! Single pass is one `raycast` launch (`opencl/raycast.cl`, in-loop skipping); multi-pass is
+//! the thesis's structure, `ray_setup` then per pass `cull` / `intermediate` / `march_pass`
+//! (`opencl/multipass.cl`), driven from the host because OpenCL 1.2 has no indirect dispatch
+//! (`render_multipass` says how that differs from wgpu).
 //!
 //! The `.cl`/`.h` files are the kernel source; they are compiled into the binary with
 //! `include_str!` and concatenated into one program string, so the binary runs from any
-//! directory. One program per `FeatureKey` (`-D MODE`, `-D EXACT_FILTER`), built on first use
-//! and cached. Volume and TF are uploaded once and again only when the scene's `Arc<Volume>` or
-//! `TransferFunction` changes. GPU time is the kernel's event profiling interval.
+//! directory. One program per `FeatureKey` (`-D MODE`, `-D EXACT_FILTER`, `-D SKIP_MODE`),
+//! holding every kernel, built on first use and cached. Volume and TF are uploaded once and
+//! again only when the scene's `Arc<Volume>` or `TransferFunction` changes; skip structures
+//! (`skip::SkipData`, built on the CPU) are cached under the key `backend::wgpu::skip_res` uses.
+//! GPU time is the sum of the frame's kernel event profiling intervals (not the gaps between).
 //!
 //! Limits: `Filter::Hardware` needs image support and a `CL_R` 3-D image format for the volume's
 //! texel type; without them the frame runs with the exact filter instead (`last_key` says
 //! which ran), as the wgpu backend does. Errors are `Error::Device` / `Error::DeviceLimit`, never
 //! panics; with no OpenCL platform at all the message names the packages to install.
 
-use super::{Backend, Counters, Frame};
+use super::{Backend, Counters, Frame, PassCounts};
 use crate::error::{Error, Result};
-use crate::layout::{FeatureKey, RaycastParams, WgCounters, WORKGROUP};
-use crate::scene::{Filter, Scene};
+use crate::layout::{FeatureKey, PassFrame, RayState, RaycastParams, SkipParams, WgCounters, LINEAR_WORKGROUP, WORKGROUP};
+use crate::scene::{Filter, Passes, Scene, SkipMode};
+use crate::skip::{SkipData, BLOCK_SIZE};
 use crate::transfer::TransferFunction;
 use crate::volume::{Volume, VoxelData};
 use ocl::enums::{DeviceInfo, DeviceInfoResult, ImageChannelDataType, ImageChannelOrder, MemObjectType, ProfilingInfo};
@@ -27,12 +34,27 @@ use std::sync::Arc;
 
 /// Shared declarations and phases (twin of `wgsl/common.wgsl`).
 pub const COMMON_H: &str = include_str!("../../opencl/common.h");
-/// The kernels (twin of `wgsl/raycast.wgsl`), plus the layout probe.
+/// Skip-structure lookups (twin of `wgsl/skip.wgsl`).
+pub const SKIP_H: &str = include_str!("../../opencl/skip.h");
+/// Multi-pass state and helpers (twin of `wgsl/multipass.wgsl`).
+pub const MULTIPASS_H: &str = include_str!("../../opencl/multipass.h");
+/// The single-pass kernel (twin of `wgsl/raycast.wgsl`), plus the layout probe.
 pub const RAYCAST_CL: &str = include_str!("../../opencl/raycast.cl");
+/// The multi-pass kernels (twins of `wgsl/{ray_setup,cull,intermediate,march_pass}.wgsl`).
+pub const MULTIPASS_CL: &str = include_str!("../../opencl/multipass.cl");
+
+/// The program's files in concatenation order (each needs the ones before it).
+pub const PROGRAM_FILES: [(&str, &str); 5] = [
+    ("opencl/common.h", COMMON_H),
+    ("opencl/skip.h", SKIP_H),
+    ("opencl/multipass.h", MULTIPASS_H),
+    ("opencl/raycast.cl", RAYCAST_CL),
+    ("opencl/multipass.cl", MULTIPASS_CL),
+];
 
 /// What `OpenClBackend::layout_probe` returns, in order: sizes and member offsets in bytes of
 /// the structs shared with Rust, as the OpenCL compiler lays them out.
-pub const LAYOUT_PROBE: [&str; 17] = [
+pub const LAYOUT_PROBE: [&str; 36] = [
     "sizeof(Params)",
     "Params.focus",
     "Params.right",
@@ -50,21 +72,45 @@ pub const LAYOUT_PROBE: [&str; 17] = [
     "WgCounters.samples",
     "WgCounters.terminated",
     "sizeof(uint4)",
+    "sizeof(SkipParams)",
+    "SkipParams.cells",
+    "SkipParams.blocks",
+    "SkipParams.misc",
+    "sizeof(RayState)",
+    "RayState.rgb",
+    "RayState.trans",
+    "RayState.span",
+    "RayState.max_s",
+    "RayState.flags",
+    "RayState.next",
+    "RayState.count",
+    "RayState.resume",
+    "RayState.main_pass",
+    "sizeof(PassFrame)",
+    "PassFrame.pass_index",
+    "PassFrame.list_len",
+    "PassFrame.main_len",
+    "PassFrame.terminated",
 ];
 
 const NO_PLATFORM: &str = "no OpenCL platform found: install an OpenCL implementation, e.g. \
      `apt-get install pocl-opencl-icd` for a CPU one (it brings the ICD loader \
      ocl-icd-libopencl1), or your GPU vendor's OpenCL driver";
 
-/// The program text: common.h then raycast.cl, with `#line` marks so build logs name the file.
+/// The program text: `PROGRAM_FILES` in order, with `#line` marks so build logs name the file.
 pub fn program_source() -> String {
-    format!("#line 1 \"opencl/common.h\"\n{COMMON_H}\n#line 1 \"opencl/raycast.cl\"\n{RAYCAST_CL}\n")
+    PROGRAM_FILES.iter().map(|(name, text)| format!("#line 1 \"{name}\"\n{text}\n")).collect()
 }
 
 /// The compiler options that specialise the program on `key`: the same features, under the same
 /// names, as the WGSL override constants of `FeatureKey::constants`.
 pub fn build_options(key: &FeatureKey) -> String {
-    format!("-D MODE={} -D EXACT_FILTER={}", key.mode_id(), u32::from(key.filter == Filter::Exact))
+    format!(
+        "-D MODE={} -D EXACT_FILTER={} -D SKIP_MODE={}",
+        key.mode_id(),
+        u32::from(key.filter == Filter::Exact),
+        key.skip.id()
+    )
 }
 
 /// An ocl error in one line: its API status where it has one (ocl's own text is a banner).
@@ -242,6 +288,96 @@ impl Default for ClParams {
 // (checked by tests/opencl_backend.rs::opencl_layout_matches_rust).
 unsafe impl ocl::traits::OclPrm for ClParams {}
 
+/// `SkipParams` as a by-value kernel argument (`struct SkipParams skip`).
+#[repr(transparent)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct ClSkipParams(SkipParams);
+
+// SAFETY: plain #[repr(C)] data of three uint4 (Pod), laid out as `struct SkipParams` in
+// opencl/skip.h (checked by the same layout test).
+unsafe impl ocl::traits::OclPrm for ClSkipParams {}
+
+/// What the cached skip structures were built from: the key of `backend::wgpu::skip_res`
+/// (volume identity, window, TF, mode, and for nn-view the view cone), so both backends rebuild
+/// on exactly the same scene changes.
+#[derive(Clone)]
+struct SkipKey {
+    volume: Arc<Volume>,
+    window: (u64, u64),
+    tf: TransferFunction,
+    mode: SkipMode,
+    /// nn-view only: the view cone (axis, half angle) bits.
+    view: Option<[u64; 4]>,
+}
+
+impl SkipKey {
+    fn of(scene: &Scene) -> SkipKey {
+        let view = (scene.skip == SkipMode::NnView).then(|| {
+            let (a, h) = crate::skip::view_cone(scene);
+            [a[0].to_bits(), a[1].to_bits(), a[2].to_bits(), h.to_bits()]
+        });
+        SkipKey {
+            volume: scene.volume.clone(),
+            window: (scene.window.lo.to_bits(), scene.window.hi.to_bits()),
+            tf: scene.transfer.clone(),
+            mode: scene.skip,
+            view,
+        }
+    }
+    fn same(&self, o: &SkipKey) -> bool {
+        Arc::ptr_eq(&self.volume, &o.volume)
+            && self.window == o.window
+            && self.tf == o.tf
+            && self.mode == o.mode
+            && self.view == o.view
+    }
+}
+
+/// The skip structures on the device, as opencl/skip.h reads them.
+struct SkipUpload {
+    key: SkipKey,
+    cells: [u32; 3],
+    blocks: [u32; 3],
+    /// 1 per empty 8^3 block, x fastest; one 0 byte when the mode has no block grid (OpenCL
+    /// has no zero-sized buffers, and every kernel takes the argument).
+    block_empty: Buffer<u8>,
+    /// The mode's distance maps concatenated (octant: eight, in `skip::octant_of` order); one 0
+    /// byte when it has none.
+    dist: Buffer<u8>,
+}
+
+/// Multi-pass state for one image size and pass count.
+struct MultiPassBuffers {
+    rays: u32,
+    passes: u32,
+    /// `RayState` per ray, as u32 words.
+    states: Buffer<u32>,
+    /// [0, rays) the pass's candidates, [rays, 2 rays) its main-stage rays.
+    lists: Buffer<u32>,
+    /// One `PassFrame`.
+    frame: Buffer<u32>,
+    /// Per pass: rays of the intermediate stage, rays of the main stage, samples.
+    pass_counts: Buffer<u32>,
+}
+
+/// Work-items of a 1-D launch over `n` items: whole work-groups of LINEAR_WORKGROUP, each
+/// work-item checking its index against `n` (as wgpu's dispatch of ceil(n / 64) groups).
+fn linear_size(n: u32) -> usize {
+    (n.div_ceil(LINEAR_WORKGROUP) * LINEAR_WORKGROUP) as usize
+}
+
+/// The frame's GPU time: the sum of its kernels' profiled run times; None where any event has
+/// no profiling info.
+fn kernel_time_ms(events: &[Event]) -> Option<f64> {
+    let mut ns = 0u64;
+    for e in events {
+        let t0 = e.profiling_info(ProfilingInfo::Start).ok()?.time().ok()?;
+        let t1 = e.profiling_info(ProfilingInfo::End).ok()?.time().ok()?;
+        ns += t1.saturating_sub(t0);
+    }
+    Some(ns as f64 * 1e-6)
+}
+
 /// The volume as the kernel reads it.
 enum VolumeMem {
     /// EXACT_FILTER=1: texel values as f32.
@@ -315,6 +451,10 @@ pub struct OpenClBackend {
     volume_image: Option<VolumeUpload>,
     tf: Option<TfUpload>,
     frame: Option<FrameBuffers>,
+    skip: Option<SkipUpload>,
+    /// Build time of the skip structures when the last frame rebuilt them.
+    skip_build_ms: Option<f64>,
+    mp: Option<MultiPassBuffers>,
     /// The key the last frame actually ran with (hardware filter can fall back to exact).
     pub last_key: Option<FeatureKey>,
 }
@@ -355,6 +495,9 @@ impl OpenClBackend {
             volume_image: None,
             tf: None,
             frame: None,
+            skip: None,
+            skip_build_ms: None,
+            mp: None,
             last_key: None,
         })
     }
@@ -517,6 +660,98 @@ impl OpenClBackend {
         Ok(())
     }
 
+    /// A read-only device copy of `bytes`, checked against the allocation limit.
+    fn byte_buffer(&self, what: &str, bytes: &[u8]) -> Result<Buffer<u8>> {
+        if bytes.len() as u64 > self.limits.max_alloc {
+            return Err(Error::DeviceLimit(format!(
+                "{what} needs {} bytes; {} allows {} bytes in one allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE)",
+                bytes.len(),
+                self.label,
+                self.limits.max_alloc
+            )));
+        }
+        Buffer::<u8>::builder()
+            .context(&self.context)
+            .flags(MemFlags::new().read_only())
+            .len(bytes.len())
+            .copy_host_slice(bytes)
+            .build()
+            .map_err(cl_err(what))
+    }
+
+    /// Builds (or reuses) the skip structures of `scene`; `skip_build_ms` is their build time
+    /// when this call rebuilt them, else None (as on the wgpu path).
+    fn ensure_skip(&mut self, scene: &Scene) -> Result<()> {
+        let key = SkipKey::of(scene);
+        if self.skip.as_ref().is_some_and(|s| s.key.same(&key)) {
+            self.skip_build_ms = None;
+            return Ok(());
+        }
+        self.skip = None;
+        let data = SkipData::build(scene);
+        let mut blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));
+        let block_bytes: Vec<u8> = match &data.block {
+            Some(bg) => {
+                blocks = bg.blocks;
+                bg.empty.iter().map(|&e| e as u8).collect()
+            }
+            None => vec![0],
+        };
+        let mut dist_bytes = Vec::new();
+        for (i, m) in data.maps.iter().enumerate() {
+            // skip.h indexes every map with the volume's cell dims.
+            if m.cells != data.cells {
+                return Err(Error::Device(format!(
+                    "skip structure: distance map {i} is {:?} cells, the volume has {:?}",
+                    m.cells, data.cells
+                )));
+            }
+            dist_bytes.extend_from_slice(&m.dist);
+        }
+        if dist_bytes.is_empty() {
+            dist_bytes.push(0);
+        }
+        let block_empty = self.byte_buffer("skip block grid upload", &block_bytes)?;
+        let dist = self.byte_buffer(&format!("skip distance maps upload ({} maps)", data.maps.len()), &dist_bytes)?;
+        self.skip = Some(SkipUpload { key, cells: data.cells, blocks, block_empty, dist });
+        self.skip_build_ms = Some(data.build_ms);
+        Ok(())
+    }
+
+    fn ensure_multipass(&mut self, rays: u32, passes: u32) -> Result<()> {
+        if matches!(&self.mp, Some(m) if m.rays == rays && m.passes == passes) {
+            return Ok(());
+        }
+        self.mp = None;
+        let words = |what: &str, n: u64| -> Result<Buffer<u32>> {
+            if n * 4 > self.limits.max_alloc {
+                return Err(Error::DeviceLimit(format!(
+                    "multi-pass {what} for {rays} rays needs {} bytes; {} allows {} bytes in one allocation \
+                     (CL_DEVICE_MAX_MEM_ALLOC_SIZE)",
+                    n * 4,
+                    self.label,
+                    self.limits.max_alloc
+                )));
+            }
+            Buffer::<u32>::builder()
+                .context(&self.context)
+                .flags(MemFlags::new().read_write())
+                .len(n as usize)
+                .build()
+                .map_err(cl_err(what))
+        };
+        let state_words = (std::mem::size_of::<RayState>() / 4) as u64;
+        self.mp = Some(MultiPassBuffers {
+            rays,
+            passes,
+            states: words("ray states", rays as u64 * state_words)?,
+            lists: words("work lists", 2 * rays as u64)?,
+            frame: words("pass frame", (std::mem::size_of::<PassFrame>() / 4) as u64)?,
+            pass_counts: words("pass counts", 3 * passes as u64)?,
+        });
+        Ok(())
+    }
+
     /// Builds OpenCL C `source` with `options` for this backend's device (`label` names it in
     /// errors). A failure is an `Error::Device` holding the compiler's build log.
     pub fn build_source(&self, source: &str, options: &str, label: &str) -> Result<Program> {
@@ -577,6 +812,128 @@ impl OpenClBackend {
     }
 }
 
+/// The arguments every kernel of a frame shares, in raycast.cl's order; multipass.cl's
+/// MULTIPASS_ARGS starts with the same eight and adds the multi-pass buffers.
+struct FrameArgs<'a> {
+    program: &'a Program,
+    queue: &'a Queue,
+    params: ClParams,
+    skip_params: ClSkipParams,
+    volume: &'a VolumeMem,
+    tf: &'a Buffer<f32>,
+    skip: &'a SkipUpload,
+    out: &'a Buffer<f32>,
+    counters: &'a Buffer<u32>,
+}
+
+impl FrameArgs<'_> {
+    fn kernel(&self, name: &str, mp: Option<&MultiPassBuffers>) -> Result<Kernel> {
+        let mut kb = Kernel::builder();
+        kb.program(self.program).name(name).queue(self.queue.clone()).arg(self.params).arg(self.skip_params);
+        match self.volume {
+            VolumeMem::Buffer(b) => kb.arg(b),
+            VolumeMem::Unorm8(i) => kb.arg(i),
+            VolumeMem::Unorm16(i) => kb.arg(i),
+            VolumeMem::Float(i) => kb.arg(i),
+        };
+        kb.arg(self.tf).arg(&self.skip.block_empty).arg(&self.skip.dist).arg(self.out).arg(self.counters);
+        if let Some(m) = mp {
+            kb.arg(&m.states).arg(&m.lists).arg(&m.frame).arg(&m.pass_counts);
+        }
+        // SAFETY: argument types are fixed by raycast.cl / MULTIPASS_ARGS and set here in their
+        // order; ocl's check cannot parse a by-value struct argument.
+        unsafe { kb.disable_arg_type_check() };
+        kb.build().map_err(cl_err(&format!("kernel creation ({name})")))
+    }
+}
+
+/// Enqueues `kernel` over `gws` work-items in work-groups of `lws` and keeps its event for the
+/// frame's GPU time.
+fn launch<D: Into<ocl::SpatialDims>>(kernel: &Kernel, gws: D, lws: D, events: &mut Vec<Event>, what: &str) -> Result<()> {
+    let mut event = Event::empty();
+    // SAFETY: every buffer a kernel writes is sized for the frame's rays (out, counters,
+    // states: one element per ray; lists: two per ray; pass_counts: three per pass), and every
+    // kernel bounds-checks its rounded-up global id against the ray count or list length.
+    unsafe { kernel.cmd().global_work_size(gws).local_work_size(lws).enew(&mut event).enq() }
+        .map_err(cl_err(&format!("kernel launch ({what})")))?;
+    events.push(event);
+    Ok(())
+}
+
+/// A multi-pass frame: `ray_setup`, then per pass `cull`, `intermediate`, `march_pass`, with
+/// the same per-ray decisions as `backend::wgpu::multipass` (and the same pass count).
+/// Returns the per-pass counts (trailing all-zero passes dropped, as wgpu and the CPU do) and
+/// the rays that terminated.
+///
+/// How this differs from wgpu's indirect dispatch: OpenCL 1.2 cannot size a launch from a
+/// device buffer, so the host runs the pass loop. At the start of each pass it writes
+/// `PassFrame { pass_index, list_len: 0, main_len: 0 }` (non-blocking, from `headers`, which
+/// outlives the queue's work) in place of wgpu's `begin_pass` kernel. With compaction it reads
+/// back `list_len` after `cull` and `main_len` after `intermediate` (one-word blocking reads:
+/// two host round trips per pass, which wgpu avoids) and launches `intermediate` /
+/// `march_pass` over exactly those lists, rounded up to whole work-groups, or not at all when a
+/// list is empty (wgpu dispatches zero groups). Without compaction (naive) nothing is read back
+/// between passes: `intermediate` and `march_pass` run over every ray each pass and check
+/// eligibility themselves (`skip.misc.z == 1`), as on wgpu.
+fn render_multipass(
+    args: &FrameArgs,
+    mp: &MultiPassBuffers,
+    compaction: bool,
+    events: &mut Vec<Event>,
+) -> Result<(Vec<PassCounts>, u64)> {
+    let q = args.queue;
+    let (rays, passes) = (mp.rays, mp.passes);
+    let setup = args.kernel("ray_setup", Some(mp))?;
+    let cull = args.kernel("cull", Some(mp))?;
+    let intermediate = args.kernel("intermediate", Some(mp))?;
+    let march = args.kernel("march_pass", Some(mp))?;
+    let lws = LINEAR_WORKGROUP as usize;
+    mp.frame.write(&[0u32; 4][..]).queue(q).enq().map_err(cl_err("pass frame reset"))?;
+    mp.pass_counts.write(&vec![0u32; 3 * passes as usize][..]).queue(q).enq().map_err(cl_err("pass counts reset"))?;
+    launch(&setup, linear_size(rays), lws, events, "ray_setup")?;
+    let headers: Vec<[u32; 3]> = (0..passes).map(|p| [p, 0, 0]).collect();
+    let looped = (|| -> Result<()> {
+        for header in &headers {
+            // SAFETY: `headers` lives until queue.finish() below has returned, on every path.
+            unsafe { mp.frame.write(&header[..]).queue(q).block(false).enq() }.map_err(cl_err("pass start"))?;
+            if !compaction {
+                launch(&intermediate, linear_size(rays), lws, events, "intermediate (naive)")?;
+                launch(&march, linear_size(rays), lws, events, "march_pass (naive)")?;
+                continue;
+            }
+            launch(&cull, linear_size(rays), lws, events, "cull")?;
+            let mut len = [0u32];
+            mp.frame.read(&mut len[..]).offset(1).queue(q).enq().map_err(cl_err("list length readback"))?;
+            if len[0] == 0 {
+                continue;
+            }
+            launch(&intermediate, linear_size(len[0]), lws, events, "intermediate")?;
+            mp.frame.read(&mut len[..]).offset(2).queue(q).enq().map_err(cl_err("main list length readback"))?;
+            if len[0] > 0 {
+                launch(&march, linear_size(len[0]), lws, events, "march_pass")?;
+            }
+        }
+        Ok(())
+    })();
+    // The non-blocking header writes read `headers`: let them finish before it can drop.
+    let finished = q.finish().map_err(cl_err("multi-pass queue finish"));
+    looped?;
+    finished?;
+    drop(headers);
+    let mut words = vec![0u32; 3 * passes as usize];
+    mp.pass_counts.read(&mut words).queue(q).enq().map_err(cl_err("pass counts readback"))?;
+    let mut frame = [0u32; 4];
+    mp.frame.read(&mut frame[..]).queue(q).enq().map_err(cl_err("pass frame readback"))?;
+    let mut out: Vec<PassCounts> = words
+        .chunks_exact(3)
+        .map(|c| PassCounts { intermediate: c[0] as u64, main: c[1] as u64, samples: c[2] as u64 })
+        .collect();
+    while out.last().is_some_and(|p| *p == PassCounts::default()) {
+        out.pop();
+    }
+    Ok((out, frame[3] as u64))
+}
+
 impl Backend for OpenClBackend {
     fn name(&self) -> &'static str {
         "opencl"
@@ -586,14 +943,23 @@ impl Backend for OpenClBackend {
         self.label.clone()
     }
 
-    /// One kernel launch per frame. `wall_time_ms` runs from the launch to the end of the
-    /// readback: uploads and program builds are cached, so they stay out of frame timings.
+    /// Single pass: one kernel launch. Multi-pass: see `render_multipass`. `wall_time_ms` runs
+    /// from the first launch to the end of the readback: uploads, skip-structure builds and
+    /// program builds are cached, so they stay out of frame timings.
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         scene.validate()?;
         let key = self.effective_key(scene);
         self.last_key = Some(key);
         self.ensure_volume(scene, key.filter)?;
         self.ensure_frame(scene.width, scene.height)?;
+        self.ensure_skip(scene)?;
+        let (w, h) = (scene.width, scene.height);
+        let multi = scene.passes == Passes::Multi;
+        let passes = if multi { scene.pass_count() } else { 0 };
+        let rays = w.checked_mul(h).ok_or_else(|| Error::DeviceLimit(format!("image {w}x{h} has more than 2^32 rays")))?;
+        if multi {
+            self.ensure_multipass(rays, passes)?;
+        }
         let program = self.program(key)?.clone();
         let vol = match key.filter {
             Filter::Exact => self.volume_buffer.as_ref(),
@@ -601,44 +967,40 @@ impl Backend for OpenClBackend {
         }
         .expect("volume uploaded above");
         let tf = self.tf.as_ref().expect("tf uploaded above");
-        let params = ClParams(RaycastParams::new(scene, vol.texel_affine, tf.size));
+        let skip = self.skip.as_ref().expect("skip structures made above");
         let frame = self.frame.as_mut().expect("frame buffers made above");
+        let skip_params = SkipParams {
+            cells: [skip.cells[0], skip.cells[1], skip.cells[2], BLOCK_SIZE],
+            blocks: [skip.blocks[0], skip.blocks[1], skip.blocks[2], scene.samples_per_pass],
+            misc: [passes, rays, u32::from(multi && !scene.compaction), 0],
+        };
+        let args = FrameArgs {
+            program: &program,
+            queue: &self.queue,
+            params: ClParams(RaycastParams::new(scene, vol.texel_affine, tf.size)),
+            skip_params: ClSkipParams(skip_params),
+            volume: &vol.mem,
+            tf: &tf.table,
+            skip,
+            out: &frame.out,
+            counters: &frame.counters,
+        };
 
         let start = std::time::Instant::now();
-        let (w, h) = (scene.width, scene.height);
-        let gws = [w.div_ceil(WORKGROUP[0]) * WORKGROUP[0], h.div_ceil(WORKGROUP[1]) * WORKGROUP[1]];
-        let mut kb = Kernel::builder();
-        kb.program(&program)
-            .name("raycast")
-            .queue(self.queue.clone())
-            .global_work_size([gws[0] as usize, gws[1] as usize])
-            .local_work_size([WORKGROUP[0] as usize, WORKGROUP[1] as usize])
-            .arg(params);
-        match &vol.mem {
-            VolumeMem::Buffer(b) => kb.arg(b),
-            VolumeMem::Unorm8(i) => kb.arg(i),
-            VolumeMem::Unorm16(i) => kb.arg(i),
-            VolumeMem::Float(i) => kb.arg(i),
-        };
-        kb.arg(&tf.table).arg(&frame.out).arg(&frame.counters);
-        // SAFETY: argument types are fixed by raycast.cl and set here in its order; ocl's check
-        // cannot parse a by-value struct argument.
-        unsafe { kb.disable_arg_type_check() };
-        let kernel = kb.build().map_err(cl_err("kernel creation"))?;
-        let mut event = Event::empty();
-        // SAFETY: every buffer the kernel writes holds w*h elements and the kernel bounds-checks
-        // the rounded-up global size against the image size.
-        unsafe { kernel.cmd().enew(&mut event).enq() }.map_err(cl_err("kernel launch"))?;
-        // Blocking reads on the in-order queue: the kernel has finished when they return.
+        let mut events = Vec::new();
+        let mut multi_result = None;
+        if multi {
+            let mp = self.mp.as_ref().expect("multi-pass buffers made above");
+            multi_result = Some(render_multipass(&args, mp, scene.compaction, &mut events)?);
+        } else {
+            let kernel = args.kernel("raycast", None)?;
+            let gws = [(w.div_ceil(WORKGROUP[0]) * WORKGROUP[0]) as usize, (h.div_ceil(WORKGROUP[1]) * WORKGROUP[1]) as usize];
+            launch(&kernel, gws, [WORKGROUP[0] as usize, WORKGROUP[1] as usize], &mut events, "raycast")?;
+        }
+        // Blocking reads on the in-order queue: every kernel has finished when they return.
         frame.out.read(&mut frame.host_out).queue(&self.queue).enq().map_err(cl_err("image readback"))?;
         frame.counters.read(&mut frame.host_counters).queue(&self.queue).enq().map_err(cl_err("counter readback"))?;
-        let gpu_time_ms = match (
-            event.profiling_info(ProfilingInfo::Start).and_then(|r| Ok(r.time()?)),
-            event.profiling_info(ProfilingInfo::End).and_then(|r| Ok(r.time()?)),
-        ) {
-            (Ok(t0), Ok(t1)) => Some(t1.saturating_sub(t0) as f64 * 1e-6),
-            _ => None,
-        };
+        let gpu_time_ms = kernel_time_ms(&events);
         let mut counters = Counters::default();
         for c in bytemuck::cast_slice::<u32, WgCounters>(&frame.host_counters) {
             counters.rays += c.rays as u64;
@@ -646,7 +1008,23 @@ impl Backend for OpenClBackend {
             counters.samples += c.samples as u64;
             counters.terminated += c.terminated as u64;
         }
+        let mut pass_counts = Vec::new();
+        if let Some((pc, terminated)) = multi_result {
+            // ray_setup counts rays and hits; samples and terminations come from the passes.
+            counters.samples = pc.iter().map(|p| p.samples).sum();
+            counters.terminated = terminated;
+            pass_counts = pc;
+        }
         let rgb = frame.host_out.chunks_exact(4).map(|p| [p[0], p[1], p[2]]).collect();
-        Ok(Frame { width: w, height: h, rgb, counters, passes: Vec::new(), skip_build_ms: None, gpu_time_ms, wall_time_ms: start.elapsed().as_secs_f64() * 1e3 })
+        Ok(Frame {
+            width: w,
+            height: h,
+            rgb,
+            counters,
+            passes: pass_counts,
+            skip_build_ms: self.skip_build_ms,
+            gpu_time_ms,
+            wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
     }
 }

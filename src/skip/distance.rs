@@ -1,19 +1,35 @@
-//! Near-neighbour distance maps of the thesis's section 3.1: omnidirectional (k-d tree, exact),
-//! directional per octant (the sub-cube sweep, exact over each sub-cube), and per view (a cone
-//! march over the omnidirectional map, a safe lower bound).
+//! Near-neighbour distance maps of the thesis's section 3.1: omnidirectional, directional per
+//! octant, and per view, all in cell units of index space, conservative for skipping.
 //!
 //! Limits: values are u8 (255 = at least 255) in cell units of index space, so an anisotropic
-//! spacing must be handled by the caller's step conversion. The octant maps cost eight k-d tree
-//! sweeps; the view map is rebuilt per view and is only as tight as its cone is narrow.
+//! spacing must be handled by the caller's step conversion. The thesis's k-d tree methods
+//! ([`DistanceMap::omni_kd`], [`DistanceMap::octants`]) are kept as it describes them, and are
+//! slow where visible cells are far: a nearest-point search over a surface of points from a
+//! query d cells away visits every tree leaf within about d of it sideways (the split cells
+//! reach into the empty space), so its cost grows like d^2. [`DistanceMap::omni`] and
+//! [`DistanceMap::octants_exact`] compute the same or tighter values with separable exact
+//! distance transforms in time linear in the cells. The view map is a cone march, rebuilt per
+//! view, and only as tight as its cone is narrow.
 //!
-//! Exactness of box distances through a k-d tree of points: the box distance between cells with
-//! index offset k is `sqrt(sum max(|k_i| - 1, 0)^2)`, which is the smallest centre distance from
-//! `c` to a cell of `v + {-1, 0, 1}^3`. So the nearest point of the 26-dilated visible set is the
-//! nearest visible box, and plain nearest-point queries are exact. The dilated points lying
-//! between `c` and `v` on every axis achieve it, so clipping the dilation to any box holding both
-//! loses nothing. And only the dilated set's boundary (points with a 6-neighbour in the box but
-//! not in the set) need be in the tree: from an interior point, the neighbour one step towards
-//! the query is in the set and strictly nearer.
+//! Box distances from point distances: the box distance between cells with index offset k is
+//! `sqrt(sum max(|k_i| - 1, 0)^2)`, which is the smallest centre distance from `c` to a cell of
+//! `v + {-1, 0, 1}^3`. So the nearest point of the 26-dilated visible set is the nearest visible
+//! box, and nearest-point searches are exact. The dilated points lying between `c` and `v` on
+//! every axis achieve it, so clipping the dilation to any box holding both loses nothing. And
+//! only the dilated set's boundary (points with a 6-neighbour in the box but not in the set)
+//! need be in a k-d tree: from an interior point, the neighbour one step towards the query is in
+//! the set and strictly nearer. The same decomposition per axis (`max(|k| - 1, 0)^2` is the
+//! least of `(k - d)^2` over `d` in {-1, 0, 1}) turns the separable transforms into a 1-D min
+//! filter followed by the usual lower envelope of parabolas.
+//!
+//! Which points count as reached: the omni map and the cone march keep mod.rs's wording (no point
+//! of a visible cell's closed box). The octant maps, as the thesis defines them (visible cells on
+//! the octant's side of c, c's own layers included), keep it for every point that can have
+//! non-zero opacity, i.e. one in no invisible cell's closed box: a ray of an octant with a zero
+//! component can run along the face c shares with a visible cell behind it, but a sample on
+//! that face is a mix of the face's voxels, inside c's own range. Values are exact floors with
+//! no margin: a sampler that snaps positions (fixed-point texture coordinates) should skip a
+//! hair less than `D`.
 
 use super::Visibility;
 use kiddo::{KdTree, SquaredEuclidean};
@@ -25,7 +41,7 @@ use std::time::Instant;
 pub struct DistanceMap {
     pub cells: [u32; 3],
     pub dist: Vec<u8>,
-    /// Wall time of the build, ms (for [`DistanceMap::octants`]: of all eight together).
+    /// Wall time of the build, ms (for the octant maps: of all eight together).
     pub build_ms: f64,
 }
 
@@ -33,6 +49,9 @@ type Tree = KdTree<f32, 3>;
 
 /// sqrt(3) / 2 plus a hair: the radius of a unit cell about its centre.
 const HALF_DIAGONAL: f64 = 0.866_025_403_784_438_7 + 1e-12;
+
+/// "No visible cell" in the squared-distance transforms.
+const INF: u32 = u32::MAX;
 
 impl DistanceMap {
     #[inline]
@@ -42,14 +61,25 @@ impl DistanceMap {
 
     /// Omnidirectional map, exact: `floor` of the box distance to the nearest visible cell
     /// (0 for visible cells and their 26 neighbours), clamped to 255; 255 everywhere when no
-    /// cell is visible. Tree: boundary points of the dilated visible set (module doc).
+    /// cell is visible. A separable exact distance transform (module doc).
     pub fn omni(vis: &Visibility) -> DistanceMap {
+        let t0 = Instant::now();
+        let n = vis.cells.map(|c| c as usize);
+        let d2 = squared_transform(&vis.visible, n, false);
+        let dist = d2.par_iter().map(|&d| sq_to_u8(d)).collect();
+        DistanceMap { cells: vis.cells, dist, build_ms: ms(t0) }
+    }
+
+    /// The same values as [`DistanceMap::omni`], computed as the thesis does: nearest-neighbour
+    /// queries in a (kiddo) k-d tree, here of the dilated visible set's boundary points, which
+    /// makes them exact (module doc). Slow where visible cells are far away.
+    pub fn omni_kd(vis: &Visibility) -> DistanceMap {
         let t0 = Instant::now();
         let n = vis.cells.map(|c| c as usize);
         let dist = if !vis.visible.iter().any(|&v| v) {
             vec![255u8; vis.visible.len()]
         } else {
-            omni_dist(&vis.visible, n)
+            omni_kd_dist(&vis.visible, n)
         };
         DistanceMap { cells: vis.cells, dist, build_ms: ms(t0) }
     }
@@ -62,42 +92,82 @@ impl DistanceMap {
     ///
     /// A cell's octant region (the cells between it and the target corner) lies in the sub-box
     /// it entered with, and the sub-box's answer is exact (module doc), so for every cell
-    /// `omni <= value <= exact octant-restricted distance`: safe for every ray of the octant.
+    /// `omni <= value <= exact octant-restricted distance` ([`DistanceMap::octants_exact`]):
+    /// safe for every ray of the octant. Where those two bounds agree the query is skipped.
+    /// Slow where visible cells are far away (module doc); prefer `octants_exact`.
     pub fn octants(vis: &Visibility) -> [DistanceMap; 8] {
         let t0 = Instant::now();
         let any = vis.visible.iter().any(|&v| v);
+        let omni = DistanceMap::omni(vis);
         let maps: Vec<Vec<u8>> = (0..8)
             .into_par_iter()
-            .map(|o| if any { octant_dist(vis, o) } else { vec![255u8; vis.visible.len()] })
+            .map(|o| if any { octant_sweep(vis, o, &omni.dist) } else { vec![255u8; vis.visible.len()] })
             .collect();
-        let build_ms = ms(t0);
-        let mut it = maps.into_iter();
-        std::array::from_fn(|_| DistanceMap { cells: vis.cells, dist: it.next().unwrap(), build_ms })
+        eight(vis.cells, maps, ms(t0))
+    }
+
+    /// The eight directional maps at their tightest safe value: `floor` of the exact
+    /// octant-restricted box distance, the least over visible cells v with
+    /// `(v_i - c_i) * s_i >= 0` on every axis (`s_i = -1` where the octant's bit is set), clamped
+    /// to 255. At least [`DistanceMap::octants`]' values everywhere. One-sided separable
+    /// transforms, linear in the cells.
+    pub fn octants_exact(vis: &Visibility) -> [DistanceMap; 8] {
+        let t0 = Instant::now();
+        let maps: Vec<Vec<u8>> = (0..8).into_par_iter().map(|o| octant_exact_dist(vis, o)).collect();
+        eight(vis.cells, maps, ms(t0))
+    }
+
+    /// One map of [`DistanceMap::octants_exact`].
+    pub fn octant_exact(vis: &Visibility, octant: usize) -> DistanceMap {
+        assert!(octant < 8, "octant {octant} is not in 0..8");
+        let t0 = Instant::now();
+        let dist = octant_exact_dist(vis, octant);
+        DistanceMap { cells: vis.cells, dist, build_ms: ms(t0) }
     }
 
     /// View-dependent map for rays whose directions make an angle of at most `half_angle`
-    /// (radians) with `axis` (index space; normalised here). Builds the omni map first;
-    /// `build_ms` includes it. See [`DistanceMap::view_from_omni`].
+    /// (radians) with `axis` (index space; normalised here): [`DistanceMap::view_from`] with
+    /// the omni map and, when the cone lies in one octant, that octant's exact map, both built
+    /// here; `build_ms` includes them.
     pub fn view(vis: &Visibility, axis: [f64; 3], half_angle: f64) -> DistanceMap {
         let t0 = Instant::now();
         let omni = DistanceMap::omni(vis);
-        let mut m = DistanceMap::view_from_omni(&omni, axis, half_angle);
+        let mut m = match cone_octant(axis, half_angle) {
+            Some(o) => {
+                let oct = DistanceMap::octant_exact(vis, o);
+                let mut m = DistanceMap::view_from(&omni, None, axis, half_angle);
+                raise_to(&mut m, &oct);
+                m
+            }
+            None => DistanceMap::view_from(&omni, None, axis, half_angle),
+        };
         m.build_ms = ms(t0);
         m
     }
 
-    /// View-dependent map from an omni map (reuse it across views; `build_ms` excludes it).
+    /// View-dependent map from maps the caller keeps across views (`build_ms` excludes them):
+    /// an omni map and optionally the eight octant maps (either kind).
     ///
     /// `D(c)` is a safe lower bound of the distance any ray of the cone travels from a point of
-    /// box `c` before it touches a visible cell, and at least `omni(c)`. It comes from a cone
+    /// box `c` before it touches a visible cell (with octant maps: before it reaches a point
+    /// that can be opaque, module doc), and at least `omni(c)`. It comes from a cone
     /// march: every ray point at parameter t lies within `sqrt(3)/2 + 2 sin(half_angle / 2) t`
     /// of the axis point `centre(c) + t axis`; around the cell u holding that axis point, every
     /// point nearer than `omni(u)` to box u is free, and outside the grid everything is. The
     /// march advances t as far as that ball stays free, hopping at least a cell per step, up to
-    /// 255. It is not the exact minimum box distance over cells a cone ray can reach (which
-    /// costs a cone search per cell): it is short of the true first hit by about the cone's
-    /// cross-section radius there, and when the cone grazes a surface.
-    pub fn view_from_omni(omni: &DistanceMap, axis: [f64; 3], half_angle: f64) -> DistanceMap {
+    /// 255. When the whole cone lies in one octant (each axis component of `axis` exceeds
+    /// `sin(half_angle)` in size) and octant maps are given, `D` is raised to that octant's
+    /// value, which holds for every ray of the octant.
+    ///
+    /// It is not the exact minimum box distance over cells a cone ray can reach (that costs a
+    /// cone search per cell): the march falls short of the first hit by about the cone's
+    /// cross-section radius there, and more where the cone grazes a surface.
+    pub fn view_from(
+        omni: &DistanceMap,
+        octants: Option<&[DistanceMap; 8]>,
+        axis: [f64; 3],
+        half_angle: f64,
+    ) -> DistanceMap {
         let t0 = Instant::now();
         let len = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
         assert!(len > 0.0 && len.is_finite(), "view axis {axis:?} must be a non-zero direction");
@@ -115,8 +185,41 @@ impl DistanceMap {
                 }
             }
         });
-        DistanceMap { cells: omni.cells, dist, build_ms: ms(t0) }
+        let mut m = DistanceMap { cells: omni.cells, dist, build_ms: 0.0 };
+        if let (Some(maps), Some(o)) = (octants, cone_octant(a, half_angle)) {
+            raise_to(&mut m, &maps[o]);
+        }
+        m.build_ms = ms(t0);
+        m
     }
+}
+
+/// The octant holding every direction within `half_angle` of `axis`, if one does: a component
+/// whose size is at most sin(half_angle) lets the cone cross that axis's zero plane (a zero
+/// component with a zero angle stays on it, which both sides allow).
+fn cone_octant(axis: [f64; 3], half_angle: f64) -> Option<usize> {
+    let len = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+    let limit = half_angle.min(std::f64::consts::FRAC_PI_2).sin() + 1e-12;
+    let fits = axis.iter().all(|&x| (x / len).abs() > limit || (x == 0.0 && half_angle == 0.0));
+    fits.then(|| super::octant_of(axis))
+}
+
+fn raise_to(m: &mut DistanceMap, floor: &DistanceMap) {
+    assert_eq!(m.cells, floor.cells);
+    m.dist.par_iter_mut().zip(&floor.dist).for_each(|(d, &f)| *d = (*d).max(f));
+}
+
+fn octant_exact_dist(vis: &Visibility, o: usize) -> Vec<u8> {
+    let n = vis.cells.map(|c| c as usize);
+    let local = to_local(&vis.visible, n, o);
+    let d2 = squared_transform(&local, n, true);
+    let local: Vec<u8> = d2.par_iter().map(|&d| sq_to_u8(d)).collect();
+    from_local(&local, n, o)
+}
+
+fn eight(cells: [u32; 3], maps: Vec<Vec<u8>>, build_ms: f64) -> [DistanceMap; 8] {
+    let mut it = maps.into_iter();
+    std::array::from_fn(|_| DistanceMap { cells, dist: it.next().unwrap(), build_ms })
 }
 
 fn ms(t0: Instant) -> f64 {
@@ -145,8 +248,189 @@ fn d2_to_u8(d2: u64) -> u8 {
 }
 
 #[inline]
+fn sq_to_u8(d2: u32) -> u8 {
+    if d2 == INF {
+        255
+    } else {
+        d2_to_u8(d2 as u64)
+    }
+}
+
+#[inline]
 fn int_d2(a: [u32; 3], b: [u32; 3]) -> u64 {
     (0..3).map(|i| (a[i] as i64 - b[i] as i64).pow(2) as u64).sum()
+}
+
+/// Local coordinates of octant `o`: its target corner at the origin (`a_i = c_i` on axes the
+/// rays descend, `n_i - 1 - c_i` on the others), so a cell's octant region is `[0, a]`. The map
+/// is its own inverse.
+#[inline]
+fn flip(n: [usize; 3], o: usize, a: [usize; 3]) -> [usize; 3] {
+    std::array::from_fn(|i| if o >> i & 1 == 1 { a[i] } else { n[i] - 1 - a[i] })
+}
+
+fn to_local<T: Copy + Default + Send + Sync>(global: &[T], n: [usize; 3], o: usize) -> Vec<T> {
+    let layer = n[0] * n[1];
+    let mut out = vec![T::default(); global.len()];
+    out.par_chunks_mut(layer).enumerate().for_each(|(k, out)| {
+        for (r, v) in out.iter_mut().enumerate() {
+            *v = global[lin(n, flip(n, o, [r % n[0], r / n[0], k]))];
+        }
+    });
+    out
+}
+
+fn from_local<T: Copy + Default + Send + Sync>(local: &[T], n: [usize; 3], o: usize) -> Vec<T> {
+    to_local(local, n, o)
+}
+
+/// Squared box distance to the nearest visible cell (INF when none): over all of them, or with
+/// `one_sided` over those at or below the cell on every axis. Three separable passes.
+fn squared_transform(visible: &[bool], n: [usize; 3], one_sided: bool) -> Vec<u32> {
+    let mut a: Vec<u32> = visible.par_iter().map(|&v| if v { 0 } else { INF }).collect();
+    for axis in 0..3 {
+        transform_axis(&mut a, n, axis, one_sided);
+    }
+    a
+}
+
+/// A raw pointer that rayon tasks may share; each task writes only its own line.
+struct SharedMut(*mut u32);
+unsafe impl Sync for SharedMut {}
+unsafe impl Send for SharedMut {}
+impl SharedMut {
+    #[inline]
+    fn get(&self) -> *mut u32 {
+        self.0
+    }
+}
+
+fn transform_axis(a: &mut [u32], n: [usize; 3], axis: usize, one_sided: bool) {
+    let len = n[axis];
+    let stride = [1, n[0], n[0] * n[1]][axis];
+    let lines = a.len() / len;
+    let start = move |l: usize| match axis {
+        0 => l * n[0],
+        1 => l % n[0] + n[0] * n[1] * (l / n[0]),
+        _ => l,
+    };
+    let ptr = SharedMut(a.as_mut_ptr());
+    let ptr = &ptr;
+    (0..lines).into_par_iter().for_each_init(
+        || (LineScratch::default(), vec![0u32; len], vec![0u32; len]),
+        |(scratch, line, out), l| {
+            let s0 = start(l);
+            // SAFETY: line l holds the indices s0 + c * stride, c < len; distinct lines of one
+            // axis share none, and `a` outlives the parallel loop.
+            unsafe {
+                for (c, x) in line.iter_mut().enumerate() {
+                    *x = *ptr.get().add(s0 + c * stride);
+                }
+            }
+            line_transform(line, out, one_sided, scratch);
+            unsafe {
+                for (c, x) in out.iter().enumerate() {
+                    *ptr.get().add(s0 + c * stride) = *x;
+                }
+            }
+        },
+    );
+}
+
+#[derive(Default)]
+struct LineScratch {
+    g: Vec<u32>,
+    v: Vec<usize>,
+    z: Vec<f64>,
+}
+
+/// One line: `out[c] = min_v max(|c - v| - 1, 0)^2 + f[v]`, over all v or, `one_sided`, over
+/// v <= c. As a min filter over {v - 1, v, v + 1} (or {v, v + 1}: the cells a one-sided query
+/// at or above reaches) followed by the lower envelope of parabolas `(c - u)^2 + g[u]`
+/// (Felzenszwalb and Huttenlocher), which for the one-sided case is queried as it is built:
+/// every parabola in it then has u <= c.
+fn line_transform(f: &[u32], out: &mut [u32], one_sided: bool, sc: &mut LineScratch) {
+    let n = f.len();
+    let g = &mut sc.g;
+    g.clear();
+    for u in 0..n {
+        let mut m = f[u];
+        if u > 0 {
+            m = m.min(f[u - 1]);
+        }
+        if !one_sided && u + 1 < n {
+            m = m.min(f[u + 1]);
+        }
+        g.push(m);
+    }
+    let (v, z) = (&mut sc.v, &mut sc.z);
+    v.clear();
+    z.clear();
+    let key = |u: usize| g[u] as f64 + (u * u) as f64;
+    // Integer inputs below 2^53: a true intersection at an integer comes out exact, and one
+    // that is not lies at least 1/(2n) from every integer, so the segment chosen at each
+    // integer c is one of the minimal parabolas.
+    let push = |q: usize, v: &mut Vec<usize>, z: &mut Vec<f64>| loop {
+        match v.last() {
+            None => {
+                v.push(q);
+                z.push(f64::NEG_INFINITY);
+                return;
+            }
+            Some(&p) => {
+                let s = (key(q) - key(p)) / (2.0 * (q as f64 - p as f64));
+                if s <= *z.last().unwrap() {
+                    v.pop();
+                    z.pop();
+                } else {
+                    v.push(q);
+                    z.push(s);
+                    return;
+                }
+            }
+        }
+    };
+    let eval = |c: usize, u: usize| -> u32 {
+        let d = c.abs_diff(u) as u64;
+        (d * d + g[u] as u64).min(INF as u64 - 1) as u32
+    };
+    if !one_sided {
+        for q in 0..n {
+            if g[q] != INF {
+                push(q, v, z);
+            }
+        }
+        if v.is_empty() {
+            out.fill(INF);
+            return;
+        }
+        let mut k = 0;
+        for (c, o) in out.iter_mut().enumerate() {
+            while k + 1 < v.len() && z[k + 1] <= c as f64 {
+                k += 1;
+            }
+            *o = eval(c, v[k]);
+        }
+    } else {
+        let mut k = 0;
+        for (c, o) in out.iter_mut().enumerate() {
+            if g[c] != INF {
+                push(c, v, z);
+            }
+            if v.is_empty() {
+                *o = INF;
+                continue;
+            }
+            k = k.min(v.len() - 1);
+            while k > 0 && z[k] > c as f64 {
+                k -= 1;
+            }
+            while k + 1 < v.len() && z[k + 1] <= c as f64 {
+                k += 1;
+            }
+            *o = eval(c, v[k]);
+        }
+    }
 }
 
 /// A k-d tree of grid points whose items index their integer coordinates, so distances come out
@@ -170,28 +454,10 @@ impl PointTree {
         self.pts.is_empty()
     }
 
-    /// Squared distance to, and position of, the point of the set nearest to `q`. `hint` is
-    /// any point of the set the tree stands for (inserted or not): a neighbouring query's answer
-    /// is within one cell of optimal, and a search bounded by it stays near the answer. An
-    /// unbounded nearest-one search from a query far from every point wanders: the split cells
-    /// around a surface of points reach far into the empty space, so they all look close.
-    fn nearest(&self, q: [u32; 3], hint: Option<[u32; 3]>) -> (u64, [u32; 3]) {
-        let qf = q.map(|x| x as f32);
-        let item = match hint {
-            Some(h) => {
-                // Squared distances of grid points below 2^24 are exact in f32; inclusive, so
-                // the hint's own distance is found.
-                let r2 = int_d2(q, h) as f32;
-                let found = self.tree.nearest_n_within::<SquaredEuclidean>(&qf, r2, std::num::NonZero::<usize>::MIN, false);
-                match found.first() {
-                    Some(nn) => nn.item,
-                    None => self.tree.nearest_one::<SquaredEuclidean>(&qf).item,
-                }
-            }
-            None => self.tree.nearest_one::<SquaredEuclidean>(&qf).item,
-        };
-        let p = self.pts[item as usize];
-        (int_d2(q, p), p)
+    /// Squared distance from `q` to the nearest point.
+    fn nearest_d2(&self, q: [u32; 3]) -> u64 {
+        let item = self.tree.nearest_one::<SquaredEuclidean>(&q.map(|x| x as f32)).item;
+        int_d2(q, self.pts[item as usize])
     }
 }
 
@@ -235,50 +501,6 @@ fn dilation_pass(src: &[u8], n: [usize; 3], axis: usize, shift: u32) -> Vec<u8> 
     out
 }
 
-fn omni_dist(visible: &[bool], n: [usize; 3]) -> Vec<u8> {
-    let masks = dilation_masks(visible, n);
-    let w = |i: usize| masks[i] & 1 != 0;
-    let layer = n[0] * n[1];
-    let mut pts: Vec<(u64, [u32; 3])> = (0..n[2])
-        .into_par_iter()
-        .flat_map_iter(|k| {
-            let w = &w;
-            (0..layer).filter_map(move |r| {
-                let a = [r % n[0], r / n[0], k];
-                let i = r + k * layer;
-                (w(i) && has_outside_neighbour(a, n, i, n, |j, _| w(j)))
-                    .then(|| (scramble(i), a.map(|x| x as u32)))
-            })
-        })
-        .collect();
-    let mut dist = vec![0u8; visible.len()];
-    if pts.is_empty() {
-        // Every cell is in the dilated set: all at box distance 0.
-        return dist;
-    }
-    pts.par_sort_unstable_by_key(|p| p.0);
-    let mut tree = PointTree::new();
-    for &(_, p) in &pts {
-        tree.add(p);
-    }
-    // Row by row, so each query is bounded by its neighbour's answer.
-    dist.par_chunks_mut(n[0]).enumerate().for_each(|(row, out)| {
-        let (j, k) = ((row % n[1]) as u32, (row / n[1]) as u32);
-        let mut hint = None;
-        for (i, o) in out.iter_mut().enumerate() {
-            let q = [i as u32, j, k];
-            if w(row * n[0] + i) {
-                hint = Some(q);
-            } else {
-                let (d2, p) = tree.nearest(q, hint);
-                *o = d2_to_u8(d2);
-                hint = Some(p);
-            }
-        }
-    });
-    dist
-}
-
 /// True when a 6-neighbour of `a` inside the box `[0, e)` (e <= n) is not in the set.
 #[inline]
 fn has_outside_neighbour(
@@ -320,22 +542,52 @@ fn for_box(lo: [usize; 3], hi: [usize; 3], mut f: impl FnMut([usize; 3])) {
     }
 }
 
-/// One octant's map, in global cell order. Works in local coordinates where the octant's target
-/// corner is the origin (`a_i = c_i` on axes the rays descend, `n_i - 1 - c_i` on the others), so
-/// a cell's octant region is `[0, a]` and the sub-box is `[0, e)`.
-fn octant_dist(vis: &Visibility, o: usize) -> Vec<u8> {
-    let n = vis.cells.map(|c| c as usize);
+fn omni_kd_dist(visible: &[bool], n: [usize; 3]) -> Vec<u8> {
+    let masks = dilation_masks(visible, n);
+    let w = |i: usize| masks[i] & 1 != 0;
     let layer = n[0] * n[1];
-    let total = vis.visible.len();
-    let flip = |a: [usize; 3]| -> [usize; 3] {
-        std::array::from_fn(|i| if o >> i & 1 == 1 { a[i] } else { n[i] - 1 - a[i] })
-    };
-    let mut local_vis = vec![false; total];
-    local_vis.par_chunks_mut(layer).enumerate().for_each(|(k, out)| {
-        for (r, v) in out.iter_mut().enumerate() {
-            *v = vis.visible[lin(n, flip([r % n[0], r / n[0], k]))];
+    let mut pts: Vec<(u64, [u32; 3])> = (0..n[2])
+        .into_par_iter()
+        .flat_map_iter(|k| {
+            let w = &w;
+            (0..layer).filter_map(move |r| {
+                let a = [r % n[0], r / n[0], k];
+                let i = r + k * layer;
+                (w(i) && has_outside_neighbour(a, n, i, n, |j, _| w(j)))
+                    .then(|| (scramble(i), a.map(|x| x as u32)))
+            })
+        })
+        .collect();
+    let mut dist = vec![0u8; visible.len()];
+    if pts.is_empty() {
+        // Every cell is in the dilated set: all at box distance 0.
+        return dist;
+    }
+    pts.par_sort_unstable_by_key(|p| p.0);
+    let mut tree = PointTree::new();
+    for &(_, p) in &pts {
+        tree.add(p);
+    }
+    dist.par_chunks_mut(n[0]).enumerate().for_each(|(row, out)| {
+        let (j, k) = ((row % n[1]) as u32, (row / n[1]) as u32);
+        for (i, o) in out.iter_mut().enumerate() {
+            if !w(row * n[0] + i) {
+                *o = d2_to_u8(tree.nearest_d2([i as u32, j, k]));
+            }
         }
     });
+    dist
+}
+
+/// One octant's sub-box sweep ([`DistanceMap::octants`]), in global cell order, worked in the
+/// octant's local coordinates ([`flip`]) where the sub-box is `[0, e)`.
+fn octant_sweep(vis: &Visibility, o: usize, omni: &[u8]) -> Vec<u8> {
+    let n = vis.cells.map(|c| c as usize);
+    let total = vis.visible.len();
+    let local_vis = to_local(&vis.visible, n, o);
+    // The answer lies between these two; where their floors agree no query is needed.
+    let lower = to_local(omni, n, o);
+    let upper: Vec<u8> = squared_transform(&local_vis, n, true).par_iter().map(|&d| sq_to_u8(d)).collect();
     let masks = dilation_masks(&local_vis, n);
     drop(local_vis);
     // Membership in the sub-box's clipped dilation: cells on the box's top face on an axis must
@@ -384,46 +636,33 @@ fn octant_dist(vis: &Visibility, o: usize) -> Vec<u8> {
         for &(_, p) in &batch {
             tree.add(p);
         }
-        // In runs along the shell's rows, each query bounded by the previous one's answer (or
-        // by the previous cell itself when that is in the dilated set).
-        let run = |cells: &[(usize, [usize; 3])], out: &mut [u8]| {
-            let mut hint = None;
-            for (&(i, a), o) in cells.iter().zip(out.iter_mut()) {
-                let q = a.map(|x| x as u32);
-                if in_w(i, a, e) {
-                    *o = 0;
-                    hint = Some(q);
-                } else if tree.is_empty() {
-                    *o = 255;
-                } else {
-                    let (d2, p) = tree.nearest(q, hint);
-                    *o = d2_to_u8(d2);
-                    hint = Some(p);
-                }
+        let query = |&(i, a): &(usize, [usize; 3])| -> u8 {
+            if in_w(i, a, e) {
+                0
+            } else if lower[i] == upper[i] {
+                lower[i]
+            } else if tree.is_empty() {
+                255
+            } else {
+                d2_to_u8(tree.nearest_d2(a.map(|x| x as u32)))
             }
         };
-        let mut d = vec![0u8; shell.len()];
-        const RUN: usize = 1024;
-        if shell.len() > RUN {
-            d.par_chunks_mut(RUN).zip(shell.par_chunks(RUN)).for_each(|(o, c)| run(c, o));
+        if shell.len() >= 4096 {
+            let d: Vec<u8> = shell.par_iter().map(query).collect();
+            for (&(i, _), d) in shell.iter().zip(d) {
+                local[i] = d;
+            }
         } else {
-            run(&shell, &mut d);
-        }
-        for (&(i, _), d) in shell.iter().zip(d) {
-            local[i] = d;
+            for s in &shell {
+                local[s.0] = query(s);
+            }
         }
         ep = e;
     }
-    let mut out = vec![0u8; total];
-    out.par_chunks_mut(layer).enumerate().for_each(|(k, out)| {
-        for (r, d) in out.iter_mut().enumerate() {
-            *d = local[lin(n, flip([r % n[0], r / n[0], k]))];
-        }
-    });
-    out
+    from_local(&local, n, o)
 }
 
-/// The cone march of [`DistanceMap::view_from_omni`] for cell c.
+/// The cone march of [`DistanceMap::view_from`] for cell c.
 fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64) -> u8 {
     let own = omni[lin(n, c)];
     if own == 0 {
@@ -488,4 +727,5 @@ fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64
     let marched = (t.min(255.0) - EPS).floor().max(0.0) as u8;
     marched.max(own)
 }
+
 
