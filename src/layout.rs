@@ -4,7 +4,10 @@
 //! `opencl/common.h`; `WgCounters` is `struct WgCounters` in both. `tests/shaders.rs` checks
 //! sizes and offsets against the WGSL (naga's struct layout) and
 //! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
-//! Every member is a 16-byte vector so that std430, std140 and OpenCL agree without padding.
+//! `SkipParams` is twinned in `wgsl/skip.wgsl` and `opencl/skip.h`, `RayState` and `PassFrame`
+//! in `wgsl/multipass.wgsl` and `opencl/multipass.h`, `DispatchArgs` in `wgsl/pass_control.wgsl`.
+//! Members are 16-byte vectors or 4-byte scalars in groups of four, so std430, std140 and
+//! OpenCL agree without padding (RayState keeps rgb as three floats: an OpenCL float3 is 16).
 
 use crate::scene::{Filter, Mode, Scene, SkipMode};
 use bytemuck::{Pod, Zeroable};

@@ -117,3 +117,56 @@ fn each_feature_key_compiles_one_cached_pipeline() {
         }
     }
 }
+
+/// Checks a WGSL struct of `stage` against Rust (name, offset) pairs and size.
+fn check_layout(stage: Stage, wgsl_name: &str, rust: &[(&str, usize)], size: usize) {
+    let (module, _) = parse(stage);
+    let (members, span) = wgsl_struct(&module, wgsl_name);
+    let rust: Vec<(String, u32)> = rust.iter().map(|(n, o)| (n.to_string(), *o as u32)).collect();
+    assert_eq!(members, rust, "{wgsl_name}");
+    assert_eq!(span as usize, size, "{wgsl_name} size");
+}
+
+#[test]
+fn multipass_layouts_match_wgsl() {
+    use volcast::layout::{DispatchArgs, PassFrame, RayState, SkipParams};
+    check_layout(
+        Stage::Intermediate,
+        "SkipParams",
+        &[("cells", offset_of!(SkipParams, cells)), ("blocks", offset_of!(SkipParams, blocks)), ("misc", offset_of!(SkipParams, misc))],
+        size_of::<SkipParams>(),
+    );
+    check_layout(
+        Stage::MarchPass,
+        "RayState",
+        &[
+            ("rgb", offset_of!(RayState, rgb)),
+            ("trans", offset_of!(RayState, trans)),
+            ("span", offset_of!(RayState, span)),
+            ("max_s", offset_of!(RayState, max_s)),
+            ("flags", offset_of!(RayState, flags)),
+            ("next", offset_of!(RayState, next)),
+            ("count", offset_of!(RayState, count)),
+            ("resume", offset_of!(RayState, resume)),
+            ("main_pass", offset_of!(RayState, main_pass)),
+        ],
+        size_of::<RayState>(),
+    );
+    check_layout(
+        Stage::Cull,
+        "PassFrame",
+        &[
+            ("pass_index", offset_of!(PassFrame, pass_index)),
+            ("list_len", offset_of!(PassFrame, list_len)),
+            ("main_len", offset_of!(PassFrame, main_len)),
+            ("terminated", offset_of!(PassFrame, terminated)),
+        ],
+        size_of::<PassFrame>(),
+    );
+    check_layout(
+        Stage::ListArgs,
+        "DispatchArgs",
+        &[("list_args", offset_of!(DispatchArgs, list_args)), ("main_args", offset_of!(DispatchArgs, main_args))],
+        size_of::<DispatchArgs>(),
+    );
+}

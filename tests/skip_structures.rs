@@ -306,8 +306,9 @@ fn forbidden(vis: &Visibility, q: [f64; 3], reach: Reach) -> bool {
     }
 }
 
-/// Marches rays from random points of each cell (corners and faces included) in random
-/// directions from `dir`, finely up to the map's value, and fails on the first forbidden point.
+/// Marches rays from random points of each cell (corners and faces included, and for boundary
+/// cells the half-voxel shell outside them, which samples clamp onto) in random directions from
+/// `dir`, finely up to the map's value, and fails on the first forbidden sample position.
 fn check_rays(
     vis: &Visibility,
     map: &DistanceMap,
@@ -317,6 +318,7 @@ fn check_rays(
     mut dir: impl FnMut(&mut Rng) -> [f64; 3],
     what: &str,
 ) -> usize {
+    let n = vis.cells.map(|x| x as f64);
     let mut checked = 0;
     for c in coords(vis) {
         let d = map.at(c) as f64;
@@ -325,25 +327,28 @@ fn check_rays(
         }
         for _ in 0..rays_per_cell {
             let p: [f64; 3] = std::array::from_fn(|i| {
+                let lo = if c[i] == 0 { -0.5 } else { c[i] as f64 };
+                let hi = if c[i] + 1 == vis.cells[i] { n[i] + 0.5 } else { c[i] as f64 + 1.0 };
                 let u = match rng.next_u64() % 6 {
                     0 => 0.0,
                     1 => 1.0,
                     _ => rng.f64(),
                 };
-                c[i] as f64 + u
+                lo + u * (hi - lo)
             });
             let dir = dir(rng);
             let steps = (d / 0.01).ceil() as usize;
             for s in 0..steps {
                 let t = (s as f64 * 0.01).min(d - 1e-6);
                 let q: [f64; 3] = std::array::from_fn(|i| p[i] + t * dir[i]);
-                // Out of the (convex) grid box for good: nothing left to reach.
-                if (0..3).any(|i| q[i] < 0.0 || q[i] > vis.cells[i] as f64) {
+                // Out of the (convex) sampled region for good: nothing left to reach.
+                if (0..3).any(|i| q[i] < -0.5 || q[i] > n[i] + 0.5) {
                     break;
                 }
+                let sample = std::array::from_fn(|i| q[i].clamp(0.0, n[i]));
                 assert!(
-                    !forbidden(vis, q, reach),
-                    "{what}: ray from {p:?} dir {dir:?} reaches a visible cell at t = {t} < D = {d}"
+                    !forbidden(vis, sample, reach),
+                    "{what}: ray from {p:?} dir {dir:?} reaches a visible cell at t = {t} < D = {d} (sample at {sample:?})"
                 );
             }
             checked += 1;

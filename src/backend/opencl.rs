@@ -21,7 +21,7 @@
 use super::{Backend, Counters, Frame, PassCounts};
 use crate::error::{Error, Result};
 use crate::layout::{FeatureKey, PassFrame, RayState, RaycastParams, SkipParams, WgCounters, LINEAR_WORKGROUP, WORKGROUP};
-use crate::scene::{Filter, Passes, Scene, SkipMode};
+use crate::scene::{Filter, Passes, Scene};
 use crate::skip::{SkipData, BLOCK_SIZE};
 use crate::transfer::TransferFunction;
 use crate::volume::{Volume, VoxelData};
@@ -30,6 +30,7 @@ use ocl::flags::{CommandQueueProperties, DeviceType, MemFlags};
 use ocl::{Buffer, Context, Device, Event, Image, Kernel, Platform, Program, Queue};
 use std::collections::HashMap;
 use std::ffi::CString;
+use crate::skip::SkipKey;
 use std::sync::Arc;
 
 /// Shared declarations and phases (twin of `wgsl/common.wgsl`).
@@ -297,41 +298,6 @@ struct ClSkipParams(SkipParams);
 // opencl/skip.h (checked by the same layout test).
 unsafe impl ocl::traits::OclPrm for ClSkipParams {}
 
-/// What the cached skip structures were built from: the key of `backend::wgpu::skip_res`
-/// (volume identity, window, TF, mode, and for nn-view the view cone), so both backends rebuild
-/// on exactly the same scene changes.
-#[derive(Clone)]
-struct SkipKey {
-    volume: Arc<Volume>,
-    window: (u64, u64),
-    tf: TransferFunction,
-    mode: SkipMode,
-    /// nn-view only: the view cone (axis, half angle) bits.
-    view: Option<[u64; 4]>,
-}
-
-impl SkipKey {
-    fn of(scene: &Scene) -> SkipKey {
-        let view = (scene.skip == SkipMode::NnView).then(|| {
-            let (a, h) = crate::skip::view_cone(scene);
-            [a[0].to_bits(), a[1].to_bits(), a[2].to_bits(), h.to_bits()]
-        });
-        SkipKey {
-            volume: scene.volume.clone(),
-            window: (scene.window.lo.to_bits(), scene.window.hi.to_bits()),
-            tf: scene.transfer.clone(),
-            mode: scene.skip,
-            view,
-        }
-    }
-    fn same(&self, o: &SkipKey) -> bool {
-        Arc::ptr_eq(&self.volume, &o.volume)
-            && self.window == o.window
-            && self.tf == o.tf
-            && self.mode == o.mode
-            && self.view == o.view
-    }
-}
 
 /// The skip structures on the device, as opencl/skip.h reads them.
 struct SkipUpload {

@@ -47,8 +47,6 @@ pub struct DistanceMap {
 
 type Tree = KdTree<f32, 3>;
 
-/// sqrt(3) / 2 plus a hair: the radius of a unit cell about its centre.
-const HALF_DIAGONAL: f64 = 0.866_025_403_784_438_7 + 1e-12;
 
 /// "No visible cell" in the squared-distance transforms.
 const INF: u32 = u32::MAX;
@@ -150,12 +148,13 @@ impl DistanceMap {
     ///
     /// `D(c)` is a safe lower bound of the distance any ray of the cone travels from a point of
     /// box `c` before it touches a visible cell (with octant maps: before it reaches a point
-    /// that can be opaque, module doc), and at least `omni(c)`. It comes from a cone
-    /// march: every ray point at parameter t lies within `sqrt(3)/2 + 2 sin(half_angle / 2) t`
-    /// of the axis point `centre(c) + t axis`; around the cell u holding that axis point, every
-    /// point nearer than `omni(u)` to box u is free, and outside the grid everything is. The
-    /// march advances t as far as that ball stays free, hopping at least a cell per step, up to
-    /// 255. When the whole cone lies in one octant (each axis component of `axis` exceeds
+    /// that can be opaque, module doc), and at least `omni(c)`. Boundary cells' boxes include
+    /// the half-voxel shell outside the cells, where samples clamp onto them. It comes from a
+    /// cone march: every ray point at parameter t lies within `r0 + 2 sin(half_angle / 2) t` of
+    /// the axis point `centre(c) + t axis` (r0: the box's half-diagonal); around the cell u
+    /// holding that axis point, every point nearer than `omni(u)` to box u is free, and so is
+    /// everything outside the sampled region. The march advances t as far as that ball stays
+    /// free, hopping at least a cell per step, up to 255. When the whole cone lies in one octant (each axis component of `axis` exceeds
     /// `sin(half_angle)` in size) and octant maps are given, `D` is raised to that octant's
     /// value, which holds for every ray of the octant.
     ///
@@ -662,7 +661,17 @@ fn octant_sweep(vis: &Visibility, o: usize, omni: &[u8]) -> Vec<u8> {
     from_local(&local, n, o)
 }
 
+/// Half-voxel shell between the outermost voxel centres and the volume's faces: samples there
+/// read the texture clamped to the cells' extent `[0, n]`.
+const SHELL: f64 = 0.5;
+
 /// The cone march of [`DistanceMap::view_from`] for cell c.
+///
+/// The renderer's samples fill `[-0.5, n + 0.5]` per axis (the cells plus the shell) and one in
+/// the shell takes the value at its clamp onto `[0, n]`; so a boundary cell's rays start
+/// anywhere in its box widened over the shell, and a shell point counts as reached when its
+/// clamp does. Clamping onto the cells' extent is a projection onto a convex set, which moves no
+/// point farther from any box inside it, so "within omni(u) of box u" covers shell points too.
 fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64) -> u8 {
     let own = omni[lin(n, c)];
     if own == 0 {
@@ -670,26 +679,40 @@ fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64
     }
     // Keeps every inequality strict: a point at exactly omni(u) from box u may be visible.
     const EPS: f64 = 1e-9;
-    let m = [c[0] as f64 + 0.5, c[1] as f64 + 0.5, c[2] as f64 + 0.5];
     let nf = n.map(|x| x as f64);
+    let lo: [f64; 3] = std::array::from_fn(|i| if c[i] == 0 { -SHELL } else { c[i] as f64 });
+    let hi: [f64; 3] = std::array::from_fn(|i| if c[i] + 1 == n[i] { nf[i] + SHELL } else { c[i] as f64 + 1.0 });
+    let m: [f64; 3] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
+    let rho0 = 0.5 * (0..3).map(|i| (hi[i] - lo[i]).powi(2)).sum::<f64>().sqrt() + 1e-12;
+    // Distance from x to the box [b0, b1]^3 (per axis bounds).
+    let box_dist = |x: [f64; 3], b0: [f64; 3], b1: [f64; 3]| -> f64 {
+        (0..3)
+            .map(|i| {
+                let d = if x[i] < b0[i] { b0[i] - x[i] } else if x[i] > b1[i] { x[i] - b1[i] } else { 0.0 };
+                d * d
+            })
+            .sum::<f64>()
+            .sqrt()
+    };
     let mut t = 0.0f64;
-    // Each step hops at least to the next cell, so this bound only guards against float stalls.
+    // Each step inside the cells hops at least to the next cell; the bound only guards against
+    // float stalls.
     for _ in 0..4096 {
         if t >= 255.0 {
             break;
         }
         let x = [m[0] + t * a[0], m[1] + t * a[1], m[2] + t * a[2]];
+        // The cell holding the axis point's clamp (ties go the way the axis runs).
+        let u: [usize; 3] = std::array::from_fn(|i| {
+            let xc = x[i].clamp(0.0, nf[i]);
+            let f = if a[i] >= 0.0 { xc.floor() } else { xc.ceil() - 1.0 };
+            (f.max(0.0) as usize).min(n[i] - 1)
+        });
+        let r = omni[lin(n, u)] as f64 - EPS;
+        let ball = rho0 + kappa * t;
         let inside = (0..3).all(|i| x[i] >= 0.0 && x[i] <= nf[i]);
-        let t_new = if inside {
-            // The cell the axis point is entering (ties go the way the axis runs).
-            let u: [usize; 3] = std::array::from_fn(|i| {
-                let f = if a[i] >= 0.0 { x[i].floor() } else { x[i].ceil() - 1.0 };
-                (f.max(0.0) as usize).min(n[i] - 1)
-            });
-            let r = omni[lin(n, u)] as f64 - EPS;
-            if HALF_DIAGONAL + kappa * t >= r {
-                break;
-            }
+        // How far the ball stays within omni(u) of box u.
+        let via_cell = if inside {
             let mut dt_exit = f64::INFINITY;
             for i in 0..3 {
                 let d = if a[i] > 0.0 {
@@ -702,23 +725,23 @@ fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64
                 dt_exit = dt_exit.min(d);
             }
             let t_exit = t + dt_exit.max(0.0);
-            // Inside u the ball only grows by kappa per unit t; past its exit the axis point also
-            // leaves u at unit speed.
-            if HALF_DIAGONAL + kappa * t_exit <= r {
-                (r - HALF_DIAGONAL + t_exit) / (1.0 + kappa)
+            // Inside u the ball only grows by kappa per unit t; past its exit the axis point
+            // also leaves u at unit speed.
+            if ball >= r {
+                t
+            } else if rho0 + kappa * t_exit <= r {
+                (r - rho0 + t_exit) / (1.0 + kappa)
             } else {
-                t = (r - HALF_DIAGONAL) / kappa;
-                break;
+                (r - rho0) / kappa
             }
         } else {
-            // Outside the grid: free up to the grid box, and the axis point moves at unit speed.
-            let mut d2 = 0.0;
-            for i in 0..3 {
-                let d = if x[i] < 0.0 { -x[i] } else if x[i] > nf[i] { x[i] - nf[i] } else { 0.0 };
-                d2 += d * d;
-            }
-            (d2.sqrt() - EPS - HALF_DIAGONAL + t) / (1.0 + kappa)
+            let e = box_dist(x, [0.0; 3], nf);
+            (r - e - rho0 + t) / (1.0 + kappa)
         };
+        // How far the ball stays out of the sampled region altogether.
+        let out = box_dist(x, [-SHELL; 3], nf.map(|v| v + SHELL));
+        let via_outside = (out - EPS - rho0 + t) / (1.0 + kappa);
+        let t_new = via_cell.max(via_outside);
         if t_new <= t + 1e-12 {
             break;
         }
@@ -727,5 +750,3 @@ fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64
     let marched = (t.min(255.0) - EPS).floor().max(0.0) as u8;
     marched.max(own)
 }
-
-

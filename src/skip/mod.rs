@@ -127,6 +127,40 @@ impl SkipData {
     }
 }
 
+/// What a backend's cached skip structures were built from (volume identity, window, TF, mode,
+/// and for nn-view the view cone): both GPU backends rebuild on exactly these changes.
+#[derive(Clone)]
+pub struct SkipKey {
+    volume: std::sync::Arc<crate::volume::Volume>,
+    window: (u64, u64),
+    tf: crate::transfer::TransferFunction,
+    mode: SkipMode,
+    view: Option<[u64; 4]>,
+}
+
+impl SkipKey {
+    pub fn of(scene: &Scene) -> SkipKey {
+        let view = (scene.skip == SkipMode::NnView).then(|| {
+            let (a, h) = view_cone(scene);
+            [a[0].to_bits(), a[1].to_bits(), a[2].to_bits(), h.to_bits()]
+        });
+        SkipKey {
+            volume: scene.volume.clone(),
+            window: (scene.window.lo.to_bits(), scene.window.hi.to_bits()),
+            tf: scene.transfer.clone(),
+            mode: scene.skip,
+            view,
+        }
+    }
+    pub fn same(&self, o: &SkipKey) -> bool {
+        std::sync::Arc::ptr_eq(&self.volume, &o.volume)
+            && self.window == o.window
+            && self.tf == o.tf
+            && self.mode == o.mode
+            && self.view == o.view
+    }
+}
+
 /// Safety margins of `skip_to` (twins of SKIP_EPS_STEPS / SKIP_EPS_CELLS in wgsl/skip.wgsl):
 /// f32 rounding on the GPU can only make a skip shorter than the structure allows.
 pub const SKIP_EPS_STEPS: f64 = 1e-3;

@@ -5,43 +5,10 @@
 use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::layout::SkipParams;
-use crate::scene::{Scene, SkipMode};
+use crate::scene::Scene;
 use crate::skip::{SkipData, BLOCK_SIZE};
-use std::sync::Arc;
+use crate::skip::SkipKey;
 
-/// What the cached structures were built from.
-#[derive(Clone)]
-struct SkipKey {
-    volume: Arc<crate::volume::Volume>,
-    window: (u64, u64),
-    tf: crate::transfer::TransferFunction,
-    mode: SkipMode,
-    /// nn-view only: the view cone (axis, half angle) bits.
-    view: Option<[u64; 4]>,
-}
-
-impl SkipKey {
-    fn of(scene: &Scene) -> SkipKey {
-        let view = (scene.skip == SkipMode::NnView).then(|| {
-            let (a, h) = crate::skip::view_cone(scene);
-            [a[0].to_bits(), a[1].to_bits(), a[2].to_bits(), h.to_bits()]
-        });
-        SkipKey {
-            volume: scene.volume.clone(),
-            window: (scene.window.lo.to_bits(), scene.window.hi.to_bits()),
-            tf: scene.transfer.clone(),
-            mode: scene.skip,
-            view,
-        }
-    }
-    fn same(&self, o: &SkipKey) -> bool {
-        Arc::ptr_eq(&self.volume, &o.volume)
-            && self.window == o.window
-            && self.tf == o.tf
-            && self.mode == o.mode
-            && self.view == o.view
-    }
-}
 
 pub struct SkipResources {
     key: Option<SkipKey>,
