@@ -84,6 +84,18 @@ impl SkipMode {
     }
 }
 
+/// How the near-neighbour distance maps are built. Both give maps that are safe to skip by;
+/// `fast` is exact (separable distance transforms), `thesis` is the thesis's section 3.1
+/// construction with k-d trees (omni: identical values; octant: the sub-cube sweep, looser),
+/// much slower at 256^3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum NnBuild {
+    #[default]
+    Fast,
+    Thesis,
+}
+
 /// Single pass (one dispatch, in-loop skipping) or the thesis's multi-pass structure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -125,6 +137,8 @@ pub struct Scene {
     /// Multi-pass: dispatch over compacted lists of active rays (true) or launch every ray and
     /// let culled ones return at once (false, the naive variant).
     pub compaction: bool,
+    /// How near-neighbour distance maps are built.
+    pub nn_build: NnBuild,
 }
 
 impl Scene {
@@ -147,6 +161,7 @@ impl Scene {
             passes: Passes::Single,
             samples_per_pass: DEFAULT_SAMPLES_PER_PASS,
             compaction: true,
+            nn_build: NnBuild::Fast,
         }
     }
 
@@ -284,6 +299,7 @@ pub struct RenderSection {
     pub passes: Option<Passes>,
     pub samples_per_pass: Option<u32>,
     pub compaction: Option<bool>,
+    pub nn_build: Option<NnBuild>,
 }
 
 impl SceneFile {
@@ -344,6 +360,7 @@ impl SceneFile {
             scene.passes = r.passes.unwrap_or_default();
             scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
             scene.compaction = r.compaction.unwrap_or(true);
+            scene.nn_build = r.nn_build.unwrap_or_default();
         }
         scene.validate()?;
         Ok(scene)

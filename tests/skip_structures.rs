@@ -2,7 +2,8 @@
 //! renderer relies on to skip safely, plus the build times on a 128^3 phantom (printed).
 //!
 //! Limits: the volumes are small (a few thousand cells) so brute force stays quick in debug;
-//! safety of the view map is checked by fine ray marching, which samples rays, not all of them.
+//! safety of the view and octant maps is checked by fine ray marching, which samples rays and
+//! sample positions, not all of them.
 
 use std::path::Path;
 use volcast::skip::block::BlockGrid;
@@ -247,7 +248,7 @@ fn direction_in_cone(rng: &mut Rng, axis: [f64; 3], half_angle: f64) -> [f64; 3]
     let helper = if axis[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
     let b1 = normalize(cross(axis, helper));
     let b2 = cross(axis, b1);
-    let theta = if rng.next_u64() % 4 == 0 { half_angle } else { half_angle * rng.f64().sqrt() };
+    let theta = if rng.next_u64().is_multiple_of(4) { half_angle } else { half_angle * rng.f64().sqrt() };
     let phi = std::f64::consts::TAU * rng.f64();
     let (st, ct) = theta.sin_cos();
     std::array::from_fn(|i| ct * axis[i] + st * (phi.cos() * b1[i] + phi.sin() * b2[i]))
@@ -389,7 +390,7 @@ fn view_map_is_safe_for_rays_in_its_cone() {
 /// A random unit direction with the octant's signs (zero components included now and then).
 fn direction_in_octant(rng: &mut Rng, o: usize) -> [f64; 3] {
     let d: [f64; 3] = std::array::from_fn(|i| {
-        let x = if rng.next_u64() % 8 == 0 { 0.0 } else { rng.f64() };
+        let x = if rng.next_u64().is_multiple_of(8) { 0.0 } else { rng.f64() };
         if o >> i & 1 == 1 {
             -x
         } else {
@@ -412,9 +413,9 @@ fn octant_maps_are_safe_for_rays_in_their_octant() {
     let mut rng = Rng(5);
     for (name, vis) in cases() {
         let exact = DistanceMap::octants_exact(&vis);
-        for o in 0..8 {
+        for (o, map) in exact.iter().enumerate() {
             // The sweep's values are at most these, so checking these checks both.
-            let n = check_rays(&vis, &exact[o], Reach::Opaque, &mut rng, 2, |r| direction_in_octant(r, o), &format!("{name}: octant {o}"));
+            let n = check_rays(&vis, map, Reach::Opaque, &mut rng, 2, |r| direction_in_octant(r, o), &format!("{name}: octant {o}"));
             assert!(n > 0);
         }
     }
@@ -711,4 +712,28 @@ fn build_times_on_marschner_lobb_128() {
         assert!(omni.dist[i] <= octants[o].dist[i] && octants[o].dist[i] <= exact[o].dist[i], "cell {c:?}");
         assert!(omni.dist[i] <= view.dist[i], "cell {c:?}");
     }
+}
+
+/// `cargo test --release --test skip_structures -- --ignored --nocapture` for the 256^3 numbers.
+#[test]
+#[ignore = "slow in debug; run with --release --ignored"]
+fn build_times_on_marschner_lobb_256() {
+    let _serial = serial();
+    let vol = volcast::volume::procedural::phantom("marschner-lobb", [256; 3]).unwrap();
+    let vis = classify(&vol, UNIT_WINDOW, &threshold_tf(0.6));
+    let axis = normalize([0.3, -0.4, 0.85]);
+    let omni = DistanceMap::omni(&vis);
+    let exact = DistanceMap::octants_exact(&vis);
+    let view = DistanceMap::view_from(&omni, Some(&exact), axis, 0.1);
+    let omni_kd = DistanceMap::omni_kd(&vis);
+    assert_eq!(omni.dist, omni_kd.dist);
+    eprintln!(
+        "skip structures, marschner-lobb 256^3, alpha 0 below s = 0.6 ({:.0}% of cells visible), {} build:",
+        100.0 * vis.visible_count() as f64 / vis.cell_count() as f64,
+        if cfg!(debug_assertions) { "debug" } else { "release" },
+    );
+    eprintln!("  omni (transform)          {:9.1} ms", omni.build_ms);
+    eprintln!("  omni (k-d tree)           {:9.1} ms", omni_kd.build_ms);
+    eprintln!("  octants exact (all 8)     {:9.1} ms", exact[0].build_ms);
+    eprintln!("  view, march + octant      {:9.1} ms", view.build_ms);
 }

@@ -394,8 +394,8 @@ fn line_transform(f: &[u32], out: &mut [u32], one_sided: bool, sc: &mut LineScra
         (d * d + g[u] as u64).min(INF as u64 - 1) as u32
     };
     if !one_sided {
-        for q in 0..n {
-            if g[q] != INF {
+        for (q, &gq) in g.iter().enumerate() {
+            if gq != INF {
                 push(q, v, z);
             }
         }

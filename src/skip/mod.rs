@@ -11,7 +11,10 @@
 //! rounded down (255 = at least 255). Semantics of a distance map value `D(c)`: for any point
 //! `p` in box `c`, no point `q` with `|q - p| < D(c)` (index space) lies in a visible cell box,
 //! restricted for octant maps to points `q` with `(q - p)_i * s_i >= 0` for the octant's signs
-//! `s`, and for view maps to the view's cone of ray directions.
+//! `s`, and for view maps to the view's cone of ray directions. For octant maps "lies in a
+//! visible cell box" means "lies in no invisible cell box": a ray with a zero direction
+//! component may run along a face shared with a visible cell behind it, but a point on that
+//! face interpolates only the face's voxels, which the invisible cell's range already bounds.
 
 pub mod block;
 pub mod classify;
@@ -35,7 +38,7 @@ pub fn cell_dims(dims: [u32; 3]) -> [u32; 3] {
     dims.map(|n| n.saturating_sub(1).max(1))
 }
 
-use crate::scene::{Scene, SkipMode};
+use crate::scene::{NnBuild, Scene, SkipMode};
 use glam::DVec3;
 
 /// The skip structures a scene's skip mode needs, built on the CPU (for every backend).
@@ -59,8 +62,14 @@ impl SkipData {
             let vis = classify::classify(&scene.volume, scene.window, &scene.transfer);
             match scene.skip {
                 SkipMode::Block => data.block = Some(BlockGrid::build(&vis)),
-                SkipMode::NnOmni => data.maps.push(DistanceMap::omni(&vis)),
-                SkipMode::NnOctant => data.maps.extend(DistanceMap::octants(&vis)),
+                SkipMode::NnOmni => data.maps.push(match scene.nn_build {
+                    NnBuild::Fast => DistanceMap::omni(&vis),
+                    NnBuild::Thesis => DistanceMap::omni_kd(&vis),
+                }),
+                SkipMode::NnOctant => data.maps.extend(match scene.nn_build {
+                    NnBuild::Fast => DistanceMap::octants_exact(&vis),
+                    NnBuild::Thesis => DistanceMap::octants(&vis),
+                }),
                 SkipMode::NnView => {
                     let (axis, half) = view_cone(scene);
                     data.maps.push(DistanceMap::view(&vis, axis, half));
@@ -135,6 +144,7 @@ pub struct SkipKey {
     window: (u64, u64),
     tf: crate::transfer::TransferFunction,
     mode: SkipMode,
+    build: NnBuild,
     view: Option<[u64; 4]>,
 }
 
@@ -149,6 +159,7 @@ impl SkipKey {
             window: (scene.window.lo.to_bits(), scene.window.hi.to_bits()),
             tf: scene.transfer.clone(),
             mode: scene.skip,
+            build: scene.nn_build,
             view,
         }
     }
@@ -157,6 +168,7 @@ impl SkipKey {
             && self.window == o.window
             && self.tf == o.tf
             && self.mode == o.mode
+            && self.build == o.build
             && self.view == o.view
     }
 }
