@@ -81,7 +81,7 @@ impl Backend for CpuBackend {
             rgb,
             counters,
             passes,
-            skip_build_ms: ctx.skip.as_ref().map(|s| s.build_ms),
+            skip_build_ms: ctx.skip.as_ref().and_then(|s| s.structure_build_ms()),
             gpu_time_ms: None,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

@@ -680,7 +680,7 @@ impl OpenClBackend {
         let block_empty = self.byte_buffer("skip block grid upload", &block_bytes)?;
         let dist = self.byte_buffer(&format!("skip distance maps upload ({} maps)", data.maps.len()), &dist_bytes)?;
         self.skip = Some(SkipUpload { key, cells: data.cells, blocks, block_empty, dist });
-        self.skip_build_ms = Some(data.build_ms);
+        self.skip_build_ms = data.structure_build_ms();
         Ok(())
     }
 

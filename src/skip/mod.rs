@@ -81,6 +81,11 @@ impl SkipData {
         data
     }
 
+    /// Build time, for modes that have a structure to build (None for none / ert).
+    pub fn structure_build_ms(&self) -> Option<f64> {
+        (self.block.is_some() || !self.maps.is_empty()).then_some(self.build_ms)
+    }
+
     /// CPU twin of `skip_to` in wgsl/skip.wgsl: the first sample index >= i that may be
     /// visible, for a ray `o + t d` (world) whose sample i sits at world `p`.
     pub fn skip_to(&self, scene: &Scene, bmin: DVec3, bmax: DVec3, d: DVec3, p: DVec3, i: u64, n: u64, dt: f64) -> u64 {

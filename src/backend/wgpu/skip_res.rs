@@ -86,7 +86,7 @@ impl SkipResources {
         for (i, m) in data.maps.iter().enumerate() {
             self.views.push(r8_texture(ctx, &format!("skip.distance{i}"), m.cells, &m.dist)?);
         }
-        self.last_build_ms = Some(data.build_ms);
+        self.last_build_ms = data.structure_build_ms();
         self.data = Some(data);
         self.key = Some(key);
         Ok(true)
