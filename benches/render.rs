@@ -4,28 +4,15 @@
 //! Data: `$VOLCAST_DATA/volumes` or `../shared/data/volumes`. Missing data fails under `CI`
 //! and skips with a message otherwise. Run: `cargo bench --bench render`.
 
+mod common;
+
 use criterion::{criterion_group, criterion_main, Criterion};
-use std::path::PathBuf;
 use std::time::Duration;
 use volcast::backend::wgpu::{Readback, WgpuBackend};
 use volcast::camera::{Camera, Projection};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("VOLCAST_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
-        .join("volumes");
-    if dir.join("engine_256x256x128_uint8.nhdr").exists() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI is set but {} lacks the engine volume", dir.display());
-    }
-    eprintln!("skipping benchmark: {} not found (set VOLCAST_DATA)", dir.display());
-    None
-}
 
 /// The benchmark scene (also used by docs/BENCHMARKS.md): engine, 1024^2, step 0.5, a TF
 /// with transparent air, translucent block and opaque-ish dense metal.
@@ -55,7 +42,7 @@ pub fn engine_scene(dir: &std::path::Path) -> Scene {
 }
 
 fn bench(c: &mut Criterion) {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = common::volumes_dir("engine_256x256x128_uint8.nhdr") else { return };
     let mut b = WgpuBackend::new().expect("wgpu adapter");
     eprintln!("adapter: {}", volcast::Backend::device_name(&b));
     let base = engine_scene(&dir);

@@ -6,8 +6,9 @@
 //! Data: `$VOLCAST_DATA/volumes` or `../shared/data/volumes` (missing: fails under `CI`,
 //! skips otherwise). `VOLCAST_BENCH_SIZE=WxH` shrinks the image (CI smoke runs).
 
+mod common;
+
 use criterion::{criterion_group, criterion_main, Criterion};
-use std::path::PathBuf;
 use std::time::Duration;
 use volcast::backend::wgpu::{Readback, WgpuBackend};
 use volcast::camera::{Camera, Projection};
@@ -15,20 +16,6 @@ use volcast::scene::{Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("VOLCAST_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"))
-        .join("volumes");
-    if dir.join("MANIFEST.json").exists() || dir.join("engine_256x256x128_uint8.nhdr").exists() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI is set but {} is missing", dir.display());
-    }
-    eprintln!("skipping benchmark: {} not found (set VOLCAST_DATA)", dir.display());
-    None
-}
 
 /// Under `cargo test` (no `--bench` argument) criterion runs each benchmark once: keep that a
 /// smoke test (small image, the 66^3 neghip volume) so CI stays fast.
@@ -79,7 +66,8 @@ struct Row {
 }
 
 fn bench(c: &mut Criterion) {
-    let Some(dir) = data_dir() else { return };
+    let needed = if smoke() { "neghip_66x66x66_uint8.nhdr" } else { "vispy_mri_head_256x256x256_uint8.nhdr" };
+    let Some(dir) = common::volumes_dir(needed) else { return };
     let mut b = WgpuBackend::new().expect("wgpu adapter");
     let adapter = volcast::Backend::device_name(&b);
     eprintln!("adapter: {adapter}");

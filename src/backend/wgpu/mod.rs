@@ -284,7 +284,7 @@ impl WgpuBackend {
                 self.mp = Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
             }
             let mp = self.mp.as_ref().expect("made above");
-            mp.reset(&self.ctx.queue);
+            mp.reset(&self.ctx.queue, &mut enc);
             let layouts = &self.pipeline_layouts;
             let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
                 let pl = &layouts[&(filterable, stage.group_count())];

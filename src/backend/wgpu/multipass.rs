@@ -124,10 +124,11 @@ impl MultiPassBuffers {
 
     /// Resets the control block (pass index to u32::MAX so `begin_pass` makes it 0) and the
     /// per-pass counts.
-    pub fn reset(&self, queue: &wgpu::Queue) {
+    pub fn reset(&self, queue: &wgpu::Queue, enc: &mut wgpu::CommandEncoder) {
         let f = PassFrame { pass_index: u32::MAX, ..Default::default() };
         queue.write_buffer(&self.frame, 0, bytemuck::bytes_of(&f));
-        queue.write_buffer(&self.pass_counts, 0, &vec![0u8; self.passes as usize * 12]);
+        // Cleared on the GPU: no per-frame host allocation or upload of zeros.
+        enc.clear_buffer(&self.pass_counts, 0, None);
     }
 
     #[allow(clippy::too_many_arguments)]
