@@ -5,15 +5,17 @@
 //! sizes and offsets against the WGSL (naga's struct layout) and
 //! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
 //! `SkipParams` is twinned in `wgsl/skip.wgsl` and `opencl/skip.h`, `RayState` and `PassFrame`
-//! in `wgsl/multipass.wgsl` and `opencl/multipass.h`, `DispatchArgs` in `wgsl/pass_control.wgsl`.
+//! in `wgsl/multipass.wgsl` and `opencl/multipass.h`, `DispatchArgs` in `wgsl/pass_control.wgsl`,
+//! `FragPass` in `wgsl/fragment.wgsl`.
 //! Members are 16-byte vectors or 4-byte scalars in groups of four, so std430, std140 and
 //! OpenCL agree without padding (RayState keeps rgb as three floats: an OpenCL float3 is 16).
 
-use crate::scene::{Filter, Mode, Scene, SkipMode};
+use crate::scene::{Filter, Mode, Scene, SkipMode, Tile};
 use bytemuck::{Pod, Zeroable};
 
-/// Workgroup shape of the single-pass ray caster; passed to `@workgroup_size` as override
-/// constants and used for the dispatch, so the two cannot drift apart.
+/// Default workgroup shape of the single-pass ray caster (a scene's `tile` overrides it); the
+/// key passes the shape to `@workgroup_size` as override constants and the dispatch is sized
+/// from the same key, so the two cannot drift apart.
 pub const WORKGROUP: [u32; 2] = [8, 8];
 
 /// Threads per workgroup of the 1-D multi-pass stages (`LINEAR_WG` in wgsl/multipass.wgsl).
@@ -103,6 +105,23 @@ pub struct DispatchArgs {
     pub main_args: [u32; 4],
 }
 
+/// Per-pass uniform of the raster path, one 256-byte slot per pass of a dynamic-offset buffer.
+/// Twin: `struct FragPass` in wgsl/fragment.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
+pub struct FragPass {
+    /// The pass (P for the "any ray left" probe).
+    pub index: u32,
+    /// P, the frame's pass count.
+    pub passes: u32,
+    /// World-space margin the proxy box is grown by.
+    pub margin: f32,
+    pub pad: u32,
+}
+
+/// Slots each raster-path counter is spread over (`COUNTER_SLOTS` in wgsl/fragment.wgsl).
+pub const FRAG_COUNTER_SLOTS: u32 = 64;
+
 /// What a pipeline is specialised on. Each field becomes a WGSL override constant (and an
 /// OpenCL `-D` option), so a frame compiles in only the effects its scene asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -110,11 +129,13 @@ pub struct FeatureKey {
     pub mode: Mode,
     pub filter: Filter,
     pub skip: SkipMode,
+    /// Single-pass compute only; other stages are keyed with the default.
+    pub tile: Tile,
 }
 
 impl FeatureKey {
     pub fn of(scene: &Scene) -> FeatureKey {
-        FeatureKey { mode: scene.mode, filter: scene.filter, skip: scene.skip }
+        FeatureKey { mode: scene.mode, filter: scene.filter, skip: scene.skip, tile: scene.tile }
     }
 
     /// Every key, for validating all shader permutations.
@@ -123,7 +144,7 @@ impl FeatureKey {
         for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
             for filter in [Filter::Hardware, Filter::Exact] {
                 for skip in SkipMode::ALL {
-                    v.push(FeatureKey { mode, filter, skip });
+                    v.push(FeatureKey { mode, filter, skip, tile: Tile::default() });
                 }
             }
         }
@@ -136,8 +157,9 @@ impl FeatureKey {
             ("MODE", self.mode_id() as f64),
             ("EXACT_FILTER", if self.filter == Filter::Exact { 1.0 } else { 0.0 }),
             ("SKIP_MODE", self.skip.id() as f64),
-            ("WG_X", WORKGROUP[0] as f64),
-            ("WG_Y", WORKGROUP[1] as f64),
+            ("WG_X", self.tile.size[0] as f64),
+            ("WG_Y", self.tile.size[1] as f64),
+            ("PIXEL_ORDER", self.tile.order.id() as f64),
         ]
     }
 
@@ -149,10 +171,17 @@ impl FeatureKey {
         }
     }
 
-    /// Short label for pipeline names and stats: `composite+hardware`.
+    /// The key with the default tile: for the stages whose launch shape it does not set.
+    pub fn untiled(&self) -> FeatureKey {
+        FeatureKey { tile: Tile::default(), ..*self }
+    }
+
+    /// Short label for pipeline names and stats: `composite+hardware+ert` (+ the tile when it
+    /// is not the default).
     pub fn label(&self) -> String {
+        let tile = if self.tile == Tile::default() { String::new() } else { format!("+{}", self.tile.label()) };
         format!(
-            "{}+{}+{}",
+            "{}+{}+{}{tile}",
             self.mode.name(),
             if self.filter == Filter::Exact { "exact" } else { "hardware" },
             self.skip.name()

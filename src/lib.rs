@@ -3,15 +3,18 @@
 //!
 //! The stages are laid out as the system is: `volume` (grid, loaders, phantoms), `transfer`
 //! (the TF), `camera`, `scene` (the TOML scene file), `layout` (structs shared with WGSL and
-//! OpenCL), `backend::{cpu, wgpu, opencl}` (the renderers), `compare` (image statistics), and
-//! `cli`. Every backend approximates the model in `../shared/design/rendering-model.md`.
+//! OpenCL), `backend::{cpu, wgpu, opencl}` (the renderers; `wgpu::fragment` is the raster
+//! path), `compare` (image statistics), `bench` (frame timing and the benchmark camera path),
+//! `plot` (PNG charts), and `cli`. Every backend approximates the model in `../shared/design/rendering-model.md`.
 
 pub mod backend;
+pub mod bench;
 pub mod camera;
 pub mod cli;
 pub mod compare;
 pub mod error;
 pub mod layout;
+pub mod plot;
 pub mod scene;
 pub mod skip;
 pub mod transfer;

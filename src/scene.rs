@@ -105,6 +105,80 @@ pub enum Passes {
     Multi,
 }
 
+/// How the single-pass compute ray caster maps pixels to invocations (`volcast bench --tiles`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PixelOrder {
+    /// Workgroups take consecutive runs of `w * h` pixels of the image in row-major order
+    /// (a 1-D strip each, whatever the shape).
+    Linear,
+    /// Each workgroup takes a `w x h` rectangle; its invocations walk it row by row.
+    #[default]
+    Tile,
+    /// Each workgroup takes a `w x h` rectangle; its invocations walk it in Morton (Z) order
+    /// within squares of side min(w, h), so a SIMD group covers a compact 2-D patch.
+    Morton,
+}
+
+impl PixelOrder {
+    pub const ALL: [PixelOrder; 3] = [PixelOrder::Linear, PixelOrder::Tile, PixelOrder::Morton];
+    pub fn name(self) -> &'static str {
+        match self {
+            PixelOrder::Linear => "linear",
+            PixelOrder::Tile => "tile",
+            PixelOrder::Morton => "morton",
+        }
+    }
+    pub fn parse(s: &str) -> Option<PixelOrder> {
+        PixelOrder::ALL.into_iter().find(|m| m.name() == s)
+    }
+    /// Shader id (`PIXEL_ORDER` override in wgsl/raycast.wgsl).
+    pub fn id(self) -> u32 {
+        PixelOrder::ALL.iter().position(|m| *m == self).unwrap_or(1) as u32
+    }
+}
+
+/// Workgroup shape and pixel order of the single-pass compute ray caster. The multi-pass
+/// stages are 1-D over ray ids and the other backends have their own launch shapes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Tile {
+    /// Invocations per workgroup along x and y; powers of two.
+    pub size: [u32; 2],
+    pub order: PixelOrder,
+}
+
+impl Default for Tile {
+    fn default() -> Tile {
+        Tile { size: crate::layout::WORKGROUP, order: PixelOrder::Tile }
+    }
+}
+
+impl Tile {
+    /// The shapes `volcast bench --tiles` sweeps.
+    pub const SHAPES: [[u32; 2]; 7] = [[8, 8], [16, 8], [16, 16], [32, 4], [32, 8], [64, 1], [256, 1]];
+    pub fn label(&self) -> String {
+        format!("{}x{}-{}", self.size[0], self.size[1], self.order.name())
+    }
+    /// Parses `16x8` or `16x8-morton`.
+    pub fn parse(s: &str) -> Option<Tile> {
+        let (shape, order) = match s.split_once('-') {
+            Some((a, b)) => (a, PixelOrder::parse(b)?),
+            None => (s, PixelOrder::Tile),
+        };
+        let (w, h) = shape.split_once(['x', 'X'])?;
+        Some(Tile { size: [w.trim().parse().ok()?, h.trim().parse().ok()?], order })
+    }
+    pub fn validate(&self) -> Result<()> {
+        let [w, h] = self.size;
+        if !(w.is_power_of_two() && h.is_power_of_two() && w * h <= 1024) {
+            return Err(Error::Scene(format!(
+                "[render] tile {w}x{h}: both sides must be powers of two with at most 1024 invocations"
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Default samples per main pass (the thesis's M).
 pub const DEFAULT_SAMPLES_PER_PASS: u32 = 8;
 
@@ -139,6 +213,8 @@ pub struct Scene {
     pub compaction: bool,
     /// How near-neighbour distance maps are built.
     pub nn_build: NnBuild,
+    /// Workgroup shape and pixel order of the single-pass compute ray caster.
+    pub tile: Tile,
 }
 
 impl Scene {
@@ -162,6 +238,7 @@ impl Scene {
             samples_per_pass: DEFAULT_SAMPLES_PER_PASS,
             compaction: true,
             nn_build: NnBuild::Fast,
+            tile: Tile::default(),
         }
     }
 
@@ -193,6 +270,7 @@ impl Scene {
         if self.samples_per_pass == 0 || self.samples_per_pass > 4096 {
             return Err(Error::Scene(format!("[render] samples_per_pass {} must lie in 1..=4096", self.samples_per_pass)));
         }
+        self.tile.validate()?;
         if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return Err(Error::Scene(format!("[image] background {:?} must lie in [0, 1]", self.background)));
         }
@@ -300,6 +378,9 @@ pub struct RenderSection {
     pub samples_per_pass: Option<u32>,
     pub compaction: Option<bool>,
     pub nn_build: Option<NnBuild>,
+    /// Workgroup shape [w, h] of the single-pass compute ray caster.
+    pub tile: Option<[u32; 2]>,
+    pub pixel_order: Option<PixelOrder>,
 }
 
 impl SceneFile {
@@ -361,6 +442,7 @@ impl SceneFile {
             scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
             scene.compaction = r.compaction.unwrap_or(true);
             scene.nn_build = r.nn_build.unwrap_or_default();
+            scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::WORKGROUP), order: r.pixel_order.unwrap_or_default() };
         }
         scene.validate()?;
         Ok(scene)

@@ -170,3 +170,60 @@ fn multipass_layouts_match_wgsl() {
         size_of::<DispatchArgs>(),
     );
 }
+
+fn parse_source(name: &str, src: &str) -> (naga::Module, naga::valid::ModuleInfo) {
+    let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    (module, info)
+}
+
+/// The raster path: every vertex and fragment entry point, under every feature key, with and
+/// without the forced early depth test, specialises and compiles to SPIR-V.
+#[test]
+fn every_fragment_stage_permutation_validates_with_naga() {
+    use volcast::backend::wgpu::fragment::{self, FragStage};
+    for early in [false, true] {
+        let src = fragment::source(early);
+        assert_eq!(src.contains("/*EARLY_DEPTH_TEST*/"), !early, "the marker must be replaced exactly when forced");
+        let (module, info) = parse_source("wgsl/fragment.wgsl", &src);
+        for stage in FragStage::ALL {
+            let entries = [(naga::ShaderStage::Vertex, Some(stage.vertex_entry())), (naga::ShaderStage::Fragment, stage.fragment_entry())];
+            for key in FeatureKey::all() {
+                let mut constants = naga::back::PipelineConstants::default();
+                for (name, value) in fragment::constants(&key) {
+                    constants.insert(name.to_string(), value);
+                }
+                for (shader_stage, entry) in entries {
+                    let Some(entry) = entry else { continue };
+                    let (m, i) = naga::back::pipeline_constants::process_overrides(&module, &info, Some((shader_stage, entry)), &constants)
+                        .unwrap_or_else(|e| panic!("{entry} {}: overrides: {e}", key.label()));
+                    let words = naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None)
+                        .unwrap_or_else(|e| panic!("{entry} {}: SPIR-V: {e}", key.label()));
+                    assert!(words.len() > 100);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn frag_pass_layout_matches_wgsl() {
+    use volcast::layout::FragPass;
+    let (module, _) = parse_source("wgsl/fragment.wgsl", &volcast::backend::wgpu::fragment::source(false));
+    let (members, span) = wgsl_struct(&module, "FragPass");
+    let rust: Vec<(String, u32)> = [
+        ("index", offset_of!(FragPass, index)),
+        ("passes", offset_of!(FragPass, passes)),
+        ("margin", offset_of!(FragPass, margin)),
+        ("pad", offset_of!(FragPass, pad)),
+    ]
+    .iter()
+    .map(|(n, o)| (n.to_string(), *o as u32))
+    .collect();
+    assert_eq!(members, rust);
+    assert_eq!(span as usize, size_of::<FragPass>());
+    let src = volcast::backend::wgpu::fragment::source(false);
+    assert!(src.contains(&format!("const COUNTER_SLOTS: u32 = {}u;", volcast::layout::FRAG_COUNTER_SLOTS)));
+}

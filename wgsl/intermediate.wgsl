@@ -27,24 +27,9 @@ fn intermediate(
     }
     if (id != 0xffffffffu) {
         atomicAdd(&wg_taken, 1u);
-        var st = states[id];
-        let m = skip.blocks.w;
-        // Saturated rays (mode none only) skip nothing: they are marched as they are.
-        var next = st.next;
-        if ((st.flags & FLAG_TERMINATED) == 0u) {
-            next = skip_to(ray_of(id), st.span, st.next, st.count);
+        if (intermediate_ray(id, pass_index) == pass_index) {
+            lists[skip.misc.y + atomicAdd(&frame.main_len, 1u)] = id;
         }
-        st.next = next;
-        if (next >= st.count) {
-            finish_ray(id, &st);
-        } else {
-            st.resume = next / m;
-            if (st.resume == pass_index) {
-                st.main_pass = pass_index;
-                lists[skip.misc.y + atomicAdd(&frame.main_len, 1u)] = id;
-            }
-        }
-        states[id] = st;
     }
     workgroupBarrier();
     if (lid == 0u) {

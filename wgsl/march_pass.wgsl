@@ -26,45 +26,12 @@ fn march_pass(
         id = lists[skip.misc.y + k];
     }
     if (id != 0xffffffffu) {
-        var st = states[id];
-        let ray = ray_of(id);
-        var acc = state_accum(st);
-        let was_done = acc.done;
-        let end = min((pass_index + 1u) * skip.blocks.w, st.count);
-        var i = st.next;
-        var taken = 0u;
-        let dt = params.box_min.w;
-        loop {
-            if (i >= end) {
-                break;
-            }
-            let ta = st.span.x + f32(i) * dt;
-            let tb = min(ta + dt, st.span.y);
-            let s = march_sample(ray.origin + (0.5 * (ta + tb)) * ray.dir);
-            taken += 1u;
-            if (!acc.done) {
-                composite_sample(&acc, s, tb - ta);
-            }
-            i += 1u;
-            if (acc.done && SKIP_MODE != 0u) {
-                break;
-            }
-        }
-        st.rgb = acc.rgb;
-        st.trans = acc.trans;
-        st.max_s = acc.max_s;
-        st.next = i;
-        st.resume = pass_index + 1u;
-        if (acc.done && !was_done) {
-            st.flags |= FLAG_TERMINATED;
+        let o = march_ray(id, pass_index);
+        if (o.terminated) {
             atomicAdd(&wg_terminated, 1u);
         }
-        if (i >= st.count || (acc.done && SKIP_MODE != 0u)) {
-            finish_ray(id, &st);
-        }
-        states[id] = st;
         atomicAdd(&wg_rays, 1u);
-        atomicAdd(&wg_samples, taken);
+        atomicAdd(&wg_samples, o.taken);
     }
     workgroupBarrier();
     if (lid == 0u) {

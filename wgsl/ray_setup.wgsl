@@ -17,19 +17,10 @@ fn ray_setup(
 ) {
     let id = linear_id(gid, nwg);
     if (id < skip.misc.y) {
-        let ray = ray_of(id);
-        let span = setup_span(ray);
-        let n = march_count(span);
-        let a = composite_init();
-        var st = RayState(a.rgb, a.trans, span, a.max_s, 0u, 0u, n, 0u, 0xffffffffu);
         atomicAdd(&wg_rays, 1u);
-        if (n > 0u) {
-            st.flags = FLAG_HIT;
+        if (setup_state(id)) {
             atomicAdd(&wg_hits, 1u);
-        } else {
-            finish_ray(id, &st);
         }
-        states[id] = st;
     }
     workgroupBarrier();
     if (lid == 0u) {

@@ -82,6 +82,7 @@ impl Backend for CpuBackend {
             counters,
             passes,
             skip_build_ms: ctx.skip.as_ref().and_then(|s| s.structure_build_ms()),
+            fragment: None,
             gpu_time_ms: None,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

@@ -48,6 +48,27 @@ pub struct PassCounts {
     pub samples: u64,
 }
 
+/// What only the raster (fragment) path counts: fragment-shader invocations of each stage, as
+/// the thesis counted fragments with occlusion queries, and how many passes ran before the
+/// occlusion query found no ray left.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FragmentStats {
+    /// Passes actually run (the rest were skipped once no ray was left).
+    pub passes_run: u32,
+    /// Fragment invocations of the intermediate stage, per pass (every covered pixel: it writes
+    /// depth, so the depth test cannot cull it).
+    pub intermediate_invocations: Vec<u64>,
+    /// Fragment invocations of the main stage, per pass (only rays due, with an early depth test).
+    pub main_invocations: Vec<u64>,
+    /// Occlusion-query result of each main pass (samples passing the depth test; exact on
+    /// most drivers, but only zero / non-zero is guaranteed).
+    pub main_occlusion: Vec<u64>,
+    /// Whether the main pass forced the early depth test (`@early_depth_test(force)`).
+    pub early_depth_test: bool,
+    /// Fragment invocations of the single-pass ray caster (covered pixels of the proxy box).
+    pub single_invocations: u64,
+}
+
 /// One rendered image with what it cost.
 #[derive(Debug, Clone)]
 pub struct Frame {
@@ -60,6 +81,8 @@ pub struct Frame {
     pub passes: Vec<PassCounts>,
     /// Build time of the skip structures when this frame had to (re)build them.
     pub skip_build_ms: Option<f64>,
+    /// Raster-path counts (the fragment backend only).
+    pub fragment: Option<FragmentStats>,
     /// GPU time of the frame's dispatches: timestamp queries on wgpu (when the adapter has
     /// them), kernel event profiling on OpenCL; None on the CPU.
     pub gpu_time_ms: Option<f64>,
@@ -112,6 +135,8 @@ pub trait Backend {
 pub enum BackendKind {
     Cpu,
     Wgpu,
+    /// wgpu's raster pipeline: fragment-shader ray casting on proxy geometry.
+    Fragment,
     Opencl,
 }
 
@@ -120,6 +145,7 @@ impl BackendKind {
         match self {
             BackendKind::Cpu => "cpu",
             BackendKind::Wgpu => "wgpu",
+            BackendKind::Fragment => "fragment",
             BackendKind::Opencl => "opencl",
         }
     }
@@ -136,6 +162,7 @@ pub fn create(kind: BackendKind, opts: &BackendOptions) -> Result<Box<dyn Backen
     Ok(match kind {
         BackendKind::Cpu => Box::new(cpu::CpuBackend::new()),
         BackendKind::Wgpu => Box::new(wgpu::WgpuBackend::new()?),
+        BackendKind::Fragment => Box::new(wgpu::fragment::FragmentBackend::new()?),
         BackendKind::Opencl => Box::new(opencl::OpenClBackend::new(opts.cl_device.as_deref())?),
     })
 }

@@ -476,7 +476,8 @@ impl OpenClBackend {
     /// The key a scene runs with here: its own, except that the hardware filter falls back to
     /// exact where the device has no 3-D images of the volume's format.
     pub fn effective_key(&self, scene: &Scene) -> FeatureKey {
-        let mut key = FeatureKey::of(scene);
+        // The tile is the compute ray caster's launch shape; OpenCL keeps its own.
+        let mut key = FeatureKey::of(scene).untiled();
         if key.filter == Filter::Hardware && !self.image_types.contains(&image_type(&scene.volume)) {
             key.filter = Filter::Exact;
         }
@@ -754,7 +755,7 @@ impl OpenClBackend {
     /// Sizes and member offsets of the shared structs as this device's compiler lays them out,
     /// named by `LAYOUT_PROBE`.
     pub fn layout_probe(&mut self) -> Result<Vec<(&'static str, usize)>> {
-        let key = FeatureKey { mode: crate::scene::Mode::Composite, filter: Filter::Exact, skip: crate::scene::SkipMode::Ert };
+        let key = FeatureKey { mode: crate::scene::Mode::Composite, filter: Filter::Exact, skip: crate::scene::SkipMode::Ert, tile: Default::default() };
         let program = self.program(key)?.clone();
         let out = Buffer::<u32>::builder()
             .context(&self.context)
@@ -989,6 +990,7 @@ impl Backend for OpenClBackend {
             counters,
             passes: pass_counts,
             skip_build_ms: self.skip_build_ms,
+            fragment: None,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

@@ -11,12 +11,16 @@ use volcast::volume::{Volume, VoxelData};
 use volcast::Scene;
 
 /// Runs each listed test body (a `fn(BackendKind)`) once per GPU backend, as
-/// `<backend>::<test name>`, so every claim is checked on wgpu and OpenCL alike.
+/// `<backend>::<test name>`, so every claim is checked on wgpu compute, wgpu fragment (the
+/// raster path) and OpenCL alike.
 #[macro_export]
 macro_rules! for_each_gpu_backend {
     ($($name:ident => $body:ident;)*) => {
         mod wgpu {
             $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Wgpu) } )*
+        }
+        mod fragment {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Fragment) } )*
         }
         mod opencl {
             $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Opencl) } )*

@@ -19,6 +19,8 @@ pub struct GpuContext {
     pub unorm16: bool,
     /// Linear filtering of R32Float (else f32 volumes use the exact filter).
     pub float32_filterable: bool,
+    /// `@early_depth_test(force)` in fragment shaders (the raster path's main pass).
+    pub early_depth_test: bool,
 }
 
 impl GpuContext {
@@ -39,7 +41,8 @@ impl GpuContext {
         let have = adapter.features();
         let wanted = wgpu::Features::TIMESTAMP_QUERY
             | wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
-            | wgpu::Features::FLOAT32_FILTERABLE;
+            | wgpu::Features::FLOAT32_FILTERABLE
+            | wgpu::Features::SHADER_EARLY_DEPTH_TEST;
         let required_features = have & wanted;
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -56,6 +59,7 @@ impl GpuContext {
             timestamps: required_features.contains(wgpu::Features::TIMESTAMP_QUERY),
             unorm16: required_features.contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM),
             float32_filterable: required_features.contains(wgpu::Features::FLOAT32_FILTERABLE),
+            early_depth_test: required_features.contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST),
             adapter,
             device,
             queue,

@@ -5,6 +5,7 @@
 //! uploaded volume and TF, and its frame buffers, and re-creates only what a new scene changes.
 
 pub mod context;
+pub mod fragment;
 pub mod multipass;
 pub mod shaders;
 pub mod skip_res;
@@ -12,7 +13,7 @@ pub mod upload;
 
 use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
-use crate::layout::{FeatureKey, RaycastParams, WgCounters, WORKGROUP};
+use crate::layout::{FeatureKey, RaycastParams, WgCounters};
 use crate::scene::{Filter, Passes, Scene};
 use skip_res::SkipResources;
 use context::GpuContext;
@@ -29,11 +30,18 @@ pub enum Readback {
     CountersOnly,
 }
 
+/// What `prepare` settled for a frame.
+struct Prepared {
+    key: FeatureKey,
+    filterable: bool,
+    multi: bool,
+    passes: u32,
+}
+
 /// Buffers that depend only on the image size.
 struct FrameBuffers {
     width: u32,
     height: u32,
-    groups: [u32; 2],
     out: wgpu::Buffer,
     out_read: wgpu::Buffer,
     counters: wgpu::Buffer,
@@ -67,6 +75,8 @@ pub struct WgpuBackend {
     timer: Option<Timer>,
     /// The key the last frame actually ran with (hardware filter can fall back to exact).
     pub last_key: Option<FeatureKey>,
+    /// The raster pipeline's layouts, pipelines and buffers, made on its first frame.
+    frag: Option<fragment::FragmentResources>,
 }
 
 impl WgpuBackend {
@@ -77,8 +87,8 @@ impl WgpuBackend {
 
     pub fn with_context(ctx: Arc<GpuContext>) -> Result<WgpuBackend> {
         let device = &ctx.device;
-        let group0 = [false, true].map(|filterable| bind_group_layout(device, filterable));
-        let group_skip = skip_group_layout(device);
+        let group0 = [false, true].map(|filterable| bind_group_layout(device, filterable, wgpu::ShaderStages::COMPUTE));
+        let group_skip = skip_group_layout(device, wgpu::ShaderStages::COMPUTE);
         let group_state = multipass::state_group_layout(device);
         let group_args = multipass::args_group_layout(device);
         let mut pipeline_layouts = std::collections::HashMap::new();
@@ -150,6 +160,7 @@ impl WgpuBackend {
             frame: None,
             timer,
             last_key: None,
+            frag: None,
         })
     }
 
@@ -192,15 +203,9 @@ impl WgpuBackend {
                 self.ctx.info.name
             )));
         }
-        let groups = [w.div_ceil(WORKGROUP[0]), h.div_ceil(WORKGROUP[1])];
-        let max_groups = lim.max_compute_workgroups_per_dimension;
-        if groups[0] > max_groups || groups[1] > max_groups {
-            return Err(Error::DeviceLimit(format!(
-                "image {w}x{h} needs {}x{} workgroups; the device allows {max_groups} per dimension",
-                groups[0], groups[1]
-            )));
-        }
-        let counter_size = groups[0] as u64 * groups[1] as u64 * std::mem::size_of::<WgCounters>() as u64;
+        // One counter slot per 64 pixels: the default tile's and the multi-pass setup's need;
+        // `ensure_counter_slots` grows it for smaller tiles.
+        let counter_size = (w as u64 * h as u64).div_ceil(64).max(1) * std::mem::size_of::<WgCounters>() as u64;
         let d = &self.ctx.device;
         let buf = |label, size, usage| {
             d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
@@ -209,25 +214,24 @@ impl WgpuBackend {
         self.frame = Some(FrameBuffers {
             width: w,
             height: h,
-            groups,
             out: buf("raycast.out", out_size, U::STORAGE | U::COPY_SRC),
             out_read: buf("raycast.out.read", out_size, U::MAP_READ | U::COPY_DST),
-            counters: buf("raycast.counters", counter_size, U::STORAGE | U::COPY_SRC),
+            counters: buf("raycast.counters", counter_size, U::STORAGE | U::COPY_SRC | U::COPY_DST),
             counters_read: buf("raycast.counters.read", counter_size, U::MAP_READ | U::COPY_DST),
         });
         Ok(())
     }
 
-    /// Renders one frame; `readback` says whether the image comes back.
-    pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+    /// Uploads what the scene changed (volume, TF, skip structures, frame buffers) and writes
+    /// the frame's parameters; shared by the compute and the fragment paths. `naive`: launch
+    /// every ray in each multi-pass stage instead of the compacted lists (compute only).
+    fn prepare(&mut self, scene: &Scene, naive: bool) -> Result<Prepared> {
         scene.validate()?;
-        let start = std::time::Instant::now();
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
         self.skip.ensure(&self.ctx, scene)?;
         let vol = self.volume.as_ref().expect("volume uploaded above");
         let tf = self.tf.as_ref().expect("tf uploaded above");
-
         let mut key = FeatureKey::of(scene);
         if !vol.filterable {
             // The texture unit cannot filter this format here: blend in the shader instead.
@@ -238,16 +242,27 @@ impl WgpuBackend {
         self.ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
         let multi = scene.passes == Passes::Multi;
         let passes = if multi { multipass::pass_count(scene) } else { 0 };
-        let skip_params = self.skip.params(scene, passes, multi && !scene.compaction);
+        let skip_params = self.skip.params(scene, passes, multi && naive);
         self.ctx.queue.write_buffer(&self.skip.params, 0, bytemuck::bytes_of(&skip_params));
+        Ok(Prepared { key, filterable: vol.filterable, multi, passes })
+    }
 
-        let filterable = vol.filterable;
+    /// The frame (group 0) and skip (group 1) bind groups for layouts `g0` and `gskip` (the
+    /// compute and the fragment pipelines each have their own, differing in visibility).
+    fn frame_bind_groups(
+        &self,
+        g0: &wgpu::BindGroupLayout,
+        gskip: &wgpu::BindGroupLayout,
+        filterable: bool,
+    ) -> (wgpu::BindGroup, wgpu::BindGroup) {
         let device = &self.ctx.device;
-        let frame = self.frame.as_ref().expect("frame buffers made above");
+        let vol = self.volume.as_ref().expect("prepare uploaded the volume");
+        let tf = self.tf.as_ref().expect("prepare uploaded the TF");
+        let frame = self.frame.as_ref().expect("prepare made the frame buffers");
         let sampler = if filterable { &self.linear_sampler } else { &self.nearest_sampler };
         let bind0 = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raycast.bind.frame"),
-            layout: &self.group0[filterable as usize],
+            layout: g0,
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: self.params.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&vol.view) },
@@ -268,11 +283,54 @@ impl WgpuBackend {
         .collect();
         let bind1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raycast.bind.skip"),
-            layout: &self.group_skip,
+            layout: gskip,
             entries: &skip_entries,
         });
+        (bind0, bind1)
+    }
+
+    /// Grows the per-workgroup counter buffers to hold `slots` entries.
+    fn ensure_counter_slots(&mut self, slots: u64) -> Result<()> {
+        let need = slots.max(1) * std::mem::size_of::<WgCounters>() as u64;
+        let max = (self.ctx.limits.max_storage_buffer_binding_size as u64).min(self.ctx.limits.max_buffer_size);
+        let frame = self.frame.as_mut().expect("ensure_frame ran");
+        if need <= frame.counters.size() {
+            return Ok(());
+        }
+        if need > max {
+            return Err(Error::DeviceLimit(format!("{slots} workgroup counters need {need} bytes; the device allows {max}")));
+        }
+        let d = &self.ctx.device;
+        use wgpu::BufferUsages as U;
+        frame.counters = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raycast.counters"),
+            size: need,
+            usage: U::STORAGE | U::COPY_SRC | U::COPY_DST,
+            mapped_at_creation: false,
+        });
+        frame.counters_read = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raycast.counters.read"),
+            size: need,
+            usage: U::MAP_READ | U::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(())
+    }
+
+    /// Renders one frame; `readback` says whether the image comes back.
+    pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        let start = std::time::Instant::now();
+        let Prepared { key, filterable, multi, passes } = self.prepare(scene, !scene.compaction)?;
+        let groups = dispatch_groups(&self.ctx, scene.width, scene.height, key.tile)?;
+        self.ensure_counter_slots(groups[0] as u64 * groups[1] as u64)?;
+        let (bind0, bind1) = self.frame_bind_groups(&self.group0[filterable as usize], &self.group_skip, filterable);
+        let device = &self.ctx.device;
+        let frame = self.frame.as_ref().expect("frame buffers made above");
 
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("raycast.frame") });
+        // Single pass fills one slot per 2-D workgroup, multi-pass setup one per 1-D workgroup:
+        // a slot the other structure wrote in an earlier frame must not be counted again.
+        enc.clear_buffer(&frame.counters, 0, None);
         let timestamp_writes = self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
             query_set: &t.queries,
             beginning_of_pass_write_index: Some(0),
@@ -288,7 +346,7 @@ impl WgpuBackend {
             let layouts = &self.pipeline_layouts;
             let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
                 let pl = &layouts[&(filterable, stage.group_count())];
-                self.pipelines.get(device, stage, key, filterable, pl).clone()
+                self.pipelines.get(device, stage, key.untiled(), filterable, pl).clone()
             };
             let stages = multipass::Pipelines {
                 setup: pipe(Stage::RaySetup),
@@ -314,7 +372,7 @@ impl WgpuBackend {
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind0, &[]);
             pass.set_bind_group(1, &bind1, &[]);
-            pass.dispatch_workgroups(frame.groups[0], frame.groups[1], 1);
+            pass.dispatch_workgroups(groups[0], groups[1], 1);
         }
         if readback == Readback::Full {
             enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());
@@ -366,10 +424,49 @@ impl WgpuBackend {
             counters,
             passes: pass_counts,
             skip_build_ms: self.skip.last_build_ms,
+            fragment: None,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })
     }
+}
+
+/// Workgroups of the single-pass dispatch for `tile`, with the device's limits checked: the
+/// tile's shape against the workgroup limits, the count against the per-dimension limit.
+fn dispatch_groups(ctx: &GpuContext, w: u32, h: u32, tile: crate::scene::Tile) -> Result<[u32; 2]> {
+    let lim = &ctx.limits;
+    let [tx, ty] = tile.size;
+    if tx > lim.max_compute_workgroup_size_x
+        || ty > lim.max_compute_workgroup_size_y
+        || tx * ty > lim.max_compute_invocations_per_workgroup
+    {
+        return Err(Error::DeviceLimit(format!(
+            "tile {}: {} allows workgroups of at most {}x{} and {} invocations",
+            tile.label(),
+            ctx.info.name,
+            lim.max_compute_workgroup_size_x,
+            lim.max_compute_workgroup_size_y,
+            lim.max_compute_invocations_per_workgroup
+        )));
+    }
+    let max = lim.max_compute_workgroups_per_dimension;
+    let groups = if tile.order == crate::scene::PixelOrder::Linear {
+        // Fold the 1-D strip count into x and y, as the shader unfolds it.
+        let g = (w as u64 * h as u64).div_ceil(tx as u64 * ty as u64);
+        let x = g.min(max as u64);
+        [x as u32, g.div_ceil(x.max(1)) as u32]
+    } else {
+        [w.div_ceil(tx), h.div_ceil(ty)]
+    };
+    if groups[0] > max || groups[1] > max {
+        return Err(Error::DeviceLimit(format!(
+            "image {w}x{h} with tile {} needs {}x{} workgroups; the device allows {max} per dimension",
+            tile.label(),
+            groups[0],
+            groups[1]
+        )));
+    }
+    Ok(groups)
 }
 
 impl Backend for WgpuBackend {
@@ -384,16 +481,26 @@ impl Backend for WgpuBackend {
     }
 }
 
-fn bind_group_layout(device: &wgpu::Device, filterable: bool) -> wgpu::BindGroupLayout {
+/// Group 0 (frame) layout. `stages`: COMPUTE for the compute path, FRAGMENT for the raster path
+/// (whose vertex stage also reads the parameters, binding 0).
+fn bind_group_layout(device: &wgpu::Device, filterable: bool, stages: wgpu::ShaderStages) -> wgpu::BindGroupLayout {
     use wgpu::{BindingType as B, ShaderStages as S};
-    let entry = |binding, ty| wgpu::BindGroupLayoutEntry { binding, visibility: S::COMPUTE, ty, count: None };
+    let entry = |binding, ty| {
+        let visibility = if binding == 0 && stages.contains(S::FRAGMENT) { stages | S::VERTEX } else { stages };
+        wgpu::BindGroupLayoutEntry { binding, visibility, ty, count: None }
+    };
     let storage = |read_only| B::Buffer {
         ty: wgpu::BufferBindingType::Storage { read_only },
         has_dynamic_offset: false,
         min_binding_size: None,
     };
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some(if filterable { "raycast.bgl.filtering" } else { "raycast.bgl.nonfiltering" }),
+        label: Some(match (filterable, stages.contains(S::FRAGMENT)) {
+            (false, false) => "raycast.bgl.nonfiltering",
+            (true, false) => "raycast.bgl.filtering",
+            (false, true) => "fragment.bgl.nonfiltering",
+            (true, true) => "fragment.bgl.filtering",
+        }),
         entries: &[
             entry(0, B::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None }),
             entry(
@@ -426,17 +533,17 @@ fn bind_group_layout(device: &wgpu::Device, filterable: bool) -> wgpu::BindGroup
     })
 }
 
-fn skip_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+fn skip_group_layout(device: &wgpu::Device, stages: wgpu::ShaderStages) -> wgpu::BindGroupLayout {
     let mut entries = vec![wgpu::BindGroupLayoutEntry {
         binding: 0,
-        visibility: wgpu::ShaderStages::COMPUTE,
+        visibility: stages,
         ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
         count: None,
     }];
     for b in 1..10 {
         entries.push(wgpu::BindGroupLayoutEntry {
             binding: b,
-            visibility: wgpu::ShaderStages::COMPUTE,
+            visibility: stages,
             ty: wgpu::BindingType::Texture {
                 sample_type: wgpu::TextureSampleType::Uint,
                 view_dimension: wgpu::TextureViewDimension::D3,
@@ -445,5 +552,6 @@ fn skip_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
             count: None,
         });
     }
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("skip.bgl"), entries: &entries })
+    let label = if stages.contains(wgpu::ShaderStages::FRAGMENT) { "fragment.skip.bgl" } else { "skip.bgl" };
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries })
 }

@@ -10,6 +10,8 @@ use std::collections::HashMap;
 pub const COMMON_WGSL: &str = include_str!("../../../wgsl/common.wgsl");
 pub const SKIP_WGSL: &str = include_str!("../../../wgsl/skip.wgsl");
 pub const MULTIPASS_WGSL: &str = include_str!("../../../wgsl/multipass.wgsl");
+pub const CAST_WGSL: &str = include_str!("../../../wgsl/cast.wgsl");
+pub const FRAGMENT_WGSL: &str = include_str!("../../../wgsl/fragment.wgsl");
 pub const RAYCAST_WGSL: &str = include_str!("../../../wgsl/raycast.wgsl");
 pub const RAY_SETUP_WGSL: &str = include_str!("../../../wgsl/ray_setup.wgsl");
 pub const CULL_WGSL: &str = include_str!("../../../wgsl/cull.wgsl");
@@ -92,7 +94,7 @@ impl Stage {
             Stage::MarchPass => MARCH_PASS_WGSL,
         };
         if self == Stage::Raycast {
-            format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{body}")
+            format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{CAST_WGSL}\n{body}")
         } else {
             format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{MULTIPASS_WGSL}\n{body}")
         }

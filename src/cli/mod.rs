@@ -3,6 +3,9 @@
 //! Every subcommand's `--help` explains its inputs; errors print the whole cause chain and
 //! exit with status 1, never a panic.
 
+pub mod bench;
+pub mod compare;
+
 use crate::backend::{self, BackendKind, BackendOptions, Frame};
 use crate::camera::{Camera, Projection};
 use crate::error::Error;
@@ -113,6 +116,105 @@ pub enum Command {
         #[arg(long)]
         cl_device: Option<String>,
     },
+    /// Compare the compute and the fragment (raster) pipelines on one scene, mode by mode.
+    ///
+    /// For each skip mode (and pass structure), renders the scene with wgpu's compute ray caster
+    /// and with the fragment-shader one on the same device: the image difference (mean / max /
+    /// p99 of the per-pixel |difference|, linear 0..1, as crosscheck), the rays processed by the
+    /// main and intermediate passes, the median GPU time of the timed frames (timestamp
+    /// queries) and fragment / compute, plus the fragment path's passes run before its
+    /// occlusion query found no ray left. Exits with status 2 when a mode's images or counters
+    /// disagree beyond crosscheck's bounds.
+    ///
+    /// Example: volcast compare scenes/engine.toml --skip none,ert,nn-octant --csv cmp.csv --plot cmp.png
+    Compare {
+        /// The scene (TOML).
+        scene: PathBuf,
+        /// Skip modes, comma-separated: none, ert, block, nn-omni, nn-octant, nn-view.
+        #[arg(long, value_delimiter = ',', default_value = "none,ert,block,nn-omni,nn-octant,nn-view")]
+        skip: Vec<String>,
+        /// Pass structures, comma-separated: multi (the thesis's passes) and/or single.
+        #[arg(long, value_delimiter = ',', default_value = "multi,single")]
+        passes: Vec<String>,
+        /// Override the scene's image size, e.g. 1024x1024.
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Timed frames per mode and path (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        frames: usize,
+        /// Untimed frames before the timed ones.
+        #[arg(long, default_value_t = 1)]
+        warmup: usize,
+        /// Write every row (both paths) as CSV.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Write a bar chart of the GPU times per mode (PNG).
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Write both images and a difference heat map per mode into this directory.
+        #[arg(long)]
+        save: Option<PathBuf>,
+    },
+    /// Benchmark scenes with the VTK GPU ray-cast protocol: warm-up, then N frames each turning
+    /// the camera 1 degree in azimuth and 1 in elevation.
+    ///
+    /// Per scene and configuration (skip mode x pass structure x compute/fragment, or with
+    /// --tiles every workgroup shape x pixel order of the single-pass compute ray caster):
+    /// median and 90th-percentile GPU time per frame (timestamp queries), wall time (includes
+    /// skip-structure rebuilds: nn-view rebuilds on every new view), samples per frame, and with
+    /// --error the difference of frame 0 from the CPU reference. Only numbers from a real GPU
+    /// mean anything; on lavapipe (a CPU) compare ratios only.
+    ///
+    /// Examples:
+    ///   volcast bench scenes/engine.toml --skip ert,nn-octant --passes single,multi --paths compute,fragment
+    ///   volcast bench scenes/engine.toml --tiles --skip ert --size 1024x1024 --csv tiles.csv --plot tiles.png
+    ///   volcast bench scenes/engine.toml --mode mip --error --peer-spec peer/   (then benches/peers/)
+    Bench {
+        /// Scene files.
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        /// Timed frames per configuration.
+        #[arg(long, default_value_t = 50)]
+        frames: usize,
+        /// Untimed frames before them (on the same camera path).
+        #[arg(long, default_value_t = 5)]
+        warmup: usize,
+        /// Skip modes, comma-separated (default: each scene's own).
+        #[arg(long, value_delimiter = ',')]
+        skip: Option<Vec<String>>,
+        /// Pass structures, comma-separated: single, multi (default: each scene's own).
+        #[arg(long, value_delimiter = ',')]
+        passes: Option<Vec<String>>,
+        /// Pipelines, comma-separated: compute, fragment.
+        #[arg(long, value_delimiter = ',', default_value = "compute")]
+        paths: Vec<String>,
+        /// Sweep the tile shapes (8x8 16x8 16x16 32x4 32x8 64x1 256x1) and pixel orders (linear,
+        /// tile, morton) of the single-pass compute ray caster, per skip mode.
+        #[arg(long)]
+        tiles: bool,
+        /// Tile for every configuration, e.g. 16x8 or 32x4-morton (default: each scene's own).
+        #[arg(long)]
+        tile: Option<String>,
+        /// Override the scenes' render mode: composite, mip, xray.
+        #[arg(long)]
+        mode: Option<String>,
+        /// Override the scenes' image size, e.g. 1024x1024.
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Also report frame 0's difference from the CPU reference (mean / max / p99, 0..1).
+        #[arg(long)]
+        error: bool,
+        /// Write per-configuration results as CSV.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Write a bar chart (log scale) of the median GPU times.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Write, per scene, the pygfx peer's spec (NAME.peer.json: volume, TF, the same camera
+        /// path, image) and the CPU reference of frame 0 (NAME.reference.png) into this folder.
+        #[arg(long)]
+        peer_spec: Option<PathBuf>,
+    },
     /// Describe a volume: dims, type, spacing, value range and a histogram.
     Info {
         /// A NRRD file (.nrrd / .nhdr), or a scene file (.toml) whose volume to describe.
@@ -131,6 +233,24 @@ fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
         return Err(format!("{s:?}: width and height must be > 0"));
     }
     Ok((w, h))
+}
+
+fn parse_passes(p: &str) -> Result<crate::scene::Passes> {
+    match p {
+        "multi" => Ok(crate::scene::Passes::Multi),
+        "single" => Ok(crate::scene::Passes::Single),
+        other => Err(anyhow::anyhow!("unknown pass structure {other:?}: use multi, single")),
+    }
+}
+
+fn parse_skip_modes(names: &[String]) -> Result<Vec<crate::scene::SkipMode>> {
+    names
+        .iter()
+        .map(|m| {
+            crate::scene::SkipMode::parse(m)
+                .ok_or_else(|| anyhow::anyhow!("unknown skip mode {m:?}: use none, ert, block, nn-omni, nn-octant, nn-view"))
+        })
+        .collect()
 }
 
 /// Entry point of the binary; returns the process exit code.
@@ -201,16 +321,78 @@ pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
             }
         }
         Command::Counts { scenes, skip, backend, size, samples_per_pass, csv, cl_device } => {
-            let modes: Vec<crate::scene::SkipMode> = skip
-                .iter()
-                .map(|m| {
-                    crate::scene::SkipMode::parse(m).ok_or_else(|| {
-                        anyhow::anyhow!("unknown skip mode {m:?}: use none, ert, block, nn-omni, nn-octant, nn-view")
-                    })
-                })
-                .collect::<Result<_>>()?;
+            let modes = parse_skip_modes(&skip)?;
             let mut b = backend::create(backend, &BackendOptions { cl_device })?;
             counts(&scenes, &modes, b.as_mut(), size, samples_per_pass, csv.as_deref())?;
+        }
+        Command::Compare { scene, skip, passes, size, frames, warmup, csv, plot, save } => {
+            let modes = parse_skip_modes(&skip)?;
+            let passes = passes.iter().map(|p| parse_passes(p)).collect::<Result<Vec<_>>>()?;
+            let mut sc = Scene::from_file(&scene)?;
+            if let Some((w, h)) = size {
+                sc.width = w;
+                sc.height = h;
+            }
+            let args = compare::CompareArgs {
+                scene_path: &scene,
+                scene: sc,
+                modes,
+                passes,
+                frames: frames.max(1),
+                warmup,
+                csv: csv.as_deref(),
+                plot: plot.as_deref(),
+                save: save.as_deref(),
+            };
+            let (_, ok) = compare::run(&args)?;
+            if !ok {
+                eprintln!("volcast: compare: some modes disagree between compute and fragment");
+                return Ok(std::process::ExitCode::from(2));
+            }
+        }
+        Command::Bench { scenes, frames, warmup, skip, passes, paths, tiles, tile, mode, size, error, csv, plot, peer_spec } => {
+            let passes = passes.map(|v| v.iter().map(|p| parse_passes(p)).collect::<Result<Vec<_>>>()).transpose()?;
+            let paths = paths
+                .iter()
+                .map(|p| match p.as_str() {
+                    "compute" => Ok(crate::bench::Path::Compute),
+                    "fragment" => Ok(crate::bench::Path::Fragment),
+                    other => Err(anyhow::anyhow!("unknown path {other:?}: use compute, fragment")),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let tile = tile
+                .map(|t| {
+                    let parsed = crate::scene::Tile::parse(&t)
+                        .ok_or_else(|| anyhow::anyhow!("tile {t:?}: expected WxH or WxH-ORDER (linear, tile, morton), e.g. 16x8-morton"))?;
+                    parsed.validate()?;
+                    Ok::<_, anyhow::Error>(parsed)
+                })
+                .transpose()?;
+            let mode = mode
+                .map(|m| match m.as_str() {
+                    "composite" => Ok(Mode::Composite),
+                    "mip" => Ok(Mode::Mip),
+                    "xray" => Ok(Mode::Xray),
+                    other => Err(anyhow::anyhow!("unknown mode {other:?}: use composite, mip, xray")),
+                })
+                .transpose()?;
+            let args = bench::BenchArgs {
+                scenes,
+                frames: frames.max(1),
+                warmup,
+                skip: skip.map(|s| parse_skip_modes(&s)).transpose()?,
+                passes,
+                paths,
+                tiles,
+                tile,
+                mode,
+                size,
+                error,
+                csv,
+                plot,
+                peer_spec,
+            };
+            bench::run(&args)?;
         }
         Command::Info { volume, bins } => {
             let (vol, window) = if volume.extension().is_some_and(|e| e == "toml") {

@@ -1,0 +1,759 @@
+//! The fragment-shader path: the same ray casting on wgpu's raster pipeline, for
+//! compute-vs-fragment comparisons (`volcast compare`). Shares the compute backend's context,
+//! uploads, skip structures and WGSL (see wgsl/fragment.wgsl for the depth encoding).
+//!
+//! Single pass rasterises the volume's box (front faces; back faces when the eye is inside it)
+//! into an Rgba32Float target. Multi-pass runs the thesis's structure: a full-screen setup, then
+//! per pass an intermediate pass that writes the resume pass as depth and a main pass culled by
+//! the depth test; every `probe_every` passes an occlusion query over a depth-only draw says
+//! whether any ray is left, and the frame stops when none is. Limits: image sides up to the
+//! device's 2-D texture limit; `compaction = false` has no meaning here (the depth test is the
+//! raster path's compaction) and is ignored.
+
+use super::shaders::{CAST_WGSL, COMMON_WGSL, FRAGMENT_WGSL, MULTIPASS_WGSL, SKIP_WGSL};
+use super::{Prepared, Readback, WgpuBackend};
+use crate::backend::{Backend, Counters, FragmentStats, Frame, PassCounts};
+use crate::error::{Error, Result};
+use crate::layout::{FeatureKey, FragPass, RayState, FRAG_COUNTER_SLOTS};
+use crate::scene::Scene;
+use std::collections::HashMap;
+
+/// The raster stages: entry points of wgsl/fragment.wgsl.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FragStage {
+    /// Single pass: the whole ray per fragment, into the colour target.
+    Raycast,
+    /// Multi-pass setup over a full-screen triangle: ray states, first depth.
+    Setup,
+    /// The thesis's intermediate pass: writes each candidate's resume pass as depth.
+    Intermediate,
+    /// The thesis's main pass, culled by the depth test.
+    March,
+    /// Depth-only draw under an occlusion query: does any unfinished ray remain?
+    Probe,
+}
+
+impl FragStage {
+    pub const ALL: [FragStage; 5] =
+        [FragStage::Raycast, FragStage::Setup, FragStage::Intermediate, FragStage::March, FragStage::Probe];
+
+    pub fn vertex_entry(self) -> &'static str {
+        match self {
+            FragStage::Setup => "vs_fullscreen",
+            _ => "vs_box",
+        }
+    }
+    pub fn fragment_entry(self) -> Option<&'static str> {
+        match self {
+            FragStage::Raycast => Some("fs_raycast"),
+            FragStage::Setup => Some("fs_setup"),
+            FragStage::Intermediate => Some("fs_intermediate"),
+            FragStage::March => Some("fs_march"),
+            FragStage::Probe => None,
+        }
+    }
+    fn label(self) -> &'static str {
+        match self {
+            FragStage::Raycast => "fragment.raycast",
+            FragStage::Setup => "fragment.setup",
+            FragStage::Intermediate => "fragment.intermediate",
+            FragStage::March => "fragment.march",
+            FragStage::Probe => "fragment.probe",
+        }
+    }
+}
+
+/// The raster path's WGSL: the compute path's shared files, then wgsl/fragment.wgsl.
+/// `early_depth`: force the early depth test on the main stage (needs
+/// `Features::SHADER_EARLY_DEPTH_TEST`).
+pub fn source(early_depth: bool) -> String {
+    let body = if early_depth {
+        FRAGMENT_WGSL.replace("/*EARLY_DEPTH_TEST*/", "@early_depth_test(force)")
+    } else {
+        FRAGMENT_WGSL.to_string()
+    };
+    format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{CAST_WGSL}\n{MULTIPASS_WGSL}\n{body}")
+}
+
+/// The key's override constants that the raster source declares.
+pub fn constants(key: &FeatureKey) -> Vec<(&'static str, f64)> {
+    let src = source(false);
+    key.constants().into_iter().filter(|(name, _)| src.contains(&format!("override {name}:"))).collect()
+}
+
+/// Counter rows of a frame (see the C_* / P_* constants in wgsl/fragment.wgsl).
+fn counter_rows(passes: u32) -> u64 {
+    (2 + 6 * passes as u64).max(5)
+}
+
+/// Passes between two occlusion probes: often enough to stop soon after the last ray, rarely
+/// enough that the host round trip stays small; grown so the query sets stay within limits.
+fn probe_every(passes: u32) -> u32 {
+    8.max(passes.div_ceil(1024))
+}
+
+struct FragBuffers {
+    width: u32,
+    height: u32,
+    passes: u32,
+    multi: bool,
+    depth_view: wgpu::TextureView,
+    color: wgpu::Texture,
+    color_view: wgpu::TextureView,
+    color_read: wgpu::Buffer,
+    padded_row: u32,
+    counters: wgpu::Buffer,
+    counters_read: wgpu::Buffer,
+    pass_uniform: wgpu::Buffer,
+    uniform_stride: u32,
+    occlusion: wgpu::QuerySet,
+    /// Main-pass queries recorded (0 when P plus the probes exceed one query set).
+    main_queries: u32,
+    occ_resolve: wgpu::Buffer,
+    occ_read: wgpu::Buffer,
+    probe_read: wgpu::Buffer,
+    timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
+    group: wgpu::BindGroup,
+}
+
+/// Layouts, pipelines and frame buffers of the raster path, kept in the `WgpuBackend`.
+pub struct FragmentResources {
+    group0: [wgpu::BindGroupLayout; 2],
+    group_skip: wgpu::BindGroupLayout,
+    group_frag: wgpu::BindGroupLayout,
+    layouts: [wgpu::PipelineLayout; 2],
+    module: wgpu::ShaderModule,
+    early_depth: bool,
+    pipelines: HashMap<(FragStage, FeatureKey, bool, bool), wgpu::RenderPipeline>,
+    bufs: Option<FragBuffers>,
+}
+
+impl FragmentResources {
+    fn new(ctx: &super::context::GpuContext) -> Result<FragmentResources> {
+        let flags = ctx.adapter.get_downlevel_capabilities().flags;
+        if !flags.contains(wgpu::DownlevelFlags::FRAGMENT_WRITABLE_STORAGE) {
+            return Err(Error::DeviceLimit(format!(
+                "{} cannot write storage buffers from fragment shaders, which the fragment path needs",
+                ctx.info.name
+            )));
+        }
+        let device = &ctx.device;
+        let group0 = [false, true].map(|f| super::bind_group_layout(device, f, wgpu::ShaderStages::FRAGMENT));
+        let group_skip = super::skip_group_layout(device, wgpu::ShaderStages::FRAGMENT);
+        let storage = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: false },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let group_frag = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("fragment.state.bgl"),
+            entries: &[
+                storage(0),
+                storage(4),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 5,
+                    visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: true,
+                        min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<FragPass>() as u64),
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let layouts = [0usize, 1].map(|f| {
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(if f == 1 { "fragment.layout.filtering" } else { "fragment.layout.nonfiltering" }),
+                bind_group_layouts: &[Some(&group0[f]), Some(&group_skip), Some(&group_frag)],
+                immediate_size: 0,
+            })
+        });
+        let early_depth = ctx.early_depth_test;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("wgsl/fragment.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(source(early_depth).into()),
+        });
+        Ok(FragmentResources { group0, group_skip, group_frag, layouts, module, early_depth, pipelines: HashMap::new(), bufs: None })
+    }
+
+    fn pipeline(
+        &mut self,
+        device: &wgpu::Device,
+        stage: FragStage,
+        key: FeatureKey,
+        filterable: bool,
+        back_faces: bool,
+    ) -> wgpu::RenderPipeline {
+        let layout = &self.layouts[filterable as usize];
+        let module = &self.module;
+        self.pipelines
+            .entry((stage, key, filterable, back_faces))
+            .or_insert_with(|| {
+                let constants = constants(&key);
+                let opts = || wgpu::PipelineCompilationOptions { constants: &constants, zero_initialize_workgroup_memory: true };
+                let depth = |write: bool, compare| wgpu::DepthStencilState {
+                    format: wgpu::TextureFormat::Depth32Float,
+                    depth_write_enabled: Some(write),
+                    depth_compare: Some(compare),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                };
+                use wgpu::CompareFunction as C;
+                let depth_stencil = match stage {
+                    FragStage::Raycast => None,
+                    FragStage::Setup | FragStage::Intermediate => Some(depth(true, C::Always)),
+                    FragStage::March | FragStage::Probe => Some(depth(false, C::GreaterEqual)),
+                };
+                let targets = [Some(wgpu::ColorTargetState {
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })];
+                let fragment = stage.fragment_entry().map(|entry| wgpu::FragmentState {
+                    module,
+                    entry_point: Some(entry),
+                    compilation_options: opts(),
+                    targets: if stage == FragStage::Raycast { &targets } else { &[] },
+                });
+                let cull_mode = match stage {
+                    FragStage::Setup => None,
+                    _ if back_faces => Some(wgpu::Face::Front),
+                    _ => Some(wgpu::Face::Back),
+                };
+                let label = format!("{}.{}{}", stage.label(), key.label(), if back_faces { ".back" } else { "" });
+                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some(&label),
+                    layout: Some(layout),
+                    vertex: wgpu::VertexState {
+                        module,
+                        entry_point: Some(stage.vertex_entry()),
+                        compilation_options: opts(),
+                        buffers: &[],
+                    },
+                    primitive: wgpu::PrimitiveState {
+                        topology: wgpu::PrimitiveTopology::TriangleList,
+                        front_face: wgpu::FrontFace::Ccw,
+                        cull_mode,
+                        ..Default::default()
+                    },
+                    depth_stencil,
+                    multisample: wgpu::MultisampleState::default(),
+                    fragment,
+                    multiview_mask: None,
+                    cache: None,
+                })
+            })
+            .clone()
+    }
+
+    fn ensure_buffers(
+        &mut self,
+        ctx: &super::context::GpuContext,
+        w: u32,
+        h: u32,
+        passes: u32,
+        multi: bool,
+    ) -> Result<()> {
+        if matches!(&self.bufs, Some(b) if b.width == w && b.height == h && b.passes == passes && b.multi == multi) {
+            return Ok(());
+        }
+        self.bufs = None;
+        let lim = &ctx.limits;
+        if w > lim.max_texture_dimension_2d || h > lim.max_texture_dimension_2d {
+            return Err(Error::DeviceLimit(format!(
+                "image {w}x{h}: the fragment path renders into 2-D textures, which {} limits to {} per side",
+                ctx.info.name, lim.max_texture_dimension_2d
+            )));
+        }
+        let max_binding = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        let rays = w as u64 * h as u64;
+        let state_size = if multi { rays * std::mem::size_of::<RayState>() as u64 } else { 64 };
+        let counter_size = counter_rows(passes) * FRAG_COUNTER_SLOTS as u64 * 4;
+        for (what, size) in [("ray-state", state_size), ("counter", counter_size)] {
+            if size > max_binding {
+                return Err(Error::DeviceLimit(format!(
+                    "image {w}x{h} with {passes} passes needs a {size}-byte {what} buffer; {} allows {max_binding}",
+                    ctx.info.name
+                )));
+            }
+        }
+        let device = &ctx.device;
+        let buf = |label, size, usage| {
+            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
+        use wgpu::BufferUsages as U;
+        let tex = |label, format, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let depth = tex("fragment.depth", wgpu::TextureFormat::Depth32Float, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let color = tex(
+            "fragment.color",
+            wgpu::TextureFormat::Rgba32Float,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
+        // Texture-to-buffer copies need rows padded to 256 bytes; the reader strips the padding.
+        let padded_row = (w * 16).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let states = buf("fragment.states", state_size, U::STORAGE);
+        let counters = buf("fragment.counters", counter_size, U::STORAGE | U::COPY_SRC | U::COPY_DST);
+        let counters_read = buf("fragment.counters.read", counter_size, U::MAP_READ | U::COPY_DST);
+        let uniform_stride =
+            (std::mem::size_of::<FragPass>() as u32).next_multiple_of(lim.min_uniform_buffer_offset_alignment);
+        let pass_uniform = buf("fragment.pass", uniform_stride as u64 * (passes as u64 + 1), U::UNIFORM | U::COPY_DST);
+        let batches = passes.div_ceil(probe_every(passes)).max(1);
+        let main_queries = if passes + batches <= wgpu::QUERY_SET_MAX_QUERIES { passes } else { 0 };
+        let occ_count = (main_queries + batches).max(1);
+        let occlusion = device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("fragment.occlusion"),
+            ty: wgpu::QueryType::Occlusion,
+            count: occ_count,
+        });
+        let occ_size = occ_count as u64 * 8;
+        let occ_resolve = buf("fragment.occlusion.resolve", occ_size.next_multiple_of(256) + 256 * batches as u64, U::QUERY_RESOLVE | U::COPY_SRC);
+        let occ_read = buf("fragment.occlusion.read", occ_size, U::MAP_READ | U::COPY_DST);
+        let probe_read = buf("fragment.probe.read", 8, U::MAP_READ | U::COPY_DST);
+        let timestamps = ctx.timestamps.then(|| {
+            let n = 2 * batches.max(1);
+            (
+                device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("fragment.timestamps"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: n,
+                }),
+                buf("fragment.timestamps.resolve", n as u64 * 8, U::QUERY_RESOLVE | U::COPY_SRC),
+                buf("fragment.timestamps.read", n as u64 * 8, U::MAP_READ | U::COPY_DST),
+            )
+        });
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("fragment.bind.state"),
+            layout: &self.group_frag,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: states.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: counters.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &pass_uniform,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(std::mem::size_of::<FragPass>() as u64),
+                    }),
+                },
+            ],
+        });
+        self.bufs = Some(FragBuffers {
+            width: w,
+            height: h,
+            passes,
+            multi,
+            depth_view: depth.create_view(&Default::default()),
+            color_view: color.create_view(&Default::default()),
+            color,
+            color_read: buf("fragment.color.read", padded_row as u64 * h as u64, U::MAP_READ | U::COPY_DST),
+            padded_row,
+            counters,
+            counters_read,
+            pass_uniform,
+            uniform_stride,
+            occlusion,
+            main_queries,
+            occ_resolve,
+            occ_read,
+            probe_read,
+            timestamps,
+            group,
+        });
+        Ok(())
+    }
+}
+
+/// Whether the eye (perspective) or the image plane's centre (orthographic) lies inside the box
+/// grown by `margin`: then the front faces may be missing and the back faces are drawn.
+fn eye_inside(scene: &Scene, margin: f64) -> bool {
+    let (lo, hi) = scene.volume.world_box();
+    let e = scene.camera.eye;
+    (0..3).all(|a| e[a] >= lo[a] - margin && e[a] <= hi[a] + margin)
+}
+
+impl WgpuBackend {
+    /// Renders one frame on the raster pipeline (see the module docs).
+    pub fn render_fragment(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        let start = std::time::Instant::now();
+        if self.frag.is_none() {
+            self.frag = Some(FragmentResources::new(&self.ctx)?);
+        }
+        let Prepared { key, filterable, multi, passes } = self.prepare(scene, false)?;
+        // The tile is the compute ray caster's launch shape; the raster path has none.
+        let key = key.untiled();
+        let (w, h) = (scene.width, scene.height);
+        let ctx = self.ctx.clone();
+        let mut fr = self.frag.take().expect("made above");
+        let result = (|| {
+            fr.ensure_buffers(&ctx, w, h, passes, multi)?;
+            let (bind0, bind1) = self.frame_bind_groups(&fr.group0[filterable as usize], &fr.group_skip, filterable);
+            // Grown by half a percent of the box so rasterisation covers every pixel whose ray
+            // hits the box, whatever the rounding; the extra pixels' rays miss and cost little.
+            let margin = 0.005 * scene.volume.world_box().1.iter().fold(0.0f64, |a, &b| a.max(b)) * 2.0;
+            let back = eye_inside(scene, 2.0 * margin);
+            let bufs = fr.bufs.as_ref().expect("made above");
+            for p in 0..=passes {
+                let slot = FragPass { index: p, passes, margin: margin as f32, pad: 0 };
+                ctx.queue.write_buffer(&bufs.pass_uniform, p as u64 * bufs.uniform_stride as u64, bytemuck::bytes_of(&slot));
+            }
+            if multi {
+                self.fragment_multi(&mut fr, scene, key, filterable, back, &bind0, &bind1, readback)
+            } else {
+                self.fragment_single(&mut fr, scene, key, filterable, back, &bind0, &bind1, readback)
+            }
+        })();
+        self.frag = Some(fr);
+        let mut frame = result?;
+        frame.wall_time_ms = start.elapsed().as_secs_f64() * 1e3;
+        Ok(frame)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn fragment_single(
+        &self,
+        fr: &mut FragmentResources,
+        scene: &Scene,
+        key: FeatureKey,
+        filterable: bool,
+        back: bool,
+        bind0: &wgpu::BindGroup,
+        bind1: &wgpu::BindGroup,
+        readback: Readback,
+    ) -> Result<Frame> {
+        let ctx = &self.ctx;
+        let pipeline = fr.pipeline(&ctx.device, FragStage::Raycast, key, filterable, back);
+        let bufs = fr.bufs.as_ref().expect("ensured by the caller");
+        let (w, h) = (scene.width, scene.height);
+        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fragment.frame") });
+        enc.clear_buffer(&bufs.counters, 0, None);
+        {
+            let bg = scene.background;
+            let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("fragment.raycast"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &bufs.color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color { r: bg[0], g: bg[1], b: bg[2], a: 1.0 }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: bufs.timestamps.as_ref().map(|(q, _, _)| wgpu::RenderPassTimestampWrites {
+                    query_set: q,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            rp.set_pipeline(&pipeline);
+            rp.set_bind_group(0, bind0, &[]);
+            rp.set_bind_group(1, bind1, &[]);
+            rp.set_bind_group(2, &bufs.group, &[0]);
+            rp.draw(0..36, 0..1);
+        }
+        if readback == Readback::Full {
+            enc.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &bufs.color,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &bufs.color_read,
+                    layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(bufs.padded_row), rows_per_image: Some(h) },
+                },
+                wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+            );
+        }
+        enc.copy_buffer_to_buffer(&bufs.counters, 0, &bufs.counters_read, 0, bufs.counters.size());
+        if let Some((q, resolve, read)) = &bufs.timestamps {
+            enc.resolve_query_set(q, 0..2, resolve, 0);
+            enc.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
+        }
+        ctx.queue.submit([enc.finish()]);
+        let rows = read_counter_rows(ctx, bufs)?;
+        let counters = Counters { rays: w as u64 * h as u64, hits: rows[1], samples: rows[2], terminated: rows[3] };
+        let gpu_time_ms = read_timestamps(ctx, bufs, 1)?;
+        let rgb = if readback == Readback::Full {
+            let bytes = ctx.read_buffer(&bufs.color_read)?;
+            let mut rgb = Vec::with_capacity(w as usize * h as usize);
+            for row in bytes.chunks_exact(bufs.padded_row as usize) {
+                let px: &[[f32; 4]] = bytemuck::cast_slice(&row[..w as usize * 16]);
+                rgb.extend(px.iter().map(|p| [p[0], p[1], p[2]]));
+            }
+            rgb
+        } else {
+            Vec::new()
+        };
+        Ok(Frame {
+            width: w,
+            height: h,
+            rgb,
+            counters,
+            passes: Vec::new(),
+            skip_build_ms: self.skip.last_build_ms,
+            fragment: Some(FragmentStats {
+                early_depth_test: fr.early_depth,
+                single_invocations: rows[4],
+                ..Default::default()
+            }),
+            gpu_time_ms,
+            wall_time_ms: 0.0,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn fragment_multi(
+        &self,
+        fr: &mut FragmentResources,
+        scene: &Scene,
+        key: FeatureKey,
+        filterable: bool,
+        back: bool,
+        bind0: &wgpu::BindGroup,
+        bind1: &wgpu::BindGroup,
+        readback: Readback,
+    ) -> Result<Frame> {
+        let ctx = &self.ctx;
+        let device = &ctx.device;
+        let setup = fr.pipeline(device, FragStage::Setup, key, filterable, back);
+        let inter = fr.pipeline(device, FragStage::Intermediate, key, filterable, back);
+        let march = fr.pipeline(device, FragStage::March, key, filterable, back);
+        let probe = fr.pipeline(device, FragStage::Probe, key, filterable, back);
+        let bufs = fr.bufs.as_ref().expect("ensured by the caller");
+        let passes = bufs.passes;
+        let every = probe_every(passes);
+        let stride = bufs.uniform_stride;
+        let depth_att = |load| {
+            Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &bufs.depth_view,
+                depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
+                stencil_ops: None,
+            })
+        };
+        let ts = |begin: Option<u32>, end: Option<u32>| {
+            bufs.timestamps.as_ref().and_then(|(q, _, _)| {
+                (begin.is_some() || end.is_some()).then_some(wgpu::RenderPassTimestampWrites {
+                    query_set: q,
+                    beginning_of_pass_write_index: begin,
+                    end_of_pass_write_index: end,
+                })
+            })
+        };
+        let draw = |rp: &mut wgpu::RenderPass, pipeline: &wgpu::RenderPipeline, slot: u32, vertices: u32| {
+            rp.set_pipeline(pipeline);
+            rp.set_bind_group(0, bind0, &[]);
+            rp.set_bind_group(1, bind1, &[]);
+            rp.set_bind_group(2, &bufs.group, &[slot * stride]);
+            rp.draw(0..vertices, 0..1);
+        };
+
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fragment.frame") });
+        enc.clear_buffer(&bufs.counters, 0, None);
+        {
+            let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("fragment.setup"),
+                color_attachments: &[],
+                depth_stencil_attachment: depth_att(wgpu::LoadOp::Clear(1.0)),
+                timestamp_writes: ts(Some(0), None),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            draw(&mut rp, &setup, 0, 3);
+        }
+        let mut passes_run = 0;
+        let mut batch = 0u32;
+        while passes_run < passes {
+            let first = passes_run;
+            let last = (first + every).min(passes);
+            for p in first..last {
+                {
+                    let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                        label: Some("fragment.intermediate"),
+                        color_attachments: &[],
+                        depth_stencil_attachment: depth_att(wgpu::LoadOp::Load),
+                        timestamp_writes: ts((p == first && batch > 0).then_some(2 * batch), None),
+                        occlusion_query_set: None,
+                        multiview_mask: None,
+                    });
+                    draw(&mut rp, &inter, p, 36);
+                }
+                let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("fragment.march"),
+                    color_attachments: &[],
+                    depth_stencil_attachment: depth_att(wgpu::LoadOp::Load),
+                    timestamp_writes: None,
+                    occlusion_query_set: (p < bufs.main_queries).then_some(&bufs.occlusion),
+                    multiview_mask: None,
+                });
+                if p < bufs.main_queries {
+                    rp.begin_occlusion_query(p);
+                }
+                draw(&mut rp, &march, p, 36);
+                if p < bufs.main_queries {
+                    rp.end_occlusion_query();
+                }
+            }
+            let probe_query = bufs.main_queries + batch;
+            {
+                let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("fragment.probe"),
+                    color_attachments: &[],
+                    depth_stencil_attachment: depth_att(wgpu::LoadOp::Load),
+                    timestamp_writes: ts(None, Some(2 * batch + 1)),
+                    occlusion_query_set: Some(&bufs.occlusion),
+                    multiview_mask: None,
+                });
+                rp.begin_occlusion_query(probe_query);
+                draw(&mut rp, &probe, passes, 36);
+                rp.end_occlusion_query();
+            }
+            let probe_at = (bufs.main_queries as u64 * 8).next_multiple_of(256) + 256 * batch as u64;
+            enc.resolve_query_set(&bufs.occlusion, probe_query..probe_query + 1, &bufs.occ_resolve, probe_at);
+            enc.copy_buffer_to_buffer(&bufs.occ_resolve, probe_at, &bufs.probe_read, 0, 8);
+            passes_run = last;
+            batch += 1;
+            let done = if passes_run < passes {
+                ctx.queue.submit([enc.finish()]);
+                enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fragment.frame") });
+                let b = ctx.read_buffer(&bufs.probe_read)?;
+                u64::from_le_bytes(b[..8].try_into().expect("8 bytes")) == 0
+            } else {
+                true
+            };
+            if done {
+                break;
+            }
+        }
+        if readback == Readback::Full {
+            let frame = self.frame.as_ref().expect("prepare made the frame buffers");
+            enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());
+        }
+        enc.copy_buffer_to_buffer(&bufs.counters, 0, &bufs.counters_read, 0, bufs.counters.size());
+        if bufs.main_queries > 0 {
+            enc.resolve_query_set(&bufs.occlusion, 0..bufs.main_queries, &bufs.occ_resolve, 0);
+            enc.copy_buffer_to_buffer(&bufs.occ_resolve, 0, &bufs.occ_read, 0, bufs.main_queries as u64 * 8);
+        }
+        if let Some((q, resolve, read)) = &bufs.timestamps {
+            enc.resolve_query_set(q, 0..2 * batch, resolve, 0);
+            enc.copy_buffer_to_buffer(resolve, 0, read, 0, 16 * batch as u64);
+        }
+        ctx.queue.submit([enc.finish()]);
+
+        let rows = read_counter_rows(ctx, bufs)?;
+        let row = |p: u32, c: u32| rows[(2 + 6 * p + c) as usize];
+        let mut pass_counts: Vec<PassCounts> =
+            (0..passes).map(|p| PassCounts { intermediate: row(p, 0), main: row(p, 1), samples: row(p, 2) }).collect();
+        // Trailing empty passes are dropped, as every backend does.
+        while pass_counts.last().is_some_and(|p| *p == PassCounts::default()) {
+            pass_counts.pop();
+        }
+        let counters = Counters {
+            rays: rows[0],
+            hits: rows[1],
+            samples: pass_counts.iter().map(|p| p.samples).sum(),
+            terminated: (0..passes).map(|p| row(p, 3)).sum(),
+        };
+        let main_occlusion = if bufs.main_queries > 0 {
+            let b = ctx.read_buffer(&bufs.occ_read)?;
+            let all: &[u64] = bytemuck::cast_slice(&b);
+            (0..passes).map(|p| if p < passes_run { all[p as usize] } else { 0 }).collect()
+        } else {
+            Vec::new()
+        };
+        let gpu_time_ms = read_timestamps(ctx, bufs, batch)?;
+        let rgb = if readback == Readback::Full {
+            let frame = self.frame.as_ref().expect("prepare made the frame buffers");
+            let bytes = ctx.read_buffer(&frame.out_read)?;
+            bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).iter().map(|p| [p[0], p[1], p[2]]).collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Frame {
+            width: scene.width,
+            height: scene.height,
+            rgb,
+            counters,
+            passes: pass_counts,
+            skip_build_ms: self.skip.last_build_ms,
+            fragment: Some(FragmentStats {
+                passes_run,
+                intermediate_invocations: (0..passes).map(|p| row(p, 4)).collect(),
+                main_invocations: (0..passes).map(|p| row(p, 5)).collect(),
+                main_occlusion,
+                early_depth_test: fr.early_depth,
+                single_invocations: 0,
+            }),
+            gpu_time_ms,
+            wall_time_ms: 0.0,
+        })
+    }
+}
+
+/// Sums each counter row over its slots, in u64.
+fn read_counter_rows(ctx: &super::context::GpuContext, bufs: &FragBuffers) -> Result<Vec<u64>> {
+    let bytes = ctx.read_buffer(&bufs.counters_read)?;
+    let words: &[u32] = bytemuck::cast_slice(&bytes);
+    Ok(words.chunks_exact(FRAG_COUNTER_SLOTS as usize).map(|r| r.iter().map(|&v| v as u64).sum()).collect())
+}
+
+/// GPU time of the frame: the sum of its batches' begin-to-end spans (host waits between
+/// batches are not GPU time).
+fn read_timestamps(ctx: &super::context::GpuContext, bufs: &FragBuffers, batches: u32) -> Result<Option<f64>> {
+    let Some((_, _, read)) = &bufs.timestamps else { return Ok(None) };
+    let b = ctx.read_buffer(read)?;
+    let ts: &[u64] = bytemuck::cast_slice(&b);
+    let period = ctx.queue.get_timestamp_period() as f64;
+    let ticks: u64 = (0..batches as usize).map(|i| ts[2 * i + 1].saturating_sub(ts[2 * i])).sum();
+    Ok(Some(ticks as f64 * period * 1e-6))
+}
+
+/// The raster path as a `Backend`: `--backend fragment`.
+pub struct FragmentBackend {
+    inner: WgpuBackend,
+}
+
+impl FragmentBackend {
+    pub fn new() -> Result<FragmentBackend> {
+        Ok(FragmentBackend { inner: WgpuBackend::new()? })
+    }
+    pub fn with_backend(inner: WgpuBackend) -> FragmentBackend {
+        FragmentBackend { inner }
+    }
+    pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        self.inner.render_fragment(scene, readback)
+    }
+}
+
+impl Backend for FragmentBackend {
+    fn name(&self) -> &'static str {
+        "fragment"
+    }
+    fn device_name(&self) -> String {
+        self.inner.ctx.adapter_name()
+    }
+    fn render(&mut self, scene: &Scene) -> Result<Frame> {
+        self.inner.render_fragment(scene, Readback::Full)
+    }
+}

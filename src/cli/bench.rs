@@ -1,0 +1,312 @@
+//! `volcast bench`: the VTK GPU ray-cast benchmark protocol over scenes and configurations
+//! (skip modes, pass structures, compute or fragment, tile shapes): warm-up frames, then N
+//! frames each turning the camera 1 degree in azimuth and 1 in elevation; median and p90 GPU
+//! time (timestamp queries) and wall time per frame, samples, structure builds; optionally the
+//! error of frame 0 against the CPU reference, and a spec for the pygfx peer (benches/peers).
+
+use crate::backend::cpu::CpuBackend;
+use crate::backend::wgpu::{Readback, WgpuBackend};
+use crate::backend::{Backend, Frame};
+use crate::bench::{self, protocol_cameras, Path as GpuPath, Timing};
+use crate::cli::compare::{passes_name, write_atomic};
+use crate::compare::{diff, DiffStats, CROSSCHECK_HARDWARE_TOL};
+use crate::scene::{Mode, Passes, Scene, SkipMode, Tile};
+use anyhow::{Context, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// One configuration of a scene to time.
+#[derive(Debug, Clone, Copy)]
+pub struct Config {
+    pub path: GpuPath,
+    pub passes: Passes,
+    pub skip: SkipMode,
+    pub tile: Tile,
+}
+
+impl Config {
+    pub fn label(&self) -> String {
+        let mut s = format!("{} {} {}", self.path.name(), passes_name(self.passes), self.skip.name());
+        if self.path == GpuPath::Compute && self.passes == Passes::Single {
+            let _ = write!(s, " {}", self.tile.label());
+        }
+        s
+    }
+}
+
+pub struct BenchArgs {
+    pub scenes: Vec<PathBuf>,
+    pub frames: usize,
+    pub warmup: usize,
+    pub skip: Option<Vec<SkipMode>>,
+    pub passes: Option<Vec<Passes>>,
+    pub paths: Vec<GpuPath>,
+    pub tiles: bool,
+    pub tile: Option<Tile>,
+    pub mode: Option<Mode>,
+    pub size: Option<(u32, u32)>,
+    pub error: bool,
+    pub csv: Option<PathBuf>,
+    pub plot: Option<PathBuf>,
+    pub peer_spec: Option<PathBuf>,
+}
+
+pub struct Result1 {
+    pub scene: String,
+    pub config: Config,
+    pub timing: Timing,
+    pub last: Frame,
+    pub error: Option<DiffStats>,
+}
+
+/// The configurations to time for `sc` (its own skip mode and passes unless overridden).
+pub fn configs(args: &BenchArgs, sc: &Scene) -> Vec<Config> {
+    let skips = args.skip.clone().unwrap_or_else(|| vec![sc.skip]);
+    let mut out = Vec::new();
+    if args.tiles {
+        // Tiles shape only the single-pass compute dispatch.
+        for &skip in &skips {
+            for size in Tile::SHAPES {
+                for order in crate::scene::PixelOrder::ALL {
+                    out.push(Config { path: GpuPath::Compute, passes: Passes::Single, skip, tile: Tile { size, order } });
+                }
+            }
+        }
+        return out;
+    }
+    let passes = args.passes.clone().unwrap_or_else(|| vec![sc.passes]);
+    for &p in &passes {
+        for &skip in &skips {
+            for &path in &args.paths {
+                out.push(Config { path, passes: p, skip, tile: args.tile.unwrap_or(sc.tile) });
+            }
+        }
+    }
+    out
+}
+
+pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
+    let mut b = WgpuBackend::new()?;
+    let device = b.device_name();
+    let mut scenes = Vec::new();
+    for p in &args.scenes {
+        let mut sc = Scene::from_file(p)?;
+        if let Some((w, h)) = args.size {
+            sc.width = w;
+            sc.height = h;
+        }
+        if let Some(m) = args.mode {
+            sc.mode = m;
+        }
+        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
+        scenes.push((p.clone(), stem, sc));
+    }
+    let total: usize = scenes.iter().map(|(_, _, sc)| configs(args, sc).len() * (args.frames + args.warmup)).sum();
+    let bar = indicatif::ProgressBar::new(total as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg:40} [{bar:30}] {pos}/{len} frames, {elapsed}, eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let mut results = Vec::new();
+    for (path, stem, sc) in &scenes {
+        let cameras = protocol_cameras(&sc.camera, args.frames.max(1));
+        let reference = if args.error || args.peer_spec.is_some() {
+            bar.set_message(format!("{stem}: CPU reference of frame 0"));
+            let mut cpu = CpuBackend::new();
+            Some(cpu.render(sc).with_context(|| format!("CPU reference of {}", path.display()))?)
+        } else {
+            None
+        };
+        if let (Some(dir), Some(r)) = (&args.peer_spec, &reference) {
+            write_peer_spec(dir, path, stem, sc, &cameras, args.warmup, r)?;
+        }
+        for config in configs(args, sc) {
+            let mut s = sc.clone();
+            s.skip = config.skip;
+            s.passes = config.passes;
+            s.tile = config.tile;
+            bar.set_message(format!("{stem}: {}", config.label()));
+            let error = match &reference {
+                Some(r) if args.error => {
+                    let f = bench::render(&mut b, config.path, &s, Readback::Full)
+                        .with_context(|| format!("{} {}", path.display(), config.label()))?;
+                    Some(diff(&f, r, &CROSSCHECK_HARDWARE_TOL))
+                }
+                _ => None,
+            };
+            let (last, timing) = bench::time_frames(&mut b, config.path, &s, args.warmup, &cameras, 0, || bar.inc(1))
+                .with_context(|| format!("{} {}", path.display(), config.label()))?;
+            bar.inc(args.warmup as u64);
+            results.push(Result1 { scene: stem.clone(), config, timing, last, error });
+        }
+    }
+    bar.finish_and_clear();
+    print_table(args, &device, &results);
+    if let Some(p) = &args.csv {
+        write_atomic(p, &csv(&results, &device))?;
+        eprintln!("{}: written", p.display());
+    }
+    if let Some(p) = &args.plot {
+        let img = chart(&results, &device, args).render(1400, 800);
+        crate::backend::save_png_atomic(&image::DynamicImage::ImageRgb8(img).to_rgba8(), p)?;
+        eprintln!("{}: written", p.display());
+    }
+    Ok(results)
+}
+
+fn ms(v: Option<f64>) -> String {
+    v.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into())
+}
+
+fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
+    println!(
+        "bench on {device}: {} frames after {} warm-up, camera +1 deg azimuth and elevation per frame",
+        args.frames, args.warmup
+    );
+    println!(
+        "  {:<16} {:<44} {:>10} {:>10} {:>10} {:>10} {:>13} {:>9}  {}",
+        "scene", "config", "gpu med", "gpu p90", "wall med", "wall p90", "samples/frame", "build ms", "error mean/max/p99"
+    );
+    for r in rs {
+        let build = bench::percentile(&r.timing.build_ms, 50.0).map(|b| format!("{b:.1}")).unwrap_or_else(|| "-".into());
+        let err = r.error.map(|d| format!("{:.1e}/{:.1e}/{:.1e}", d.mean, d.max, d.p99)).unwrap_or_else(|| "-".into());
+        println!(
+            "  {:<16} {:<44} {:>10} {:>10} {:>10} {:>10} {:>13.0} {:>9}  {}",
+            r.scene,
+            r.config.label(),
+            ms(r.timing.gpu_median()),
+            ms(r.timing.gpu_p90()),
+            ms(r.timing.wall_median()),
+            ms(r.timing.wall_p90()),
+            r.timing.mean_samples(),
+            build,
+            err
+        );
+    }
+}
+
+fn csv(rs: &[Result1], device: &str) -> String {
+    let mut s = String::from(
+        "scene,path,passes,skip,tile,gpu_ms_median,gpu_ms_p90,wall_ms_median,wall_ms_p90,frames,samples_per_frame,\
+build_ms_median,width,height,error_mean,error_max,error_p99,device\n",
+    );
+    let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
+    for r in rs {
+        let e = |f: fn(&DiffStats) -> f64| r.error.as_ref().map(|d| format!("{:.3e}", f(d))).unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},\"{}\"",
+            r.scene,
+            r.config.path.name(),
+            passes_name(r.config.passes),
+            r.config.skip.name(),
+            r.config.tile.label(),
+            opt(r.timing.gpu_median()),
+            opt(r.timing.gpu_p90()),
+            opt(r.timing.wall_median()),
+            opt(r.timing.wall_p90()),
+            r.timing.wall_ms.len(),
+            r.timing.mean_samples(),
+            opt(bench::percentile(&r.timing.build_ms, 50.0)),
+            r.last.width,
+            r.last.height,
+            e(|d| d.mean),
+            e(|d| d.max),
+            e(|d| d.p99),
+            device.replace('"', "'")
+        );
+    }
+    s
+}
+
+fn chart(rs: &[Result1], device: &str, args: &BenchArgs) -> crate::plot::BarChart {
+    use crate::plot::{BarChart, Series};
+    let mut categories: Vec<String> = Vec::new();
+    let mut scenes: Vec<String> = Vec::new();
+    for r in rs {
+        let c = r.config.label();
+        if !categories.contains(&c) {
+            categories.push(c);
+        }
+        if !scenes.contains(&r.scene) {
+            scenes.push(r.scene.clone());
+        }
+    }
+    let series = scenes
+        .iter()
+        .map(|sc| {
+            let find = |c: &String| rs.iter().find(|r| &r.scene == sc && &r.config.label() == c);
+            Series {
+                name: sc.clone(),
+                values: categories.iter().map(|c| find(c).and_then(|r| r.timing.gpu_median()).unwrap_or(f64::NAN)).collect(),
+                whiskers: Some(categories.iter().map(|c| find(c).and_then(|r| r.timing.gpu_p90()).unwrap_or(f64::NAN)).collect()),
+            }
+        })
+        .collect();
+    BarChart {
+        title: format!(
+            "volcast bench, {} frames{} on {}",
+            args.frames,
+            args.size.map(|(w, h)| format!(" at {w}x{h}")).unwrap_or_default(),
+            device.split(" (").next().unwrap_or(device)
+        ),
+        y_label: "GPU ms per frame (median; whisker: p90)".into(),
+        categories,
+        series,
+        log_y: true,
+    }
+}
+
+/// The peer spec of benches/peers/README.md: volume, TF, camera path, image, and the CPU
+/// reference of frame 0 next to it.
+fn write_peer_spec(
+    dir: &Path,
+    scene_path: &Path,
+    stem: &str,
+    sc: &Scene,
+    cameras: &[crate::camera::Camera],
+    warmup: usize,
+    reference: &Frame,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let vol_path = PathBuf::from(&sc.volume.name);
+    let vol_path = std::fs::canonicalize(&vol_path).unwrap_or(vol_path);
+    let (lo, hi) = sc.volume.world_box();
+    let frames: Vec<serde_json::Value> = cameras
+        .iter()
+        .map(|c| {
+            let fov = match c.projection {
+                crate::camera::Projection::Perspective { fov_deg } => fov_deg,
+                crate::camera::Projection::Orthographic { .. } => f64::NAN,
+            };
+            serde_json::json!({"eye": c.eye.to_array(), "target": c.target.to_array(), "up": c.up.to_array(), "fov_deg": fov})
+        })
+        .collect();
+    let ref_name = format!("{stem}.reference.png");
+    reference.save_png(&dir.join(&ref_name))?;
+    let spec = serde_json::json!({
+        "scene": scene_path.display().to_string(),
+        "volume": {
+            "path": vol_path.display().to_string(),
+            "dims": sc.volume.dims,
+            "spacing": sc.volume.spacing,
+            "box_min": lo,
+            "box_max": hi,
+            "window": [sc.window.lo, sc.window.hi],
+        },
+        "transfer": sc.transfer.points(),
+        "mode": sc.mode.name(),
+        "step_voxels": sc.step,
+        "reference_length": sc.volume.reference_length(),
+        "termination": sc.termination,
+        "image": [sc.width, sc.height],
+        "background": sc.background,
+        "warmup": warmup,
+        "frames": frames,
+        "reference_png": ref_name,
+    });
+    let p = dir.join(format!("{stem}.peer.json"));
+    write_atomic(&p, &serde_json::to_string_pretty(&spec).context("spec to JSON")?)?;
+    eprintln!("{}: peer spec written (reference {})", p.display(), ref_name);
+    Ok(())
+}

@@ -1,0 +1,208 @@
+//! fragment.wgsl: the same ray casting on wgpu's raster pipeline, as the thesis ran it: the
+//! volume's box is rasterised as proxy geometry and each fragment casts its pixel's ray.
+//!
+//! Needs common.wgsl, skip.wgsl, cast.wgsl and multipass.wgsl in front: sampling, TF,
+//! compositing and the per-ray stage bodies are the compute path's own functions, called from
+//! fragment entry points here (one source, two entry points).
+//!
+//! Single pass: `fs_raycast` writes the colour target. Multi-pass (the thesis's structure):
+//! `fs_setup` over a full-screen triangle, then per pass `fs_intermediate` and `fs_march` over
+//! the box. The depth buffer holds each ray's resume pass as a depth range and stands in for
+//! the depth-bounds test wgpu lacks:
+//!   stored depth = resume_depth(r) = (r + 1) / (P + 2) for a ray due in pass r, 1.0 once retired;
+//!   the box of pass p is drawn at pass_depth(p) = (p + 1.5) / (P + 2), with compare
+//!   GreaterEqual, so a fragment passes iff its ray's resume pass r <= p (half a step of margin
+//!   on each side, far beyond f32 rounding of the perspective divide).
+//! - intermediate: compare Always and writes frag_depth (so, as in the thesis's early-z method,
+//!   its fragments cannot be culled by the depth test); it returns at once (discard, no depth
+//!   write) for rays that are not candidates, reading the resume pass from the state buffer.
+//! - main: compare GreaterEqual, no depth write, `@early_depth_test(force)` where the adapter
+//!   has it, so rays not due cost no invocation. The shader checks `main_pass` as well, so the
+//!   image does not depend on whether the test really runs early.
+//! - none / ert / block / nn-*: the modes differ only in the resume pass the intermediate writes
+//!   (ert: a saturated ray finishes and is retired to depth 1; block and nn-*: the skip
+//!   structure's distance moves the resume pass ahead; none: only rays leaving the box retire).
+
+// Twin of layout::FragPass: one 256-byte slot per pass of a dynamic-offset uniform buffer.
+struct FragPass {
+    // The pass (P for the "any ray left" probe).
+    index: u32,
+    // P: passes of the frame.
+    passes: u32,
+    // World-space margin the proxy box is grown by, so rasterisation covers every hit pixel.
+    margin: f32,
+    // Unused (keeps the struct 16 bytes).
+    pad: u32,
+}
+
+@group(2) @binding(4) var<storage, read_write> frag_counters: array<atomic<u32>>;
+@group(2) @binding(5) var<uniform> frag_pass: FragPass;
+
+// Counters are spread over slots by pixel and summed on the host: one address per counter
+// would serialise every fragment's atomic. Twin: layout::FRAG_COUNTER_SLOTS.
+const COUNTER_SLOTS: u32 = 64u;
+// Counter rows: single pass uses C_* 0..4; multi-pass rows 0, 1 for setup, then 6 per pass.
+const C_RAYS: u32 = 0u;
+const C_HITS: u32 = 1u;
+const C_SAMPLES: u32 = 2u;
+const C_TERMINATED: u32 = 3u;
+const C_INVOCATIONS: u32 = 4u;
+// Per pass p, rows 2 + 6 p + ...:
+const P_INTERMEDIATE: u32 = 0u;
+const P_MAIN: u32 = 1u;
+const P_SAMPLES: u32 = 2u;
+const P_TERMINATED: u32 = 3u;
+const P_INTERMEDIATE_INVOCATIONS: u32 = 4u;
+const P_MAIN_INVOCATIONS: u32 = 5u;
+
+// Fragment-only state flag: the ray's depth was set to 1.0 after it finished, so no later pass
+// invokes it.
+const FLAG_RETIRED: u32 = 8u;
+
+fn slot_of(px: u32, py: u32) -> u32 {
+    return (px + 7u * py) % COUNTER_SLOTS;
+}
+
+fn bump(row: u32, slot: u32, v: u32) {
+    if (v > 0u) {
+        atomicAdd(&frag_counters[row * COUNTER_SLOTS + slot], v);
+    }
+}
+
+fn pass_row(p: u32, c: u32) -> u32 {
+    return 2u + 6u * p + c;
+}
+
+fn pass_depth(p: u32) -> f32 {
+    return (f32(p) + 1.5) / (f32(frag_pass.passes) + 2.0);
+}
+
+fn resume_depth(r: u32) -> f32 {
+    if (r == RESUME_FINISHED) {
+        return 1.0;
+    }
+    return (f32(r) + 1.0) / (f32(frag_pass.passes) + 2.0);
+}
+
+// ---- vertex stage --------------------------------------------------------------------------
+
+// Corners of the box as bits (x, y, z) = (1, 2, 4); 12 triangles wound counter-clockwise seen
+// from outside.
+const BOX_CORNERS = array<u32, 36>(
+    0u, 4u, 6u, 0u, 6u, 2u,
+    1u, 3u, 7u, 1u, 7u, 5u,
+    0u, 1u, 5u, 0u, 5u, 4u,
+    2u, 6u, 7u, 2u, 7u, 3u,
+    0u, 2u, 3u, 0u, 3u, 1u,
+    4u, 5u, 7u, 4u, 7u, 6u,
+);
+
+// Clip position of world point p, with NDC depth z. Relative to q (the focus near the box, as
+// the rays use), so a camera far away loses no precision: w = dot(p - q, f) + D.
+fn project(p: vec3<f32>, z: f32) -> vec4<f32> {
+    let v = p - params.focus.xyz;
+    let x = dot(v, params.right.xyz) / params.right.w;
+    let y = dot(v, params.up.xyz) / params.up.w;
+    var w = 1.0;
+    if (params.forward.w < 0.5) {
+        w = dot(v, params.forward.xyz) + params.focus.w;
+    }
+    // z = depth * w: NDC depth after the divide is `z` on the whole face, and the clipper's
+    // 0 <= z <= w becomes w >= 0: the eye plane, where the rays start.
+    return vec4<f32>(x, y, z * w, w);
+}
+
+@vertex
+fn vs_box(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
+    let c = BOX_CORNERS[vi];
+    let m = vec3<f32>(frag_pass.margin);
+    let lo = params.box_min.xyz - m;
+    let hi = params.box_max.xyz + m;
+    let p = vec3<f32>(
+        select(lo.x, hi.x, (c & 1u) != 0u),
+        select(lo.y, hi.y, (c & 2u) != 0u),
+        select(lo.z, hi.z, (c & 4u) != 0u),
+    );
+    return project(p, pass_depth(frag_pass.index));
+}
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
+    let x = f32((vi & 1u) * 4u) - 1.0;
+    let y = f32((vi & 2u) * 2u) - 1.0;
+    return vec4<f32>(x, y, 0.5, 1.0);
+}
+
+// ---- fragment stage: single pass -----------------------------------------------------------
+
+@fragment
+fn fs_raycast(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let px = u32(pos.x);
+    let py = u32(pos.y);
+    let slot = slot_of(px, py);
+    bump(C_INVOCATIONS, slot, 1u);
+    let c = cast_ray(px, py);
+    bump(C_HITS, slot, select(0u, 1u, c.hit));
+    bump(C_SAMPLES, slot, c.taken);
+    bump(C_TERMINATED, slot, select(0u, 1u, c.done));
+    return vec4<f32>(c.rgb, 1.0);
+}
+
+// ---- fragment stage: multi-pass ------------------------------------------------------------
+
+@fragment
+fn fs_setup(@builtin(position) pos: vec4<f32>) -> @builtin(frag_depth) f32 {
+    let px = u32(pos.x);
+    let py = u32(pos.y);
+    let slot = slot_of(px, py);
+    bump(C_RAYS, slot, 1u);
+    let hit = setup_state(py * params.image.x + px);
+    bump(C_HITS, slot, select(0u, 1u, hit));
+    return select(1.0, resume_depth(0u), hit);
+}
+
+@fragment
+fn fs_intermediate(@builtin(position) pos: vec4<f32>) -> @builtin(frag_depth) f32 {
+    let px = u32(pos.x);
+    let py = u32(pos.y);
+    let slot = slot_of(px, py);
+    let p = frag_pass.index;
+    bump(pass_row(p, P_INTERMEDIATE_INVOCATIONS), slot, 1u);
+    let id = py * params.image.x + px;
+    let flags = states[id].flags;
+    if ((flags & FLAG_FINISHED) != 0u) {
+        // Finished in an earlier main pass, whose depth test cannot write: retire it now.
+        if ((flags & FLAG_RETIRED) == 0u) {
+            states[id].flags = flags | FLAG_RETIRED;
+            return 1.0;
+        }
+        discard;
+    }
+    if (!eligible(states[id], p)) {
+        discard;
+    }
+    bump(pass_row(p, P_INTERMEDIATE), slot, 1u);
+    let r = intermediate_ray(id, p);
+    if (r == RESUME_FINISHED) {
+        states[id].flags |= FLAG_RETIRED;
+    }
+    return resume_depth(r);
+}
+
+/*EARLY_DEPTH_TEST*/
+@fragment
+fn fs_march(@builtin(position) pos: vec4<f32>) {
+    let px = u32(pos.x);
+    let py = u32(pos.y);
+    let slot = slot_of(px, py);
+    let p = frag_pass.index;
+    bump(pass_row(p, P_MAIN_INVOCATIONS), slot, 1u);
+    let id = py * params.image.x + px;
+    if (states[id].main_pass != p || (states[id].flags & FLAG_FINISHED) != 0u) {
+        return;
+    }
+    let o = march_ray(id, p);
+    bump(pass_row(p, P_MAIN), slot, 1u);
+    bump(pass_row(p, P_SAMPLES), slot, o.taken);
+    bump(pass_row(p, P_TERMINATED), slot, select(0u, 1u, o.terminated));
+}
