@@ -6,13 +6,17 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 target=${CARGO_TARGET_DIR:-target}
 cargo build --release --bin volcast
-cargo bench --bench render --bench skip_modes --no-run 2>&1 | tee /tmp/volcast-bench-build.log
+cargo bench --bench render --bench skip_modes --bench tiles --no-run 2>&1 | tee /tmp/volcast-bench-build.log
 bench=$(grep -o '[^ (]*/release/deps/render-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
 skipbench=$(grep -o '[^ (]*/release/deps/skip_modes-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
+tilesbench=$(grep -o '[^ (]*/release/deps/tiles-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
 rm -rf .device && mkdir -p .device/bin .device/data/volumes .device/scenes/counts
 cp "$target/release/volcast" .device/bin/
 cp "$bench" .device/bin/render-bench
 cp "$skipbench" .device/bin/skip-bench
+cp "$tilesbench" .device/bin/tiles-bench
+git rev-parse --short HEAD > .device/commit.txt
+git diff --quiet HEAD -- src wgsl benches || echo "(with uncommitted changes)" >> .device/commit.txt
 for v in engine_256x256x128_uint8 vispy_mri_head_256x256x256_uint8 neghip_66x66x66_uint8; do
     cp "../shared/data/volumes/$v.nhdr" "../shared/data/volumes/$v.raw.gz" .device/data/volumes/
 done
@@ -23,4 +27,5 @@ for s in scenes/counts/*.toml; do
     sed 's|\.\./\.\./\.\./shared/data/volumes/|../../data/volumes/|' "$s" > ".device/scenes/counts/$(basename "$s")"
 done
 ls .gl/*.deb >/dev/null 2>&1 || { echo "fetch the loader .debs into .gl first (see docs/BENCHMARKS.md)"; exit 1; }
-du -sh .device .gl
+ls .whl/*.whl >/dev/null 2>&1 || bash benches/peers/fetch_wheels.sh
+du -sh .device .gl .whl

@@ -1,23 +1,56 @@
 #!/usr/bin/env bash
-# Device side of a GPU run (the device tool runs it from the repo root with .gl and .device
-# carried): installs the Vulkan loader, points it at NVIDIA's ICD, records the driver, runs
-# the criterion bench and the CLI on the staged data, and leaves logs in $OUT.
+# Device side of a GPU run (the device tool runs it from the repo root with .gl, .device and
+# .whl carried; benches/device/prepare.sh made them here). Installs the Vulkan loader, points
+# it at NVIDIA's ICD, then runs one part of the protocol and packs every CSV, plot, image and
+# log into $OUT/results.tgz (the tool returns few files). Each section has its own time limit,
+# so a slow one cannot eat the rest.
+#   bash benches/device/run.sh protocol   # stats, compare, bench (modes, tiles), pygfx peer
+#   bash benches/device/run.sh criterion  # the criterion benches (render, skip_modes, tiles)
 set -uo pipefail
+part=${1:-protocol}
 for f in .gl/*.deb; do dpkg -x "$f" /; done
 ldconfig
 export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
 export VOLCAST_DATA=$PWD/.device/data
 out=${OUT:-/tmp/out}
-mkdir -p "$out"
-nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$out/gpu.txt"
-date -u +%Y-%m-%dT%H:%MZ | tee -a "$out/gpu.txt"
-.device/bin/volcast render .device/scenes/engine.toml -o "$out/engine.png" --size 1024x1024 --stats "$out/engine.json"
-cat "$out/engine.json"
-.device/bin/render-bench --bench 2>&1 | grep -v "Warming\|Collecting\|Analyzing" | tee "$out/bench.txt"
-.device/bin/skip-bench --bench 2>&1 | grep -v "Warming\|Collecting\|Analyzing" | tee "$out/skip_bench.txt"
-# Counts do not depend on the device (docs/COUNTS.md); run them too when time allows.
-if [ -n "${VOLCAST_FULL:-}" ]; then
-    .device/bin/volcast counts .device/scenes/counts/engine.toml .device/scenes/counts/vispy_mri_head.toml \
-        .device/scenes/counts/neghip.toml --csv "$out/counts.csv" 2>&1 | tee "$out/counts.txt"
-    .device/bin/volcast crosscheck .device/scenes/engine.toml --backends cpu,wgpu --size 512x512 2>&1 | tee "$out/crosscheck.txt"
+res=$out/res
+mkdir -p "$res"
+V=.device/bin/volcast
+S=.device/scenes/counts
+SIZE=${VOLCAST_SIZE:-1024x1024}
+FRAMES=${VOLCAST_FRAMES:-20}
+section() {
+    local name=$1 limit=$2
+    shift 2
+    echo "=== $name (limit ${limit} s): $*"
+    local t0=$SECONDS
+    timeout "$limit" "$@" > "$res/$name.txt" 2>&1
+    echo "--- $name: exit $? after $((SECONDS - t0)) s"
+    tail -n 40 "$res/$name.txt"
+}
+{
+    nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
+    date -u +%Y-%m-%dT%H:%MZ
+    echo "commit $(cat .device/commit.txt 2>/dev/null)"
+} | tee "$res/gpu.txt"
+if [ "$part" = protocol ]; then
+    section stats 40 $V render .device/scenes/engine.toml -o "$res/engine.png" --size 1024x1024 --stats "$res/engine.json"
+    section compare_engine 70 $V compare $S/engine.toml --size "$SIZE" --frames 5 --csv "$res/compare_engine.csv" --plot "$res/compare_engine.png"
+    section compare_vispy 80 $V compare $S/vispy_mri_head.toml --size "$SIZE" --frames 5 --csv "$res/compare_vispy.csv" --plot "$res/compare_vispy.png"
+    section bench_modes 120 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+        --skip none,ert,block,nn-omni,nn-octant --passes single,multi --paths compute,fragment \
+        --csv "$res/bench_modes.csv" --plot "$res/bench_modes.png"
+    section bench_tiles 80 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+        --tiles --skip ert,nn-octant --csv "$res/bench_tiles.csv" --plot "$res/bench_tiles.png"
+    section bench_mip 90 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --mode mip \
+        --skip none,ert,block,nn-octant --passes single --paths compute,fragment --error --peer-spec "$res/peer" \
+        --csv "$res/bench_mip.csv"
+    section pygfx_engine 60 bash benches/peers/run_device.sh "$res/peer/engine.peer.json" "$res/pygfx_engine"
+    section pygfx_vispy 60 bash benches/peers/run_device.sh "$res/peer/vispy_mri_head.peer.json" "$res/pygfx_vispy"
+else
+    section skip_bench 300 .device/bin/skip-bench --bench
+    section render_bench 120 .device/bin/render-bench --bench
+    section tiles_bench 120 .device/bin/tiles-bench --bench
 fi
+tar czf "$out/results.tgz" -C "$res" .
+ls -la "$out"
