@@ -89,3 +89,89 @@ fn help_teaches_the_commands() {
     let o = volcast(&["render", "--help"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("--stats"));
 }
+
+fn small_scene(dir: &std::path::Path) -> std::path::PathBuf {
+    let scene = dir.join("s.toml");
+    std::fs::write(
+        &scene,
+        "[volume]\nphantom = \"marschner-lobb\"\nsize = 20\n[transfer]\npoints = [[0.0, 0, 0, 0, 0], [0.5, 0, 0, 0, 0], [1.0, 1, 0.8, 0.6, 0.6]]\n[image]\nsize = [24, 20]\n",
+    )
+    .unwrap();
+    scene
+}
+
+/// `volcast compare` on lavapipe: every mode agrees (exit 0), the CSV has a compute and a
+/// fragment row per mode with equal counts, and the chart is a PNG.
+#[test]
+fn compare_writes_agreeing_rows_csv_and_chart() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let (csv, plot) = (d.path().join("c.csv"), d.path().join("c.png"));
+    let o = volcast(&[
+        "compare", scene.to_str().unwrap(), "--skip", "none,ert,nn-omni", "--passes", "multi,single", "--frames", "1",
+        "--csv", csv.to_str().unwrap(), "--plot", plot.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3 * 2 * 2, "{text}");
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for pair in rows.chunks(2) {
+        assert_eq!((pair[0][col("path")], pair[1][col("path")]), ("compute", "fragment"));
+        for c in ["rays", "hits", "samples", "terminated", "intermediate_rays", "main_rays"] {
+            assert_eq!(pair[0][col(c)], pair[1][col(c)], "{c} differs: {pair:?}");
+        }
+        assert!(pair[1][col("gpu_ms_median")].parse::<f64>().unwrap() > 0.0);
+    }
+    assert!(image::open(&plot).unwrap().width() > 500);
+}
+
+/// `volcast bench --tiles`: one row per tile shape and pixel order, the same samples in each
+/// (a tile changes which invocation casts a ray, never the ray).
+#[test]
+fn bench_tiles_sweeps_every_shape_and_order() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let csv = d.path().join("b.csv");
+    let o = volcast(&["bench", scene.to_str().unwrap(), "--tiles", "--skip", "ert", "--frames", "2", "--warmup", "0", "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 7 * 3, "{text}");
+    let samples: std::collections::HashSet<&str> = rows.iter().map(|r| r[10]).collect();
+    assert_eq!(samples.len(), 1, "samples differ between tiles: {samples:?}");
+}
+
+#[test]
+fn bench_writes_peer_spec_with_the_protocol_camera_path() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let peer = d.path().join("peer");
+    let o = volcast(&["bench", scene.to_str().unwrap(), "--frames", "3", "--warmup", "1", "--mode", "mip", "--peer-spec", peer.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(peer.join("s.peer.json")).unwrap()).unwrap();
+    assert_eq!(spec["mode"], "mip");
+    assert_eq!(spec["frames"].as_array().unwrap().len(), 3);
+    assert_eq!(spec["image"], serde_json::json!([24, 20]));
+    assert_eq!(image::open(peer.join("s.reference.png")).unwrap().width(), 24);
+}
+
+#[test]
+fn bench_and_compare_reject_bad_arguments_clearly() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let s = scene.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["bench", s, "--tile", "12x8"], "powers of two"),
+        (vec!["bench", s, "--tile", "8x8-hilbert"], "expected WxH"),
+        (vec!["bench", s, "--paths", "raster"], "unknown path"),
+        (vec!["bench", s, "--mode", "dvr"], "unknown mode"),
+        (vec!["compare", s, "--skip", "fast"], "unknown skip mode"),
+        (vec!["compare", s, "--passes", "double"], "unknown pass structure"),
+    ] {
+        let o = volcast(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -15,6 +15,8 @@ cp "$target/release/volcast" .device/bin/
 cp "$bench" .device/bin/render-bench
 cp "$skipbench" .device/bin/skip-bench
 cp "$tilesbench" .device/bin/tiles-bench
+# Symbols are not needed there, and the tool carries at most 64 MiB.
+strip .device/bin/*
 git rev-parse --short HEAD > .device/commit.txt
 git diff --quiet HEAD -- src wgsl benches || echo "(with uncommitted changes)" >> .device/commit.txt
 for v in engine_256x256x128_uint8 vispy_mri_head_256x256x256_uint8 neghip_66x66x66_uint8; do

@@ -27,6 +27,8 @@ section() {
     timeout "$limit" "$@" > "$res/$name.txt" 2>&1
     echo "--- $name: exit $? after $((SECONDS - t0)) s"
     tail -n 40 "$res/$name.txt"
+    # Packed after every section: a run stopped at the tool's limit still returns what it has.
+    tar czf "$out/results.tgz" -C "$res" .
 }
 {
     nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
@@ -35,22 +37,21 @@ section() {
 } | tee "$res/gpu.txt"
 if [ "$part" = protocol ]; then
     section stats 40 $V render .device/scenes/engine.toml -o "$res/engine.png" --size 1024x1024 --stats "$res/engine.json"
-    section compare_engine 70 $V compare $S/engine.toml --size "$SIZE" --frames 5 --csv "$res/compare_engine.csv" --plot "$res/compare_engine.png"
-    section compare_vispy 80 $V compare $S/vispy_mri_head.toml --size "$SIZE" --frames 5 --csv "$res/compare_vispy.csv" --plot "$res/compare_vispy.png"
-    section bench_modes 120 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+    section compare_engine 60 $V compare $S/engine.toml --size "$SIZE" --frames 5 --csv "$res/compare_engine.csv" --plot "$res/compare_engine.png"
+    section compare_vispy 70 $V compare $S/vispy_mri_head.toml --size "$SIZE" --frames 5 --csv "$res/compare_vispy.csv" --plot "$res/compare_vispy.png"
+    section bench_modes 110 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
         --skip none,ert,block,nn-omni,nn-octant --passes single,multi --paths compute,fragment \
         --csv "$res/bench_modes.csv" --plot "$res/bench_modes.png"
-    section bench_tiles 80 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+    section bench_tiles 70 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
         --tiles --skip ert,nn-octant --csv "$res/bench_tiles.csv" --plot "$res/bench_tiles.png"
-    section bench_mip 90 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --mode mip \
+    section bench_mip 80 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --mode mip \
         --skip none,ert,block,nn-octant --passes single --paths compute,fragment --error --peer-spec "$res/peer" \
         --csv "$res/bench_mip.csv"
-    section pygfx_engine 60 bash benches/peers/run_device.sh "$res/peer/engine.peer.json" "$res/pygfx_engine"
-    section pygfx_vispy 60 bash benches/peers/run_device.sh "$res/peer/vispy_mri_head.peer.json" "$res/pygfx_vispy"
+    section pygfx_engine 45 bash benches/peers/run_device.sh "$res/peer/engine.peer.json" "$res/pygfx_engine"
+    section pygfx_vispy 45 bash benches/peers/run_device.sh "$res/peer/vispy_mri_head.peer.json" "$res/pygfx_vispy"
 else
     section skip_bench 300 .device/bin/skip-bench --bench
     section render_bench 120 .device/bin/render-bench --bench
     section tiles_bench 120 .device/bin/tiles-bench --bench
 fi
-tar czf "$out/results.tgz" -C "$res" .
 ls -la "$out"
