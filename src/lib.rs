@@ -2,15 +2,17 @@
 //! reimplements the techniques of "Use of GPU Functionality in Volume Rendering" (2005).
 //!
 //! The stages are laid out as the system is: `volume` (grid, loaders, phantoms), `transfer`
-//! (the TF), `camera`, `scene` (the TOML scene file), `layout` (structs shared with WGSL and
-//! OpenCL), `backend::{cpu, wgpu, opencl}` (the renderers), `compare` (image statistics), and
-//! `cli`. Every backend approximates the model in `../shared/design/rendering-model.md`.
+//! (the TF), `camera`, `scene` (the TOML scene file), `geometry` (embedded meshes, clip
+//! geometry and their per-pixel layers), `layout` (structs shared with WGSL and OpenCL),
+//! `backend::{cpu, wgpu, opencl}` (the renderers), `compare` (image statistics), and `cli`.
+//! Every backend approximates the model in `../shared/design/rendering-model.md`.
 
 pub mod backend;
 pub mod camera;
 pub mod cli;
 pub mod compare;
 pub mod error;
+pub mod geometry;
 pub mod layout;
 pub mod scene;
 pub mod skip;

@@ -5,6 +5,7 @@
 
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
+use crate::geometry::{self, Clip, Keep, Mesh, Transform, DEFAULT_LAYERS, MAX_LAYERS};
 use crate::transfer::TransferFunction;
 use crate::volume::{self, procedural, raw, Endian, ScalarType, Volume, Window};
 use glam::DVec3;
@@ -139,6 +140,12 @@ pub struct Scene {
     pub compaction: bool,
     /// How near-neighbour distance maps are built.
     pub nn_build: NnBuild,
+    /// Embedded meshes, in world space (docs/GEOMETRY.md).
+    pub meshes: Vec<Mesh>,
+    /// Clip geometry: the volume is kept where every clip keeps it.
+    pub clips: Vec<Clip>,
+    /// Transparent layers, and clip flips, kept per pixel (the thesis's depth-peeling passes).
+    pub layers: u32,
 }
 
 impl Scene {
@@ -162,7 +169,15 @@ impl Scene {
             samples_per_pass: DEFAULT_SAMPLES_PER_PASS,
             compaction: true,
             nn_build: NnBuild::Fast,
+            meshes: Vec::new(),
+            clips: Vec::new(),
+            layers: DEFAULT_LAYERS,
         }
+    }
+
+    /// Whether the scene has meshes or clips (then rays composite through layers).
+    pub fn has_geometry(&self) -> bool {
+        !self.meshes.is_empty() || !self.clips.is_empty()
     }
 
     /// Passes a multi-pass frame runs: enough for the longest chord the box allows (its
@@ -195,6 +210,21 @@ impl Scene {
         }
         if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return Err(Error::Scene(format!("[image] background {:?} must lie in [0, 1]", self.background)));
+        }
+        if !(1..=MAX_LAYERS).contains(&self.layers) {
+            return Err(Error::Scene(format!("[render] layers {} must lie in 1..={MAX_LAYERS}", self.layers)));
+        }
+        if !self.meshes.is_empty() && self.mode != Mode::Composite {
+            return Err(Error::Scene(format!(
+                "[[mesh]] needs [render] mode = \"composite\" (mode {:?} has no front-to-back order to put a surface in; clips work in every mode)",
+                self.mode.name()
+            )));
+        }
+        for m in &self.meshes {
+            m.validate()?;
+        }
+        for c in &self.clips {
+            c.validate()?;
         }
         Ok(())
     }
@@ -234,6 +264,68 @@ pub struct SceneFile {
     pub image: Option<ImageSection>,
     #[serde(default)]
     pub render: Option<RenderSection>,
+    /// `[[mesh]]` entries.
+    #[serde(default, rename = "mesh")]
+    pub meshes: Vec<MeshSection>,
+    /// `[[clip]]` entries.
+    #[serde(default, rename = "clip")]
+    pub clips: Vec<ClipSection>,
+}
+
+/// `[[mesh]]`: an OBJ placed in world space.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSection {
+    pub path: PathBuf,
+    /// `[r, g, b, a]` for every triangle, overriding the materials.
+    pub color: Option<[f64; 4]>,
+    /// Default: opaque iff the opacity is 1.
+    pub opaque: Option<bool>,
+    pub transform: Option<TransformSection>,
+}
+
+/// `[[clip]]`: a closed mesh (`path`) or a plane (`plane = [a, b, c, d]`), and the side kept.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClipSection {
+    pub path: Option<PathBuf>,
+    pub plane: Option<[f64; 4]>,
+    pub keep: Option<Keep>,
+    /// Mesh clips only.
+    pub transform: Option<TransformSection>,
+}
+
+/// `transform = { translate = [x, y, z], rotate = [rx, ry, rz], scale = s | [sx, sy, sz] }`:
+/// scale, then rotate (degrees about x, then y, then z), then translate.
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TransformSection {
+    pub translate: Option<[f64; 3]>,
+    pub rotate: Option<[f64; 3]>,
+    pub scale: Option<ScaleSpec>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum ScaleSpec {
+    Uniform(f64),
+    Axes([f64; 3]),
+}
+
+impl TransformSection {
+    fn resolve(&self, what: &str) -> Result<Transform> {
+        let t = Transform {
+            scale: match self.scale {
+                None => DVec3::ONE,
+                Some(ScaleSpec::Uniform(s)) => DVec3::splat(s),
+                Some(ScaleSpec::Axes(a)) => DVec3::from_array(a),
+            },
+            rotate_deg: DVec3::from_array(self.rotate.unwrap_or([0.0; 3])),
+            translate: DVec3::from_array(self.translate.unwrap_or([0.0; 3])),
+        };
+        t.validate().map_err(|m| Error::Scene(format!("{what}: {m}")))?;
+        Ok(t)
+    }
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize, Default)]
@@ -300,6 +392,7 @@ pub struct RenderSection {
     pub samples_per_pass: Option<u32>,
     pub compaction: Option<bool>,
     pub nn_build: Option<NnBuild>,
+    pub layers: Option<u32>,
 }
 
 impl SceneFile {
@@ -361,6 +454,36 @@ impl SceneFile {
             scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
             scene.compaction = r.compaction.unwrap_or(true);
             scene.nn_build = r.nn_build.unwrap_or_default();
+            scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
+        }
+        for (i, m) in self.meshes.iter().enumerate() {
+            let what = format!("[[mesh]] {}", i + 1);
+            let t = m.transform.clone().unwrap_or_default().resolve(&what)?;
+            let mesh = geometry::load_obj(&dir.join(&m.path), m.color, m.opaque)?;
+            scene.meshes.push(mesh.transformed(&t)?);
+        }
+        for (i, c) in self.clips.iter().enumerate() {
+            let what = format!("[[clip]] {}", i + 1);
+            let keep = c.keep.ok_or_else(|| Error::Scene(format!("{what} needs keep = \"inside\" or \"outside\"")))?;
+            let clip = match (&c.path, c.plane) {
+                (Some(p), None) => {
+                    let t = c.transform.clone().unwrap_or_default().resolve(&what)?;
+                    // Clip meshes need no colour: any will do.
+                    let mesh = geometry::load_obj(&dir.join(p), Some([1.0; 4]), None)?.transformed(&t)?;
+                    Clip::mesh(mesh, keep)?
+                }
+                (None, Some(plane)) => {
+                    if c.transform.is_some() {
+                        return Err(Error::Scene(format!("{what}: transform is for mesh clips; a plane is given in world space")));
+                    }
+                    Clip::plane(plane, keep).map_err(|e| match e {
+                        Error::Scene(m) => Error::Scene(format!("{what}: {m}")),
+                        other => other,
+                    })?
+                }
+                _ => return Err(Error::Scene(format!("{what} needs path = \"...\" (a closed mesh) or plane = [a, b, c, d], not both"))),
+            };
+            scene.clips.push(clip);
         }
         scene.validate()?;
         Ok(scene)

@@ -4,9 +4,12 @@
 //! table), trilinear reconstruction of the stored values in f64, rays from the eye. The phases
 //! carry the shaders' names (setup, march, composite, finish) so the two read side by side.
 //! Multi-threaded over rows with rayon; a progress bar shows on a terminal for large images.
+//! With meshes or clips, rays composite through the exact layers of `geometry` (the rules of
+//! docs/GEOMETRY.md); without, the code path is the one the GPUs are checked against.
 
 use super::{Backend, Counters, Frame, PassCounts};
 use crate::error::Result;
+use crate::geometry::{Geometry, LayerImage};
 use crate::scene::{Mode, Passes, Scene, SkipMode};
 use crate::skip::SkipData;
 use glam::DVec3;
@@ -35,7 +38,10 @@ impl Backend for CpuBackend {
         scene.validate()?;
         let start = std::time::Instant::now();
         let (w, h) = (scene.width, scene.height);
-        let ctx = Context::new(scene);
+        let mut ctx = Context::new(scene);
+        if scene.has_geometry() {
+            ctx.layers = Some(Geometry::from_scene(scene).layer_image(&scene.camera, w, h, scene.layers));
+        }
         // A bar only where a render is slow enough to want one.
         let work = w as u64 * h as u64 * scene.volume.dims.iter().map(|&d| d as u64).max().unwrap_or(1);
         let bar = if work > 50_000_000 {
@@ -96,6 +102,8 @@ struct Context<'a> {
     dt: f64,
     dref: f64,
     skip: Option<SkipData>,
+    /// The scene's geometry layers, when it has meshes or clips.
+    layers: Option<LayerImage>,
 }
 
 impl<'a> Context<'a> {
@@ -109,6 +117,7 @@ impl<'a> Context<'a> {
             dt: scene.world_step(),
             dref: scene.volume.reference_length(),
             skip: needs_skip.then(|| SkipData::build(scene)),
+            layers: None,
         }
     }
 
@@ -134,6 +143,9 @@ impl<'a> Context<'a> {
     }
 
     fn trace(&self, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts]) -> DVec3 {
+        if let Some(layers) = &self.layers {
+            return self.trace_layers(layers, px, py, c);
+        }
         let s = self.scene;
         c.rays += 1;
         // setup
@@ -221,6 +233,76 @@ impl<'a> Context<'a> {
         acc.finish(s)
     }
 
+    /// A ray through geometry (docs/GEOMETRY.md): the segments of dt are cut at every layer
+    /// and clip flip inside them, each piece sampled at its midpoint over its own length;
+    /// layers composite between the pieces, pieces outside the kept clip set are left out, the
+    /// opaque surface ends the ray. Skip structures and passes change no image, so they are
+    /// not used here; the counters are this walk's.
+    fn trace_layers(&self, li: &LayerImage, px: u32, py: u32, c: &mut Counters) -> DVec3 {
+        let s = self.scene;
+        c.rays += 1;
+        let (o, d) = s.camera.ray(px, py, s.width, s.height);
+        let p = li.pixel(px, py);
+        let mut acc = Accum::new(s.mode);
+        let t_end = p.opaque.map_or(f64::INFINITY, |l| l.t);
+        let mut layer = 0;
+        let mut done = false;
+        if let Some((t0, t1)) = setup_span(o, d, self.bmin, self.bmax) {
+            c.hits += 1;
+            let n = ((t1 - t0) / self.dt).ceil() as u64;
+            let (mut kept, mut flip) = (true, 0);
+            'march: for i in 0..n {
+                let ta = t0 + i as f64 * self.dt;
+                if ta >= t_end {
+                    break;
+                }
+                let tb = (ta + self.dt).min(t1).min(t_end);
+                let mut pa = ta;
+                loop {
+                    // Layers at or before the piece's start come first, then flips there.
+                    while let Some(l) = p.layers.get(layer).filter(|l| l.t <= pa) {
+                        layer += 1;
+                        if acc.layer(s, l.rgba) {
+                            done = true;
+                            break 'march;
+                        }
+                    }
+                    while p.clip.get(flip).is_some_and(|&f| f <= pa) {
+                        kept = !kept;
+                        flip += 1;
+                    }
+                    let mut pb = tb;
+                    if let Some(l) = p.layers.get(layer) {
+                        pb = pb.min(l.t);
+                    }
+                    if let Some(&f) = p.clip.get(flip) {
+                        pb = pb.min(f);
+                    }
+                    if pb > pa && kept {
+                        let v = self.march_sample(o + d * (0.5 * (pa + pb)));
+                        c.samples += 1;
+                        if acc.composite(s, v, (pb - pa) / self.dref).0 {
+                            done = true;
+                            break 'march;
+                        }
+                    }
+                    if pb >= tb {
+                        break;
+                    }
+                    pa = pb;
+                }
+            }
+        }
+        // Layers behind the volume, then the opaque surface (alpha 1).
+        if !done {
+            done = p.layers[layer..].iter().chain(&p.opaque).any(|l| acc.layer(s, l.rgba));
+        }
+        if done {
+            c.terminated += 1;
+        }
+        acc.finish(s)
+    }
+
     /// s at world point p: trilinear between voxel centres, clamped to the outermost centres,
     /// then the window.
     fn march_sample(&self, p: DVec3) -> f64 {
@@ -303,6 +385,15 @@ impl Accum {
                 (1.0 - self.trans >= scene.termination, c[3] == 0.0)
             }
         }
+    }
+
+    /// A geometry layer (composite mode only): `C += T a rgb`, `T *= 1 - a`; returns whether
+    /// the ray reached the termination threshold.
+    fn layer(&mut self, scene: &Scene, rgba: [f64; 4]) -> bool {
+        let a = rgba[3];
+        self.rgb += self.trans * a * DVec3::new(rgba[0], rgba[1], rgba[2]);
+        self.trans *= 1.0 - a;
+        1.0 - self.trans >= scene.termination
     }
 
     fn finish(&self, scene: &Scene) -> DVec3 {

@@ -65,6 +65,19 @@ pub fn shared_volumes() -> Option<PathBuf> {
     None
 }
 
+/// `../shared/data/meshes`, under the same rule as `shared_volumes`.
+pub fn shared_meshes() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/meshes");
+    if dir.join("MANIFEST.json").exists() {
+        return Some(dir);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set but the shared data is missing: {} (needed by this test)", dir.display());
+    }
+    eprintln!("skipping: ../shared/data/meshes not found ({})", dir.display());
+    None
+}
+
 /// Looking at the origin from `eye`, with y up.
 pub fn look_from(eye: [f64; 3], fov_deg: f64) -> Camera {
     Camera {
