@@ -109,7 +109,8 @@ struct Context<'a> {
 impl<'a> Context<'a> {
     fn new(scene: &'a Scene) -> Self {
         let (lo, hi) = scene.volume.world_box();
-        let needs_skip = !matches!(scene.skip, SkipMode::None | SkipMode::Ert);
+        // Rays through geometry march every piece (trace_layers): no structure to build.
+        let needs_skip = !matches!(scene.skip, SkipMode::None | SkipMode::Ert) && !scene.has_geometry();
         Context {
             scene,
             bmin: DVec3::from_array(lo),
