@@ -13,6 +13,7 @@ use volcast::compare::{diff, Tolerance};
 use volcast::geometry::{self, shapes, Clip, Geometry, Keep, LayerImage, Mesh, Transform};
 use volcast::scene::Mode;
 use volcast::transfer::TransferFunction;
+use volcast::volume::{Volume, VoxelData};
 use volcast::Scene;
 
 /// A CPU image against a closed form evaluated in f64: the reference's f64 rounding over ~100
@@ -654,6 +655,63 @@ fn layers_on_boundaries_and_sample_positions_match_the_closed_form() {
             .map(|&(_, _, o, d)| analytic(setup_span(o, d, DVec3::splat(-0.5), DVec3::splat(0.5)), a, 1.0 / 16.0, &whole, &[(1.5 + k * DT, rgba)], None))
             .collect();
         assert_within(&format!("layer at b_{k}"), &cpu(&sc), &frame_of(16, 16, want), ANALYTIC_TOL);
+    }
+}
+
+/// A 16^3 u8 volume of 16 k + 8 in slice k: trilinear reconstruction of a linear function is
+/// exact, so `s(z) = 256 (z + 0.5) / 255` between the first and last slice centres (clamped
+/// outside). With the TF `s * (1, 0.5, 0.25, 0.4)` every sample's position shows in the image.
+fn ramp_scene() -> (Scene, impl Fn(f64) -> [f64; 4]) {
+    let data = (0..16 * 16 * 16).map(|i| (16 * (i / 256) + 8) as u8).collect();
+    let vol = Volume::new(Path::new("ramp"), [16; 3], [1.0; 3], VoxelData::U8(data)).unwrap();
+    let mut sc = uniform_scene(0.0, 16);
+    sc.volume = std::sync::Arc::new(vol);
+    sc.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.5, 0.25, 0.4]]).unwrap();
+    let tf = |z: f64| {
+        let s = (256.0 * (z.clamp(-0.5 + DT, 0.5 - DT) + 0.5) / 255.0).clamp(0.0, 1.0);
+        [s, 0.5 * s, 0.25 * s, 0.4 * s]
+    };
+    (sc, tf)
+}
+
+#[test]
+fn pieces_are_sampled_at_their_own_midpoints_on_a_ramp() {
+    // The rule of docs/GEOMETRY.md section 5, written out for a ray along -z (t = 2 - z,
+    // span [1.5, 2.5], 32 segments): cut each segment at the layer and at the clip flip,
+    // sample every kept piece at its midpoint over its own length.
+    let rgba = [0.3, 0.8, 0.6, 0.45];
+    let dref = 1.0 / 16.0;
+    for (layer_k, clip_z) in [(5.0, None), (5.5, None), (5.25, Some(0.1)), (7.001, Some(-0.2037)), (0.0, Some(0.5 - 9.5 * DT))] {
+        let (mut sc, tf) = ramp_scene();
+        sc.meshes = vec![plane_at(0.5 - layer_k * DT, rgba)];
+        // Keep z <= clip_z.
+        sc.clips = clip_z.map(|z| Clip::plane([0.0, 0.0, 1.0, -z], Keep::Inside).unwrap()).into_iter().collect();
+        let t_layer = 1.5 + layer_k * DT;
+        let t_flip = clip_z.map_or(f64::NEG_INFINITY, |z| 2.0 - z);
+        let (mut c, mut tr, mut done_layer) = (DVec3::ZERO, 1.0, false);
+        for i in 0..32 {
+            let (ta, tb) = (1.5 + i as f64 * DT, 1.5 + (i + 1) as f64 * DT);
+            let mut cuts = vec![ta, tb];
+            cuts.extend([t_layer, t_flip].into_iter().filter(|&t| t > ta && t < tb));
+            cuts.sort_by(f64::total_cmp);
+            for w in cuts.windows(2) {
+                if !done_layer && t_layer <= w[0] {
+                    c += tr * rgba[3] * DVec3::new(rgba[0], rgba[1], rgba[2]);
+                    tr *= 1.0 - rgba[3];
+                    done_layer = true;
+                }
+                let mid = 0.5 * (w[0] + w[1]);
+                if w[1] > w[0] && mid >= t_flip {
+                    let s = tf(2.0 - mid);
+                    let alpha = 1.0 - (1.0 - s[3]).powf((w[1] - w[0]) / dref);
+                    c += tr * alpha * DVec3::new(s[0], s[1], s[2]);
+                    tr *= 1.0 - alpha;
+                }
+            }
+        }
+        let want = (c + tr * v3(BG)).to_array();
+        let what = format!("layer at b_{layer_k}, clip at {clip_z:?}");
+        assert_within(&what, &cpu(&sc), &frame_of(16, 16, vec![want; 256]), ANALYTIC_TOL);
     }
 }
 

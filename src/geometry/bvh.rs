@@ -345,6 +345,17 @@ mod tests {
     }
 
     #[test]
+    fn edge_sign_is_exact_where_the_products_round_equal() {
+        // (1 + 2^-30)(1 - 2^-30) = 1 - 2^-60 rounds to 1: the float difference with 1 * 1 is 0.
+        let (a, b) = (1.0 + 2f64.powi(-30), 1.0 - 2f64.powi(-30));
+        assert_eq!(a * b - 1.0, 0.0);
+        assert!(edge(a, b, 1.0, 1.0) < 0.0);
+        assert!(edge(1.0, 1.0, b, a) > 0.0, "the same edge walked back");
+        assert_eq!(edge(0.5, 0.25, 0.25, 0.5), 0.0);
+        assert_eq!(edge(3.0, 2.0, 1.0, 1.0), 5.0, "clear values pass through");
+    }
+
+    #[test]
     fn ray_in_the_plane_of_a_triangle_misses_it() {
         let r = Ray::new(DVec3::new(-1.0, 0.25, 0.0), DVec3::X);
         assert_eq!(r.intersect(DVec3::ZERO, DVec3::X, DVec3::Y), None);
