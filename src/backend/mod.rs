@@ -106,6 +106,17 @@ pub trait Backend {
     fn render(&mut self, scene: &Scene) -> Result<Frame>;
 }
 
+/// A GPU backend that does not composite through geometry layers yet (docs/GEOMETRY.md)
+/// refuses a scene with meshes or clips, rather than render the volume alone.
+pub fn refuse_geometry(scene: &Scene, backend: &str) -> Result<()> {
+    if scene.has_geometry() {
+        return Err(Error::Scene(format!(
+            "the {backend} backend does not render [[mesh]] / [[clip]] geometry yet; use --backend cpu"
+        )));
+    }
+    Ok(())
+}
+
 /// Backends by name, for the CLI and tests.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]

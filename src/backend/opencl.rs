@@ -914,6 +914,7 @@ impl Backend for OpenClBackend {
     /// program builds are cached, so they stay out of frame timings.
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         scene.validate()?;
+        super::refuse_geometry(scene, "opencl")?;
         let key = self.effective_key(scene);
         self.last_key = Some(key);
         self.ensure_volume(scene, key.filter)?;

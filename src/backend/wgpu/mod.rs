@@ -221,6 +221,7 @@ impl WgpuBackend {
     /// Renders one frame; `readback` says whether the image comes back.
     pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
         scene.validate()?;
+        super::refuse_geometry(scene, "wgpu")?;
         let start = std::time::Instant::now();
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
