@@ -403,7 +403,7 @@ fn icosphere_layer_depths_lie_between_the_inscribed_and_circumscribed_spheres() 
                 assert!(outer.0 - DEPTH_EPS <= t[0] && t[0] <= inside.0 + DEPTH_EPS, "entry {} not in [{}, {}]", t[0], outer.0, inside.0);
                 assert!(inside.1 - DEPTH_EPS <= t[1] && t[1] <= outer.1 + DEPTH_EPS, "exit {} not in [{}, {}]", t[1], inside.1, outer.1);
             }
-            (Some(_), None) => assert!(t.len() == 0 || t.len() == 2, "pixel ({px}, {py}) grazes: {t:?}"),
+            (Some(_), None) => assert!(t.is_empty() || t.len() == 2, "pixel ({px}, {py}) grazes: {t:?}"),
         }
     }
     assert!(inner > 1000, "the view must cover the sphere ({inner} pixels)");
@@ -414,7 +414,7 @@ fn camera_inside_a_closed_mesh_sees_one_layer_per_pixel() {
     let m = shapes::icosphere(2, [0.9, 0.3, 0.1, 0.4]).unwrap();
     let h = inscribed_radius(&m);
     let cam = Camera { eye: v3([0.1, -0.2, 0.05]), target: v3([0.3, 0.4, -0.2]), up: DVec3::Z, projection: Projection::Perspective { fov_deg: 100.0 } };
-    let g = box_geometry(&[m.clone()], &[]);
+    let g = box_geometry(std::slice::from_ref(&m), &[]);
     for (px, py, o, d) in rays(&cam, 32, 32) {
         let p = g.pixel(o, d, 16);
         assert_eq!(p.layers.len(), 1, "pixel ({px}, {py}): {:?}", p.layers);
@@ -453,7 +453,7 @@ fn rays_through_edges_and_vertices_of_a_box_cross_it_exactly_twice() {
                 } else if x.abs() > 0.5 || y.abs() > 0.5 {
                     assert!(t.is_empty(), "ray {o:?} {d:?}: {t:?}");
                 } else {
-                    assert!(t.len() % 2 == 0, "silhouette ray {o:?} {d:?}: {t:?}");
+                    assert!(t.len().is_multiple_of(2), "silhouette ray {o:?} {d:?}: {t:?}");
                 }
             }
         }
@@ -472,7 +472,7 @@ fn rays_through_edges_and_vertices_of_a_box_cross_it_exactly_twice() {
             let a = (n * 40 + k) as f64;
             let dir = v3([(a * 0.7).sin(), (a * 1.3).cos(), (a * 0.37).sin() + 0.1]).normalize();
             let t = crossings(&g, *aim - 3.0 * dir, dir);
-            assert!(t.len() % 2 == 0, "ray at {aim:?} along {dir:?}: {t:?}");
+            assert!(t.len().is_multiple_of(2), "ray at {aim:?} along {dir:?}: {t:?}");
         }
     }
 }
@@ -510,11 +510,11 @@ fn ray_tangent_to_a_mesh_crosses_it_zero_or_two_times() {
     }
     // Rays touching the icosphere at a vertex, along a tangent direction.
     let m = shapes::icosphere(2, [1.0, 1.0, 1.0, 0.5]).unwrap();
-    let g = box_geometry(&[m.clone()], &[]);
+    let g = box_geometry(std::slice::from_ref(&m), &[]);
     for (i, v) in m.vertices.iter().enumerate() {
         let w = v.cross(v3([0.3, (i as f64).sin(), 0.7])).normalize();
         let t = crossings(&g, *v - 2.0 * w, w);
-        assert!(t.len() % 2 == 0, "tangent at vertex {i}: {t:?}");
+        assert!(t.len().is_multiple_of(2), "tangent at vertex {i}: {t:?}");
         assert!(t.iter().all(|t| (t - 2.0).abs() < 0.2), "tangent at vertex {i} meets only near it: {t:?}");
     }
 }
@@ -540,7 +540,7 @@ fn layers_beyond_the_limit_are_dropped_and_counted() {
 fn gpu_layers_are_measured_from_the_gpu_ray_origin() {
     let m = shapes::icosphere(2, [1.0, 1.0, 1.0, 0.5]).unwrap();
     for cam in [look_from([3e3, 2e3, 1e4], 0.01), ortho_from([3e3, 2e3, 1e4], 0.8), look_from([1.2, 0.9, 1.5], 50.0)] {
-        let g = box_geometry(&[m.clone()], &[]);
+        let g = box_geometry(std::slice::from_ref(&m), &[]);
         let li = g.layer_image(&cam, 24, 24, 4);
         let gl = li.to_gpu(&cam);
         let plane = 24 * 24;

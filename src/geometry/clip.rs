@@ -131,16 +131,31 @@ impl Prepared {
     }
 }
 
+/// Buffers `combined_runs` reuses from ray to ray.
+#[derive(Debug, Default)]
+pub(crate) struct RunScratch {
+    flips: Vec<f64>,
+    hits: Vec<Hit>,
+    events: Vec<(f64, usize)>,
+    state: Vec<bool>,
+}
+
 /// Intersects the kept sets of `clips` along `o + t d` and returns, for `t` in `(t0, t1)`,
 /// whether the volume is kept at `t0+` and the flips of the combined state inside the range.
-pub(crate) fn combined_runs(clips: &[Prepared], o: DVec3, d: DVec3, t0: f64, t1: f64, out: &mut Vec<f64>) -> bool {
-    let mut flips = Vec::new();
-    let mut scratch = Vec::new();
+pub(crate) fn combined_runs(
+    clips: &[Prepared],
+    o: DVec3,
+    d: DVec3,
+    (t0, t1): (f64, f64),
+    s: &mut RunScratch,
+    out: &mut Vec<f64>,
+) -> bool {
     // (t, clip) events of every clip; each clip's state starts from its own start value.
-    let mut events: Vec<(f64, usize)> = Vec::new();
-    let mut state: Vec<bool> = Vec::with_capacity(clips.len());
+    let RunScratch { flips, hits, events, state } = s;
+    events.clear();
+    state.clear();
     for (i, c) in clips.iter().enumerate() {
-        state.push(c.runs(o, d, &mut flips, &mut scratch));
+        state.push(c.runs(o, d, flips, hits));
         events.extend(flips.iter().map(|&t| (t, i)));
     }
     events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -152,7 +167,7 @@ pub(crate) fn combined_runs(clips: &[Prepared], o: DVec3, d: DVec3, t0: f64, t1:
         if t > t0 {
             break;
         }
-        flip(&mut state, &mut kept_count, i);
+        flip(state, &mut kept_count, i);
         ev.next();
     }
     let start = kept_count == all;
@@ -167,7 +182,7 @@ pub(crate) fn combined_runs(clips: &[Prepared], o: DVec3, d: DVec3, t0: f64, t1:
             if t2 != t {
                 break;
             }
-            flip(&mut state, &mut kept_count, i);
+            flip(state, &mut kept_count, i);
             ev.next();
         }
         let now = kept_count == all;

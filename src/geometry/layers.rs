@@ -7,7 +7,7 @@
 //! Layout and rules: docs/GEOMETRY.md.
 
 use super::bvh::{sort_hits, Bvh, Hit, Ray};
-use super::clip::{combined_runs, Prepared};
+use super::clip::{combined_runs, Prepared, RunScratch};
 use super::{Clip, Mesh};
 use crate::backend::cpu::setup_span;
 use crate::camera::{Camera, Projection};
@@ -56,6 +56,7 @@ pub struct Geometry {
 struct Scratch {
     hits: Vec<Hit>,
     flips: Vec<f64>,
+    runs: RunScratch,
 }
 
 impl Geometry {
@@ -137,7 +138,7 @@ impl Geometry {
         if end <= t0 {
             return;
         }
-        let kept = combined_runs(&self.clips, o, d, t0, end, &mut s.flips);
+        let kept = combined_runs(&self.clips, o, d, (t0, end), &mut s.runs, &mut s.flips);
         if !kept {
             out.clip.push(f64::NEG_INFINITY);
         }
