@@ -121,31 +121,12 @@ impl Mesh {
         Ok(m)
     }
 
-    /// Sets every triangle's colour, and opacity class (default: opaque iff `a == 1`).
-    pub fn with_color(mut self, color: [f64; 4], opaque: Option<bool>) -> Result<Mesh> {
-        check_color(&self.source, color)?;
-        self.colors.iter_mut().for_each(|c| *c = color);
-        self.opaque.iter_mut().for_each(|o| *o = opaque.unwrap_or(color[3] == 1.0));
-        Ok(self)
-    }
-
-    /// Overrides only the opaque/transparent class of every triangle.
-    pub fn with_opaque(mut self, opaque: bool) -> Mesh {
-        self.opaque.iter_mut().for_each(|o| *o = opaque);
-        self
-    }
-
     /// This mesh placed by `t` (an error for a degenerate transform).
     pub fn transformed(mut self, t: &Transform) -> Result<Mesh> {
         t.validate().map_err(|m| Error::Scene(format!("{}: {m}", self.source)))?;
-        let (rot, s, tr) = (t.rotation(), t.scale, t.translate);
-        self.vertices.iter_mut().for_each(|v| *v = rot * (s * *v) + tr);
+        self.vertices.iter_mut().for_each(|v| *v = t.point(*v));
         if let Some(ns) = &mut self.normals {
-            for tri in ns.iter_mut() {
-                for n in tri.iter_mut() {
-                    *n = (rot * (*n / s)).normalize_or_zero();
-                }
-            }
+            ns.iter_mut().flatten().for_each(|n| *n = t.normal(*n));
         }
         self.validate()?;
         Ok(self)
