@@ -227,6 +227,7 @@ impl WgpuBackend {
     /// every ray in each multi-pass stage instead of the compacted lists (compute only).
     fn prepare(&mut self, scene: &Scene, naive: bool) -> Result<Prepared> {
         scene.validate()?;
+        super::refuse_geometry(scene, "wgpu")?;
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
         self.skip.ensure(&self.ctx, scene)?;
