@@ -150,7 +150,7 @@ pub struct Tile {
 
 impl Default for Tile {
     fn default() -> Tile {
-        Tile { size: crate::layout::WORKGROUP, order: PixelOrder::Tile }
+        Tile { size: crate::layout::DEFAULT_TILE, order: PixelOrder::Tile }
     }
 }
 
@@ -535,7 +535,7 @@ impl SceneFile {
             scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
             scene.compaction = r.compaction.unwrap_or(true);
             scene.nn_build = r.nn_build.unwrap_or_default();
-            scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::WORKGROUP), order: r.pixel_order.unwrap_or_default() };
+            scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };
             scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
         }
         for (i, m) in self.meshes.iter().enumerate() {

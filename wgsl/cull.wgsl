@@ -12,8 +12,7 @@ fn cull(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (id >= skip.misc.y) {
         return;
     }
-    let st = states[id];
-    if (eligible(st, frame.pass_index)) {
+    if (eligible_flags(states[id].flags, states[id].resume, frame.pass_index)) {
         lists[atomicAdd(&frame.list_len, 1u)] = id;
     }
 }

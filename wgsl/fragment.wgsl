@@ -35,6 +35,9 @@ struct FragPass {
     pad: u32,
 }
 
+// false compiles the counters out (`--no-fragment-counters`), to time the path without them.
+override FRAG_COUNTERS: bool = true;
+
 @group(2) @binding(4) var<storage, read_write> frag_counters: array<atomic<u32>>;
 @group(2) @binding(5) var<uniform> frag_pass: FragPass;
 
@@ -64,7 +67,7 @@ fn slot_of(px: u32, py: u32) -> u32 {
 }
 
 fn bump(row: u32, slot: u32, v: u32) {
-    if (v > 0u) {
+    if (FRAG_COUNTERS && v > 0u) {
         atomicAdd(&frag_counters[row * COUNTER_SLOTS + slot], v);
     }
 }

@@ -8,6 +8,13 @@
 //! naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
 
 var<workgroup> wg_taken: atomic<u32>;
+// Rays finished so far this frame (compute only; the host stops the frame when all are). Bound
+// here and in ray_setup / march_pass.wgsl, not in multipass.wgsl, because the fragment path
+// uses binding 4 of group 2 for its own counters.
+@group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
+
+var<workgroup> wg_finished: atomic<u32>;
+
 
 @compute @workgroup_size(64, 1, 1)
 fn intermediate(
@@ -19,7 +26,7 @@ fn intermediate(
     let pass_index = frame.pass_index;
     var id = 0xffffffffu;
     if (skip.misc.z == 1u) {
-        if (k < skip.misc.y && eligible(states[k], pass_index)) {
+        if (k < skip.misc.y && eligible_flags(states[k].flags, states[k].resume, pass_index)) {
             id = k;
         }
     } else if (k < atomicLoad(&frame.list_len)) {
@@ -27,8 +34,11 @@ fn intermediate(
     }
     if (id != 0xffffffffu) {
         atomicAdd(&wg_taken, 1u);
-        if (intermediate_ray(id, pass_index) == pass_index) {
+        let resume = intermediate_ray(id, pass_index);
+        if (resume == pass_index) {
             lists[skip.misc.y + atomicAdd(&frame.main_len, 1u)] = id;
+        } else if (resume == RESUME_FINISHED) {
+            atomicAdd(&wg_finished, 1u);
         }
     }
     workgroupBarrier();
@@ -36,6 +46,10 @@ fn intermediate(
         let taken = atomicLoad(&wg_taken);
         if (taken > 0u) {
             atomicAdd(&pass_counts[3u * pass_index], taken);
+        }
+        let f = atomicLoad(&wg_finished);
+        if (f > 0u) {
+            atomicAdd(&finished_rays, f);
         }
     }
 }

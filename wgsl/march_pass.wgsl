@@ -8,6 +8,13 @@
 var<workgroup> wg_rays: atomic<u32>;
 var<workgroup> wg_samples: atomic<u32>;
 var<workgroup> wg_terminated: atomic<u32>;
+// Rays finished so far this frame (compute only; the host stops the frame when all are). Bound
+// here and in ray_setup / march_pass.wgsl, not in multipass.wgsl, because the fragment path
+// uses binding 4 of group 2 for its own counters.
+@group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
+
+var<workgroup> wg_finished: atomic<u32>;
+
 
 @compute @workgroup_size(64, 1, 1)
 fn march_pass(
@@ -30,6 +37,9 @@ fn march_pass(
         if (o.terminated) {
             atomicAdd(&wg_terminated, 1u);
         }
+        if (o.finished) {
+            atomicAdd(&wg_finished, 1u);
+        }
         atomicAdd(&wg_rays, 1u);
         atomicAdd(&wg_samples, o.taken);
     }
@@ -43,6 +53,10 @@ fn march_pass(
         let t = atomicLoad(&wg_terminated);
         if (t > 0u) {
             atomicAdd(&frame.terminated, t);
+        }
+        let f = atomicLoad(&wg_finished);
+        if (f > 0u) {
+            atomicAdd(&finished_rays, f);
         }
     }
 }

@@ -62,10 +62,16 @@ fn state_accum(st: RayState) -> Accum {
 // Whether a ray is a candidate of pass `pass_index`: not finished, its resume pass has come,
 // and (except in mode none, the no-culling baseline) not saturated.
 fn eligible(st: RayState, pass_index: u32) -> bool {
-    if ((st.flags & FLAG_FINISHED) != 0u || st.resume > pass_index) {
+    return eligible_flags(st.flags, st.resume, pass_index);
+}
+
+// The same from the two words it needs, so a stage that visits every ray reads 8 bytes of its
+// 48-byte state, not all of it.
+fn eligible_flags(flags: u32, resume: u32, pass_index: u32) -> bool {
+    if ((flags & FLAG_FINISHED) != 0u || resume > pass_index) {
         return false;
     }
-    return SKIP_MODE == 0u || (st.flags & FLAG_TERMINATED) == 0u;
+    return SKIP_MODE == 0u || (flags & FLAG_TERMINATED) == 0u;
 }
 
 // Writes the pixel of a ray that has nothing left to do.

@@ -7,6 +7,13 @@
 
 var<workgroup> wg_rays: atomic<u32>;
 var<workgroup> wg_hits: atomic<u32>;
+// Rays finished so far this frame (compute only; the host stops the frame when all are). Bound
+// here and in ray_setup / march_pass.wgsl, not in multipass.wgsl, because the fragment path
+// uses binding 4 of group 2 for its own counters.
+@group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
+
+var<workgroup> wg_finished: atomic<u32>;
+
 
 @compute @workgroup_size(64, 1, 1)
 fn ray_setup(
@@ -20,10 +27,16 @@ fn ray_setup(
         atomicAdd(&wg_rays, 1u);
         if (setup_state(id)) {
             atomicAdd(&wg_hits, 1u);
+        } else {
+            atomicAdd(&wg_finished, 1u);
         }
     }
     workgroupBarrier();
     if (lid == 0u) {
         wg_counters[wid.y * nwg.x + wid.x] = WgCounters(atomicLoad(&wg_rays), atomicLoad(&wg_hits), 0u, 0u);
+        let f = atomicLoad(&wg_finished);
+        if (f > 0u) {
+            atomicAdd(&finished_rays, f);
+        }
     }
 }

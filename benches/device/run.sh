@@ -6,6 +6,8 @@
 # so a slow one cannot eat the rest.
 #   bash benches/device/run.sh protocol   # stats, compare, bench (modes, tiles), pygfx peer
 #   bash benches/device/run.sh criterion  # the criterion benches (render, skip_modes, tiles)
+#   bash benches/device/run.sh update     # after a change to the multi-pass schedule: stats,
+#                                         # skip_modes, bench modes, compare without counters
 set -uo pipefail
 part=${1:-protocol}
 for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -49,6 +51,16 @@ if [ "$part" = protocol ]; then
         --csv "$res/bench_mip.csv"
     section pygfx_engine 45 bash benches/peers/run_device.sh "$res/peer/engine.peer.json" "$res/pygfx_engine"
     section pygfx_vispy 45 bash benches/peers/run_device.sh "$res/peer/vispy_mri_head.peer.json" "$res/pygfx_vispy"
+elif [ "$part" = update ]; then
+    section stats 40 $V render .device/scenes/engine.toml -o "$res/engine.png" --size 1024x1024 --stats "$res/engine.json"
+    section compare_nocount_engine 60 $V compare $S/engine.toml --size "$SIZE" --frames 5 --skip ert,nn-octant \
+        --no-fragment-counters --csv "$res/compare_nocount_engine.csv"
+    section compare_nocount_vispy 60 $V compare $S/vispy_mri_head.toml --size "$SIZE" --frames 5 --skip ert,nn-octant \
+        --no-fragment-counters --csv "$res/compare_nocount_vispy.csv"
+    section bench_modes 110 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+        --skip none,ert,block,nn-omni,nn-octant --passes single,multi --paths compute,fragment \
+        --csv "$res/bench_modes.csv" --plot "$res/bench_modes.png"
+    section skip_bench 240 .device/bin/skip-bench --bench
 else
     section skip_bench 300 .device/bin/skip-bench --bench
     section render_bench 120 .device/bin/render-bench --bench

@@ -49,6 +49,7 @@ pub struct BenchArgs {
     pub csv: Option<PathBuf>,
     pub plot: Option<PathBuf>,
     pub peer_spec: Option<PathBuf>,
+    pub no_fragment_counters: bool,
 }
 
 pub struct Result1 {
@@ -87,6 +88,7 @@ pub fn configs(args: &BenchArgs, sc: &Scene) -> Vec<Config> {
 
 pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
     let mut b = WgpuBackend::new()?;
+    b.fragment_counters = !args.no_fragment_counters;
     let device = b.device_name();
     let mut scenes = Vec::new();
     for p in &args.scenes {

@@ -24,6 +24,8 @@ pub struct CompareArgs<'a> {
     pub csv: Option<&'a Path>,
     pub plot: Option<&'a Path>,
     pub save: Option<&'a Path>,
+    /// Compile the fragment path's counters out (its counts then read 0 and are not compared).
+    pub no_fragment_counters: bool,
 }
 
 /// One row: a skip mode and pass structure on both paths.
@@ -47,6 +49,7 @@ fn ms(v: Option<f64>) -> String {
 /// Runs the comparison; returns the rows and whether every row agreed within tolerance.
 pub fn run(args: &CompareArgs) -> Result<(Vec<Row>, bool)> {
     let mut b = WgpuBackend::new()?;
+    b.fragment_counters = !args.no_fragment_counters;
     let device = crate::Backend::device_name(&b);
     let total = (args.modes.len() * args.passes.len() * 2 * (args.frames + args.warmup + 1)) as u64;
     let bar = indicatif::ProgressBar::new(total);
@@ -77,7 +80,11 @@ pub fn run(args: &CompareArgs) -> Result<(Vec<Row>, bool)> {
             let hardware = sc.filter == Filter::Hardware;
             let tol = if hardware { CROSSCHECK_HARDWARE_TOL } else { CROSSCHECK_EXACT_TOL };
             let d = diff(&fragment, &compute, &tol);
-            let mut verdict = counters_within_bound(&compute.counters, &fragment.counters);
+            let mut verdict = if args.no_fragment_counters {
+                Ok(())
+            } else {
+                counters_within_bound(&compute.counters, &fragment.counters)
+            };
             if verdict.is_ok() && !d.within(&tol) {
                 verdict = Err(format!("image over tolerance {:.0e}/{:.0e}/{:.0e}", tol.mean, tol.max, tol.p99));
             }

@@ -154,6 +154,10 @@ pub enum Command {
         /// Write both images and a difference heat map per mode into this directory.
         #[arg(long)]
         save: Option<PathBuf>,
+        /// Compile the fragment path's counters (atomics per fragment) out, to time it without
+        /// them; its counts then read 0 and only the images are compared.
+        #[arg(long)]
+        no_fragment_counters: bool,
     },
     /// Benchmark scenes with the VTK GPU ray-cast protocol: warm-up, then N frames each turning
     /// the camera 1 degree in azimuth and 1 in elevation.
@@ -214,6 +218,9 @@ pub enum Command {
         /// path, image) and the CPU reference of frame 0 (NAME.reference.png) into this folder.
         #[arg(long)]
         peer_spec: Option<PathBuf>,
+        /// Compile the fragment path's counters out (its sample counts then read 0).
+        #[arg(long)]
+        no_fragment_counters: bool,
     },
     /// Describe a volume: dims, type, spacing, value range and a histogram.
     Info {
@@ -325,7 +332,7 @@ pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
             let mut b = backend::create(backend, &BackendOptions { cl_device })?;
             counts(&scenes, &modes, b.as_mut(), size, samples_per_pass, csv.as_deref())?;
         }
-        Command::Compare { scene, skip, passes, size, frames, warmup, csv, plot, save } => {
+        Command::Compare { scene, skip, passes, size, frames, warmup, csv, plot, save, no_fragment_counters } => {
             let modes = parse_skip_modes(&skip)?;
             let passes = passes.iter().map(|p| parse_passes(p)).collect::<Result<Vec<_>>>()?;
             let mut sc = Scene::from_file(&scene)?;
@@ -343,6 +350,7 @@ pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
                 csv: csv.as_deref(),
                 plot: plot.as_deref(),
                 save: save.as_deref(),
+                no_fragment_counters,
             };
             let (_, ok) = compare::run(&args)?;
             if !ok {
@@ -350,7 +358,23 @@ pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
                 return Ok(std::process::ExitCode::from(2));
             }
         }
-        Command::Bench { scenes, frames, warmup, skip, passes, paths, tiles, tile, mode, size, error, csv, plot, peer_spec } => {
+        Command::Bench {
+            scenes,
+            frames,
+            warmup,
+            skip,
+            passes,
+            paths,
+            tiles,
+            tile,
+            mode,
+            size,
+            error,
+            csv,
+            plot,
+            peer_spec,
+            no_fragment_counters,
+        } => {
             let passes = passes.map(|v| v.iter().map(|p| parse_passes(p)).collect::<Result<Vec<_>>>()).transpose()?;
             let paths = paths
                 .iter()
@@ -391,6 +415,7 @@ pub fn run(cli: Cli) -> Result<std::process::ExitCode> {
                 csv,
                 plot,
                 peer_spec,
+                no_fragment_counters,
             };
             bench::run(&args)?;
         }

@@ -124,7 +124,7 @@ pub struct FragmentResources {
     layouts: [wgpu::PipelineLayout; 2],
     module: wgpu::ShaderModule,
     early_depth: bool,
-    pipelines: HashMap<(FragStage, FeatureKey, bool, bool), wgpu::RenderPipeline>,
+    pipelines: HashMap<(FragStage, FeatureKey, bool, bool, bool), wgpu::RenderPipeline>,
     bufs: Option<FragBuffers>,
 }
 
@@ -189,13 +189,15 @@ impl FragmentResources {
         key: FeatureKey,
         filterable: bool,
         back_faces: bool,
+        counters: bool,
     ) -> wgpu::RenderPipeline {
         let layout = &self.layouts[filterable as usize];
         let module = &self.module;
         self.pipelines
-            .entry((stage, key, filterable, back_faces))
+            .entry((stage, key, filterable, back_faces, counters))
             .or_insert_with(|| {
-                let constants = constants(&key);
+                let mut constants = constants(&key);
+                constants.push(("FRAG_COUNTERS", if counters { 1.0 } else { 0.0 }));
                 let opts = || wgpu::PipelineCompilationOptions { constants: &constants, zero_initialize_workgroup_memory: true };
                 let depth = |write: bool, compare| wgpu::DepthStencilState {
                     format: wgpu::TextureFormat::Depth32Float,
@@ -438,7 +440,7 @@ impl WgpuBackend {
         readback: Readback,
     ) -> Result<Frame> {
         let ctx = &self.ctx;
-        let pipeline = fr.pipeline(&ctx.device, FragStage::Raycast, key, filterable, back);
+        let pipeline = fr.pipeline(&ctx.device, FragStage::Raycast, key, filterable, back, self.fragment_counters);
         let bufs = fr.bufs.as_ref().expect("ensured by the caller");
         let (w, h) = (scene.width, scene.height);
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fragment.frame") });
@@ -537,10 +539,10 @@ impl WgpuBackend {
     ) -> Result<Frame> {
         let ctx = &self.ctx;
         let device = &ctx.device;
-        let setup = fr.pipeline(device, FragStage::Setup, key, filterable, back);
-        let inter = fr.pipeline(device, FragStage::Intermediate, key, filterable, back);
-        let march = fr.pipeline(device, FragStage::March, key, filterable, back);
-        let probe = fr.pipeline(device, FragStage::Probe, key, filterable, back);
+        let setup = fr.pipeline(device, FragStage::Setup, key, filterable, back, self.fragment_counters);
+        let inter = fr.pipeline(device, FragStage::Intermediate, key, filterable, back, self.fragment_counters);
+        let march = fr.pipeline(device, FragStage::March, key, filterable, back, self.fragment_counters);
+        let probe = fr.pipeline(device, FragStage::Probe, key, filterable, back, self.fragment_counters);
         let bufs = fr.bufs.as_ref().expect("ensured by the caller");
         let passes = bufs.passes;
         let every = probe_every(passes);

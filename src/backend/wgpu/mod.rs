@@ -30,6 +30,10 @@ pub enum Readback {
     CountersOnly,
 }
 
+/// Most compute passes (batches of multi-pass passes) a frame's timestamps can cover; a frame
+/// with more passes makes its batches longer.
+const MAX_BATCHES: u32 = 1024;
+
 /// What `prepare` settled for a frame.
 struct Prepared {
     key: FeatureKey,
@@ -77,6 +81,9 @@ pub struct WgpuBackend {
     pub last_key: Option<FeatureKey>,
     /// The raster pipeline's layouts, pipelines and buffers, made on its first frame.
     frag: Option<fragment::FragmentResources>,
+    /// Whether the fragment path counts (its counters are atomics per fragment; off: every
+    /// count reads 0, to time the path without them).
+    pub fragment_counters: bool,
 }
 
 impl WgpuBackend {
@@ -127,17 +134,17 @@ impl WgpuBackend {
             queries: device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("raycast.timestamps"),
                 ty: wgpu::QueryType::Timestamp,
-                count: 2,
+                count: 2 * MAX_BATCHES,
             }),
             resolve: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("raycast.timestamps.resolve"),
-                size: 16,
+                size: 16 * MAX_BATCHES as u64,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             }),
             read: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("raycast.timestamps.read"),
-                size: 16,
+                size: 16 * MAX_BATCHES as u64,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
@@ -161,6 +168,7 @@ impl WgpuBackend {
             timer,
             last_key: None,
             frag: None,
+            fragment_counters: true,
         })
     }
 
@@ -332,11 +340,15 @@ impl WgpuBackend {
         // Single pass fills one slot per 2-D workgroup, multi-pass setup one per 1-D workgroup:
         // a slot the other structure wrote in an earlier frame must not be counted again.
         enc.clear_buffer(&frame.counters, 0, None);
-        let timestamp_writes = self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
-            query_set: &t.queries,
-            beginning_of_pass_write_index: Some(0),
-            end_of_pass_write_index: Some(1),
-        });
+        let timestamps = |batch: u32| {
+            self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
+                query_set: &t.queries,
+                beginning_of_pass_write_index: Some(2 * batch),
+                end_of_pass_write_index: Some(2 * batch + 1),
+            })
+        };
+        // Compute passes the frame used (each has its begin / end timestamps).
+        let mut batches = 1u32;
         if multi {
             let rays = scene.width * scene.height;
             if !matches!(&self.mp, Some(m) if m.fits(rays, passes)) {
@@ -358,17 +370,37 @@ impl WgpuBackend {
                 main_args: pipe(Stage::MainArgs),
                 march: pipe(Stage::MarchPass),
             };
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("raycast.multipass"),
-                timestamp_writes,
-            });
-            mp.encode(&mut pass, &stages, &bind0, &bind1, rays, passes, scene.compaction);
+            let per_batch = multipass::BATCH_PASSES.max(passes.div_ceil(MAX_BATCHES));
+            let mut first = 0;
+            batches = 0;
+            loop {
+                let last = (first + per_batch).min(passes);
+                {
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("raycast.multipass"),
+                        timestamp_writes: timestamps(batches),
+                    });
+                    mp.encode(&mut pass, &stages, &bind0, &bind1, rays, first == 0, first..last, scene.compaction);
+                }
+                batches += 1;
+                first = last;
+                if first >= passes {
+                    break;
+                }
+                // Every ray finished: the remaining passes would find nothing to do.
+                mp.copy_finished(&mut enc);
+                self.ctx.queue.submit([enc.finish()]);
+                enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("raycast.frame") });
+                if mp.finished_rays(&self.ctx)? >= rays {
+                    break;
+                }
+            }
         } else {
             let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];
             let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("raycast.dispatch"),
-                timestamp_writes,
+                timestamp_writes: timestamps(0),
             });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind0, &[]);
@@ -380,8 +412,8 @@ impl WgpuBackend {
         }
         enc.copy_buffer_to_buffer(&frame.counters, 0, &frame.counters_read, 0, frame.counters.size());
         if let Some(t) = &self.timer {
-            enc.resolve_query_set(&t.queries, 0..2, &t.resolve, 0);
-            enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16);
+            enc.resolve_query_set(&t.queries, 0..2 * batches, &t.resolve, 0);
+            enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16 * batches as u64);
         }
         if multi {
             self.mp.as_ref().expect("made above").copy_results(&mut enc);
@@ -408,7 +440,10 @@ impl WgpuBackend {
                 let b = self.ctx.read_buffer(&t.read)?;
                 let ts: &[u64] = bytemuck::cast_slice(&b);
                 let period = self.ctx.queue.get_timestamp_period() as f64;
-                Some(ts[1].saturating_sub(ts[0]) as f64 * period * 1e-6)
+                // Multi-pass: the sum of the batches' spans (host waits between them are not
+                // GPU time).
+                let ticks: u64 = (0..batches as usize).map(|i| ts[2 * i + 1].saturating_sub(ts[2 * i])).sum();
+                Some(ticks as f64 * period * 1e-6)
             }
             None => None,
         };

@@ -1,15 +1,20 @@
 //! The multi-pass ray caster on wgpu: setup, then per pass begin / cull / intermediate / main,
 //! with the work lists compacted and the heavy stages dispatched indirectly over them.
 //!
-//! All passes go into one compute pass of one command buffer: the host never waits between
-//! passes. The pass count is fixed up front from the longest chord the box allows, and a pass
-//! with nothing to do costs a cull over the ray states and three empty dispatches.
+//! Passes go into compute passes of `BATCH_PASSES` passes each. After each batch the host reads
+//! one counter, the rays finished so far, and stops the frame once every ray is: the pass count
+//! is fixed up front from the longest chord the box allows, but most rays end well before it,
+//! and on a GPU a pass costs tens of microseconds of dispatches even when it has nothing to do.
 
 use super::context::GpuContext;
 use crate::backend::PassCounts;
 use crate::error::{Error, Result};
 use crate::layout::{DispatchArgs, PassFrame, RayState, LINEAR_WORKGROUP};
 use crate::scene::Scene;
+
+/// Passes between two checks of the finished-ray count: each check is a host round trip, so
+/// not every pass; a frame runs at most this many passes past its last ray.
+pub const BATCH_PASSES: u32 = 16;
 
 /// Passes of a multi-pass frame (see `Scene::pass_count`).
 pub fn pass_count(scene: &Scene) -> u32 {
@@ -34,6 +39,9 @@ pub struct MultiPassBuffers {
     args: wgpu::Buffer,
     frame_read: wgpu::Buffer,
     counts_read: wgpu::Buffer,
+    /// Rays finished so far (one u32), and its readback between batches of passes.
+    finished: wgpu::Buffer,
+    finished_read: wgpu::Buffer,
     state_group: wgpu::BindGroup,
     args_group: wgpu::BindGroup,
 }
@@ -54,7 +62,7 @@ fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
 pub fn state_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("multipass.state.bgl"),
-        entries: &[storage_entry(0), storage_entry(1), storage_entry(2), storage_entry(3)],
+        entries: &[storage_entry(0), storage_entry(1), storage_entry(2), storage_entry(3), storage_entry(4)],
     })
 }
 
@@ -100,6 +108,8 @@ impl MultiPassBuffers {
         let args = buf("multipass.args", std::mem::size_of::<DispatchArgs>() as u64, U::STORAGE | U::INDIRECT);
         let frame_read = buf("multipass.frame.read", std::mem::size_of::<PassFrame>() as u64, U::MAP_READ | U::COPY_DST);
         let counts_read = buf("multipass.pass_counts.read", counts_size, U::MAP_READ | U::COPY_DST);
+        let finished = buf("multipass.finished", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
+        let finished_read = buf("multipass.finished.read", 4, U::MAP_READ | U::COPY_DST);
         let state_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("multipass.state"),
             layout: state_layout,
@@ -108,6 +118,7 @@ impl MultiPassBuffers {
                 wgpu::BindGroupEntry { binding: 1, resource: lists.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 2, resource: frame.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 3, resource: pass_counts.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: finished.as_entire_binding() },
             ],
         });
         let args_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -115,7 +126,19 @@ impl MultiPassBuffers {
             layout: args_layout,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() }],
         });
-        Ok(MultiPassBuffers { rays, passes, frame, pass_counts, args, frame_read, counts_read, state_group, args_group })
+        Ok(MultiPassBuffers {
+            rays,
+            passes,
+            frame,
+            pass_counts,
+            args,
+            frame_read,
+            counts_read,
+            finished,
+            finished_read,
+            state_group,
+            args_group,
+        })
     }
 
     pub fn fits(&self, rays: u32, passes: u32) -> bool {
@@ -129,8 +152,21 @@ impl MultiPassBuffers {
         queue.write_buffer(&self.frame, 0, bytemuck::bytes_of(&f));
         // Cleared on the GPU: no per-frame host allocation or upload of zeros.
         enc.clear_buffer(&self.pass_counts, 0, None);
+        enc.clear_buffer(&self.finished, 0, None);
     }
 
+    /// Copies the finished-ray count for `finished_rays` after the encoder's batch.
+    pub fn copy_finished(&self, enc: &mut wgpu::CommandEncoder) {
+        enc.copy_buffer_to_buffer(&self.finished, 0, &self.finished_read, 0, 4);
+    }
+
+    /// Rays finished by the last submitted batch (waits for it).
+    pub fn finished_rays(&self, ctx: &GpuContext) -> Result<u32> {
+        let b = ctx.read_buffer(&self.finished_read)?;
+        Ok(u32::from_le_bytes(b[..4].try_into().expect("4 bytes")))
+    }
+
+    /// Encodes the setup stage (when `setup`) and then `passes` passes into one compute pass.
     #[allow(clippy::too_many_arguments)]
     pub fn encode(
         &self,
@@ -139,18 +175,21 @@ impl MultiPassBuffers {
         frame_group: &wgpu::BindGroup,
         skip_group: &wgpu::BindGroup,
         rays: u32,
-        passes: u32,
+        setup: bool,
+        passes: std::ops::Range<u32>,
         compaction: bool,
     ) {
         let (gx, gy) = linear_groups(rays);
         pass.set_bind_group(0, frame_group, &[]);
         pass.set_bind_group(1, skip_group, &[]);
         pass.set_bind_group(2, &self.state_group, &[]);
-        pass.set_pipeline(&p.setup);
-        pass.dispatch_workgroups(gx, gy, 1);
+        if setup {
+            pass.set_pipeline(&p.setup);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
         let list_offset = 0;
         let main_offset = 16;
-        for _ in 0..passes {
+        for _ in passes {
             pass.set_bind_group(3, &self.args_group, &[]);
             pass.set_pipeline(&p.begin);
             pass.dispatch_workgroups(1, 1, 1);
