@@ -18,6 +18,11 @@
 #ifndef EXACT_FILTER
 #error "EXACT_FILTER must be given: -D EXACT_FILTER=<0|1> (FeatureKey::filter)"
 #endif
+#ifndef GEOMETRY
+// -D GEOMETRY=1 compiles in the peel (peel.cl) and raycast_layers (raycast.cl); scenes without
+// meshes or clips build without it, so their kernels are the ones they always were.
+#define GEOMETRY 0
+#endif
 #ifndef SKIP_MODE
 #error "SKIP_MODE must be given: -D SKIP_MODE=<0..5> (0 none, 1 ert, 2 block, 3 nn-omni, 4 nn-octant, 5 nn-view; SkipMode::id)"
 #endif

@@ -84,6 +84,113 @@ __kernel void raycast(
     counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, acc.done ? 1u : 0u);
 }
 
+#if GEOMETRY
+// A geometry layer (docs/GEOMETRY.md 5.3, composite mode): C += T a rgb, T *= 1 - a; sets
+// done once the ray reaches the termination threshold.
+void composite_layer(const struct Params* params, struct Accum* acc, float4 c) {
+    acc->rgb += acc->trans * c.w * c.xyz;
+    acc->trans *= 1.0f - c.w;
+    if (1.0f - acc->trans >= params->background.w) {
+        acc->done = true;
+    }
+}
+
+// The single-pass ray caster through geometry layers (docs/GEOMETRY.md sections 5 and 8), twin
+// of trace_layers in backend/cpu.rs: the segments of `raycast` (same positions), each cut at the
+// opaque depth and at every layer and clip flip inside it into pieces, each piece sampled at its
+// own midpoint over its own length if the clip keeps it; layers composite when reached, then
+// those behind the volume and the opaque surface. Termination is checked after every sample
+// and layer. The arguments are raycast's, then the peel's output (`GpuLayers` layout: depth and
+// rgba N + 1 slices, clip N slices, slice-major). No skip structure and no passes: every piece
+// is marched, as on the CPU, so the counters are the CPU's.
+__kernel void raycast_layers(
+    struct Params params,
+    struct SkipParams skip,
+    VOLUME_T volume,
+    __global const float4* tf,
+    __global const uchar* block_empty,
+    __global const uchar* dist,
+    __global float4* out_rgba,
+    __global uint4* counters,
+    uint n_layers,
+    __global const float* layer_depth,
+    __global const float4* layer_rgba,
+    __global const float* layer_clip
+) {
+    uint gx = (uint)get_global_id(0);
+    uint gy = (uint)get_global_id(1);
+    uint w = params.image.x;
+    uint h = params.image.y;
+    if (gx >= w || gy >= h) {
+        return;
+    }
+    const struct Params* p = &params;
+    size_t plane = (size_t)w * (size_t)h;
+    size_t idx = (size_t)gy * (size_t)w + (size_t)gx;
+    struct Ray ray = setup_ray(p, gx, gy);
+    float2 span = setup_span(p, ray);
+    uint n = march_count(p, span);
+    struct Accum acc = composite_init();
+    uint taken = 0u;
+    float dt = p->box_min.w;
+    float t_end = layer_depth[n_layers * plane + idx];
+    // The next layer and flip (+inf past the list: a missing entry is +inf).
+    uint layer = 0u;
+    uint flip = 0u;
+    bool kept = true;
+    float next_l = layer_depth[idx];
+    float next_f = layer_clip[idx];
+    for (uint i = 0u; i < n && !acc.done; i++) {
+        float ta = span.x + (float)i * dt;
+        if (ta >= t_end) {
+            break;
+        }
+        float tb = fmin(fmin(ta + dt, span.y), t_end);
+        float pa = ta;
+        while (true) {
+            // Layers at or before the piece's start come first, then the flips there.
+            while (next_l <= pa && !acc.done) {
+                composite_layer(p, &acc, layer_rgba[layer * plane + idx]);
+                layer++;
+                next_l = layer < n_layers ? layer_depth[layer * plane + idx] : INFINITY;
+            }
+            if (acc.done) {
+                break;
+            }
+            while (next_f <= pa) {
+                kept = !kept;
+                flip++;
+                next_f = flip < n_layers ? layer_clip[flip * plane + idx] : INFINITY;
+            }
+            float pb = fmin(tb, fmin(next_l, next_f));
+            if (pb > pa && kept) {
+                float s = march_sample(p, volume, ray.origin + (0.5f * (pa + pb)) * ray.dir);
+                taken += 1u;
+                composite_sample(p, tf, &acc, s, pb - pa);
+                if (acc.done) {
+                    break;
+                }
+            }
+            if (pb >= tb) {
+                break;
+            }
+            pa = pb;
+        }
+    }
+    // Layers behind the volume, then the opaque surface (alpha 1).
+    while (!acc.done && layer < n_layers && next_l < INFINITY) {
+        composite_layer(p, &acc, layer_rgba[layer * plane + idx]);
+        layer++;
+        next_l = layer < n_layers ? layer_depth[layer * plane + idx] : INFINITY;
+    }
+    if (!acc.done && t_end < INFINITY) {
+        composite_layer(p, &acc, layer_rgba[n_layers * plane + idx]);
+    }
+    out_rgba[idx] = (float4)(finish(p, tf, acc), 1.0f);
+    counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, acc.done ? 1u : 0u);
+}
+#endif
+
 // Writes sizeof and member offsets of the structs shared with Rust, in the order of
 // backend::opencl::LAYOUT_PROBE; tests/opencl_backend.rs compares them with offset_of!.
 #define PROBE_OFFSET(var, member) ((uint)((__private char*)&var.member - (__private char*)&var))

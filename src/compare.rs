@@ -25,6 +25,92 @@ pub const CROSSCHECK_EXACT_TOL: Tolerance = Tolerance { mean: 1e-5, max: 1e-3, p
 /// interpolate with fixed-point weights (8 fractional bits), up to ~1/256 voxel per sample.
 pub const CROSSCHECK_HARDWARE_TOL: Tolerance = Tolerance { mean: 2e-3, max: 5e-2, p99: 1e-2 };
 
+/// `volcast crosscheck`'s bound on two peels' layer depths (and clip flips), in **world units**
+/// of |depth difference| over the entries both peels have: an f32 peel (f32 ray setup, f32
+/// vertices, f32 edge functions) against the f64 reference's `to_gpu` depths, which differ by
+/// ~1e-5 of the distance from the GPU ray's origin (O(1) world units here), more at grazing
+/// incidence where the depth of a crossing is ill-conditioned. A peel that missed a surface or
+/// mis-ordered two would be off by the distance between surfaces, ~1e-2 and more.
+pub const CROSSCHECK_LAYER_TOL: Tolerance = Tolerance { mean: 1e-5, max: 1e-3, p99: 1e-4 };
+
+/// Two peels' layers compared (`layer_diff`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LayerDiff {
+    /// Mean, max and 99th percentile of |depth difference| (world units) over the entries
+    /// (layers, opaque depth, finite clip flips) that both peels have, at pixels whose counts
+    /// agree.
+    pub mean: f64,
+    pub max: f64,
+    pub p99: f64,
+    /// Entries compared.
+    pub compared: usize,
+    /// Pixels whose number of layers, opaque surfaces or clip flips differs: rays within f32
+    /// rounding of a silhouette or a clip surface, where f32 and f64 may decide differently.
+    pub count_mismatch: usize,
+    /// Pixels with equal counts whose layer colours differ (a different surface was peeled).
+    pub color_mismatch: usize,
+    pub pixels: usize,
+}
+
+impl LayerDiff {
+    /// Within `tol` (world units) and at most `max_count_mismatch` pixels with other counts.
+    pub fn within(&self, tol: &Tolerance, max_count_mismatch: usize) -> bool {
+        self.mean <= tol.mean && self.max <= tol.max && self.p99 <= tol.p99 && self.count_mismatch <= max_count_mismatch
+    }
+}
+
+/// Pixels whose layer counts may differ between an f32 peel and the f64 one: those within f32
+/// rounding of a silhouette (0.1 % of the image, plus two).
+pub fn layer_count_bound(pixels: usize) -> usize {
+    pixels / 1000 + 2
+}
+
+/// `a` against `b`, entry by entry (both in the `GpuLayers` layout); sizes that differ make
+/// every pixel a mismatch.
+pub fn layer_diff(a: &crate::geometry::GpuLayers, b: &crate::geometry::GpuLayers) -> LayerDiff {
+    let plane = a.width as usize * a.height as usize;
+    if (a.width, a.height, a.n_layers) != (b.width, b.height, b.n_layers) {
+        let pixels = plane.max(b.width as usize * b.height as usize);
+        return LayerDiff { mean: f64::INFINITY, max: f64::INFINITY, p99: f64::INFINITY, count_mismatch: pixels, pixels, ..Default::default() };
+    }
+    let n = a.n_layers as usize;
+    let mut d = Vec::new();
+    let (mut count_mismatch, mut color_mismatch) = (0, 0);
+    for i in 0..plane {
+        let depths = |g: &crate::geometry::GpuLayers| (0..=n).map(|k| g.depth[k * plane + i]).collect::<Vec<f32>>();
+        let flips = |g: &crate::geometry::GpuLayers| (0..n).map(|k| g.clip[k * plane + i]).collect::<Vec<f32>>();
+        let (da, db, fa, fb) = (depths(a), depths(b), flips(a), flips(b));
+        let count = |v: &[f32]| v.iter().filter(|t| **t != f32::INFINITY).count();
+        let (la, lb) = (count(&da[..n]), count(&db[..n]));
+        let same = la == lb
+            && da[n].is_finite() == db[n].is_finite()
+            && count(&fa) == count(&fb)
+            && (fa[0] == f32::NEG_INFINITY) == (fb[0] == f32::NEG_INFINITY);
+        if !same {
+            count_mismatch += 1;
+            continue;
+        }
+        let rgba = |g: &crate::geometry::GpuLayers, k: usize| g.rgba[k * plane + i];
+        if (0..la).chain(da[n].is_finite().then_some(n)).any(|k| rgba(a, k) != rgba(b, k)) {
+            color_mismatch += 1;
+        }
+        for (x, y) in da.iter().zip(&db).chain(fa.iter().zip(&fb)) {
+            if x.is_finite() && y.is_finite() {
+                d.push((*x as f64 - *y as f64).abs());
+            }
+        }
+    }
+    let compared = d.len();
+    let (mut mean, mut max, mut p99) = (0.0, 0.0, 0.0);
+    if compared > 0 {
+        mean = d.iter().sum::<f64>() / compared as f64;
+        d.sort_by(|x, y| x.total_cmp(y));
+        max = d[compared - 1];
+        p99 = d[((compared as f64 * 0.99).ceil() as usize).clamp(1, compared) - 1];
+    }
+    LayerDiff { mean, max, p99, compared, count_mismatch, color_mismatch, pixels: plane }
+}
+
 /// How far two backends' counters may differ and why (`volcast crosscheck`).
 /// Rays are exact. A ray that grazes the box within f32 rounding may hit in one backend and
 /// miss in the other, and `ceil(L / dt)` or the termination test can flip for a ray whose value

@@ -934,9 +934,10 @@ fn teapot_layers_cover_its_silhouette_and_report_their_time() {
 
 #[test]
 fn gpu_backends_refuse_geometry_until_they_render_it() {
+    // OpenCL renders geometry (tests/opencl_geometry.rs); wgpu refuses it for now.
     let mut sc = uniform_scene(0.1, 8);
     sc.clips = vec![Clip::plane([0.0, 0.0, 1.0, 0.0], Keep::Inside).unwrap()];
-    for kind in [volcast::backend::BackendKind::Wgpu, volcast::backend::BackendKind::Opencl] {
+    for kind in [volcast::backend::BackendKind::Wgpu] {
         let e = backend(kind).render(&sc).expect_err("geometry must not be dropped silently").to_string();
         assert!(e.contains("geometry") && e.contains(kind.name()), "{e}");
     }

@@ -127,6 +127,12 @@ pub trait Backend {
     /// The adapter / device the frames run on.
     fn device_name(&self) -> String;
     fn render(&mut self, scene: &Scene) -> Result<Frame>;
+    /// The layers this backend peeled itself for its last frame (`GpuLayers` layout), for
+    /// `volcast crosscheck`; None where it peels none (the CPU computes `LayerImage`s, wgpu
+    /// has no geometry yet) or the last frame had no geometry.
+    fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
+        Ok(None)
+    }
 }
 
 /// A GPU backend that does not composite through geometry layers yet (docs/GEOMETRY.md)

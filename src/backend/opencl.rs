@@ -20,6 +20,8 @@
 
 use super::{Backend, Counters, Frame, PassCounts};
 use crate::error::{Error, Result};
+use crate::geometry::flat::FlatGeometry;
+use crate::geometry::{Geometry, GpuLayers};
 use crate::layout::{FeatureKey, PassFrame, RayState, RaycastParams, SkipParams, WgCounters, LINEAR_WORKGROUP, WORKGROUP};
 use crate::scene::{Filter, Passes, Scene};
 use crate::skip::{SkipData, BLOCK_SIZE};
@@ -43,14 +45,17 @@ pub const MULTIPASS_H: &str = include_str!("../../opencl/multipass.h");
 pub const RAYCAST_CL: &str = include_str!("../../opencl/raycast.cl");
 /// The multi-pass kernels (twins of `wgsl/{ray_setup,cull,intermediate,march_pass}.wgsl`).
 pub const MULTIPASS_CL: &str = include_str!("../../opencl/multipass.cl");
+/// The depth-peeling kernel (`-D GEOMETRY=1` only): layers and clip flips per pixel.
+pub const PEEL_CL: &str = include_str!("../../opencl/peel.cl");
 
 /// The program's files in concatenation order (each needs the ones before it).
-pub const PROGRAM_FILES: [(&str, &str); 5] = [
+pub const PROGRAM_FILES: [(&str, &str); 6] = [
     ("opencl/common.h", COMMON_H),
     ("opencl/skip.h", SKIP_H),
     ("opencl/multipass.h", MULTIPASS_H),
     ("opencl/raycast.cl", RAYCAST_CL),
     ("opencl/multipass.cl", MULTIPASS_CL),
+    ("opencl/peel.cl", PEEL_CL),
 ];
 
 /// What `OpenClBackend::layout_probe` returns, in order: sizes and member offsets in bytes of
@@ -112,6 +117,13 @@ pub fn build_options(key: &FeatureKey) -> String {
         u32::from(key.filter == Filter::Exact),
         key.skip.id()
     )
+}
+
+/// The options of a program for a scene with meshes or clips: `build_options` plus
+/// `-D GEOMETRY=1`, which compiles in `peel` and `raycast_layers`. Scenes without geometry get
+/// `build_options` alone, so their program is the one it always was.
+pub fn geometry_build_options(key: &FeatureKey) -> String {
+    format!("{} -D GEOMETRY=1", build_options(key))
 }
 
 /// An ocl error in one line: its API status where it has one (ocl's own text is a banner).
@@ -402,6 +414,18 @@ fn image_type(vol: &Volume) -> ImageChannelDataType {
     }
 }
 
+/// A geometry frame's peel: the flattened geometry it read and the layers it wrote, in the
+/// `GpuLayers` layout (slice-major: depth and rgba `n + 1` slices, clip `n`).
+struct PeelBuffers {
+    width: u32,
+    height: u32,
+    n: u32,
+    /// "peel.depth", "peel.rgba" (4 floats an entry), "peel.clip".
+    depth: Buffer<f32>,
+    rgba: Buffer<f32>,
+    clip: Buffer<f32>,
+}
+
 /// The OpenCL renderer: one device with its context and profiling queue, the programs built so
 /// far, and the uploads of the scenes it last rendered.
 pub struct OpenClBackend {
@@ -412,7 +436,8 @@ pub struct OpenClBackend {
     limits: Limits,
     /// CL_R image channel types this device can read as a 3-D image.
     image_types: Vec<ImageChannelDataType>,
-    programs: HashMap<FeatureKey, Program>,
+    /// Keyed by the feature key and whether it has geometry (`-D GEOMETRY=1`).
+    programs: HashMap<(FeatureKey, bool), Program>,
     volume_buffer: Option<VolumeUpload>,
     volume_image: Option<VolumeUpload>,
     tf: Option<TfUpload>,
@@ -423,6 +448,10 @@ pub struct OpenClBackend {
     mp: Option<MultiPassBuffers>,
     /// The key the last frame actually ran with (hardware filter can fall back to exact).
     pub last_key: Option<FeatureKey>,
+    /// The last geometry frame's peel output (None until one ran; cleared by other frames).
+    peel: Option<PeelBuffers>,
+    /// Kernel time of the last geometry frame's peel, from event profiling.
+    pub last_peel_ms: Option<f64>,
 }
 
 impl OpenClBackend {
@@ -465,6 +494,8 @@ impl OpenClBackend {
             skip_build_ms: None,
             mp: None,
             last_key: None,
+            peel: None,
+            last_peel_ms: None,
         })
     }
 
@@ -484,12 +515,95 @@ impl OpenClBackend {
         key
     }
 
-    fn program(&mut self, key: FeatureKey) -> Result<&Program> {
-        if !self.programs.contains_key(&key) {
-            let program = self.build_source(&program_source(), &build_options(&key), &format!("raycast.{}", key.label()))?;
-            self.programs.insert(key, program);
+    fn program(&mut self, key: FeatureKey, geometry: bool) -> Result<&Program> {
+        if !self.programs.contains_key(&(key, geometry)) {
+            let (options, label) = if geometry {
+                (geometry_build_options(&key), format!("raycast.{}+geometry", key.label()))
+            } else {
+                (build_options(&key), format!("raycast.{}", key.label()))
+            };
+            let program = self.build_source(&program_source(), &options, &label)?;
+            self.programs.insert((key, geometry), program);
         }
-        Ok(&self.programs[&key])
+        Ok(&self.programs[&(key, geometry)])
+    }
+
+    /// The layers the last frame's peel found (`GpuLayers`: depths from the GPU rays' origins,
+    /// the layout of `LayerImage::to_gpu`), read back from the device; None when the last frame
+    /// had no geometry.
+    pub fn last_layers(&self) -> Result<Option<GpuLayers>> {
+        let Some(pb) = &self.peel else { return Ok(None) };
+        let plane = pb.width as usize * pb.height as usize;
+        let n = pb.n as usize;
+        let mut depth = vec![0f32; (n + 1) * plane];
+        let mut rgba = vec![0f32; 4 * (n + 1) * plane];
+        let mut clip = vec![0f32; n * plane];
+        pb.depth.read(&mut depth).queue(&self.queue).enq().map_err(cl_err("peel.depth readback"))?;
+        pb.rgba.read(&mut rgba).queue(&self.queue).enq().map_err(cl_err("peel.rgba readback"))?;
+        pb.clip.read(&mut clip).queue(&self.queue).enq().map_err(cl_err("peel.clip readback"))?;
+        Ok(Some(GpuLayers {
+            width: pb.width,
+            height: pb.height,
+            n_layers: pb.n,
+            depth,
+            rgba: rgba.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
+            clip,
+        }))
+    }
+
+    /// A read-only device copy of `data` named `what` ("peel.triangles"), checked against the
+    /// allocation limit.
+    fn upload<T: ocl::traits::OclPrm>(&self, what: &str, data: &[T]) -> Result<Buffer<T>> {
+        let bytes = std::mem::size_of_val(data) as u64;
+        if bytes > self.limits.max_alloc {
+            return Err(Error::DeviceLimit(format!(
+                "{what} needs {bytes} bytes; {} allows {} bytes in one allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE)",
+                self.label, self.limits.max_alloc
+            )));
+        }
+        Buffer::<T>::builder()
+            .context(&self.context)
+            .flags(MemFlags::new().read_only())
+            .len(data.len())
+            .copy_host_slice(data)
+            .build()
+            .map_err(cl_err(&format!("{what} upload")))
+    }
+
+    /// The peel's output buffers for this image size and layer count (kept between frames).
+    fn ensure_peel(&mut self, w: u32, h: u32, n: u32) -> Result<()> {
+        if matches!(&self.peel, Some(p) if p.width == w && p.height == h && p.n == n) {
+            return Ok(());
+        }
+        self.peel = None;
+        let plane = w as u64 * h as u64;
+        let words = |what: &str, len: u64| -> Result<Buffer<f32>> {
+            if len * 4 > self.limits.max_alloc {
+                return Err(Error::DeviceLimit(format!(
+                    "{what} for {w}x{h} pixels and {n} layers needs {} bytes; {} allows {} bytes in one \
+                     allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE)",
+                    len * 4,
+                    self.label,
+                    self.limits.max_alloc
+                )));
+            }
+            Buffer::<f32>::builder()
+                .context(&self.context)
+                .flags(MemFlags::new().read_write())
+                .len(len as usize)
+                .build()
+                .map_err(cl_err(what))
+        };
+        let nl = n as u64;
+        self.peel = Some(PeelBuffers {
+            width: w,
+            height: h,
+            n,
+            depth: words("peel.depth", (nl + 1) * plane)?,
+            rgba: words("peel.rgba", 4 * (nl + 1) * plane)?,
+            clip: words("peel.clip", nl * plane)?,
+        });
+        Ok(())
     }
 
     fn ensure_volume(&mut self, scene: &Scene, filter: Filter) -> Result<()> {
@@ -756,7 +870,7 @@ impl OpenClBackend {
     /// named by `LAYOUT_PROBE`.
     pub fn layout_probe(&mut self) -> Result<Vec<(&'static str, usize)>> {
         let key = FeatureKey { mode: crate::scene::Mode::Composite, filter: Filter::Exact, skip: crate::scene::SkipMode::Ert, tile: Default::default() };
-        let program = self.program(key)?.clone();
+        let program = self.program(key, false)?.clone();
         let out = Buffer::<u32>::builder()
             .context(&self.context)
             .len(LAYOUT_PROBE.len())
@@ -791,6 +905,8 @@ struct FrameArgs<'a> {
     skip: &'a SkipUpload,
     out: &'a Buffer<f32>,
     counters: &'a Buffer<u32>,
+    /// The peel's output, which `raycast_layers` reads after the shared arguments.
+    layers: Option<&'a PeelBuffers>,
 }
 
 impl FrameArgs<'_> {
@@ -806,6 +922,9 @@ impl FrameArgs<'_> {
         kb.arg(self.tf).arg(&self.skip.block_empty).arg(&self.skip.dist).arg(self.out).arg(self.counters);
         if let Some(m) = mp {
             kb.arg(&m.states).arg(&m.lists).arg(&m.frame).arg(&m.pass_counts);
+        }
+        if let (Some(l), "raycast_layers") = (self.layers, name) {
+            kb.arg(l.n).arg(&l.depth).arg(&l.rgba).arg(&l.clip);
         }
         // SAFETY: argument types are fixed by raycast.cl / MULTIPASS_ARGS and set here in their
         // order; ocl's check cannot parse a by-value struct argument.
@@ -910,12 +1029,35 @@ impl Backend for OpenClBackend {
         self.label.clone()
     }
 
+    fn last_layers(&self) -> Result<Option<GpuLayers>> {
+        OpenClBackend::last_layers(self)
+    }
+
     /// Single pass: one kernel launch. Multi-pass: see `render_multipass`. `wall_time_ms` runs
     /// from the first launch to the end of the readback: uploads, skip-structure builds and
     /// program builds are cached, so they stay out of frame timings.
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         scene.validate()?;
-        super::refuse_geometry(scene, "opencl")?;
+        let geometry = scene.has_geometry();
+        if geometry && scene.passes == Passes::Multi {
+            return Err(Error::Scene(
+                "the opencl backend renders [[mesh]] / [[clip]] scenes in one pass: geometry needs passes = \"single\" on opencl for now"
+                    .into(),
+            ));
+        }
+        // Geometry frames march every piece (raycast_layers, as the CPU reference does): no skip
+        // structure to build, and one program per mode and filter.
+        let ert_scene;
+        let scene = if geometry {
+            let mut s = scene.clone();
+            s.skip = crate::scene::SkipMode::Ert;
+            ert_scene = s;
+            &ert_scene
+        } else {
+            self.peel = None;
+            self.last_peel_ms = None;
+            scene
+        };
         let key = self.effective_key(scene);
         self.last_key = Some(key);
         self.ensure_volume(scene, key.filter)?;
@@ -928,7 +1070,25 @@ impl Backend for OpenClBackend {
         if multi {
             self.ensure_multipass(rays, passes)?;
         }
-        let program = self.program(key)?.clone();
+        let program = self.program(key, geometry)?.clone();
+        // The geometry, flattened and uploaded per frame (meshes are not shared between scenes,
+        // and flattening a 6k-triangle mesh takes milliseconds).
+        let flat = if geometry {
+            self.ensure_peel(w, h, scene.layers)?;
+            let flat = FlatGeometry::new(&Geometry::from_scene(scene))
+                .map_err(|m| Error::Scene(format!("[[mesh]] / [[clip]] geometry on opencl: {m}")))?;
+            let flat_f32 = |v: &[[f32; 4]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+            Some((
+                self.upload("peel.nodes", &flat_f32(&flat.nodes))?,
+                self.upload("peel.triangles", &flat_f32(&flat.tris))?,
+                self.upload("peel.colors", &flat_f32(&flat.colors))?,
+                self.upload("peel.clip_meta", &flat.clip_meta.iter().flatten().copied().collect::<Vec<u32>>())?,
+                self.upload("peel.clip_planes", &flat_f32(&flat.clip_plane))?,
+                flat,
+            ))
+        } else {
+            None
+        };
         let vol = match key.filter {
             Filter::Exact => self.volume_buffer.as_ref(),
             Filter::Hardware => self.volume_image.as_ref(),
@@ -952,23 +1112,54 @@ impl Backend for OpenClBackend {
             skip,
             out: &frame.out,
             counters: &frame.counters,
+            layers: self.peel.as_ref().filter(|_| geometry),
         };
 
         let start = std::time::Instant::now();
         let mut events = Vec::new();
         let mut multi_result = None;
-        if multi {
+        let gws = [(w.div_ceil(WORKGROUP[0]) * WORKGROUP[0]) as usize, (h.div_ceil(WORKGROUP[1]) * WORKGROUP[1]) as usize];
+        let lws = [WORKGROUP[0] as usize, WORKGROUP[1] as usize];
+        if let (Some((nodes, tris, colors, meta, planes, flat)), Some(pb)) = (&flat, args.layers) {
+            let mut kb = Kernel::builder();
+            kb.program(&program)
+                .name("peel")
+                .queue(self.queue.clone())
+                .arg(args.params)
+                .arg(pb.n)
+                .arg(u32::from(flat.any_opaque))
+                .arg(flat.surface_root)
+                .arg(flat.clip_count)
+                .arg(nodes)
+                .arg(tris)
+                .arg(colors)
+                .arg(meta)
+                .arg(planes)
+                .arg(&pb.depth)
+                .arg(&pb.rgba)
+                .arg(&pb.clip);
+            // SAFETY: the argument types and order are peel.cl's; ocl's check cannot parse the
+            // by-value struct argument.
+            unsafe { kb.disable_arg_type_check() };
+            let peel = kb.build().map_err(cl_err("kernel creation (peel)"))?;
+            launch(&peel, gws, lws, &mut events, "peel")?;
+        }
+        if geometry {
+            let kernel = args.kernel("raycast_layers", None)?;
+            launch(&kernel, gws, lws, &mut events, "raycast_layers")?;
+        } else if multi {
             let mp = self.mp.as_ref().expect("multi-pass buffers made above");
             multi_result = Some(render_multipass(&args, mp, scene.compaction, &mut events)?);
         } else {
             let kernel = args.kernel("raycast", None)?;
-            let gws = [(w.div_ceil(WORKGROUP[0]) * WORKGROUP[0]) as usize, (h.div_ceil(WORKGROUP[1]) * WORKGROUP[1]) as usize];
-            launch(&kernel, gws, [WORKGROUP[0] as usize, WORKGROUP[1] as usize], &mut events, "raycast")?;
+            launch(&kernel, gws, lws, &mut events, "raycast")?;
         }
         // Blocking reads on the in-order queue: every kernel has finished when they return.
         frame.out.read(&mut frame.host_out).queue(&self.queue).enq().map_err(cl_err("image readback"))?;
         frame.counters.read(&mut frame.host_counters).queue(&self.queue).enq().map_err(cl_err("counter readback"))?;
         let gpu_time_ms = kernel_time_ms(&events);
+        // The peel, when there is one, is the frame's first kernel.
+        self.last_peel_ms = if geometry { kernel_time_ms(&events[..1]) } else { None };
         let mut counters = Counters::default();
         for c in bytemuck::cast_slice::<u32, WgCounters>(&frame.host_counters) {
             counters.rays += c.rays as u64;

@@ -504,6 +504,9 @@ fn crosscheck(
             }
         }
     }
+    if sc.has_geometry() {
+        all_ok &= crosscheck_layers(sc, backends)?;
+    }
     let names: Vec<&str> = frames.iter().map(|(k, _)| k.name()).collect();
     print!("  {:<12}", "counter");
     for n in &names {
@@ -531,6 +534,47 @@ fn crosscheck(
         println!("  images written to {}", dir.display());
     }
     Ok(all_ok)
+}
+
+/// Layer depths of every backend that peels its own layers (OpenCL) against the CPU's exact
+/// `LayerImage` (`to_gpu`: f32, from the GPU rays' origins): mean / max / p99 |depth
+/// difference| in world units over the entries both have, and the pixels whose number of
+/// layers, opaque surfaces or clip flips differs. Returns whether every peel is within bounds.
+fn crosscheck_layers(sc: &Scene, backends: &[(BackendKind, Box<dyn backend::Backend>)]) -> Result<bool> {
+    use crate::compare::{layer_count_bound, layer_diff, CROSSCHECK_LAYER_TOL};
+    let tol = CROSSCHECK_LAYER_TOL;
+    let reference = crate::geometry::Geometry::from_scene(sc).layer_image(&sc.camera, sc.width, sc.height, sc.layers).to_gpu(&sc.camera);
+    let mut ok = true;
+    let mut header = false;
+    for (kind, b) in backends {
+        let Some(peel) = b.last_layers()? else { continue };
+        if !header {
+            println!(
+                "  {:<14} {:>10} {:>10} {:>10} {:>8}  {:<22} {}",
+                "layers (world)", "mean", "max", "p99", "differ", "tol mean/max/p99", "result"
+            );
+            header = true;
+        }
+        let d = layer_diff(&peel, &reference);
+        let bound = layer_count_bound(d.pixels);
+        let pass = d.within(&tol, bound);
+        ok &= pass;
+        println!(
+            "  {:<14} {:>10.3e} {:>10.3e} {:>10.3e} {:>8}  {:<22} {}",
+            format!("{}-cpu", kind.name()),
+            d.mean,
+            d.max,
+            d.p99,
+            d.count_mismatch,
+            format!("{:.0e}/{:.0e}/{:.0e}", tol.mean, tol.max, tol.p99),
+            match (d.within(&tol, usize::MAX), d.count_mismatch <= bound) {
+                (true, true) => "ok".to_string(),
+                (false, _) => "DEPTHS OVER TOLERANCE".to_string(),
+                (true, false) => format!("LAYER COUNTS: {} pixels differ (bound {bound})", d.count_mismatch),
+            }
+        );
+    }
+    Ok(ok)
 }
 
 /// One column of the counts tables.

@@ -253,6 +253,45 @@ impl Bvh {
     }
 }
 
+impl Bvh {
+    /// Appends this hierarchy to flat f32 arrays for a GPU (the OpenCL peel, opencl/peel.cl)
+    /// and returns its root's index in `nodes`, or None when it holds no triangle.
+    ///
+    /// Per node two `[f32; 4]`: `lo.xyz` with `w` = the bits of `start` (absolute: a child
+    /// index in `nodes`, or a leaf's first triangle in `tris`), `hi.xyz` with `w` = the bits of
+    /// `count | axis << 8`. Per triangle three `[f32; 4]`, its corners with `w` of the first =
+    /// the bits of its index as given to `Bvh::new`, `w` of the second = the bits of
+    /// `flag(index)`. Corners round to f32 once, so triangles sharing a vertex share its f32
+    /// value and the f32 test stays watertight. Boxes are rounded outward and padded by a
+    /// relative `F32_BOX_PAD`, far above the f32 slab test's rounding (~1e-7 relative).
+    pub fn flatten_into(&self, nodes: &mut Vec<[f32; 4]>, tris: &mut Vec<[f32; 4]>, flag: &dyn Fn(u32) -> u32) -> Option<u32> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let (node0, tri0) = ((nodes.len() / 2) as u32, (tris.len() / 3) as u32);
+        for n in &self.nodes {
+            let ext = (0..3).map(|a| (n.hi[a] - n.lo[a]).max(n.lo[a].abs()).max(n.hi[a].abs())).fold(0.0, f64::max);
+            let pad = ext * F32_BOX_PAD + 1e-30;
+            let lo = n.lo.map(|v| ((v - pad) as f32).next_down());
+            let hi = n.hi.map(|v| ((v + pad) as f32).next_up());
+            let start = if n.count == 0 { n.start + node0 } else { n.start + tri0 };
+            let meta = n.count | (n.axis as u32) << 8;
+            nodes.push([lo[0], lo[1], lo[2], f32::from_bits(start)]);
+            nodes.push([hi[0], hi[1], hi[2], f32::from_bits(meta)]);
+        }
+        for (t, &id) in self.tris.iter().zip(&self.ids) {
+            let v = |k: usize, w: f32| [t[k].x as f32, t[k].y as f32, t[k].z as f32, w];
+            tris.push(v(0, f32::from_bits(id)));
+            tris.push(v(1, f32::from_bits(flag(id))));
+            tris.push(v(2, 0.0));
+        }
+        Some(node0)
+    }
+}
+
+/// Relative padding of the f32 node boxes `flatten_into` writes.
+const F32_BOX_PAD: f64 = 1e-5;
+
 /// Sorts by depth, then triangle index, so coincident hits come in a fixed order.
 pub fn sort_hits(h: &mut [Hit]) {
     h.sort_unstable_by(|a, b| a.t.total_cmp(&b.t).then(a.tri.cmp(&b.tri)));

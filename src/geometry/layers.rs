@@ -43,10 +43,10 @@ pub struct PixelLayers {
 /// The scene's geometry, ready for rays.
 #[derive(Debug, Clone)]
 pub struct Geometry {
-    surfaces: Bvh,
+    pub(super) surfaces: Bvh,
     /// Colour and class of each surface triangle, by its index over all meshes in order.
-    info: Vec<([f64; 4], bool)>,
-    clips: Vec<Prepared>,
+    pub(super) info: Vec<([f64; 4], bool)>,
+    pub(super) clips: Vec<Prepared>,
     box_lo: DVec3,
     box_hi: DVec3,
 }

@@ -8,6 +8,7 @@
 
 pub mod bvh;
 pub mod clip;
+pub mod flat;
 pub mod layers;
 pub mod obj;
 pub mod shapes;
