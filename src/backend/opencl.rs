@@ -12,6 +12,9 @@
 //! again only when the scene's `Arc<Volume>` or `TransferFunction` changes; skip structures
 //! (`skip::SkipData`, built on the CPU) are cached under the key `backend::wgpu::skip_res` uses.
 //! GPU time is the sum of the frame's kernel event profiling intervals (not the gaps between).
+//! Scenes with meshes or clips build with `-D GEOMETRY=1` and run `peel` (`opencl/peel.cl`, the
+//! layers from the device's own ray/triangle crossings) then `raycast_layers` (docs/GEOMETRY.md
+//! section 9); single pass only, multi-pass geometry is refused.
 //!
 //! Limits: `Filter::Hardware` needs image support and a `CL_R` 3-D image format for the volume's
 //! texel type; without them the frame runs with the exact filter instead (`last_key` says
