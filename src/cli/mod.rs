@@ -24,8 +24,10 @@ use std::path::{Path, PathBuf};
     about = "GPU volume ray caster: wgpu compute, OpenCL and a float64 CPU reference",
     long_about = "volcast renders scalar volumes (NRRD or raw) by ray casting, as described by a TOML \
 scene file (see the README's \"Scene files\"). Backends: wgpu (compute shaders, the main path), \
-cpu (float64 reference, the ground truth) and opencl.\n\nQuick start:\n  volcast demo -o demo.png\n  \
-volcast info ../shared/data/volumes/engine_256x256x128_uint8.nhdr\n  volcast render scene.toml -o out.png --stats out.json"
+fragment (the same algorithms on wgpu's raster pipeline), cpu (float64 reference, the ground truth) \
+and opencl.\n\nQuick start:\n  volcast demo -o demo.png\n  \
+volcast info ../shared/data/volumes/engine_256x256x128_uint8.nhdr\n  volcast render scene.toml -o out.png --stats out.json\n  \
+volcast compare scene.toml --csv cmp.csv --plot cmp.png\n  volcast bench scene.toml --tiles --size 1024x1024"
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -728,6 +730,10 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn backend::Backend, f: &Frame) -> 
         "hits": f.counters.hits,
         "samples": f.counters.samples,
         "terminated": f.counters.terminated,
+        // Multi-pass: rays processed by the intermediate and main pass, and samples, per pass.
+        "passes": f.passes,
+        // The fragment backend only: invocations per stage and passes run (README).
+        "fragment": f.fragment,
     });
     let text = serde_json::to_string_pretty(&v)?;
     let tmp = path.with_extension("json.partial");
