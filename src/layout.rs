@@ -135,11 +135,29 @@ pub struct FeatureKey {
     pub skip: SkipMode,
     /// Single-pass compute only; other stages are keyed with the default.
     pub tile: Tile,
+    /// The scene has meshes or clips: wgpu peels (`Stage::Peel`) and ray casts through the
+    /// layers (`Stage::RaycastLayers`); OpenCL builds with `-D GEOMETRY=1` (docs/GEOMETRY.md).
+    pub geometry: bool,
+    /// The scene has clips (override `CLIPS` of wgsl/layers.wgsl; false compiles the flip test
+    /// out). Only meaningful with `geometry`.
+    pub clip: bool,
 }
 
 impl FeatureKey {
     pub fn of(scene: &Scene) -> FeatureKey {
-        FeatureKey { mode: scene.mode, filter: scene.filter, skip: scene.skip, tile: scene.tile }
+        FeatureKey {
+            mode: scene.mode,
+            filter: scene.filter,
+            skip: scene.skip,
+            tile: scene.tile,
+            geometry: scene.has_geometry(),
+            clip: !scene.clips.is_empty(),
+        }
+    }
+
+    /// A key without geometry (the pipelines every scene without meshes or clips runs).
+    pub fn plain(mode: Mode, filter: Filter, skip: SkipMode) -> FeatureKey {
+        FeatureKey { mode, filter, skip, tile: Tile::default(), geometry: false, clip: false }
     }
 
     /// Every key, for validating all shader permutations.
@@ -148,14 +166,29 @@ impl FeatureKey {
         for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
             for filter in [Filter::Hardware, Filter::Exact] {
                 for skip in SkipMode::ALL {
-                    v.push(FeatureKey { mode, filter, skip, tile: Tile::default() });
+                    v.push(FeatureKey::plain(mode, filter, skip));
                 }
             }
         }
         v
     }
 
-    /// The override constants, named as in `wgsl/common.wgsl`.
+    /// Every key of a geometry frame (skip `ert` only, as the backends key them), with and
+    /// without clips: the permutations of the geometry stages.
+    pub fn all_geometry() -> Vec<FeatureKey> {
+        let mut v = Vec::new();
+        for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
+            for filter in [Filter::Hardware, Filter::Exact] {
+                for clip in [false, true] {
+                    v.push(FeatureKey { geometry: true, clip, ..FeatureKey::plain(mode, filter, SkipMode::Ert) });
+                }
+            }
+        }
+        v
+    }
+
+    /// The override constants, named as in `wgsl/common.wgsl` (and `CLIPS` in
+    /// wgsl/layers.wgsl, which only the geometry stages declare).
     pub fn constants(&self) -> Vec<(&'static str, f64)> {
         vec![
             ("MODE", self.mode_id() as f64),
@@ -164,6 +197,7 @@ impl FeatureKey {
             ("WG_X", self.tile.size[0] as f64),
             ("WG_Y", self.tile.size[1] as f64),
             ("PIXEL_ORDER", self.tile.order.id() as f64),
+            ("CLIPS", if self.clip { 1.0 } else { 0.0 }),
         ]
     }
 
@@ -176,6 +210,7 @@ impl FeatureKey {
     }
 
     /// The key with the default tile: for the stages whose launch shape it does not set.
+    /// (Geometry stays: it picks the stages, see `backend::wgpu::shaders::Stage`.)
     pub fn untiled(&self) -> FeatureKey {
         FeatureKey { tile: Tile::default(), ..*self }
     }
@@ -184,8 +219,13 @@ impl FeatureKey {
     /// is not the default).
     pub fn label(&self) -> String {
         let tile = if self.tile == Tile::default() { String::new() } else { format!("+{}", self.tile.label()) };
+        let geometry = match (self.geometry, self.clip) {
+            (false, _) => "",
+            (true, false) => "+geometry",
+            (true, true) => "+geometry+clip",
+        };
         format!(
-            "{}+{}+{}{tile}",
+            "{}+{}+{}{tile}{geometry}",
             self.mode.name(),
             if self.filter == Filter::Exact { "exact" } else { "hardware" },
             self.skip.name()

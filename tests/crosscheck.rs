@@ -1,7 +1,7 @@
 //! `volcast crosscheck` on the scenes in scenes/ (engine, headsq int16, hydrogen orbital
 //! float32, bucky MIP, Marschner-Lobb float32 X-ray): all three backends within tolerance; the
-//! geometry scene (engine with meshes and a clip) on cpu and opencl, layer depths included
-//! (wgpu refuses geometry for now, so it is not in the first list).
+//! geometry scene (engine with meshes and a clip) on cpu, wgpu and opencl, layer depths of both
+//! GPU peels included.
 
 mod common;
 use std::process::Command;
@@ -37,15 +37,15 @@ fn crosscheck_passes_on_the_geometry_scene_with_layer_depths() {
     }
     let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/geometry_engine.toml");
     let o = Command::new(env!("CARGO_BIN_EXE_volcast"))
-        .args(["crosscheck", "--backends", "cpu,opencl", "--size", "96x96"])
+        .args(["crosscheck", "--backends", "cpu,wgpu,opencl", "--size", "96x96"])
         .arg(&scene)
         .output()
         .unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "crosscheck failed:\n{out}\n{}", String::from_utf8_lossy(&o.stderr));
-    // The image pair and the layer-depth row, each ok.
-    assert!(out.contains("layers (world)"), "{out}");
-    assert_eq!(out.matches(" ok\n").count(), 2, "{out}");
+    // The three image pairs and the two layer-depth rows (wgpu-cpu, opencl-cpu), each ok.
+    assert!(out.contains("layers (world)") && out.contains("wgpu-cpu") && out.contains("opencl-cpu"), "{out}");
+    assert_eq!(out.matches(" ok\n").count(), 5, "{out}");
 }
 
 #[test]

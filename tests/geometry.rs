@@ -933,13 +933,15 @@ fn teapot_layers_cover_its_silhouette_and_report_their_time() {
 }
 
 #[test]
-fn gpu_backends_refuse_geometry_until_they_render_it() {
-    // OpenCL renders geometry (tests/opencl_geometry.rs); wgpu refuses it for now.
+fn gpu_paths_refuse_geometry_until_they_render_it() {
+    // OpenCL and wgpu's single-pass compute path render geometry (tests/opencl_geometry.rs,
+    // tests/wgpu_geometry.rs); the fragment path and wgpu multi-pass refuse it for now.
     let mut sc = uniform_scene(0.1, 8);
     sc.clips = vec![Clip::plane([0.0, 0.0, 1.0, 0.0], Keep::Inside).unwrap()];
-    for kind in [volcast::backend::BackendKind::Wgpu] {
-        let e = backend(kind).render(&sc).expect_err("geometry must not be dropped silently").to_string();
-        assert!(e.contains("geometry") && e.contains(kind.name()), "{e}");
-    }
+    let e = backend(volcast::backend::BackendKind::Fragment).render(&sc).expect_err("geometry must not be dropped silently").to_string();
+    assert!(e.contains("geometry") && e.contains("fragment"), "{e}");
+    sc.passes = volcast::scene::Passes::Multi;
+    let e = backend(volcast::backend::BackendKind::Wgpu).render(&sc).expect_err("multi-pass geometry must not be dropped").to_string();
+    assert!(e.contains("geometry") && e.contains("wgpu") && e.contains("passes = \"single\""), "{e}");
 }
 

@@ -128,15 +128,15 @@ pub trait Backend {
     fn device_name(&self) -> String;
     fn render(&mut self, scene: &Scene) -> Result<Frame>;
     /// The layers this backend peeled itself for its last frame (`GpuLayers` layout), for
-    /// `volcast crosscheck`; None where it peels none (the CPU computes `LayerImage`s, wgpu
-    /// has no geometry yet) or the last frame had no geometry.
+    /// `volcast crosscheck`; None where it peels none (the CPU computes `LayerImage`s, the
+    /// fragment path has no geometry yet) or the last frame had no geometry.
     fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
         Ok(None)
     }
 }
 
-/// A GPU backend that does not composite through geometry layers yet (docs/GEOMETRY.md)
-/// refuses a scene with meshes or clips, rather than render the volume alone.
+/// A GPU path that does not composite through geometry layers yet (docs/GEOMETRY.md: the
+/// fragment path) refuses a scene with meshes or clips, rather than render the volume alone.
 pub fn refuse_geometry(scene: &Scene, backend: &str) -> Result<()> {
     if scene.has_geometry() {
         return Err(Error::Scene(format!(

@@ -512,6 +512,9 @@ impl OpenClBackend {
     pub fn effective_key(&self, scene: &Scene) -> FeatureKey {
         // The tile is the compute ray caster's launch shape; OpenCL keeps its own.
         let mut key = FeatureKey::of(scene).untiled();
+        // Geometry picks the program here (`programs` is keyed by it), not the key.
+        key.geometry = false;
+        key.clip = false;
         if key.filter == Filter::Hardware && !self.image_types.contains(&image_type(&scene.volume)) {
             key.filter = Filter::Exact;
         }
@@ -872,7 +875,7 @@ impl OpenClBackend {
     /// Sizes and member offsets of the shared structs as this device's compiler lays them out,
     /// named by `LAYOUT_PROBE`.
     pub fn layout_probe(&mut self) -> Result<Vec<(&'static str, usize)>> {
-        let key = FeatureKey { mode: crate::scene::Mode::Composite, filter: Filter::Exact, skip: crate::scene::SkipMode::Ert, tile: Default::default() };
+        let key = FeatureKey::plain(crate::scene::Mode::Composite, Filter::Exact, crate::scene::SkipMode::Ert);
         let program = self.program(key, false)?.clone();
         let out = Buffer::<u32>::builder()
             .context(&self.context)

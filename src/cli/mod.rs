@@ -561,7 +561,7 @@ fn crosscheck(
     Ok(all_ok)
 }
 
-/// Layer depths of every backend that peels its own layers (OpenCL) against the CPU's exact
+/// Layer depths of every backend that peels its own layers (OpenCL, wgpu) against the CPU's exact
 /// `LayerImage` (`to_gpu`: f32, from the GPU rays' origins): mean / max / p99 |depth
 /// difference| in world units over the entries both have, and the pixels whose number of
 /// layers, opaque surfaces or clip flips differs. Returns whether every peel is within bounds.

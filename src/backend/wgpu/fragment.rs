@@ -394,6 +394,8 @@ impl WgpuBackend {
     /// Renders one frame on the raster pipeline (see the module docs).
     pub fn render_fragment(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
         let start = std::time::Instant::now();
+        // The raster path has no piece loop yet (docs/GEOMETRY.md, "wgpu: status").
+        crate::backend::refuse_geometry(scene, "fragment")?;
         if self.frag.is_none() {
             self.frag = Some(FragmentResources::new(&self.ctx)?);
         }

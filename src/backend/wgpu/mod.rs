@@ -3,10 +3,14 @@
 //!
 //! The context (device, queue) is shared process-wide; a backend keeps its pipelines, the
 //! uploaded volume and TF, and its frame buffers, and re-creates only what a new scene changes.
+//!
+//! Scenes with meshes or clips (single pass only) run the peel (`peel.rs`, `wgsl/peel.wgsl`)
+//! and then `wgsl/layers.wgsl` instead of `raycast.wgsl` (docs/GEOMETRY.md, "wgpu").
 
 pub mod context;
 pub mod fragment;
 pub mod multipass;
+pub mod peel;
 pub mod shaders;
 pub mod skip_res;
 pub mod upload;
@@ -81,6 +85,8 @@ pub struct WgpuBackend {
     pub last_key: Option<FeatureKey>,
     /// The raster pipeline's layouts, pipelines and buffers, made on its first frame.
     frag: Option<fragment::FragmentResources>,
+    /// The geometry stages' layouts and the peel's output.
+    peel: peel::PeelResources,
     /// Whether the fragment path counts (its counters are atomics per fragment; off: every
     /// count reads 0, to time the path without them).
     pub fragment_counters: bool,
@@ -113,6 +119,7 @@ impl WgpuBackend {
             }
         }
         let skip = SkipResources::new(&ctx)?;
+        let peel = peel::PeelResources::new(&ctx, &group0, &group_skip);
         let params = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("raycast.params"),
             size: std::mem::size_of::<RaycastParams>() as u64,
@@ -168,6 +175,7 @@ impl WgpuBackend {
             timer,
             last_key: None,
             frag: None,
+            peel,
             fragment_counters: true,
         })
     }
@@ -235,7 +243,12 @@ impl WgpuBackend {
     /// every ray in each multi-pass stage instead of the compacted lists (compute only).
     fn prepare(&mut self, scene: &Scene, naive: bool) -> Result<Prepared> {
         scene.validate()?;
-        super::refuse_geometry(scene, "wgpu")?;
+        if scene.has_geometry() && scene.passes == Passes::Multi {
+            return Err(Error::Scene(
+                "the wgpu backend renders [[mesh]] / [[clip]] scenes in one pass: geometry needs passes = \"single\" on wgpu for now"
+                    .into(),
+            ));
+        }
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
         self.skip.ensure(&self.ctx, scene)?;
@@ -329,6 +342,18 @@ impl WgpuBackend {
     /// Renders one frame; `readback` says whether the image comes back.
     pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
         let start = std::time::Instant::now();
+        // Geometry frames march every piece (layers.wgsl, as the CPU reference and OpenCL do):
+        // no skip structure to build, one pipeline per mode and filter.
+        let ert_scene;
+        let scene = if scene.has_geometry() {
+            let mut s = scene.clone();
+            s.skip = crate::scene::SkipMode::Ert;
+            ert_scene = s;
+            &ert_scene
+        } else {
+            scene
+        };
+        self.peel.fresh = false;
         let Prepared { key, filterable, multi, passes } = self.prepare(scene, !scene.compaction)?;
         let groups = dispatch_groups(&self.ctx, scene.width, scene.height, key.tile)?;
         self.ensure_counter_slots(groups[0] as u64 * groups[1] as u64)?;
@@ -395,6 +420,20 @@ impl WgpuBackend {
                     break;
                 }
             }
+        } else if key.geometry {
+            let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
+            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc)?;
+            let pl = &self.peel.cast_layouts[filterable as usize];
+            let pipeline = self.pipelines.get(device, Stage::RaycastLayers, key, filterable, pl);
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("raycast_layers.dispatch"),
+                timestamp_writes: timestamps(0),
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &bind0, &[]);
+            pass.set_bind_group(1, &bind1, &[]);
+            pass.set_bind_group(2, &layers, &[]);
+            pass.dispatch_workgroups(groups[0], groups[1], 1);
         } else {
             let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];
             let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
@@ -514,6 +553,17 @@ impl Backend for WgpuBackend {
     }
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         self.render_with(scene, Readback::Full)
+    }
+    fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
+        WgpuBackend::last_layers(self)
+    }
+}
+
+impl WgpuBackend {
+    /// The layers the last frame's peel found (`GpuLayers`: depths from the GPU rays'
+    /// origins), read back from the device; None when the last frame had no geometry.
+    pub fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
+        self.peel.read(&self.ctx)
     }
 }
 

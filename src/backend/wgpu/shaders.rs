@@ -18,6 +18,8 @@ pub const CULL_WGSL: &str = include_str!("../../../wgsl/cull.wgsl");
 pub const INTERMEDIATE_WGSL: &str = include_str!("../../../wgsl/intermediate.wgsl");
 pub const MARCH_PASS_WGSL: &str = include_str!("../../../wgsl/march_pass.wgsl");
 pub const PASS_CONTROL_WGSL: &str = include_str!("../../../wgsl/pass_control.wgsl");
+pub const PEEL_WGSL: &str = include_str!("../../../wgsl/peel.wgsl");
+pub const LAYERS_WGSL: &str = include_str!("../../../wgsl/layers.wgsl");
 
 /// A compute stage: its WGSL file and entry point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -38,6 +40,10 @@ pub enum Stage {
     MainArgs,
     /// Multi-pass: the thesis's main pass, `wgsl/march_pass.wgsl`.
     MarchPass,
+    /// Geometry: the depth peel, `wgsl/peel.wgsl` (scenes with meshes or clips only).
+    Peel,
+    /// Geometry: single-pass ray casting through the layers, `wgsl/layers.wgsl`.
+    RaycastLayers,
 }
 
 impl Stage {
@@ -52,8 +58,14 @@ impl Stage {
         Stage::MarchPass,
     ];
 
+    /// The stages of a geometry frame (`FeatureKey::geometry`), validated over
+    /// `FeatureKey::all_geometry()`; the stages of `ALL` never see a geometry key.
+    pub const GEOMETRY: [Stage; 2] = [Stage::Peel, Stage::RaycastLayers];
+
     pub fn entry_point(self) -> &'static str {
         match self {
+            Stage::Peel => "peel_main",
+            Stage::RaycastLayers => "raycast_layers",
             Stage::Raycast => "raycast",
             Stage::RaySetup => "ray_setup",
             Stage::BeginPass => "begin_pass",
@@ -72,13 +84,17 @@ impl Stage {
             Stage::Cull => "wgsl/cull.wgsl",
             Stage::Intermediate => "wgsl/intermediate.wgsl",
             Stage::MarchPass => "wgsl/march_pass.wgsl",
+            Stage::Peel => "wgsl/peel.wgsl",
+            Stage::RaycastLayers => "wgsl/layers.wgsl",
         }
     }
     /// Bind groups the stage's pipeline layout has: 0 frame, 1 skip, 2 multi-pass state,
-    /// 3 indirect arguments (only the control stages write those).
+    /// 3 indirect arguments (only the control stages write those). The geometry stages have
+    /// their own layouts (`peel::PeelResources`): 3 groups each.
     pub fn group_count(self) -> usize {
         match self {
             Stage::Raycast => 2,
+            Stage::Peel | Stage::RaycastLayers => 3,
             Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => 4,
             _ => 3,
         }
@@ -92,6 +108,8 @@ impl Stage {
             Stage::Cull => CULL_WGSL,
             Stage::Intermediate => INTERMEDIATE_WGSL,
             Stage::MarchPass => MARCH_PASS_WGSL,
+            Stage::Peel => return format!("{COMMON_WGSL}\n{PEEL_WGSL}"),
+            Stage::RaycastLayers => return format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{CAST_WGSL}\n{RAYCAST_WGSL}\n{LAYERS_WGSL}"),
         };
         if self == Stage::Raycast {
             format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{CAST_WGSL}\n{body}")
