@@ -422,12 +422,14 @@ impl WgpuBackend {
             }
         } else if key.geometry {
             let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
-            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc)?;
+            // The frame's GPU time is the peel's and the ray caster's.
+            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0))?;
+            batches = 2;
             let pl = &self.peel.cast_layouts[filterable as usize];
             let pipeline = self.pipelines.get(device, Stage::RaycastLayers, key, filterable, pl);
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("raycast_layers.dispatch"),
-                timestamp_writes: timestamps(0),
+                timestamp_writes: timestamps(1),
             });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind0, &[]);

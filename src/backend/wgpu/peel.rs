@@ -156,6 +156,7 @@ impl PeelResources {
         params: &wgpu::Buffer,
         pipeline: &wgpu::ComputePipeline,
         enc: &mut wgpu::CommandEncoder,
+        timestamps: Option<wgpu::ComputePassTimestampWrites>,
     ) -> Result<wgpu::BindGroup> {
         let (w, h, n) = (scene.width, scene.height, scene.layers);
         self.ensure_outputs(ctx, w, h, n)?;
@@ -217,7 +218,7 @@ impl PeelResources {
             return Err(Error::DeviceLimit(format!("the peel of {w}x{h} needs {}x{} workgroups; the device allows {maxg}", groups[0], groups[1])));
         }
         {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.pass"), timestamp_writes: None });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.pass"), timestamp_writes: timestamps });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind_frame, &[]);
             pass.set_bind_group(1, &bind_inputs, &[]);
