@@ -235,6 +235,25 @@ fn peel_counts_rays_tangent_to_a_cube_as_the_cpu() {
     assert!(d.within(&DEPTH_TOL, 0), "{d:?}");
 }
 
+#[test]
+fn peel_depths_equal_cpu_on_the_teapot_and_report_the_time() {
+    let Some(dir) = shared_meshes() else { return };
+    let place = Transform { scale: DVec3::splat(0.15), translate: v3([-0.03, -0.24, 0.0]), ..Transform::IDENTITY };
+    let teapot = volcast::geometry::load_obj(&dir.join("teapot.obj"), Some([0.8, 0.7, 0.2, 0.4]), None).unwrap().transformed(&place).unwrap();
+    assert_eq!(teapot.triangles.len(), 6320);
+    let mut sc = volume_scene(96);
+    sc.meshes = vec![teapot];
+    let mut b = wgpu();
+    // Times are reported, never asserted (speed lives in docs/BENCHMARKS.md).
+    let (f, got) = wg_frame(&mut b, &sc);
+    eprintln!("teapot (6320 triangles) 96x96 on {}: peel + ray casting gpu {:.1} ms", b.device_name(), f.gpu_time_ms.unwrap_or(f64::NAN));
+    let d = layer_diff(&got, &cpu_layers(&sc));
+    eprintln!("teapot: {d:?}");
+    assert!(d.within(&DEPTH_TOL, wgpu_layer_count_bound(96 * 96)), "{d:?}");
+    assert_eq!(d.color_mismatch, 0);
+    assert!(d.compared > 96 * 96 / 10, "{d:?}");
+}
+
 // ---------------------------------------------------------------- images
 
 #[test]
