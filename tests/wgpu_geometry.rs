@@ -354,3 +354,62 @@ fn multi_pass_and_fragment_geometry_are_refused_with_a_message() {
     let e = wgpu().render(&sc).expect_err("17 clips").to_string();
     assert!(e.contains("17 clips") && e.contains("16") && e.contains("wgpu"), "{e}");
 }
+
+// ---------------------------------------------------------------- raster depth peeling
+
+/// Pixels whose layer counts (or layer colours) may differ between the raster peel and the
+/// f64 reference: the rasteriser decides coverage in fixed point (vertices snapped to its
+/// sub-pixel grid, 1/256 pixel on lavapipe) with the top-left rule, the reference by the
+/// watertight test with its step rule. Shared edges stay watertight in both (each pixel centre
+/// covered by exactly one of the two triangles), so only pixel centres within the snapping of
+/// a silhouette edge (or of a triangle edge between two colours) may differ: a few per
+/// hundred silhouette pixels. Bound: 1 % of the image plus two.
+fn raster_layer_count_bound(pixels: usize) -> usize {
+    pixels / 100 + 2
+}
+
+/// Raster peel depths against the CPU's: the exact t of each fragment's own triangle plane in
+/// f32 (not the interpolated depth), so the compute peel's bound holds.
+const RASTER_DEPTH_TOL: Tolerance = DEPTH_TOL;
+
+fn raster_wgpu() -> WgpuBackend {
+    let mut b = wgpu();
+    b.raster_peel = true;
+    b
+}
+
+#[test]
+fn raster_peel_depths_equal_cpu_within_the_coverage_bound() {
+    for (what, sc) in [("icosphere around the volume", around_scene()), ("intersecting meshes", intersecting_scene()), ("inside a closed mesh", inside_scene())] {
+        let mut b = raster_wgpu();
+        let (_, got) = wg_frame(&mut b, &sc);
+        let d = layer_diff(&got, &cpu_layers(&sc));
+        let pixels = (sc.width * sc.height) as usize;
+        eprintln!("raster {what}: {d:?}, {:?} layers peeled", b.last_raster_layers());
+        assert!(d.compared > pixels / 4, "{what}: {d:?}");
+        assert!(d.within(&RASTER_DEPTH_TOL, raster_layer_count_bound(pixels)), "{what}: {d:?}");
+        assert!(d.color_mismatch <= raster_layer_count_bound(pixels), "{what}: {d:?}");
+    }
+    // A closed sphere has two layers: the third pass peels nothing and stops the peel.
+    let mut b = raster_wgpu();
+    wg_frame(&mut b, &around_scene());
+    assert_eq!(b.last_raster_layers(), Some(2));
+}
+
+#[test]
+fn raster_peel_images_match_cpu_but_for_the_coverage_bound() {
+    for (what, mut sc) in [("icosphere around the volume", around_scene()), ("sphere and plane clip with a mesh", {
+        let mut sc = volume_scene(40);
+        sc.clips = vec![Clip::plane([0.3, 0.2, 1.0, -0.1], Keep::Outside).unwrap()];
+        sc.meshes = vec![shapes::icosphere(2, [0.3, 0.9, 0.4, 0.2]).unwrap().transformed(&Transform { scale: DVec3::splat(0.3), ..Transform::IDENTITY }).unwrap()];
+        sc
+    })] {
+        sc.filter = Filter::Exact;
+        let want = cpu(&sc);
+        let (got, _) = wg_frame(&mut raster_wgpu(), &sc);
+        let pixels = (sc.width * sc.height) as usize;
+        let over = volcast::compare::pixel_diffs(&got, &want).iter().filter(|&&e| e > EXACT_TOL.max).count();
+        eprintln!("raster image {what}: {over} pixels over {}", EXACT_TOL.max);
+        assert!(over <= raster_layer_count_bound(pixels), "{what}: {over} pixels differ");
+    }
+}

@@ -21,7 +21,7 @@ struct PeelParams {
     any_opaque: u32,
     surface_root: u32,
     n_clips: u32,
-    // x: +inf (no infinity literal in WGSL); yzw unused.
+    // x: +inf (no infinity literal in WGSL); y: 1 when the raster peel wrote the surfaces.
     inf: vec4<f32>,
 }
 
@@ -234,7 +234,12 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var t_op = inf;
     var op_id = PEEL_NONE;
     let any_opaque = peel.any_opaque != 0u;
-    if (peel.surface_root != PEEL_NONE && n > 0u) {
+    // inf.y = 1: the raster peel (peel_raster.wgsl) wrote the surfaces; only the flips here.
+    let raster = peel.inf.y != 0.0;
+    if (raster) {
+        t_op = out_depth[n * plane + idx];
+    }
+    if (!raster && peel.surface_root != PEEL_NONE && n > 0u) {
         var stack: array<u32, PEEL_STACK>;
         var sp = 0u;
         var node = peel.surface_root;
@@ -314,7 +319,7 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
         }
     }
-    for (var k = 0u; k < n; k++) {
+    for (var k = 0u; k < n && !raster; k++) {
         let real = k < count && lt[k] < t_op;
         out_depth[k * plane + idx] = select(inf, lt[k], real);
         var c = vec4<f32>(0.0);
@@ -323,12 +328,14 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         out_rgba[k * plane + idx] = c;
     }
-    out_depth[n * plane + idx] = t_op;
-    var oc = vec4<f32>(0.0);
-    if (op_id != PEEL_NONE) {
-        oc = vec4<f32>(colors[op_id].xyz, 1.0);
+    if (!raster) {
+        out_depth[n * plane + idx] = t_op;
+        var oc = vec4<f32>(0.0);
+        if (op_id != PEEL_NONE) {
+            oc = vec4<f32>(colors[op_id].xyz, 1.0);
+        }
+        out_rgba[n * plane + idx] = oc;
     }
-    out_rgba[n * plane + idx] = oc;
 
     // ---- clip flips inside the span (t0, min(t1, t_op)), combined over the clips (clip.rs).
     var nf = 0u;

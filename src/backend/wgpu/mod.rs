@@ -87,6 +87,10 @@ pub struct WgpuBackend {
     frag: Option<fragment::FragmentResources>,
     /// The geometry stages' layouts and the peel's output.
     peel: peel::PeelResources,
+    /// Peel the surfaces by raster depth peeling (wgsl/peel_raster.wgsl) instead of the
+    /// compute peel's ray tests (off by default: its coverage follows the rasteriser, not the
+    /// watertight test; docs/GEOMETRY.md "wgpu").
+    pub raster_peel: bool,
     /// Whether the fragment path counts (its counters are atomics per fragment; off: every
     /// count reads 0, to time the path without them).
     pub fragment_counters: bool,
@@ -176,6 +180,7 @@ impl WgpuBackend {
             last_key: None,
             frag: None,
             peel,
+            raster_peel: false,
             fragment_counters: true,
         })
     }
@@ -423,7 +428,7 @@ impl WgpuBackend {
         } else if key.geometry {
             let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
             // The frame's GPU time is the peel's and the ray caster's.
-            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0))?;
+            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0), self.raster_peel)?;
             batches = 2;
             let pl = &self.peel.cast_layouts[filterable as usize];
             let pipeline = self.pipelines.get(device, Stage::RaycastLayers, key, filterable, pl);
@@ -566,6 +571,12 @@ impl WgpuBackend {
     /// origins), read back from the device; None when the last frame had no geometry.
     pub fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
         self.peel.read(&self.ctx)
+    }
+
+    /// Transparent layers the last frame's raster peel peeled before a pass found nothing
+    /// (None: the last frame used the compute peel or had no geometry).
+    pub fn last_raster_layers(&self) -> Option<u32> {
+        self.peel.last_raster_layers.filter(|_| self.peel.fresh)
     }
 }
 
