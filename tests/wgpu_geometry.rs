@@ -413,3 +413,35 @@ fn raster_peel_images_match_cpu_but_for_the_coverage_bound() {
         assert!(over <= raster_layer_count_bound(pixels), "{what}: {over} pixels differ");
     }
 }
+
+#[test]
+fn raster_peel_shader_validates_with_naga() {
+    let src = volcast::backend::wgpu::peel::raster_source();
+    let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("peel_raster.wgsl: {}", e.emit_to_string(&src)));
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("peel_raster.wgsl: {}", e.emit_to_string(&src)));
+    for (stage, entry) in [(naga::ShaderStage::Vertex, "vs_peel"), (naga::ShaderStage::Fragment, "fs_peel"), (naga::ShaderStage::Compute, "resolve")] {
+        let (m, i) = naga::back::pipeline_constants::process_overrides(&module, &info, Some((stage, entry)), &Default::default())
+            .unwrap_or_else(|e| panic!("{entry}: overrides: {e}"));
+        let words = naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None).unwrap_or_else(|e| panic!("{entry}: SPIR-V: {e}"));
+        assert!(words.len() > 100);
+    }
+}
+
+#[test]
+fn raster_peel_of_rays_tangent_to_a_cube_stays_within_the_coverage_bound() {
+    // The compute peel's tangent test (rows and columns exactly along the cube's faces and
+    // edges): the rasteriser's top-left rule decides those pixel centres, not the step rule,
+    // so whole tangent rows may differ; each such row is a silhouette edge, and a face seen
+    // edge-on yields no fragment in either.
+    let cube = shapes::cuboid(DVec3::splat(-0.625), DVec3::splat(0.625), [1.0, 1.0, 1.0, 0.5]).unwrap();
+    let mut sc = scene(uniform_u8([16; 3], 0), ortho_from([-2.0, 0.0, 0.0], 2.0), 16);
+    sc.meshes = vec![cube];
+    let (_, got) = wg_frame(&mut raster_wgpu(), &sc);
+    let d = layer_diff(&got, &cpu_layers(&sc));
+    eprintln!("raster tangent cube: {d:?}");
+    // Rows at y = +-5/8 and columns at z = +-5/8 inside the face: at most 4 * 10 pixels.
+    assert!(d.count_mismatch <= 40, "{d:?}");
+    assert!(d.within(&RASTER_DEPTH_TOL, 40), "{d:?}");
+}

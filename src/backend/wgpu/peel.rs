@@ -3,9 +3,13 @@
 //! ray/triangle tests over the flattened hierarchies of `geometry::flat`) and the bind groups
 //! of the ray caster through its layers (`wgsl/layers.wgsl`).
 //!
+//! Opt-in (`WgpuBackend::raster_peel`): raster depth peeling of the surfaces
+//! (`wgsl/peel_raster.wgsl`), a render pass per slice with an occlusion query for the early
+//! stop; the compute peel then adds only the clip flips.
+//!
 //! Limits: single pass only (multi-pass and the fragment path refuse geometry), the peel's
-//! (`flat::MAX_CLIPS` clips, 16 layers), and the layers are a compute peel, not the raster
-//! depth peeling of the issue (docs/GEOMETRY.md "wgpu: status" says what is left).
+//! (`flat::MAX_CLIPS` clips, 16 layers); the raster peel's coverage is the rasteriser's
+//! (docs/GEOMETRY.md section 10 and "wgpu: status").
 
 use super::context::GpuContext;
 use crate::error::{Error, Result};
