@@ -106,6 +106,19 @@ pub enum Passes {
     Multi,
 }
 
+/// How wgpu peels a geometry scene's surfaces into layers (docs/GEOMETRY.md section 10). The
+/// CPU reference and OpenCL always peel by exact ray tests and ignore it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Peel {
+    /// Per-pixel watertight ray/triangle tests in a compute pass (exact, the default).
+    #[default]
+    Compute,
+    /// Raster depth peeling: a render pass per layer, exact t per fragment, early stop by
+    /// occlusion query; coverage is the rasteriser's at silhouettes.
+    Raster,
+}
+
 /// How the single-pass compute ray caster maps pixels to invocations (`volcast bench --tiles`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -222,6 +235,8 @@ pub struct Scene {
     pub clips: Vec<Clip>,
     /// Transparent layers, and clip flips, kept per pixel (the thesis's depth-peeling passes).
     pub layers: u32,
+    /// How wgpu peels the surfaces (`[render] peel`, wgpu only).
+    pub peel: Peel,
 }
 
 impl Scene {
@@ -249,6 +264,7 @@ impl Scene {
             meshes: Vec::new(),
             clips: Vec::new(),
             layers: DEFAULT_LAYERS,
+            peel: Peel::Compute,
         }
     }
 
@@ -474,6 +490,7 @@ pub struct RenderSection {
     pub tile: Option<[u32; 2]>,
     pub pixel_order: Option<PixelOrder>,
     pub layers: Option<u32>,
+    pub peel: Option<Peel>,
 }
 
 impl SceneFile {
@@ -537,6 +554,7 @@ impl SceneFile {
             scene.nn_build = r.nn_build.unwrap_or_default();
             scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };
             scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
+            scene.peel = r.peel.unwrap_or_default();
         }
         for (i, m) in self.meshes.iter().enumerate() {
             let what = format!("[[mesh]] {}", i + 1);

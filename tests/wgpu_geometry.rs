@@ -445,3 +445,34 @@ fn raster_peel_of_rays_tangent_to_a_cube_stays_within_the_coverage_bound() {
     assert!(d.count_mismatch <= 40, "{d:?}");
     assert!(d.within(&RASTER_DEPTH_TOL, 40), "{d:?}");
 }
+
+#[test]
+fn scene_file_peel_raster_selects_the_raster_peel_on_wgpu() {
+    let d = tempfile::tempdir().unwrap();
+    // A transparent quad through the middle of the box.
+    std::fs::write(d.path().join("quad.obj"), "v -0.7 -0.7 0.1\nv 0.7 -0.7 0.1\nv 0.7 0.7 0.1\nv -0.7 0.7 0.1\nf 1 2 3 4\n").unwrap();
+    let text = |peel: &str| {
+        format!(
+            "[volume]\nphantom = \"marschner-lobb\"\nsize = [12, 12, 12]\n[camera]\neye = [1.1, 0.8, 1.3]\n[image]\nsize = [24, 24]\n\
+             [render]\npeel = \"{peel}\"\n[[mesh]]\npath = \"quad.obj\"\ncolor = [0.9, 0.4, 0.1, 0.3]\n"
+        )
+    };
+    let p = d.path().join("s.toml");
+    std::fs::write(&p, text("raster")).unwrap();
+    let sc = Scene::from_file(&p).unwrap();
+    assert_eq!(sc.peel, volcast::scene::Peel::Raster);
+    let mut b = wgpu();
+    let (f, got) = wg_frame(&mut b, &sc);
+    assert_eq!(b.last_raster_layers(), Some(1), "one quad: one layer, then a pass that peels nothing");
+    let dl = layer_diff(&got, &cpu_layers(&sc));
+    assert!(dl.within(&RASTER_DEPTH_TOL, raster_layer_count_bound(24 * 24)), "{dl:?}");
+    assert_finite(&f, "raster scene file");
+    // The default is the compute peel.
+    std::fs::write(&p, text("compute")).unwrap();
+    let sc = Scene::from_file(&p).unwrap();
+    wg_frame(&mut b, &sc);
+    assert_eq!(b.last_raster_layers(), None);
+    std::fs::write(&p, text("scanline")).unwrap();
+    let e = Scene::from_file(&p).expect_err("unknown peel").to_string();
+    assert!(e.contains("s.toml") && e.contains("scanline"), "{e}");
+}

@@ -88,8 +88,8 @@ pub struct WgpuBackend {
     /// The geometry stages' layouts and the peel's output.
     peel: peel::PeelResources,
     /// Peel the surfaces by raster depth peeling (wgsl/peel_raster.wgsl) instead of the
-    /// compute peel's ray tests (off by default: its coverage follows the rasteriser, not the
-    /// watertight test; docs/GEOMETRY.md "wgpu").
+    /// compute peel's ray tests, whatever the scene's `[render] peel` says (off by default:
+    /// its coverage follows the rasteriser, not the watertight test; docs/GEOMETRY.md "wgpu").
     pub raster_peel: bool,
     /// Whether the fragment path counts (its counters are atomics per fragment; off: every
     /// count reads 0, to time the path without them).
@@ -426,9 +426,10 @@ impl WgpuBackend {
                 }
             }
         } else if key.geometry {
+            let raster = self.raster_peel || scene.peel == crate::scene::Peel::Raster;
             let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
             // The frame's GPU time is the peel's and the ray caster's.
-            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0), self.raster_peel)?;
+            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0), raster)?;
             batches = 2;
             let pl = &self.peel.cast_layouts[filterable as usize];
             let pipeline = self.pipelines.get(device, Stage::RaycastLayers, key, filterable, pl);
