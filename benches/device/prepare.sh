@@ -22,8 +22,12 @@ git diff --quiet HEAD -- src wgsl benches || echo "(with uncommitted changes)" >
 for v in engine_256x256x128_uint8 vispy_mri_head_256x256x256_uint8 neghip_66x66x66_uint8; do
     cp "../shared/data/volumes/$v.nhdr" "../shared/data/volumes/$v.raw.gz" .device/data/volumes/
 done
+mkdir -p .device/data/meshes
+for m in sphere_ico4.obj ico4.mtl torus.obj; do
+    cp "../shared/data/meshes/$m" .device/data/meshes/
+done
 for s in scenes/*.toml; do
-    sed 's|\.\./\.\./shared/data/volumes/|../data/volumes/|' "$s" > ".device/scenes/$(basename "$s")"
+    sed 's|\.\./\.\./shared/data/volumes/|../data/volumes/|; s|\.\./\.\./shared/data/meshes/|../data/meshes/|' "$s" > ".device/scenes/$(basename "$s")"
 done
 for s in scenes/counts/*.toml; do
     sed 's|\.\./\.\./\.\./shared/data/volumes/|../../data/volumes/|' "$s" > ".device/scenes/counts/$(basename "$s")"

@@ -6,6 +6,7 @@
 # so a slow one cannot eat the rest.
 #   bash benches/device/run.sh protocol   # stats, compare, bench (modes, tiles), pygfx peer
 #   bash benches/device/run.sh criterion  # the criterion benches (render, skip_modes, tiles)
+#   bash benches/device/run.sh geometry   # the embedded-geometry scene (compute and raster peel)
 #   bash benches/device/run.sh update     # after a change to the multi-pass schedule: stats,
 #                                         # skip_modes, bench modes, compare without counters
 set -uo pipefail
@@ -51,6 +52,12 @@ if [ "$part" = protocol ]; then
         --csv "$res/bench_mip.csv"
     section pygfx_engine 45 bash benches/peers/run_device.sh "$res/peer/engine.peer.json" "$res/pygfx_engine"
     section pygfx_vispy 45 bash benches/peers/run_device.sh "$res/peer/vispy_mri_head.peer.json" "$res/pygfx_vispy"
+elif [ "$part" = geometry ]; then
+    G=.device/scenes/geometry_engine.toml
+    sed 's/^layers = 6/layers = 6\npeel = "raster"/' $G > .device/scenes/geometry_engine_raster.toml
+    section geometry_stats 40 $V render $G -o "$res/geometry.png" --size 1024x1024 --stats "$res/geometry.json"
+    section geometry_bench 120 $V bench $G .device/scenes/geometry_engine_raster.toml .device/scenes/engine.toml \
+        --size "$SIZE" --frames "$FRAMES" --warmup 3 --passes single --csv "$res/geometry_bench.csv"
 elif [ "$part" = update ]; then
     section stats 40 $V render .device/scenes/engine.toml -o "$res/engine.png" --size 1024x1024 --stats "$res/engine.json"
     section compare_nocount_engine 60 $V compare $S/engine.toml --size "$SIZE" --frames 5 --skip ert,nn-octant \
