@@ -94,6 +94,22 @@ impl GpuContext {
             .map_err(|e| Error::Device(format!("device poll failed: {e}")))
     }
 
+    /// GPU milliseconds of `spans` begin/end timestamp pairs resolved into `read`: the sum of
+    /// their spans (a frame split into several passes or submits; host waits between them are
+    /// not GPU time).
+    pub fn read_timestamp_spans(&self, read: &wgpu::Buffer, spans: u32) -> Result<f64> {
+        let b = self.read_buffer(read)?;
+        let ts: &[u64] = bytemuck::cast_slice(&b);
+        let ticks: u64 = (0..spans as usize).map(|i| ts[2 * i + 1].saturating_sub(ts[2 * i])).sum();
+        Ok(ticks as f64 * self.queue.get_timestamp_period() as f64 * 1e-6)
+    }
+
+    /// The linear RGB of an image stored as tightly packed vec4<f32> pixels.
+    pub fn read_rgb(&self, buffer: &wgpu::Buffer) -> Result<Vec<[f32; 3]>> {
+        let bytes = self.read_buffer(buffer)?;
+        Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).iter().map(|p| [p[0], p[1], p[2]]).collect())
+    }
+
     /// Maps `buffer` for reading, waits, and copies out its bytes.
     pub fn read_buffer(&self, buffer: &wgpu::Buffer) -> Result<Vec<u8>> {
         let (tx, rx) = std::sync::mpsc::channel();

@@ -413,10 +413,15 @@ impl WgpuBackend {
             let margin = 0.005 * scene.volume.world_box().1.iter().fold(0.0f64, |a, &b| a.max(b)) * 2.0;
             let back = eye_inside(scene, 2.0 * margin);
             let bufs = fr.bufs.as_ref().expect("made above");
+            // All P + 1 slots in one upload, not one queue write per pass.
+            let stride = bufs.uniform_stride as usize;
+            let mut slots = vec![0u8; stride * (passes as usize + 1)];
             for p in 0..=passes {
                 let slot = FragPass { index: p, passes, margin: margin as f32, pad: 0 };
-                ctx.queue.write_buffer(&bufs.pass_uniform, p as u64 * bufs.uniform_stride as u64, bytemuck::bytes_of(&slot));
+                let at = p as usize * stride;
+                slots[at..at + std::mem::size_of::<FragPass>()].copy_from_slice(bytemuck::bytes_of(&slot));
             }
+            ctx.queue.write_buffer(&bufs.pass_uniform, 0, &slots);
             if multi {
                 self.fragment_multi(&mut fr, scene, key, filterable, back, &bind0, &bind1, readback)
             } else {
@@ -688,9 +693,7 @@ impl WgpuBackend {
         };
         let gpu_time_ms = read_timestamps(ctx, bufs, batch)?;
         let rgb = if readback == Readback::Full {
-            let frame = self.frame.as_ref().expect("prepare made the frame buffers");
-            let bytes = ctx.read_buffer(&frame.out_read)?;
-            bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).iter().map(|p| [p[0], p[1], p[2]]).collect()
+            ctx.read_rgb(&self.frame.as_ref().expect("prepare made the frame buffers").out_read)?
         } else {
             Vec::new()
         };
@@ -725,12 +728,7 @@ fn read_counter_rows(ctx: &super::context::GpuContext, bufs: &FragBuffers) -> Re
 /// GPU time of the frame: the sum of its batches' begin-to-end spans (host waits between
 /// batches are not GPU time).
 fn read_timestamps(ctx: &super::context::GpuContext, bufs: &FragBuffers, batches: u32) -> Result<Option<f64>> {
-    let Some((_, _, read)) = &bufs.timestamps else { return Ok(None) };
-    let b = ctx.read_buffer(read)?;
-    let ts: &[u64] = bytemuck::cast_slice(&b);
-    let period = ctx.queue.get_timestamp_period() as f64;
-    let ticks: u64 = (0..batches as usize).map(|i| ts[2 * i + 1].saturating_sub(ts[2 * i])).sum();
-    Ok(Some(ticks as f64 * period * 1e-6))
+    bufs.timestamps.as_ref().map(|(_, _, read)| ctx.read_timestamp_spans(read, batches)).transpose()
 }
 
 /// The raster path as a `Backend`: `--backend fragment`.

@@ -483,20 +483,12 @@ impl WgpuBackend {
             pass_counts = pc;
         }
         let gpu_time_ms = match &self.timer {
-            Some(t) => {
-                let b = self.ctx.read_buffer(&t.read)?;
-                let ts: &[u64] = bytemuck::cast_slice(&b);
-                let period = self.ctx.queue.get_timestamp_period() as f64;
-                // Multi-pass: the sum of the batches' spans (host waits between them are not
-                // GPU time).
-                let ticks: u64 = (0..batches as usize).map(|i| ts[2 * i + 1].saturating_sub(ts[2 * i])).sum();
-                Some(ticks as f64 * period * 1e-6)
-            }
+            // Multi-pass: one span per batch of passes.
+            Some(t) => Some(self.ctx.read_timestamp_spans(&t.read, batches)?),
             None => None,
         };
         let rgb = if readback == Readback::Full {
-            let bytes = self.ctx.read_buffer(&frame.out_read)?;
-            bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).iter().map(|p| [p[0], p[1], p[2]]).collect()
+            self.ctx.read_rgb(&frame.out_read)?
         } else {
             Vec::new()
         };
