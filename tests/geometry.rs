@@ -64,6 +64,7 @@ fn frame_of(w: u32, h: u32, rgb: Vec<[f64; 3]>) -> Frame {
         rgb: rgb.into_iter().map(|p| p.map(|c| c as f32)).collect(),
         counters: Default::default(),
         passes: vec![],
+        layers: vec![],
         skip_build_ms: None,
         fragment: None,
         gpu_time_ms: None,

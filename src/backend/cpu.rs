@@ -7,7 +7,7 @@
 //! With meshes or clips, rays composite through the exact layers of `geometry` (the rules of
 //! docs/GEOMETRY.md); without, the code path is the one the GPUs are checked against.
 
-use super::{Backend, Counters, Frame, PassCounts};
+use super::{Backend, Counters, Frame, LayerCounts, PassCounts};
 use crate::error::Result;
 use crate::geometry::{Geometry, LayerImage};
 use crate::scene::{Mode, Passes, Scene, SkipMode};
@@ -49,33 +49,41 @@ impl Backend for CpuBackend {
         } else {
             indicatif::ProgressBar::hidden()
         };
-        let npasses = if scene.passes == Passes::Multi { scene.pass_count() as usize } else { 0 };
-        let rows: Vec<(Vec<[f32; 3]>, Counters, Vec<PassCounts>)> = (0..h)
+        let multi = scene.passes == Passes::Multi;
+        let npasses = if multi { scene.pass_count() as usize } else { 0 };
+        let nsections = if multi && scene.has_geometry() { scene.layers as usize + 1 } else { 0 };
+        type Row = (Vec<[f32; 3]>, Counters, Vec<PassCounts>, Vec<LayerCounts>);
+        let rows: Vec<Row> = (0..h)
             .into_par_iter()
             .map(|py| {
                 let mut c = Counters::default();
                 let mut pc = vec![PassCounts::default(); npasses];
+                let mut lc = vec![LayerCounts::default(); nsections.max(1)];
                 let row = (0..w)
                     .map(|px| {
-                        let rgb = ctx.trace(px, py, &mut c, &mut pc);
+                        let rgb = ctx.trace(px, py, &mut c, &mut pc, &mut lc);
                         [rgb.x as f32, rgb.y as f32, rgb.z as f32]
                     })
                     .collect();
                 bar.inc(1);
-                (row, c, pc)
+                (row, c, pc, lc)
             })
             .collect();
         bar.finish_and_clear();
         let mut counters = Counters::default();
         let mut passes = vec![PassCounts::default(); npasses];
+        let mut layers = vec![LayerCounts::default(); nsections];
         let mut rgb = Vec::with_capacity((w * h) as usize);
-        for (row, c, pc) in rows {
+        for (row, c, pc, lc) in rows {
             rgb.extend(row);
             counters.add(&c);
             for (a, b) in passes.iter_mut().zip(&pc) {
                 a.intermediate += b.intermediate;
                 a.main += b.main;
                 a.samples += b.samples;
+            }
+            for (a, b) in layers.iter_mut().zip(&lc) {
+                a.add(b);
             }
         }
         while passes.last().is_some_and(|p| *p == PassCounts::default()) {
@@ -87,6 +95,7 @@ impl Backend for CpuBackend {
             rgb,
             counters,
             passes,
+            layers,
             skip_build_ms: ctx.skip.as_ref().and_then(|s| s.structure_build_ms()),
             fragment: None,
             gpu_time_ms: None,
@@ -110,8 +119,7 @@ struct Context<'a> {
 impl<'a> Context<'a> {
     fn new(scene: &'a Scene) -> Self {
         let (lo, hi) = scene.volume.world_box();
-        // Rays through geometry march every piece (trace_layers): no structure to build.
-        let needs_skip = !matches!(scene.skip, SkipMode::None | SkipMode::Ert) && !scene.has_geometry();
+        let needs_skip = !matches!(scene.skip, SkipMode::None | SkipMode::Ert);
         Context {
             scene,
             bmin: DVec3::from_array(lo),
@@ -144,9 +152,9 @@ impl<'a> Context<'a> {
         (self.march_sample(o + d * (0.5 * (ta + tb))), (tb - ta) / self.dref)
     }
 
-    fn trace(&self, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts]) -> DVec3 {
+    fn trace(&self, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) -> DVec3 {
         if let Some(layers) = &self.layers {
-            return self.trace_layers(layers, px, py, c);
+            return self.trace_layers(layers, px, py, c, passes, sections);
         }
         let s = self.scene;
         c.rays += 1;
@@ -235,76 +243,35 @@ impl<'a> Context<'a> {
         acc.finish(s)
     }
 
-    /// A ray through geometry (docs/GEOMETRY.md): the segments of dt are cut at every layer
-    /// and clip flip inside them, each piece sampled at its midpoint over its own length;
-    /// layers composite between the pieces, pieces outside the kept clip set are left out, the
-    /// opaque surface ends the ray. Skip structures and passes change no image, so they are
-    /// not used here; the counters are this walk's.
-    fn trace_layers(&self, li: &LayerImage, px: u32, py: u32, c: &mut Counters) -> DVec3 {
+    /// A ray through geometry (docs/GEOMETRY.md sections 5 and 7): the segments of dt are cut
+    /// at every layer and clip flip inside them, each piece sampled at its midpoint over its own
+    /// length; layers composite between the pieces, pieces outside the kept clip set are left
+    /// out, the opaque surface ends the ray. Skips never cross a layer (the skip counter
+    /// restarts there, thesis 6.2.3), so every skip mode gives `none`'s image; a multi-pass
+    /// frame runs the schedule of `trace` and counts per pass and per layer section.
+    fn trace_layers(&self, li: &LayerImage, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) -> DVec3 {
         let s = self.scene;
         c.rays += 1;
         let (o, d) = s.camera.ray(px, py, s.width, s.height);
-        let p = li.pixel(px, py);
-        let mut acc = Accum::new(s.mode);
-        let t_end = p.opaque.map_or(f64::INFINITY, |l| l.t);
-        let mut layer = 0;
-        let mut done = false;
+        let pl = li.pixel(px, py);
+        let t_end = pl.opaque.map_or(f64::INFINITY, |l| l.t);
+        let mut g = GeoRay { ctx: self, pl: &pl, o, d, t0: 0.0, t1: 0.0, n: 0, acc: Accum::new(s.mode), done: false, layer: 0, flip: 0, kept: true };
         if let Some((t0, t1)) = setup_span(o, d, self.bmin, self.bmax) {
             c.hits += 1;
+            g.t0 = t0;
+            g.t1 = t1;
             let n = ((t1 - t0) / self.dt).ceil() as u64;
-            let (mut kept, mut flip) = (true, 0);
-            'march: for i in 0..n {
-                let ta = t0 + i as f64 * self.dt;
-                if ta >= t_end {
-                    break;
-                }
-                let tb = (ta + self.dt).min(t1).min(t_end);
-                let mut pa = ta;
-                loop {
-                    // Layers at or before the piece's start come first, then flips there.
-                    while let Some(l) = p.layers.get(layer).filter(|l| l.t <= pa) {
-                        layer += 1;
-                        if acc.layer(s, l.rgba) {
-                            done = true;
-                            break 'march;
-                        }
-                    }
-                    while p.clip.get(flip).is_some_and(|&f| f <= pa) {
-                        kept = !kept;
-                        flip += 1;
-                    }
-                    let mut pb = tb;
-                    if let Some(l) = p.layers.get(layer) {
-                        pb = pb.min(l.t);
-                    }
-                    if let Some(&f) = p.clip.get(flip) {
-                        pb = pb.min(f);
-                    }
-                    if pb > pa && kept {
-                        let v = self.march_sample(o + d * (0.5 * (pa + pb)));
-                        c.samples += 1;
-                        if acc.composite(s, v, (pb - pa) / self.dref).0 {
-                            done = true;
-                            break 'march;
-                        }
-                    }
-                    if pb >= tb {
-                        break;
-                    }
-                    pa = pb;
-                }
+            // Segments that start at or behind the opaque surface are never marched.
+            g.n = n.min(first_at_or_after(t0, self.dt, n, t_end));
+            if s.passes == Passes::Single {
+                g.single(c);
+            } else {
+                g.multi(c, passes, sections);
             }
         }
-        // Layers behind the volume, then the opaque surface (alpha 1).
-        if !done {
-            done = p.layers[layer..].iter().chain(&p.opaque).any(|l| acc.layer(s, l.rgba));
-        }
-        if done {
-            c.terminated += 1;
-        }
-        acc.finish(s)
+        // A ray that misses the box is finished by setup: its layers and surface, no pass.
+        g.finish(c)
     }
-
     /// s at world point p: trilinear between voxel centres, clamped to the outermost centres,
     /// then the window.
     fn march_sample(&self, p: DVec3) -> f64 {
@@ -463,4 +430,244 @@ pub fn audit_skips(scene: &Scene) -> SkipAudit {
             skipped: x.skipped + y.skipped,
             visible_skipped: x.visible_skipped + y.visible_skipped,
         })
+}
+
+/// Boundary `i` of a ray's segments: `t0 + i dt` (the start of segment `i`).
+fn boundary(t0: f64, dt: f64, i: u64) -> f64 {
+    t0 + i as f64 * dt
+}
+
+/// The first segment index `k <= n` whose start `t0 + k dt` is at or behind `t` (n if none):
+/// where the march stops in front of an opaque surface at `t`.
+pub fn first_at_or_after(t0: f64, dt: f64, n: u64, t: f64) -> u64 {
+    if t <= t0 {
+        return 0;
+    }
+    if !t.is_finite() {
+        return n;
+    }
+    let mut k = (((t - t0) / dt).ceil().max(0.0) as u64).min(n);
+    // The division rounds: settle k on the boundaries the march itself computes.
+    while k > 0 && boundary(t0, dt, k - 1) >= t {
+        k -= 1;
+    }
+    while k < n && boundary(t0, dt, k) < t {
+        k += 1;
+    }
+    k
+}
+
+/// The segment a depth `t >= t0` falls in: the last `k <= n` with `t0 + k dt <= t`. A skip
+/// may land there and no further, so it never crosses the layer at `t`.
+pub fn segment_of(t0: f64, dt: f64, n: u64, t: f64) -> u64 {
+    if !t.is_finite() {
+        return n;
+    }
+    let k = first_at_or_after(t0, dt, n, t);
+    if boundary(t0, dt, k) <= t {
+        k
+    } else {
+        k.saturating_sub(1)
+    }
+}
+
+
+/// A pixel's ray through its layers: the march state the GPU keeps in `RayState` (layer and
+/// flip index, clip state, the accumulator), with the piece loop of docs/GEOMETRY.md 5.
+struct GeoRay<'a, 'c> {
+    ctx: &'c Context<'a>,
+    pl: &'c crate::geometry::PixelLayers,
+    o: DVec3,
+    d: DVec3,
+    t0: f64,
+    t1: f64,
+    /// Segments to march: the span's, cut at the opaque surface.
+    n: u64,
+    acc: Accum,
+    /// The ray reached the termination threshold.
+    done: bool,
+    /// Layers passed (the ray's section) and flips applied.
+    layer: usize,
+    flip: usize,
+    kept: bool,
+}
+
+impl GeoRay<'_, '_> {
+    fn next_layer(&self) -> f64 {
+        self.pl.layers.get(self.layer).map_or(f64::INFINITY, |l| l.t)
+    }
+    fn next_flip(&self) -> f64 {
+        self.pl.clip.get(self.flip).copied().unwrap_or(f64::INFINITY)
+    }
+    /// Mode none keeps marching a saturated ray (the cost early termination saves).
+    fn stops(&self) -> bool {
+        self.done && self.ctx.scene.skip != SkipMode::None
+    }
+
+    /// Passes every layer at or before `p` (compositing it unless saturated) and applies the
+    /// flips there; returns whether a layer was passed.
+    fn pass_to(&mut self, p: f64, c: &mut Counters) -> bool {
+        let mut passed = false;
+        while self.next_layer() <= p {
+            if !self.done && self.acc.layer(self.ctx.scene, self.pl.layers[self.layer].rgba) {
+                self.done = true;
+                c.terminated += 1;
+            }
+            self.layer += 1;
+            passed = true;
+        }
+        while self.next_flip() <= p {
+            self.kept = !self.kept;
+            self.flip += 1;
+        }
+        passed
+    }
+
+    /// The first segment >= i that may hold a visible sample, but never past the segment of
+    /// the next layer: the skip counter restarts at every layer.
+    fn skip_from(&self, i: u64) -> u64 {
+        if self.done {
+            return i;
+        }
+        let j = self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i, self.n);
+        // A layer behind the span's end is passed after the march, whatever the skip.
+        let l = self.next_layer();
+        let cap = if l < self.t1 { segment_of(self.t0, self.ctx.dt, self.n, l) } else { self.n };
+        j.min(cap).max(i)
+    }
+
+    /// The pieces of segment `i`. Returns (whether the last event was a layer or an invisible
+    /// sample, i.e. whether to probe the skip structure next, samples taken, sections entered).
+    fn march_segment(&mut self, i: u64, c: &mut Counters, mut entered: impl FnMut(usize)) -> (bool, u64) {
+        let dt = self.ctx.dt;
+        let ta = boundary(self.t0, dt, i);
+        let tb = (ta + dt).min(self.t1);
+        let mut pa = ta;
+        let mut probe = false;
+        let mut taken = 0;
+        loop {
+            if self.pass_to(pa, c) {
+                probe = true;
+                if !self.stops() {
+                    entered(self.layer);
+                }
+            }
+            if self.stops() {
+                break;
+            }
+            let pb = tb.min(self.next_layer()).min(self.next_flip());
+            if pb > pa && self.kept {
+                let v = self.ctx.march_sample(self.o + self.d * (0.5 * (pa + pb)));
+                taken += 1;
+                c.samples += 1;
+                if !self.done {
+                    let (term, invisible) = self.acc.composite(self.ctx.scene, v, (pb - pa) / self.ctx.dref);
+                    probe = invisible;
+                    if term {
+                        self.done = true;
+                        c.terminated += 1;
+                    }
+                }
+                if self.stops() {
+                    break;
+                }
+            }
+            if pb >= tb {
+                break;
+            }
+            pa = pb;
+        }
+        (probe, taken)
+    }
+
+    /// Single pass: probe the skip structure after an invisible sample or a layer, as
+    /// `cast_ray` does; layers at a segment's start pass before the probe.
+    fn single(&mut self, c: &mut Counters) {
+        let mut i = 0;
+        let mut probe = true;
+        while i < self.n {
+            let ta = boundary(self.t0, self.ctx.dt, i);
+            if self.pass_to(ta, c) {
+                probe = true;
+            }
+            if self.stops() {
+                return;
+            }
+            if probe {
+                let j = self.skip_from(i);
+                if j > i {
+                    i = j;
+                    probe = false;
+                    continue;
+                }
+            }
+            probe = self.march_segment(i, c, |_| {}).0;
+            if self.stops() {
+                return;
+            }
+            i += 1;
+        }
+    }
+
+    /// The multi-pass schedule of wgsl/multipass_layers.wgsl for this ray: per pass, an
+    /// intermediate stage (the skip read, capped at the next layer) and a main stage over the
+    /// pass's window of M segments, through the layers inside it.
+    fn multi(&mut self, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) {
+        let m = self.ctx.scene.samples_per_pass as u64;
+        let mut next = 0u64;
+        let mut resume = 0u64;
+        for (p, pc) in passes.iter_mut().enumerate() {
+            let p = p as u64;
+            if resume > p {
+                continue;
+            }
+            // intermediate: the layers at the ray's boundary pass first, so the skip is read
+            // (and counted) in the section the ray is in.
+            self.pass_to(boundary(self.t0, self.ctx.dt, next), c);
+            if self.stops() {
+                return;
+            }
+            pc.intermediate += 1;
+            sections[self.layer].intermediate += 1;
+            next = self.skip_from(next);
+            if next >= self.n {
+                return;
+            }
+            resume = next / m;
+            if resume != p {
+                continue;
+            }
+            // main
+            pc.main += 1;
+            sections[self.layer].main += 1;
+            let end = ((p + 1) * m).min(self.n);
+            let mut i = next;
+            while i < end {
+                let (_, taken) = self.march_segment(i, c, |k| sections[k].main += 1);
+                pc.samples += taken;
+                i += 1;
+                if self.stops() {
+                    return;
+                }
+            }
+            next = i;
+            resume = p + 1;
+            if next >= self.n {
+                return;
+            }
+        }
+    }
+
+    /// Layers behind the march, then the opaque surface (alpha 1), then the pixel.
+    fn finish(mut self, c: &mut Counters) -> DVec3 {
+        let s = self.ctx.scene;
+        if !self.done {
+            let rest = self.pl.layers[self.layer.min(self.pl.layers.len())..].iter().chain(&self.pl.opaque);
+            if rest.into_iter().any(|l| self.acc.layer(s, l.rgba)) {
+                self.done = true;
+                c.terminated += 1;
+            }
+        }
+        self.acc.finish(s)
+    }
 }

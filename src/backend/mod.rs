@@ -48,6 +48,26 @@ pub struct PassCounts {
     pub samples: u64,
 }
 
+/// Work of one layer section of a multi-pass frame with geometry, the compute analogue of the
+/// thesis's chapter 6 Tables 1 and 2: section `k` is the stretch of a ray between its `k`-th
+/// and `k + 1`-th transparent layer (section 0 from the eye to the first layer), the part the
+/// thesis ray cast in its `k`-th rendering of the volume.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LayerCounts {
+    /// Rays the intermediate stage processed in this section (summed over passes).
+    pub intermediate: u64,
+    /// Rays the main stage processed in this section: a ray whose march crosses a layer in a
+    /// pass counts in both sections of that pass.
+    pub main: u64,
+}
+
+impl LayerCounts {
+    pub fn add(&mut self, o: &LayerCounts) {
+        self.intermediate += o.intermediate;
+        self.main += o.main;
+    }
+}
+
 /// What only the raster (fragment) path counts: fragment-shader invocations of each stage, as
 /// the thesis counted fragments with occlusion queries, and how many passes ran before the
 /// occlusion query found no ray left.
@@ -79,6 +99,9 @@ pub struct Frame {
     pub counters: Counters,
     /// Per-pass counts of a multi-pass frame (empty for single pass).
     pub passes: Vec<PassCounts>,
+    /// Per-layer-section counts of a multi-pass frame with geometry, `[render] layers + 1`
+    /// sections (empty otherwise).
+    pub layers: Vec<LayerCounts>,
     /// Build time of the skip structures when this frame had to (re)build them.
     pub skip_build_ms: Option<f64>,
     /// Raster-path counts (the fragment backend only).

@@ -1186,7 +1186,7 @@ impl Backend for OpenClBackend {
             height: h,
             rgb,
             counters,
-            passes: pass_counts,
+            passes: pass_counts, layers: Vec::new(),
             skip_build_ms: self.skip_build_ms,
             fragment: None,
             gpu_time_ms,

@@ -520,7 +520,7 @@ impl WgpuBackend {
             height: h,
             rgb,
             counters,
-            passes: Vec::new(),
+            passes: Vec::new(), layers: Vec::new(),
             skip_build_ms: self.skip.last_build_ms,
             fragment: Some(FragmentStats {
                 early_depth_test: fr.early_depth,
@@ -702,7 +702,7 @@ impl WgpuBackend {
             height: scene.height,
             rgb,
             counters,
-            passes: pass_counts,
+            passes: pass_counts, layers: Vec::new(),
             skip_build_ms: self.skip.last_build_ms,
             fragment: Some(FragmentStats {
                 passes_run,

@@ -497,7 +497,7 @@ impl WgpuBackend {
             height: scene.height,
             rgb,
             counters,
-            passes: pass_counts,
+            passes: pass_counts, layers: Vec::new(),
             skip_build_ms: self.skip.last_build_ms,
             fragment: None,
             gpu_time_ms,
