@@ -536,14 +536,14 @@ impl GeoRay<'_, '_> {
         j.min(cap).max(i)
     }
 
-    /// The pieces of segment `i`. Returns (whether the last event was a layer or an invisible
-    /// sample, i.e. whether to probe the skip structure next, samples taken, sections entered).
-    fn march_segment(&mut self, i: u64, c: &mut Counters, mut entered: impl FnMut(usize)) -> (bool, u64) {
+    /// The pieces of segment `i`; `entered(k)` is told of each section the march enters.
+    /// Returns (whether to probe the skip structure next: `probe` as it came in, then set by a
+    /// layer passed (true) and by each sample (its invisibility); samples taken).
+    fn march_segment(&mut self, i: u64, c: &mut Counters, mut probe: bool, mut entered: impl FnMut(usize)) -> (bool, u64) {
         let dt = self.ctx.dt;
         let ta = boundary(self.t0, dt, i);
         let tb = (ta + dt).min(self.t1);
         let mut pa = ta;
-        let mut probe = false;
         let mut taken = 0;
         loop {
             if self.pass_to(pa, c) {
@@ -601,7 +601,7 @@ impl GeoRay<'_, '_> {
                     continue;
                 }
             }
-            probe = self.march_segment(i, c, |_| {}).0;
+            probe = self.march_segment(i, c, probe, |_| {}).0;
             if self.stops() {
                 return;
             }
@@ -643,7 +643,7 @@ impl GeoRay<'_, '_> {
             let end = ((p + 1) * m).min(self.n);
             let mut i = next;
             while i < end {
-                let (_, taken) = self.march_segment(i, c, |k| sections[k].main += 1);
+                let (_, taken) = self.march_segment(i, c, false, |k| sections[k].main += 1);
                 pc.samples += taken;
                 i += 1;
                 if self.stops() {
