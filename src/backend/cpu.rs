@@ -255,7 +255,7 @@ impl<'a> Context<'a> {
         let (o, d) = s.camera.ray(px, py, s.width, s.height);
         let pl = li.pixel(px, py);
         let t_end = pl.opaque.map_or(f64::INFINITY, |l| l.t);
-        let mut g = GeoRay { ctx: self, pl: &pl, o, d, t0: 0.0, t1: 0.0, n: 0, acc: Accum::new(s.mode), done: false, layer: 0, flip: 0, kept: true };
+        let mut g = GeoRay { ctx: self, pl: &pl, o, d, t0: 0.0, t1: 0.0, t_end, n: 0, acc: Accum::new(s.mode), done: false, layer: 0, flip: 0, kept: true };
         if let Some((t0, t1)) = setup_span(o, d, self.bmin, self.bmax) {
             c.hits += 1;
             g.t0 = t0;
@@ -481,6 +481,8 @@ struct GeoRay<'a, 'c> {
     d: DVec3,
     t0: f64,
     t1: f64,
+    /// The opaque surface's depth (+inf without one): the march ends there.
+    t_end: f64,
     /// Segments to march: the span's, cut at the opaque surface.
     n: u64,
     acc: Accum,
@@ -542,7 +544,7 @@ impl GeoRay<'_, '_> {
     fn march_segment(&mut self, i: u64, c: &mut Counters, mut probe: bool, mut entered: impl FnMut(usize)) -> (bool, u64) {
         let dt = self.ctx.dt;
         let ta = boundary(self.t0, dt, i);
-        let tb = (ta + dt).min(self.t1);
+        let tb = (ta + dt).min(self.t1).min(self.t_end);
         let mut pa = ta;
         let mut taken = 0;
         loop {
