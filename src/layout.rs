@@ -173,14 +173,16 @@ impl FeatureKey {
         v
     }
 
-    /// Every key of a geometry frame (skip `ert` only, as the backends key them), with and
-    /// without clips: the permutations of the geometry stages.
+    /// Every key of a geometry frame (every skip mode, with and without clips): the
+    /// permutations of the geometry stages.
     pub fn all_geometry() -> Vec<FeatureKey> {
         let mut v = Vec::new();
         for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
             for filter in [Filter::Hardware, Filter::Exact] {
-                for clip in [false, true] {
-                    v.push(FeatureKey { geometry: true, clip, ..FeatureKey::plain(mode, filter, SkipMode::Ert) });
+                for skip in SkipMode::ALL {
+                    for clip in [false, true] {
+                        v.push(FeatureKey { geometry: true, clip, ..FeatureKey::plain(mode, filter, skip) });
+                    }
                 }
             }
         }

@@ -18,7 +18,7 @@ use volcast::camera::{Camera, Projection};
 use volcast::compare::{compare, counters_within_bound, layer_count_bound, layer_diff, LayerDiff, Tolerance};
 use volcast::geometry::{shapes, Clip, Geometry, GpuLayers, Keep, Transform};
 use volcast::layout::FeatureKey;
-use volcast::scene::{Filter, Mode, Passes};
+use volcast::scene::{Filter, Mode};
 use volcast::Scene;
 
 /// wgpu peel depths against the CPU's `to_gpu` depths, in world units (the scenes are ~1
@@ -340,11 +340,8 @@ fn scene_without_geometry_renders_bit_identically_through_the_pipeline_it_always
 }
 
 #[test]
-fn multi_pass_and_fragment_geometry_are_refused_with_a_message() {
-    let mut sc = around_scene();
-    sc.passes = Passes::Multi;
-    let e = wgpu().render(&sc).expect_err("multi-pass geometry must not render the volume alone").to_string();
-    assert!(e.contains("wgpu") && e.contains("passes = \"single\""), "{e}");
+fn fragment_geometry_and_too_many_clips_are_refused_with_a_message() {
+    // (Multi-pass geometry renders: tests/geometry_passes.rs.)
     let sc = around_scene();
     let e = wgpu().render_fragment(&sc, Readback::Full).expect_err("the fragment path has no layers yet").to_string();
     assert!(e.contains("fragment") && e.contains("geometry"), "{e}");

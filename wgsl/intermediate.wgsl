@@ -4,7 +4,8 @@
 //! pass (the per-ray skip counter) and are culled until then. A ray whose skip leaves the box is
 //! finished here.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front. Over `lists[0, list_len)`, or with
+//! Needs common.wgsl, skip.wgsl, multipass.wgsl and the stage bodies (stages_plain.wgsl or
+//! multipass_layers.wgsl) in front. Over `lists[0, list_len)`, or with
 //! naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
 
 var<workgroup> wg_taken: atomic<u32>;
@@ -14,6 +15,9 @@ var<workgroup> wg_taken: atomic<u32>;
 @group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
 
 var<workgroup> wg_finished: atomic<u32>;
+var<workgroup> wg_terminated: atomic<u32>;
+// Geometry: rays taken per layer section (entry 2 k of section_counts).
+var<workgroup> wg_sections: array<atomic<u32>, MAX_SECTIONS>;
 
 
 @compute @workgroup_size(64, 1, 1)
@@ -33,16 +37,34 @@ fn intermediate(
         id = lists[k];
     }
     if (id != 0xffffffffu) {
-        atomicAdd(&wg_taken, 1u);
-        let resume = intermediate_ray(id, pass_index);
-        if (resume == pass_index) {
+        let o = stage_intermediate(id, pass_index);
+        if (o.counted) {
+            atomicAdd(&wg_taken, 1u);
+            if (SECTIONS) {
+                atomicAdd(&wg_sections[min(o.section, MAX_SECTIONS - 1u)], 1u);
+            }
+        }
+        if (o.terminated) {
+            atomicAdd(&wg_terminated, 1u);
+        }
+        if (o.resume == pass_index) {
             lists[skip.misc.y + atomicAdd(&frame.main_len, 1u)] = id;
-        } else if (resume == RESUME_FINISHED) {
+        } else if (o.resume == RESUME_FINISHED) {
             atomicAdd(&wg_finished, 1u);
         }
     }
     workgroupBarrier();
+    if (SECTIONS && lid < MAX_SECTIONS) {
+        let c = atomicLoad(&wg_sections[lid]);
+        if (c > 0u) {
+            atomicAdd(&section_counts[2u * lid], c);
+        }
+    }
     if (lid == 0u) {
+        let t = atomicLoad(&wg_terminated);
+        if (t > 0u) {
+            atomicAdd(&frame.terminated, t);
+        }
         let taken = atomicLoad(&wg_taken);
         if (taken > 0u) {
             atomicAdd(&pass_counts[3u * pass_index], taken);

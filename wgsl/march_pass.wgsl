@@ -2,7 +2,8 @@
 //! up to the end of this pass's M-sample window, at exactly the positions of single-pass
 //! rendering, and composites them front to back into its state.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front. Over `lists[rays, rays + main_len)`,
+//! Needs common.wgsl, skip.wgsl, multipass.wgsl and the stage bodies (stages_plain.wgsl or
+//! multipass_layers.wgsl) in front. Over `lists[rays, rays + main_len)`,
 //! or with naive dispatch over every ray, each checking `main_pass` for itself.
 
 var<workgroup> wg_rays: atomic<u32>;
@@ -14,6 +15,8 @@ var<workgroup> wg_terminated: atomic<u32>;
 @group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
 
 var<workgroup> wg_finished: atomic<u32>;
+// Geometry: rays taken per layer section (entry 2 k + 1 of section_counts).
+var<workgroup> wg_sections: array<atomic<u32>, MAX_SECTIONS>;
 
 
 @compute @workgroup_size(64, 1, 1)
@@ -33,7 +36,18 @@ fn march_pass(
         id = lists[skip.misc.y + k];
     }
     if (id != 0xffffffffu) {
-        let o = march_ray(id, pass_index);
+        let o = stage_march(id, pass_index);
+        if (SECTIONS) {
+            var m = o.sections;
+            loop {
+                if (m == 0u) {
+                    break;
+                }
+                let k = firstTrailingBit(m);
+                atomicAdd(&wg_sections[min(k, MAX_SECTIONS - 1u)], 1u);
+                m &= m - 1u;
+            }
+        }
         if (o.terminated) {
             atomicAdd(&wg_terminated, 1u);
         }
@@ -44,6 +58,12 @@ fn march_pass(
         atomicAdd(&wg_samples, o.taken);
     }
     workgroupBarrier();
+    if (SECTIONS && lid < MAX_SECTIONS) {
+        let c = atomicLoad(&wg_sections[lid]);
+        if (c > 0u) {
+            atomicAdd(&section_counts[2u * lid + 1u], c);
+        }
+    }
     if (lid == 0u) {
         let r = atomicLoad(&wg_rays);
         if (r > 0u) {

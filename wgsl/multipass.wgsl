@@ -45,6 +45,11 @@ const LINEAR_WG: u32 = 64u;
 // Per pass: rays taken by the intermediate stage, rays taken by the main stage, samples.
 @group(2) @binding(3) var<storage, read_write> pass_counts: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> out_rgba: array<vec4<f32>>;
+// Geometry: per layer section, rays taken by the intermediate stage and by the main stage
+// (compute only; twin of backend::LayerCounts, read by multipass.rs).
+@group(2) @binding(5) var<storage, read_write> section_counts: array<atomic<u32>>;
+// Layer sections a frame can have: geometry::MAX_LAYERS + 1.
+const MAX_SECTIONS: u32 = 17u;
 
 // Flat index of this invocation in a 1-D dispatch folded into x and y (x <= 65535 groups).
 fn linear_id(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
@@ -133,6 +138,24 @@ struct MarchOutcome {
     // The ray reached the termination threshold in this pass.
     terminated: bool,
     finished: bool,
+    // Geometry: bit k for each layer section the march processed (0 without geometry).
+    sections: u32,
+}
+
+// What the setup and intermediate stage bodies report to their entry points (which count).
+struct SetupOutcome {
+    hit: bool,
+    // Geometry: a ray that misses the box can still saturate on its layers.
+    terminated: bool,
+}
+
+struct InterOutcome {
+    resume: u32,
+    // Geometry: the layer section the skip was read in, and whether the stage processed the
+    // ray at all (a ray saturated by the layers at its position is finished uncounted).
+    section: u32,
+    counted: bool,
+    terminated: bool,
 }
 
 // The main stage for ray `id` in pass `pass_index`: its samples up to the end of this pass's
@@ -176,5 +199,5 @@ fn march_ray(id: u32, pass_index: u32) -> MarchOutcome {
         finish_ray(id, &st);
     }
     states[id] = st;
-    return MarchOutcome(taken, terminated, finished);
+    return MarchOutcome(taken, terminated, finished, 0u);
 }

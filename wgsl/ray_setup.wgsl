@@ -1,7 +1,8 @@
 //! ray_setup.wgsl: the multi-pass setup stage: each ray's span and sample count, its initial
 //! state, and the pixel of rays that miss the box. Counts rays and hits per workgroup.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front.
+//! Needs common.wgsl, skip.wgsl, multipass.wgsl and the stage bodies (stages_plain.wgsl or
+//! multipass_layers.wgsl) in front.
 
 @group(0) @binding(5) var<storage, read_write> wg_counters: array<WgCounters>;
 
@@ -25,10 +26,14 @@ fn ray_setup(
     let id = linear_id(gid, nwg);
     if (id < skip.misc.y) {
         atomicAdd(&wg_rays, 1u);
-        if (setup_state(id)) {
+        let o = stage_setup(id);
+        if (o.hit) {
             atomicAdd(&wg_hits, 1u);
         } else {
             atomicAdd(&wg_finished, 1u);
+        }
+        if (o.terminated) {
+            atomicAdd(&frame.terminated, 1u);
         }
     }
     workgroupBarrier();

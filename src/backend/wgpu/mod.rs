@@ -4,8 +4,9 @@
 //! The context (device, queue) is shared process-wide; a backend keeps its pipelines, the
 //! uploaded volume and TF, and its frame buffers, and re-creates only what a new scene changes.
 //!
-//! Scenes with meshes or clips (single pass only) run the peel (`peel.rs`, `wgsl/peel.wgsl`)
-//! and then `wgsl/layers.wgsl` instead of `raycast.wgsl` (docs/GEOMETRY.md, "wgpu").
+//! Scenes with meshes or clips run the peel (`peel.rs`, `wgsl/peel.wgsl`) and then
+//! `wgsl/layers.wgsl` (single pass) instead of `raycast.wgsl`, or the multi-pass stages over
+//! `wgsl/multipass_layers.wgsl` (docs/GEOMETRY.md, "wgpu").
 
 pub mod context;
 pub mod fragment;
@@ -123,7 +124,7 @@ impl WgpuBackend {
             }
         }
         let skip = SkipResources::new(&ctx)?;
-        let peel = peel::PeelResources::new(&ctx, &group0, &group_skip);
+        let peel = peel::PeelResources::new(&ctx, &group0, &group_skip, &group_state);
         let params = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("raycast.params"),
             size: std::mem::size_of::<RaycastParams>() as u64,
@@ -248,12 +249,6 @@ impl WgpuBackend {
     /// every ray in each multi-pass stage instead of the compacted lists (compute only).
     fn prepare(&mut self, scene: &Scene, naive: bool) -> Result<Prepared> {
         scene.validate()?;
-        if scene.has_geometry() && scene.passes == Passes::Multi {
-            return Err(Error::Scene(
-                "the wgpu backend renders [[mesh]] / [[clip]] scenes in one pass: geometry needs passes = \"single\" on wgpu for now"
-                    .into(),
-            ));
-        }
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
         self.skip.ensure(&self.ctx, scene)?;
@@ -347,17 +342,6 @@ impl WgpuBackend {
     /// Renders one frame; `readback` says whether the image comes back.
     pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
         let start = std::time::Instant::now();
-        // Geometry frames march every piece (layers.wgsl, as the CPU reference and OpenCL do):
-        // no skip structure to build, one pipeline per mode and filter.
-        let ert_scene;
-        let scene = if scene.has_geometry() {
-            let mut s = scene.clone();
-            s.skip = crate::scene::SkipMode::Ert;
-            ert_scene = s;
-            &ert_scene
-        } else {
-            scene
-        };
         self.peel.fresh = false;
         let Prepared { key, filterable, multi, passes } = self.prepare(scene, !scene.compaction)?;
         let groups = dispatch_groups(&self.ctx, scene.width, scene.height, key.tile)?;
@@ -379,6 +363,15 @@ impl WgpuBackend {
         };
         // Compute passes the frame used (each has its begin / end timestamps).
         let mut batches = 1u32;
+        // Geometry: the peel runs first (timestamp span 0), the ray caster reads its output.
+        let layers = if key.geometry {
+            let raster = self.raster_peel || scene.peel == crate::scene::Peel::Raster;
+            let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
+            Some(self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0), raster)?)
+        } else {
+            None
+        };
+        let first_batch = u32::from(layers.is_some());
         if multi {
             let rays = scene.width * scene.height;
             if !matches!(&self.mp, Some(m) if m.fits(rays, passes)) {
@@ -387,22 +380,25 @@ impl WgpuBackend {
             let mp = self.mp.as_ref().expect("made above");
             mp.reset(&self.ctx.queue, &mut enc);
             let layouts = &self.pipeline_layouts;
+            let geo_layout = &self.peel.multi_layouts[filterable as usize];
             let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
-                let pl = &layouts[&(filterable, stage.group_count())];
+                let pl = if Stage::GEOMETRY.contains(&stage) { geo_layout } else { &layouts[&(filterable, stage.group_count())] };
                 self.pipelines.get(device, stage, key.untiled(), filterable, pl).clone()
             };
+            // A geometry frame's setup / intermediate / main stages march through the layers.
+            let geo = layers.is_some();
             let stages = multipass::Pipelines {
-                setup: pipe(Stage::RaySetup),
+                setup: pipe(if geo { Stage::RaySetupLayers } else { Stage::RaySetup }),
                 begin: pipe(Stage::BeginPass),
                 cull: pipe(Stage::Cull),
                 list_args: pipe(Stage::ListArgs),
-                intermediate: pipe(Stage::Intermediate),
+                intermediate: pipe(if geo { Stage::IntermediateLayers } else { Stage::Intermediate }),
                 main_args: pipe(Stage::MainArgs),
-                march: pipe(Stage::MarchPass),
+                march: pipe(if geo { Stage::MarchPassLayers } else { Stage::MarchPass }),
             };
             let per_batch = multipass::BATCH_PASSES.max(passes.div_ceil(MAX_BATCHES));
             let mut first = 0;
-            batches = 0;
+            batches = first_batch;
             loop {
                 let last = (first + per_batch).min(passes);
                 {
@@ -410,7 +406,7 @@ impl WgpuBackend {
                         label: Some("raycast.multipass"),
                         timestamp_writes: timestamps(batches),
                     });
-                    mp.encode(&mut pass, &stages, &bind0, &bind1, rays, first == 0, first..last, scene.compaction);
+                    mp.encode(&mut pass, &stages, &bind0, &bind1, layers.as_ref(), rays, first == 0, first..last, scene.compaction);
                 }
                 batches += 1;
                 first = last;
@@ -425,11 +421,8 @@ impl WgpuBackend {
                     break;
                 }
             }
-        } else if key.geometry {
-            let raster = self.raster_peel || scene.peel == crate::scene::Peel::Raster;
-            let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
+        } else if let Some(layers) = &layers {
             // The frame's GPU time is the peel's and the ray caster's.
-            let layers = self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0), raster)?;
             batches = 2;
             let pl = &self.peel.cast_layouts[filterable as usize];
             let pipeline = self.pipelines.get(device, Stage::RaycastLayers, key, filterable, pl);
@@ -440,7 +433,7 @@ impl WgpuBackend {
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind0, &[]);
             pass.set_bind_group(1, &bind1, &[]);
-            pass.set_bind_group(2, &layers, &[]);
+            pass.set_bind_group(2, layers, &[]);
             pass.dispatch_workgroups(groups[0], groups[1], 1);
         } else {
             let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];
@@ -476,11 +469,16 @@ impl WgpuBackend {
             counters.terminated += c.terminated as u64;
         }
         let mut pass_counts = Vec::new();
+        let mut sections = Vec::new();
         if multi {
-            let (pc, terminated) = self.mp.as_ref().expect("made above").read_results(&self.ctx, passes)?;
+            let mp = self.mp.as_ref().expect("made above");
+            let (pc, terminated) = mp.read_results(&self.ctx, passes)?;
             counters.samples = pc.iter().map(|p| p.samples).sum();
             counters.terminated = terminated;
             pass_counts = pc;
+            if key.geometry {
+                sections = mp.read_sections(&self.ctx, scene.layers + 1)?;
+            }
         }
         let gpu_time_ms = match &self.timer {
             // Multi-pass: one span per batch of passes.
@@ -497,7 +495,8 @@ impl WgpuBackend {
             height: scene.height,
             rgb,
             counters,
-            passes: pass_counts, layers: Vec::new(),
+            passes: pass_counts,
+            layers: sections,
             skip_build_ms: self.skip.last_build_ms,
             fragment: None,
             gpu_time_ms,

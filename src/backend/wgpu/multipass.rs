@@ -7,10 +7,14 @@
 //! and on a GPU a pass costs tens of microseconds of dispatches even when it has nothing to do.
 
 use super::context::GpuContext;
-use crate::backend::PassCounts;
+use crate::backend::{LayerCounts, PassCounts};
 use crate::error::{Error, Result};
 use crate::layout::{DispatchArgs, PassFrame, RayState, LINEAR_WORKGROUP};
 use crate::scene::Scene;
+
+/// Layer sections the section counters hold: `geometry::MAX_LAYERS + 1` (MAX_SECTIONS in
+/// wgsl/multipass.wgsl).
+pub const MAX_SECTIONS: u32 = crate::geometry::MAX_LAYERS + 1;
 
 /// Passes between two checks of the finished-ray count: each check is a host round trip, so
 /// not every pass; a frame runs at most this many passes past its last ray.
@@ -42,6 +46,10 @@ pub struct MultiPassBuffers {
     /// Rays finished so far (one u32), and its readback between batches of passes.
     finished: wgpu::Buffer,
     finished_read: wgpu::Buffer,
+    /// Geometry: intermediate and main rays per layer section (2 u32 a section, MAX_SECTIONS
+    /// sections as in multipass.wgsl), and its readback.
+    section_counts: wgpu::Buffer,
+    sections_read: wgpu::Buffer,
     state_group: wgpu::BindGroup,
     args_group: wgpu::BindGroup,
 }
@@ -62,7 +70,7 @@ fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
 pub fn state_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("multipass.state.bgl"),
-        entries: &[storage_entry(0), storage_entry(1), storage_entry(2), storage_entry(3), storage_entry(4)],
+        entries: &[storage_entry(0), storage_entry(1), storage_entry(2), storage_entry(3), storage_entry(4), storage_entry(5)],
     })
 }
 
@@ -110,6 +118,9 @@ impl MultiPassBuffers {
         let counts_read = buf("multipass.pass_counts.read", counts_size, U::MAP_READ | U::COPY_DST);
         let finished = buf("multipass.finished", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let finished_read = buf("multipass.finished.read", 4, U::MAP_READ | U::COPY_DST);
+        let sections_size = 2 * MAX_SECTIONS as u64 * 4;
+        let section_counts = buf("multipass.section_counts", sections_size, U::STORAGE | U::COPY_DST | U::COPY_SRC);
+        let sections_read = buf("multipass.section_counts.read", sections_size, U::MAP_READ | U::COPY_DST);
         let state_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("multipass.state"),
             layout: state_layout,
@@ -119,6 +130,7 @@ impl MultiPassBuffers {
                 wgpu::BindGroupEntry { binding: 2, resource: frame.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 3, resource: pass_counts.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 4, resource: finished.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 5, resource: section_counts.as_entire_binding() },
             ],
         });
         let args_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -136,6 +148,8 @@ impl MultiPassBuffers {
             counts_read,
             finished,
             finished_read,
+            section_counts,
+            sections_read,
             state_group,
             args_group,
         })
@@ -153,6 +167,7 @@ impl MultiPassBuffers {
         // Cleared on the GPU: no per-frame host allocation or upload of zeros.
         enc.clear_buffer(&self.pass_counts, 0, None);
         enc.clear_buffer(&self.finished, 0, None);
+        enc.clear_buffer(&self.section_counts, 0, None);
     }
 
     /// Copies the finished-ray count for `finished_rays` after the encoder's batch.
@@ -167,6 +182,8 @@ impl MultiPassBuffers {
     }
 
     /// Encodes the setup stage (when `setup`) and then `passes` passes into one compute pass.
+    /// `layers`: a geometry frame's peel output, group 3 of its setup / intermediate / main
+    /// stages (the control stages have the indirect arguments there).
     #[allow(clippy::too_many_arguments)]
     pub fn encode(
         &self,
@@ -174,6 +191,7 @@ impl MultiPassBuffers {
         p: &Pipelines,
         frame_group: &wgpu::BindGroup,
         skip_group: &wgpu::BindGroup,
+        layers: Option<&wgpu::BindGroup>,
         rays: u32,
         setup: bool,
         passes: std::ops::Range<u32>,
@@ -183,14 +201,21 @@ impl MultiPassBuffers {
         pass.set_bind_group(0, frame_group, &[]);
         pass.set_bind_group(1, skip_group, &[]);
         pass.set_bind_group(2, &self.state_group, &[]);
+        let ray_stages = |pass: &mut wgpu::ComputePass<'_>| {
+            if let Some(l) = layers {
+                pass.set_bind_group(3, l, &[]);
+            }
+        };
+        let control_stages = |pass: &mut wgpu::ComputePass<'_>| pass.set_bind_group(3, &self.args_group, &[]);
         if setup {
+            ray_stages(pass);
             pass.set_pipeline(&p.setup);
             pass.dispatch_workgroups(gx, gy, 1);
         }
         let list_offset = 0;
         let main_offset = 16;
         for _ in passes {
-            pass.set_bind_group(3, &self.args_group, &[]);
+            control_stages(pass);
             pass.set_pipeline(&p.begin);
             pass.dispatch_workgroups(1, 1, 1);
             if compaction {
@@ -198,13 +223,17 @@ impl MultiPassBuffers {
                 pass.dispatch_workgroups(gx, gy, 1);
                 pass.set_pipeline(&p.list_args);
                 pass.dispatch_workgroups(1, 1, 1);
+                ray_stages(pass);
                 pass.set_pipeline(&p.intermediate);
                 pass.dispatch_workgroups_indirect(&self.args, list_offset);
+                control_stages(pass);
                 pass.set_pipeline(&p.main_args);
                 pass.dispatch_workgroups(1, 1, 1);
+                ray_stages(pass);
                 pass.set_pipeline(&p.march);
                 pass.dispatch_workgroups_indirect(&self.args, main_offset);
             } else {
+                ray_stages(pass);
                 pass.set_pipeline(&p.intermediate);
                 pass.dispatch_workgroups(gx, gy, 1);
                 pass.set_pipeline(&p.march);
@@ -216,6 +245,16 @@ impl MultiPassBuffers {
     pub fn copy_results(&self, enc: &mut wgpu::CommandEncoder) {
         enc.copy_buffer_to_buffer(&self.frame, 0, &self.frame_read, 0, self.frame.size());
         enc.copy_buffer_to_buffer(&self.pass_counts, 0, &self.counts_read, 0, self.pass_counts.size());
+        enc.copy_buffer_to_buffer(&self.section_counts, 0, &self.sections_read, 0, self.section_counts.size());
+    }
+
+    /// The first `sections` layer sections' counts of the last frame (geometry frames).
+    pub fn read_sections(&self, ctx: &GpuContext, sections: u32) -> Result<Vec<LayerCounts>> {
+        let b = ctx.read_buffer(&self.sections_read)?;
+        let words: &[u32] = bytemuck::cast_slice(&b);
+        Ok((0..sections.min(MAX_SECTIONS) as usize)
+            .map(|k| LayerCounts { intermediate: words[2 * k] as u64, main: words[2 * k + 1] as u64 })
+            .collect())
     }
 
     /// Per-pass counts (trailing empty passes dropped) and the frame's terminated rays.

@@ -88,6 +88,9 @@ pub struct PeelResources {
     pub peel_layout: wgpu::PipelineLayout,
     /// The ray caster's layouts, non-filtering and filtering group 0.
     pub cast_layouts: [wgpu::PipelineLayout; 2],
+    /// The multi-pass geometry stages' layouts (frame, skip, ray state, layers), non-filtering
+    /// and filtering group 0.
+    pub multi_layouts: [wgpu::PipelineLayout; 2],
     params: wgpu::Buffer,
     outputs: Option<Outputs>,
     raster: Option<Raster>,
@@ -123,7 +126,12 @@ fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
 impl PeelResources {
     /// `group0` and `group_skip`: the compute ray caster's own group 0 (non-filtering,
     /// filtering) and skip layouts, which the layers ray caster shares.
-    pub fn new(ctx: &GpuContext, group0: &[wgpu::BindGroupLayout; 2], group_skip: &wgpu::BindGroupLayout) -> PeelResources {
+    pub fn new(
+        ctx: &GpuContext,
+        group0: &[wgpu::BindGroupLayout; 2],
+        group_skip: &wgpu::BindGroupLayout,
+        group_state: &wgpu::BindGroupLayout,
+    ) -> PeelResources {
         let d = &ctx.device;
         let bgl = |label, entries: &[wgpu::BindGroupLayoutEntry]| {
             d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
@@ -143,6 +151,10 @@ impl PeelResources {
             layout("raycast_layers.layout.nonfiltering", &[&group0[0], group_skip, &bgl_layers]),
             layout("raycast_layers.layout.filtering", &[&group0[1], group_skip, &bgl_layers]),
         ];
+        let multi_layouts = [
+            layout("multipass_layers.layout.nonfiltering", &[&group0[0], group_skip, group_state, &bgl_layers]),
+            layout("multipass_layers.layout.filtering", &[&group0[1], group_skip, group_state, &bgl_layers]),
+        ];
         let params = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("peel.params"),
             size: std::mem::size_of::<PeelParams>() as u64,
@@ -155,6 +167,7 @@ impl PeelResources {
             bgl_layers,
             peel_layout,
             cast_layouts,
+            multi_layouts,
             params,
             outputs: None,
             raster: None,
