@@ -30,7 +30,7 @@ for s in scenes/*.toml; do
     sed 's|\.\./\.\./shared/data/volumes/|../data/volumes/|; s|\.\./\.\./shared/data/meshes/|../data/meshes/|' "$s" > ".device/scenes/$(basename "$s")"
 done
 for s in scenes/counts/*.toml; do
-    sed 's|\.\./\.\./\.\./shared/data/volumes/|../../data/volumes/|' "$s" > ".device/scenes/counts/$(basename "$s")"
+    sed 's|\.\./\.\./\.\./shared/data/volumes/|../../data/volumes/|; s|\.\./\.\./\.\./shared/data/meshes/|../../data/meshes/|' "$s" > ".device/scenes/counts/$(basename "$s")"
 done
 ls .gl/*.deb >/dev/null 2>&1 || { echo "fetch the loader .debs into .gl first (see docs/BENCHMARKS.md)"; exit 1; }
 ls .whl/*.whl >/dev/null 2>&1 || bash benches/peers/fetch_wheels.sh

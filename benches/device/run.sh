@@ -56,8 +56,11 @@ elif [ "$part" = geometry ]; then
     G=.device/scenes/geometry_engine.toml
     sed 's/^layers = 6/layers = 6\npeel = "raster"/' $G > .device/scenes/geometry_engine_raster.toml
     section geometry_stats 40 $V render $G -o "$res/geometry.png" --size 1024x1024 --stats "$res/geometry.json"
-    section geometry_bench 120 $V bench $G .device/scenes/geometry_engine_raster.toml .device/scenes/engine.toml \
-        --size "$SIZE" --frames "$FRAMES" --warmup 3 --passes single --csv "$res/geometry_bench.csv"
+    section geometry_bench 150 $V bench $G .device/scenes/geometry_engine_raster.toml .device/scenes/engine.toml \
+        --size "$SIZE" --frames "$FRAMES" --warmup 3 --passes single,multi --skip ert,block,nn-omni,nn-octant \
+        --csv "$res/geometry_bench.csv"
+    # The per-layer count tables (docs/COUNTS.md): the counts setting with and without geometry.
+    section geometry_counts 120 $V counts $S/engine.toml $S/engine_geometry.toml --csv "$res/counts_geometry.csv"
 elif [ "$part" = update ]; then
     section stats 40 $V render .device/scenes/engine.toml -o "$res/engine.png" --size 1024x1024 --stats "$res/engine.json"
     section compare_nocount_engine 60 $V compare $S/engine.toml --size "$SIZE" --frames 5 --skip ert,nn-octant \

@@ -94,6 +94,9 @@ pub enum Command {
     /// Scenes are columns, skip modes rows; each count is followed by its percentage of the
     /// `block` row (the thesis's reference). Three tables: rays processed by the intermediate
     /// stage, rays processed by the main stage, and samples taken, summed over all passes.
+    /// A scene with meshes or clips also gets the thesis's chapter 6 tables: main and
+    /// intermediate counts per layer section (layer 0 = from the eye to the first transparent
+    /// layer), one row per skip mode.
     Counts {
         /// Scene files (columns).
         #[arg(required = true)]
@@ -110,7 +113,8 @@ pub enum Command {
         /// Samples per main pass (the thesis's M).
         #[arg(long, default_value_t = crate::scene::DEFAULT_SAMPLES_PER_PASS)]
         samples_per_pass: u32,
-        /// Write every count, per pass and in total, as CSV.
+        /// Write every count, per pass and in total, as CSV (geometry scenes add one row per
+        /// layer section, `pass` = `layer0`, `layer1`, ...).
         #[arg(long)]
         csv: Option<PathBuf>,
         /// OpenCL device: `PLATFORM:DEVICE` indices, or part of the device or platform name
@@ -609,6 +613,8 @@ struct CountColumn {
     name: String,
     /// Per mode: per-pass counts.
     rows: Vec<Vec<crate::backend::PassCounts>>,
+    /// Per mode: per-layer-section counts (scenes with meshes or clips; empty otherwise).
+    sections: Vec<Vec<crate::backend::LayerCounts>>,
     build_ms: Vec<Option<f64>>,
 }
 
@@ -632,12 +638,13 @@ fn counts(
         sc.passes = Passes::Multi;
         sc.samples_per_pass = samples_per_pass;
         let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
-        let mut col = CountColumn { name, rows: Vec::new(), build_ms: Vec::new() };
+        let mut col = CountColumn { name, rows: Vec::new(), sections: Vec::new(), build_ms: Vec::new() };
         for &m in modes {
             sc.skip = m;
             bar.set_message(format!("{} {}", col.name, m.name()));
             let f = b.render(&sc).with_context(|| format!("{} with skip {}", path.display(), m.name()))?;
             col.rows.push(f.passes.clone());
+            col.sections.push(f.layers.clone());
             col.build_ms.push(f.skip_build_ms);
             bar.inc(1);
         }
@@ -672,6 +679,9 @@ fn counts(
             println!();
         }
     }
+    for c in cols.iter().filter(|c| c.sections.iter().any(|s| !s.is_empty())) {
+        print_section_tables(c, modes);
+    }
     println!("\nskip-structure build time (ms, CPU)");
     for (mi, m) in modes.iter().enumerate() {
         print!("  {:<10}", m.name());
@@ -693,6 +703,11 @@ fn counts(
                     total.samples += pc.samples;
                 }
                 out += &format!("{},{},total,{},{},{}\n", c.name, m.name(), total.intermediate, total.main, total.samples);
+                // Geometry: one row per layer section (no samples column: a section's samples
+                // are not counted apart).
+                for (k, l) in c.sections[mi].iter().enumerate() {
+                    out += &format!("{},{},layer{k},{},{},\n", c.name, m.name(), l.intermediate, l.main);
+                }
             }
         }
         let tmp = p.with_extension("csv.partial");
@@ -701,6 +716,32 @@ fn counts(
         println!("\nper-pass counts written to {}", p.display());
     }
     Ok(())
+}
+
+/// The thesis's chapter 6 tables for one scene with geometry: rows are skip modes, columns the
+/// layer sections (layer 0 from the eye to the first transparent layer) up to the last that
+/// did any work, and their sum. A main count sums to more than the per-pass total where marches
+/// cross layers (such a ray counts in both sections of its pass).
+fn print_section_tables(c: &CountColumn, modes: &[crate::scene::SkipMode]) {
+    let used = c.sections.iter().map(|s| s.iter().rposition(|l| *l != crate::backend::LayerCounts::default()).map_or(1, |k| k + 1)).max().unwrap_or(1);
+    let tables: [(&str, fn(&crate::backend::LayerCounts) -> u64); 2] =
+        [("main pass", |l| l.main), ("intermediate pass", |l| l.intermediate)];
+    for (what, get) in tables {
+        println!("\n{}: rays processed in the {what}, per layer section", c.name);
+        print!("  {:<10}", "");
+        for k in 0..used {
+            print!(" {:>12}", format!("layer {k}"));
+        }
+        println!(" {:>12}", "sum");
+        for (mi, m) in modes.iter().enumerate() {
+            print!("  {:<10}", m.name());
+            let s = &c.sections[mi];
+            for k in 0..used {
+                print!(" {:>12}", group_digits(s.get(k).map_or(0, get)));
+            }
+            println!(" {:>12}", group_digits(s.iter().map(get).sum()));
+        }
+    }
 }
 
 fn group_digits(v: u64) -> String {
