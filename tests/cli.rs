@@ -175,3 +175,46 @@ fn bench_and_compare_reject_bad_arguments_clearly() {
         assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
     }
 }
+
+/// `volcast counts` of a scene with geometry prints the per-layer-section tables and writes a
+/// CSV row per section, whose intermediate counts add up to the per-pass total (every
+/// intermediate visit lies in exactly one section).
+#[test]
+fn counts_of_a_geometry_scene_prints_per_layer_tables_and_csv_rows() {
+    let d = tempfile::tempdir().unwrap();
+    // A closed cube around the middle of the volume: two layers per covered pixel.
+    let obj = d.path().join("cube.obj");
+    std::fs::write(
+        &obj,
+        "v -0.25 -0.25 -0.25\nv 0.25 -0.25 -0.25\nv 0.25 0.25 -0.25\nv -0.25 0.25 -0.25\n\
+         v -0.25 -0.25 0.25\nv 0.25 -0.25 0.25\nv 0.25 0.25 0.25\nv -0.25 0.25 0.25\n\
+         f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n",
+    )
+    .unwrap();
+    let scene = d.path().join("g.toml");
+    std::fs::write(
+        &scene,
+        "[volume]\nphantom = \"marschner-lobb\"\nsize = 17\n[image]\nsize = [24, 24]\n\
+         [transfer]\npoints = [[0.0, 0, 0, 0, 0], [0.5, 0, 0, 0, 0], [1.0, 1, 1, 1, 0.6]]\n\
+         [[mesh]]\npath = \"cube.obj\"\ncolor = [0.2, 0.6, 1.0, 0.3]\n",
+    )
+    .unwrap();
+    let csv = d.path().join("c.csv");
+    let o = volcast(&["counts", scene.to_str().unwrap(), "--backend", "cpu", "--skip", "ert,nn-omni", "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("g: rays processed in the main pass, per layer section"), "{text}");
+    assert!(text.contains("g: rays processed in the intermediate pass, per layer section"), "{text}");
+    assert!(text.contains("layer 0") && text.contains("layer 2"), "{text}");
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    for skip in ["ert", "nn-omni"] {
+        let field = |pass: &str, col: usize| -> u64 {
+            let line = rows.lines().find(|l| l.starts_with(&format!("g,{skip},{pass},"))).unwrap_or_else(|| panic!("no {skip} {pass} row in\n{rows}"));
+            line.split(',').nth(col).unwrap().parse().unwrap()
+        };
+        let total = field("total", 3);
+        let sections: u64 = (0..=4).map(|k| field(&format!("layer{k}"), 3)).sum();
+        assert_eq!(sections, total, "{skip}: intermediate per section against the total");
+        assert!(field("layer1", 4) > 0, "{skip}: the cube's inside did main-pass work");
+    }
+}

@@ -773,6 +773,8 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn backend::Backend, f: &Frame) -> 
         "terminated": f.counters.terminated,
         // Multi-pass: rays processed by the intermediate and main pass, and samples, per pass.
         "passes": f.passes,
+        // Multi-pass with geometry: intermediate and main rays per layer section.
+        "layers": f.layers,
         // The fragment backend only: invocations per stage and passes run (README).
         "fragment": f.fragment,
     });
