@@ -16,15 +16,33 @@
 //! Counts: one global atomic per work-item instead of the WGSL's per-work-group reduction (a
 //! work-group barrier splits a PoCL kernel into work-item loops, see raycast.cl); the sums are
 //! the same. ray_setup writes its rays / hits as one uint4 per ray, like raycast.
+//!
+//! With -D GEOMETRY=1 (needs layers.h in front) every stage runs through the peel's layers,
+//! twin of GeoRay::multi in backend/cpu.rs: setup cuts the ray's count at the opaque surface and
+//! finishes a ray that misses the box through its layers and surface; the intermediate stage
+//! first passes the layers at the ray's boundary (so the skip is read, and counted, in the
+//! ray's section), then skips no further than the next layer's segment; the main stage marches
+//! the window's segments piece by piece (layers.h's march_segment). Each stage also counts per
+//! layer section (`section_counts`, two words a section: intermediate, main), and every
+//! termination, wherever it happens, counts in frame->terminated.
 
-// Every multi-pass kernel takes raycast's eight arguments, in raycast's order, then these four;
-// backend::opencl sets them through one helper, so a kernel may ignore some (cull samples
-// nothing). Twins: the bindings of wgsl/multipass.wgsl.
-#define MULTIPASS_ARGS                                                                          \
+// Every multi-pass kernel takes raycast's eight arguments, in raycast's order, then these four
+// (with GEOMETRY, then raycast_layers' four and the per-section counts); backend::opencl sets
+// them through one helper, so a kernel may ignore some (cull samples nothing). Twins: the
+// bindings of wgsl/multipass.wgsl.
+#define MULTIPASS_BASE_ARGS                                                                     \
     struct Params params, struct SkipParams skip, VOLUME_T volume, __global const float4* tf,   \
         __global const uchar* block_empty, __global const uchar* dist, __global float4* out_rgba, \
         __global uint4* counters, __global struct RayState* states, __global uint* lists,       \
         __global struct PassFrame* frame, __global uint* pass_counts
+#if GEOMETRY
+#define MULTIPASS_ARGS                                                                          \
+    MULTIPASS_BASE_ARGS, uint n_layers, __global const float* layer_depth,                      \
+        __global const float4* layer_rgba, __global const float* layer_clip,                    \
+        __global uint* section_counts
+#else
+#define MULTIPASS_ARGS MULTIPASS_BASE_ARGS
+#endif
 
 // Setup stage: each ray's span and sample count, its initial state, and the pixel of rays that
 // miss the box. Over every ray.
@@ -50,11 +68,26 @@ __kernel void ray_setup(MULTIPASS_ARGS) {
     st.count = n;
     st.resume = 0u;
     st.main_pass = NO_RAY;
+#if GEOMETRY
+    // A ray that misses the box is finished here: its layers and surface, no pass. One that
+    // hits it with nothing to march in front of the surface is finished by its first
+    // intermediate visit (and counted there), as on the CPU.
+    size_t plane = (size_t)p->image.x * (size_t)p->image.y;
+    struct GeoRay g = geo_ray(p, ray, span, n, n_layers, plane, (size_t)id, layer_depth, layer_rgba, layer_clip);
+    st.count = g.n;
+    if (n > 0u) {
+        st.flags = FLAG_HIT;
+        geo_store(&g, &st, frame);
+    } else {
+        geo_finish_ray(p, tf, out_rgba, frame, id, &g, &st);
+    }
+#else
     if (n > 0u) {
         st.flags = FLAG_HIT;
     } else {
         finish_ray(p, tf, out_rgba, id, &st);
     }
+#endif
     states[id] = st;
     counters[id] = (uint4)(1u, n > 0u ? 1u : 0u, 0u, 0u);
 }
@@ -97,10 +130,35 @@ __kernel void intermediate(MULTIPASS_ARGS) {
     if (id == NO_RAY) {
         return;
     }
-    atomic_inc(&pass_counts[3u * pass_index]);
     const struct Params* p = &params;
     struct RayState st = states[id];
     uint m = skip.blocks.w;
+#if GEOMETRY
+    struct GeoRay g = geo_load(p, id, &st, n_layers, layer_depth, layer_rgba, layer_clip);
+    // The layers at the ray's boundary pass first, so the skip is read (and counted) in the
+    // section the ray is in; a ray they saturate is finished uncounted. A saturated ray of mode
+    // none skips nothing (skip_from).
+    pass_to(p, &g, boundary(st.span.x, p->box_min.w, st.next));
+    bool ends = stops(&g);
+    if (!ends) {
+        atomic_inc(&pass_counts[3u * pass_index]);
+        atomic_inc(&section_counts[2u * g.layer]);
+        st.next = skip_from(p, &skip, block_empty, dist, &g, st.next);
+        ends = st.next >= g.n;
+    }
+    if (ends) {
+        geo_finish_ray(p, tf, out_rgba, frame, id, &g, &st);
+    } else {
+        geo_store(&g, &st, frame);
+        st.resume = st.next / m;
+        if (st.resume == pass_index) {
+            st.main_pass = pass_index;
+            lists[rays + atomic_inc(&frame->main_len)] = id;
+        }
+    }
+    states[id] = st;
+#else
+    atomic_inc(&pass_counts[3u * pass_index]);
     // Saturated rays (mode none only) skip nothing: they are marched as they are.
     uint next = st.next;
     if ((st.flags & FLAG_TERMINATED) == 0u) {
@@ -117,6 +175,7 @@ __kernel void intermediate(MULTIPASS_ARGS) {
         }
     }
     states[id] = st;
+#endif
 }
 
 // The thesis's main pass: each ray of the main list takes its samples up to the end of this
@@ -143,6 +202,32 @@ __kernel void march_pass(MULTIPASS_ARGS) {
     }
     const struct Params* p = &params;
     struct RayState st = states[id];
+#if GEOMETRY
+    struct GeoRay g = geo_load(p, id, &st, n_layers, layer_depth, layer_rgba, layer_clip);
+    // The section the ray starts the pass in; march_segment counts those it enters.
+    atomic_inc(&section_counts[2u * g.layer + 1u]);
+    uint end = min((pass_index + 1u) * skip.blocks.w, g.n);
+    uint i = st.next;
+    uint taken = 0u;
+    // The skip is read by the next intermediate stage, so the probe state is not kept.
+    while (i < end) {
+        march_segment(p, volume, tf, &g, i, false, &taken, section_counts);
+        i += 1u;
+        if (stops(&g)) {
+            break;
+        }
+    }
+    st.next = i;
+    st.resume = pass_index + 1u;
+    if (stops(&g) || i >= g.n) {
+        geo_finish_ray(p, tf, out_rgba, frame, id, &g, &st);
+    } else {
+        geo_store(&g, &st, frame);
+    }
+    states[id] = st;
+    atomic_inc(&pass_counts[3u * pass_index + 1u]);
+    atomic_add(&pass_counts[3u * pass_index + 2u], taken);
+#else
     struct Ray ray = ray_of(p, id);
     struct Accum acc = state_accum(&st);
     bool was_done = acc.done;
@@ -180,4 +265,5 @@ __kernel void march_pass(MULTIPASS_ARGS) {
     states[id] = st;
     atomic_inc(&pass_counts[3u * pass_index + 1u]);
     atomic_add(&pass_counts[3u * pass_index + 2u], taken);
+#endif
 }

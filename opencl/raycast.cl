@@ -1,9 +1,9 @@
 //! raycast.cl: the single-pass OpenCL ray caster, twin of wgsl/raycast.wgsl: one work-item per
-//! pixel runs the whole skeleton (setup, march, composite, finish). Needs common.h, skip.h and
-//! (for the layout probe) multipass.h in front; backend::opencl concatenates them. With a skip
-//! structure (block, nn-*) it skips empty space inside the loop; mode none keeps marching a
-//! saturated ray without compositing (the cost early termination saves) and counts those
-//! samples; every other mode stops there.
+//! pixel runs the whole skeleton (setup, march, composite, finish). Needs common.h, skip.h,
+//! (for the layout probe) multipass.h and (for raycast_layers) layers.h in front;
+//! backend::opencl concatenates them. With a skip structure (block, nn-*) it skips empty space
+//! inside the loop; mode none keeps marching a saturated ray without compositing (the cost
+//! early termination saves) and counts those samples; every other mode stops there.
 //!
 //! Counters: each work-item writes its own uint4 (rays, hits, samples, terminated), the host
 //! sums them in u64. No global atomics (one contended address per counter), no work-group
@@ -85,24 +85,14 @@ __kernel void raycast(
 }
 
 #if GEOMETRY
-// A geometry layer (docs/GEOMETRY.md 5.3, composite mode): C += T a rgb, T *= 1 - a; sets
-// done once the ray reaches the termination threshold.
-void composite_layer(const struct Params* params, struct Accum* acc, float4 c) {
-    acc->rgb += acc->trans * c.w * c.xyz;
-    acc->trans *= 1.0f - c.w;
-    if (1.0f - acc->trans >= params->background.w) {
-        acc->done = true;
-    }
-}
-
 // The single-pass ray caster through geometry layers (docs/GEOMETRY.md sections 5 and 8), twin
-// of trace_layers in backend/cpu.rs: the segments of `raycast` (same positions), each cut at the
-// opaque depth and at every layer and clip flip inside it into pieces, each piece sampled at its
-// own midpoint over its own length if the clip keeps it; layers composite when reached, then
-// those behind the volume and the opaque surface. Termination is checked after every sample
-// and layer. The arguments are raycast's, then the peel's output (`GpuLayers` layout: depth and
-// rgba N + 1 slices, clip N slices, slice-major). No skip structure and no passes: every piece
-// is marched, as on the CPU, so the counters are the CPU's.
+// of GeoRay::single and GeoRay::finish in backend/cpu.rs (the helpers are layers.h's): the
+// segments of `raycast` (same positions), cut at every layer and clip flip inside them into
+// pieces, each kept piece sampled at its own midpoint over its own length; layers composite
+// when reached, then those behind the march and the opaque surface. Layers at a segment's start
+// pass before the skip probe, and a probe follows a layer as it follows an invisible sample; a
+// skip stops at the next layer's segment. The arguments are raycast's, then the peel's output
+// (`GpuLayers` layout, see layers.h).
 __kernel void raycast_layers(
     struct Params params,
     struct SkipParams skip,
@@ -130,64 +120,38 @@ __kernel void raycast_layers(
     struct Ray ray = setup_ray(p, gx, gy);
     float2 span = setup_span(p, ray);
     uint n = march_count(p, span);
-    struct Accum acc = composite_init();
+    struct GeoRay g = geo_ray(p, ray, span, n, n_layers, plane, idx, layer_depth, layer_rgba, layer_clip);
     uint taken = 0u;
     float dt = p->box_min.w;
-    float t_end = layer_depth[n_layers * plane + idx];
-    // The next layer and flip (+inf past the list: a missing entry is +inf).
-    uint layer = 0u;
-    uint flip = 0u;
-    bool kept = true;
-    float next_l = layer_depth[idx];
-    float next_f = layer_clip[idx];
-    for (uint i = 0u; i < n && !acc.done; i++) {
-        float ta = span.x + (float)i * dt;
-        if (ta >= t_end) {
+    uint i = 0u;
+    bool probe = true;
+    while (i < g.n) {
+        if (pass_to(p, &g, boundary(span.x, dt, i))) {
+            probe = true;
+        }
+        if (stops(&g)) {
             break;
         }
-        float tb = fmin(fmin(ta + dt, span.y), t_end);
-        float pa = ta;
-        while (true) {
-            // Layers at or before the piece's start come first, then the flips there.
-            while (next_l <= pa && !acc.done) {
-                composite_layer(p, &acc, layer_rgba[layer * plane + idx]);
-                layer++;
-                next_l = layer < n_layers ? layer_depth[layer * plane + idx] : INFINITY;
+#if SKIP_MODE >= 2
+        // (Without a skip structure skip_from returns i: nothing to probe.)
+        if (probe) {
+            uint j = skip_from(p, &skip, block_empty, dist, &g, i);
+            if (j > i) {
+                i = j;
+                probe = false;
+                continue;
             }
-            if (acc.done) {
-                break;
-            }
-            while (next_f <= pa) {
-                kept = !kept;
-                flip++;
-                next_f = flip < n_layers ? layer_clip[flip * plane + idx] : INFINITY;
-            }
-            float pb = fmin(tb, fmin(next_l, next_f));
-            if (pb > pa && kept) {
-                float s = march_sample(p, volume, ray.origin + (0.5f * (pa + pb)) * ray.dir);
-                taken += 1u;
-                composite_sample(p, tf, &acc, s, pb - pa);
-                if (acc.done) {
-                    break;
-                }
-            }
-            if (pb >= tb) {
-                break;
-            }
-            pa = pb;
         }
+#endif
+        probe = march_segment(p, volume, tf, &g, i, probe, &taken, (__global uint*)0);
+        if (stops(&g)) {
+            break;
+        }
+        i += 1u;
     }
-    // Layers behind the volume, then the opaque surface (alpha 1).
-    while (!acc.done && layer < n_layers && next_l < INFINITY) {
-        composite_layer(p, &acc, layer_rgba[layer * plane + idx]);
-        layer++;
-        next_l = layer < n_layers ? layer_depth[layer * plane + idx] : INFINITY;
-    }
-    if (!acc.done && t_end < INFINITY) {
-        composite_layer(p, &acc, layer_rgba[n_layers * plane + idx]);
-    }
-    out_rgba[idx] = (float4)(finish(p, tf, acc), 1.0f);
-    counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, acc.done ? 1u : 0u);
+    finish_layers(p, &g);
+    out_rgba[idx] = (float4)(finish(p, tf, g.acc), 1.0f);
+    counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, g.acc.done ? 1u : 0u);
 }
 #endif
 

@@ -1,7 +1,8 @@
 //! The OpenCL half of embedded geometry (docs/GEOMETRY.md, "OpenCL"): the device's own peel
 //! (opencl/peel.cl) against the CPU's exact layers (`LayerImage::to_gpu`), images through
-//! layers and clips against the CPU reference, the refusal of multi-pass geometry, and scenes
-//! without geometry rendering through the kernel they always had.
+//! layers and clips against the CPU reference, multi-pass geometry (naive and compacted) against
+//! single pass, and scenes without geometry rendering through the kernel they always had.
+//! Skip modes and per-section counts against the CPU: tests/geometry_passes.rs.
 //!
 //! Needs an OpenCL platform (PoCL is enough). Images are small (<= 64x64; the teapot's timing
 //! run is 128x128) so the suite stays fast on a 2-core CPU device.
@@ -15,7 +16,8 @@ use volcast::camera::{Camera, Projection};
 use volcast::compare::{compare, counters_within_bound, layer_count_bound, layer_diff, LayerDiff, Tolerance};
 use volcast::geometry::{self, shapes, Clip, Geometry, GpuLayers, Keep, Transform};
 use volcast::layout::FeatureKey;
-use volcast::scene::{Filter, Mode, Passes};
+use volcast::compare::diff;
+use volcast::scene::{Filter, Mode, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
@@ -294,17 +296,64 @@ fn scene_without_geometry_renders_bit_identically_through_the_kernel_it_always_h
     assert_eq!(through_layers.counters, before.counters);
 }
 
+/// Multi-pass through geometry runs the single-pass rays' decisions, spread over passes: the
+/// same image (skipped samples are invisible, so only float rounding could differ), the same
+/// rays, hits and terminations, and without skipping the same samples. An opaque quad inside
+/// the volume ends most rays (finished through their surface in a main or an intermediate
+/// stage), a transparent one in front of it and a clip plane cut segments mid-pass. Naive
+/// dispatch (every ray checks itself) and compaction (work lists) differ only in launches:
+/// images and every count agree bit for bit.
 #[test]
-fn multi_pass_geometry_is_refused_on_opencl_with_a_message() {
-    let mut sc = around_scene();
-    sc.passes = Passes::Multi;
-    let e = opencl().render(&sc).expect_err("multi-pass geometry must not render the volume alone").to_string();
-    assert!(e.contains("opencl") && e.contains("passes = \"single\""), "{e}");
-    // Geometry the OpenCL peel cannot hold is an error naming the limit, not a panic.
-    let mut sc = volume_scene(8);
-    sc.clips = (0..17).map(|i| Clip::plane([0.0, 0.0, 1.0, 10.0 + i as f64], Keep::Outside).unwrap()).collect();
-    let e = opencl().render(&sc).expect_err("17 clips").to_string();
-    assert!(e.contains("17 clips") && e.contains("16"), "{e}");
+fn multi_pass_geometry_renders_the_single_pass_image_naive_or_compacted() {
+    let mut sc = volume_scene(40);
+    sc.filter = Filter::Exact;
+    sc.samples_per_pass = 6;
+    let quad = |z: f64, c: [f64; 4]| shapes::rectangle(v3([-0.7, -0.7, z]), v3([1.4, 0.0, 0.0]), v3([0.0, 1.4, 0.0]), c).unwrap();
+    sc.meshes = vec![quad(-0.1, [0.1, 0.9, 0.3, 1.0]), quad(0.2, [0.9, 0.5, 0.1, 0.25])];
+    sc.clips = vec![Clip::plane([1.0, 0.4, 0.0, -0.2], Keep::Inside).unwrap()];
+    sc.layers = 4;
+    let tol = Tolerance { mean: 1e-7, max: 1e-6, p99: 1e-6 };
+    let mut cl = opencl();
+    for skip in [SkipMode::None, SkipMode::Ert, SkipMode::NnOmni] {
+        sc.skip = skip;
+        sc.passes = Passes::Single;
+        let single = cl.render(&sc).unwrap();
+        assert!(single.layers.is_empty(), "{}: a single-pass frame has no section counts", skip.name());
+        sc.passes = Passes::Multi;
+        sc.compaction = true;
+        let compacted = cl.render(&sc).unwrap();
+        sc.compaction = false;
+        let naive = cl.render(&sc).unwrap();
+        let what = format!("multi-pass {}", skip.name());
+        assert_finite(&compacted, &what);
+        let d = diff(&compacted, &single, &tol);
+        assert!(d.within(&tol), "{what} vs single pass: {d:?}");
+        let (m, s) = (&compacted.counters, &single.counters);
+        assert_eq!((m.rays, m.hits, m.terminated), (s.rays, s.hits, s.terminated), "{what}: rays, hits, terminated");
+        assert!(s.terminated > 0, "{what}: the opaque quad terminates rays");
+        if skip != SkipMode::NnOmni {
+            assert_eq!(m.samples, s.samples, "{what}: without a skip structure the same pieces are sampled");
+        }
+        assert_eq!(compacted.layers.len(), sc.layers as usize + 1, "{what}: one entry per section");
+        assert!(compacted.layers[1].main > 0, "{what}: rays are marched behind the transparent quad");
+        assert_eq!(naive.rgb, compacted.rgb, "{what}: naive vs compacted image");
+        assert_eq!(naive.counters, compacted.counters, "{what}: naive vs compacted counters");
+        assert_eq!(naive.passes, compacted.passes, "{what}: naive vs compacted passes");
+        assert_eq!(naive.layers, compacted.layers, "{what}: naive vs compacted sections");
+    }
+}
+
+/// Geometry the OpenCL peel cannot hold is an error naming the limit, not a panic, in either
+/// schedule.
+#[test]
+fn too_many_clips_are_refused_with_a_message() {
+    for passes in [Passes::Single, Passes::Multi] {
+        let mut sc = volume_scene(8);
+        sc.passes = passes;
+        sc.clips = (0..17).map(|i| Clip::plane([0.0, 0.0, 1.0, 10.0 + i as f64], Keep::Outside).unwrap()).collect();
+        let e = opencl().render(&sc).expect_err("17 clips").to_string();
+        assert!(e.contains("17 clips") && e.contains("16"), "{passes:?}: {e}");
+    }
 }
 
 #[test]

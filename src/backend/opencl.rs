@@ -13,15 +13,17 @@
 //! (`skip::SkipData`, built on the CPU) are cached under the key `backend::wgpu::skip_res` uses.
 //! GPU time is the sum of the frame's kernel event profiling intervals (not the gaps between).
 //! Scenes with meshes or clips build with `-D GEOMETRY=1` and run `peel` (`opencl/peel.cl`, the
-//! layers from the device's own ray/triangle crossings) then `raycast_layers` (docs/GEOMETRY.md
-//! section 9); single pass only, multi-pass geometry is refused.
+//! layers from the device's own ray/triangle crossings) then `raycast_layers` or the multi-pass
+//! kernels through those layers (`opencl/layers.h`, twin of the CPU's `GeoRay`; docs/GEOMETRY.md
+//! section 9), in every skip mode; multi-pass frames also count per layer section
+//! (`Frame::layers`).
 //!
 //! Limits: `Filter::Hardware` needs image support and a `CL_R` 3-D image format for the volume's
 //! texel type; without them the frame runs with the exact filter instead (`last_key` says
 //! which ran), as the wgpu backend does. Errors are `Error::Device` / `Error::DeviceLimit`, never
 //! panics; with no OpenCL platform at all the message names the packages to install.
 
-use super::{Backend, Counters, Frame, PassCounts};
+use super::{Backend, Counters, Frame, LayerCounts, PassCounts};
 use crate::error::{Error, Result};
 use crate::geometry::flat::FlatGeometry;
 use crate::geometry::{Geometry, GpuLayers};
@@ -50,12 +52,15 @@ pub const RAYCAST_CL: &str = include_str!("../../opencl/raycast.cl");
 pub const MULTIPASS_CL: &str = include_str!("../../opencl/multipass.cl");
 /// The depth-peeling kernel (`-D GEOMETRY=1` only): layers and clip flips per pixel.
 pub const PEEL_CL: &str = include_str!("../../opencl/peel.cl");
+/// A ray through the peel's layers (`-D GEOMETRY=1` only; twin of the CPU's `GeoRay`).
+pub const LAYERS_H: &str = include_str!("../../opencl/layers.h");
 
 /// The program's files in concatenation order (each needs the ones before it).
-pub const PROGRAM_FILES: [(&str, &str); 6] = [
+pub const PROGRAM_FILES: [(&str, &str); 7] = [
     ("opencl/common.h", COMMON_H),
     ("opencl/skip.h", SKIP_H),
     ("opencl/multipass.h", MULTIPASS_H),
+    ("opencl/layers.h", LAYERS_H),
     ("opencl/raycast.cl", RAYCAST_CL),
     ("opencl/multipass.cl", MULTIPASS_CL),
     ("opencl/peel.cl", PEEL_CL),
@@ -123,8 +128,9 @@ pub fn build_options(key: &FeatureKey) -> String {
 }
 
 /// The options of a program for a scene with meshes or clips: `build_options` plus
-/// `-D GEOMETRY=1`, which compiles in `peel` and `raycast_layers`. Scenes without geometry get
-/// `build_options` alone, so their program is the one it always was.
+/// `-D GEOMETRY=1`, which compiles in `peel`, `raycast_layers` and the multi-pass kernels'
+/// layer arguments. Scenes without geometry get `build_options` alone, so their program is the
+/// one it always was.
 pub fn geometry_build_options(key: &FeatureKey) -> String {
     format!("{} -D GEOMETRY=1", build_options(key))
 }
@@ -427,6 +433,9 @@ struct PeelBuffers {
     depth: Buffer<f32>,
     rgba: Buffer<f32>,
     clip: Buffer<f32>,
+    /// Multi-pass counts per layer section `k` (the layers a ray has passed): words `2 k`
+    /// (intermediate) and `2 k + 1` (main), `n + 1` sections.
+    sections: Buffer<u32>,
 }
 
 /// The OpenCL renderer: one device with its context and profiling queue, the programs built so
@@ -608,6 +617,12 @@ impl OpenClBackend {
             depth: words("peel.depth", (nl + 1) * plane)?,
             rgba: words("peel.rgba", 4 * (nl + 1) * plane)?,
             clip: words("peel.clip", nl * plane)?,
+            sections: Buffer::<u32>::builder()
+                .context(&self.context)
+                .flags(MemFlags::new().read_write())
+                .len(2 * (n as usize + 1))
+                .build()
+                .map_err(cl_err("section counts"))?,
         });
         Ok(())
     }
@@ -911,7 +926,8 @@ struct FrameArgs<'a> {
     skip: &'a SkipUpload,
     out: &'a Buffer<f32>,
     counters: &'a Buffer<u32>,
-    /// The peel's output, which `raycast_layers` reads after the shared arguments.
+    /// The peel's output, which `raycast_layers` and (with the section counts) the multi-pass
+    /// kernels of a geometry program read after their other arguments.
     layers: Option<&'a PeelBuffers>,
 }
 
@@ -929,8 +945,11 @@ impl FrameArgs<'_> {
         if let Some(m) = mp {
             kb.arg(&m.states).arg(&m.lists).arg(&m.frame).arg(&m.pass_counts);
         }
-        if let (Some(l), "raycast_layers") = (self.layers, name) {
+        if let Some(l) = self.layers {
             kb.arg(l.n).arg(&l.depth).arg(&l.rgba).arg(&l.clip);
+            if mp.is_some() {
+                kb.arg(&l.sections);
+            }
         }
         // SAFETY: argument types are fixed by raycast.cl / MULTIPASS_ARGS and set here in their
         // order; ocl's check cannot parse a by-value struct argument.
@@ -954,8 +973,9 @@ fn launch<D: Into<ocl::SpatialDims>>(kernel: &Kernel, gws: D, lws: D, events: &m
 
 /// A multi-pass frame: `ray_setup`, then per pass `cull`, `intermediate`, `march_pass`, with
 /// the same per-ray decisions as `backend::wgpu::multipass` (and the same pass count).
-/// Returns the per-pass counts (trailing all-zero passes dropped, as wgpu and the CPU do) and
-/// the rays that terminated.
+/// Returns the per-pass counts (trailing all-zero passes dropped, as wgpu and the CPU do), the
+/// rays that terminated and, with geometry, the counts of every layer section (`n + 1`, none
+/// dropped, as on the CPU).
 ///
 /// How this differs from wgpu's indirect dispatch: OpenCL 1.2 cannot size a launch from a
 /// device buffer, so the host runs the pass loop. At the start of each pass it writes
@@ -972,7 +992,7 @@ fn render_multipass(
     mp: &MultiPassBuffers,
     compaction: bool,
     events: &mut Vec<Event>,
-) -> Result<(Vec<PassCounts>, u64)> {
+) -> Result<(Vec<PassCounts>, u64, Vec<LayerCounts>)> {
     let q = args.queue;
     let (rays, passes) = (mp.rays, mp.passes);
     let setup = args.kernel("ray_setup", Some(mp))?;
@@ -982,6 +1002,10 @@ fn render_multipass(
     let lws = LINEAR_WORKGROUP as usize;
     mp.frame.write(&[0u32; 4][..]).queue(q).enq().map_err(cl_err("pass frame reset"))?;
     mp.pass_counts.write(&vec![0u32; 3 * passes as usize][..]).queue(q).enq().map_err(cl_err("pass counts reset"))?;
+    let section_words = args.layers.map_or(0, |l| 2 * (l.n as usize + 1));
+    if let Some(l) = args.layers {
+        l.sections.write(&vec![0u32; section_words][..]).queue(q).enq().map_err(cl_err("section counts reset"))?;
+    }
     launch(&setup, linear_size(rays), lws, events, "ray_setup")?;
     let headers: Vec<[u32; 3]> = (0..passes).map(|p| [p, 0, 0]).collect();
     let looped = (|| -> Result<()> {
@@ -1023,7 +1047,13 @@ fn render_multipass(
     while out.last().is_some_and(|p| *p == PassCounts::default()) {
         out.pop();
     }
-    Ok((out, frame[3] as u64))
+    let mut sections = Vec::new();
+    if let Some(l) = args.layers {
+        let mut words = vec![0u32; section_words];
+        l.sections.read(&mut words).queue(q).enq().map_err(cl_err("section counts readback"))?;
+        sections = words.chunks_exact(2).map(|c| LayerCounts { intermediate: c[0] as u64, main: c[1] as u64 }).collect();
+    }
+    Ok((out, frame[3] as u64, sections))
 }
 
 impl Backend for OpenClBackend {
@@ -1039,31 +1069,17 @@ impl Backend for OpenClBackend {
         OpenClBackend::last_layers(self)
     }
 
-    /// Single pass: one kernel launch. Multi-pass: see `render_multipass`. `wall_time_ms` runs
+    /// Single pass: one kernel launch. Multi-pass: see `render_multipass`. With geometry the
+    /// peel runs first and the frame's kernels read its layers. `wall_time_ms` runs
     /// from the first launch to the end of the readback: uploads, skip-structure builds and
     /// program builds are cached, so they stay out of frame timings.
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         scene.validate()?;
         let geometry = scene.has_geometry();
-        if geometry && scene.passes == Passes::Multi {
-            return Err(Error::Scene(
-                "the opencl backend renders [[mesh]] / [[clip]] scenes in one pass: geometry needs passes = \"single\" on opencl for now"
-                    .into(),
-            ));
-        }
-        // Geometry frames march every piece (raycast_layers, as the CPU reference does): no skip
-        // structure to build, and one program per mode and filter.
-        let ert_scene;
-        let scene = if geometry {
-            let mut s = scene.clone();
-            s.skip = crate::scene::SkipMode::Ert;
-            ert_scene = s;
-            &ert_scene
-        } else {
+        if !geometry {
             self.peel = None;
             self.last_peel_ms = None;
-            scene
-        };
+        }
         let key = self.effective_key(scene);
         self.last_key = Some(key);
         self.ensure_volume(scene, key.filter)?;
@@ -1150,12 +1166,13 @@ impl Backend for OpenClBackend {
             let peel = kb.build().map_err(cl_err("kernel creation (peel)"))?;
             launch(&peel, gws, lws, &mut events, "peel")?;
         }
-        if geometry {
-            let kernel = args.kernel("raycast_layers", None)?;
-            launch(&kernel, gws, lws, &mut events, "raycast_layers")?;
-        } else if multi {
+        if multi {
+            // With geometry the multi-pass kernels read the peel's layers (FrameArgs::layers).
             let mp = self.mp.as_ref().expect("multi-pass buffers made above");
             multi_result = Some(render_multipass(&args, mp, scene.compaction, &mut events)?);
+        } else if geometry {
+            let kernel = args.kernel("raycast_layers", None)?;
+            launch(&kernel, gws, lws, &mut events, "raycast_layers")?;
         } else {
             let kernel = args.kernel("raycast", None)?;
             launch(&kernel, gws, lws, &mut events, "raycast")?;
@@ -1174,11 +1191,13 @@ impl Backend for OpenClBackend {
             counters.terminated += c.terminated as u64;
         }
         let mut pass_counts = Vec::new();
-        if let Some((pc, terminated)) = multi_result {
+        let mut layer_counts = Vec::new();
+        if let Some((pc, terminated, sections)) = multi_result {
             // ray_setup counts rays and hits; samples and terminations come from the passes.
             counters.samples = pc.iter().map(|p| p.samples).sum();
             counters.terminated = terminated;
             pass_counts = pc;
+            layer_counts = sections;
         }
         let rgb = frame.host_out.chunks_exact(4).map(|p| [p[0], p[1], p[2]]).collect();
         Ok(Frame {
@@ -1186,7 +1205,8 @@ impl Backend for OpenClBackend {
             height: h,
             rgb,
             counters,
-            passes: pass_counts, layers: Vec::new(),
+            passes: pass_counts,
+            layers: layer_counts,
             skip_build_ms: self.skip_build_ms,
             fragment: None,
             gpu_time_ms,
