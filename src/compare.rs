@@ -135,6 +135,26 @@ pub fn counters_within_bound(a: &crate::Counters, b: &crate::Counters) -> Result
     Ok(())
 }
 
+/// How far two backends' per-layer-section counts (multi-pass frames with geometry) may
+/// differ. A float decision that flips between f32 and f64 (a skip length, the segment holding
+/// a layer's depth, a termination test) moves one ray's visits by at most a pass in one
+/// section, so each count may differ by 2 % plus four (the per-pass bound of
+/// tests/skip_safety.rs); the number of sections must be equal.
+pub fn sections_within_bound(a: &[crate::backend::LayerCounts], b: &[crate::backend::LayerCounts]) -> Result<(), String> {
+    if a.len() != b.len() {
+        return Err(format!("{} vs {} layer sections", a.len(), b.len()));
+    }
+    let bound = |x: u64| x / 50 + 4;
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        for (name, p, q) in [("intermediate", x.intermediate, y.intermediate), ("main", x.main, y.main)] {
+            if p.abs_diff(q) > bound(p.max(q)) {
+                return Err(format!("layer {k} {name} differ by {} (bound {}): {p} vs {q}", p.abs_diff(q), bound(p.max(q))));
+            }
+        }
+    }
+    Ok(())
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct DiffStats {
     pub mean: f64,

@@ -934,15 +934,15 @@ fn teapot_layers_cover_its_silhouette_and_report_their_time() {
 }
 
 #[test]
-fn gpu_paths_refuse_geometry_until_they_render_it() {
-    // OpenCL and wgpu's single-pass compute path render geometry (tests/opencl_geometry.rs,
-    // tests/wgpu_geometry.rs); the fragment path and wgpu multi-pass refuse it for now.
+fn fragment_path_refuses_geometry_until_it_renders_it() {
+    // OpenCL and wgpu's compute path render geometry, single- and multi-pass
+    // (tests/geometry_passes.rs); the fragment path refuses it, single- and multi-pass.
     let mut sc = uniform_scene(0.1, 8);
     sc.clips = vec![Clip::plane([0.0, 0.0, 1.0, 0.0], Keep::Inside).unwrap()];
-    let e = backend(volcast::backend::BackendKind::Fragment).render(&sc).expect_err("geometry must not be dropped silently").to_string();
-    assert!(e.contains("geometry") && e.contains("fragment"), "{e}");
-    sc.passes = volcast::scene::Passes::Multi;
-    let e = backend(volcast::backend::BackendKind::Wgpu).render(&sc).expect_err("multi-pass geometry must not be dropped").to_string();
-    assert!(e.contains("geometry") && e.contains("wgpu") && e.contains("passes = \"single\""), "{e}");
+    for passes in [volcast::scene::Passes::Single, volcast::scene::Passes::Multi] {
+        sc.passes = passes;
+        let e = backend(volcast::backend::BackendKind::Fragment).render(&sc).expect_err("geometry must not be dropped silently").to_string();
+        assert!(e.contains("geometry") && e.contains("fragment"), "{passes:?}: {e}");
+    }
 }
 

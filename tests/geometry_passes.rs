@@ -8,7 +8,7 @@ mod common;
 use common::*;
 use glam::DVec3;
 use volcast::backend::{BackendKind, Frame, LayerCounts};
-use volcast::compare::{diff, Tolerance};
+use volcast::compare::{diff, sections_within_bound, Tolerance};
 use volcast::geometry::{shapes, Clip, Geometry, Keep, Transform};
 use volcast::scene::{Filter, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
@@ -92,9 +92,9 @@ fn skip_modes_match_none_through_geometry(kind: BackendKind) {
 }
 
 /// Each GPU backend's frames through geometry against the CPU reference, in every skip mode and
-/// both schedules: images within CPU_TOL, per-pass and per-section counts within the float
-/// flip bound of tests/skip_safety.rs (a skip length or a segment index can flip between f32
-/// and f64, moving one ray's work by at most a pass).
+/// both schedules: images within CPU_TOL, counts within the float flip bound of
+/// tests/skip_safety.rs and per-section counts within `sections_within_bound` (a skip length or
+/// a segment index can flip between f32 and f64, moving one ray's work by at most a pass).
 fn geometry_frames_match_cpu(kind: BackendKind) {
     let sc = sparse_geometry_scene();
     for skip in SkipMode::ALL {
@@ -108,10 +108,8 @@ fn geometry_frames_match_cpu(kind: BackendKind) {
             let bound = |x: u64| x / 50 + 4;
             assert!(got.counters.samples.abs_diff(want.counters.samples) <= bound(want.counters.samples) * 2, "{what}: samples {} vs {}", got.counters.samples, want.counters.samples);
             assert!(got.counters.terminated.abs_diff(want.counters.terminated) <= bound(want.counters.terminated), "{what}: terminated");
-            assert_eq!(got.layers.len(), want.layers.len(), "{what}: sections");
-            for (k, (x, y)) in got.layers.iter().zip(&want.layers).enumerate() {
-                assert!(x.intermediate.abs_diff(y.intermediate) <= bound(y.intermediate), "{what} section {k}: {x:?} vs cpu {y:?}");
-                assert!(x.main.abs_diff(y.main) <= bound(y.main), "{what} section {k}: {x:?} vs cpu {y:?}");
+            if let Err(m) = sections_within_bound(&got.layers, &want.layers) {
+                panic!("{what}: sections {:?} vs cpu {:?}: {m}", got.layers, want.layers);
             }
             assert!(got.passes.len().abs_diff(want.passes.len()) <= 1, "{what}: pass count");
         }

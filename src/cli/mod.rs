@@ -512,7 +512,8 @@ fn crosscheck(
             let hardware = |k: &BackendKind| *k != BackendKind::Cpu && sc.filter == Filter::Hardware;
             let tol = if hardware(ka) || hardware(kb) { CROSSCHECK_HARDWARE_TOL } else { CROSSCHECK_EXACT_TOL };
             let d = diff(fb, fa, &tol);
-            let counters = counters_within_bound(&fa.counters, &fb.counters);
+            let counters = counters_within_bound(&fa.counters, &fb.counters)
+                .and_then(|()| crate::compare::sections_within_bound(&fa.layers, &fb.layers));
             let pass = d.within(&tol) && counters.is_ok();
             all_ok &= pass;
             println!(
