@@ -222,7 +222,35 @@ fn skip_restarts_at_a_layer_in_empty_space(kind: BackendKind) {
     }
 }
 
+/// A backend keeps its flattened geometry between frames (by fingerprint): a camera move must
+/// reuse it and still be the fresh backend's frame, and a moved mesh, a recoloured one, a new
+/// clip or one clip fewer must never render the stale geometry. Each frame of one long-lived
+/// backend equals a fresh backend's frame bit for bit.
+fn geometry_changes_between_frames_are_never_stale(kind: BackendKind) {
+    let base = sparse_geometry_scene();
+    let mut moved_cam = base.clone();
+    moved_cam.camera = look_from([1.0, 0.9, 1.3], 40.0);
+    let mut moved_mesh = base.clone();
+    let shift = Transform { translate: v3([0.0, 0.05, 0.0]), ..Transform::IDENTITY };
+    moved_mesh.meshes[0] = moved_mesh.meshes[0].clone().transformed(&shift).unwrap();
+    let mut recoloured = base.clone();
+    recoloured.meshes[1].colors.iter_mut().for_each(|c| c[3] = 0.5);
+    let mut more_clips = base.clone();
+    more_clips.clips.push(Clip::plane([0.0, 0.0, 1.0, 0.2], Keep::Inside).unwrap());
+    let mut no_clips = base.clone();
+    no_clips.clips.clear();
+    let mut long_lived = backend(kind);
+    for (what, sc) in [("base", &base), ("camera", &moved_cam), ("mesh moved", &moved_mesh), ("recoloured", &recoloured), ("clip added", &more_clips), ("no clips", &no_clips), ("base again", &base)] {
+        let got = long_lived.render(sc).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let want = render(kind, sc);
+        let differ = got.rgb.iter().zip(&want.rgb).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "{} {what}: a reused backend differs from a fresh one in {differ} pixels", kind.name());
+        assert_eq!(got.counters, want.counters, "{} {what}: counters", kind.name());
+    }
+}
+
 for_each_geometry_backend! {
+    geometry_changes_between_frames_are_never_stale => geometry_changes_between_frames_are_never_stale;
     skip_modes_match_none_through_geometry => skip_modes_match_none_through_geometry;
     section_counts_add_up_to_the_pass_counts => section_counts_add_up_to_the_pass_counts;
     sphere_around_the_volume_moves_all_work_to_section_1 => sphere_around_the_volume_moves_all_work_to_section_1;

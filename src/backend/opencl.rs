@@ -333,6 +333,10 @@ struct SkipUpload {
     dist: Buffer<u8>,
 }
 
+/// A scene's flattened geometry on the device: nodes, triangles, colours, clip records and
+/// planes, and the flattening itself (its counts are kernel arguments).
+type GeometryUpload = (Buffer<f32>, Buffer<f32>, Buffer<f32>, Buffer<u32>, Buffer<f32>, FlatGeometry);
+
 /// Multi-pass state for one image size and pass count.
 struct MultiPassBuffers {
     rays: u32,
@@ -458,6 +462,9 @@ pub struct OpenClBackend {
     /// Build time of the skip structures when the last frame rebuilt them.
     skip_build_ms: Option<f64>,
     mp: Option<MultiPassBuffers>,
+    /// The flattened geometry last uploaded, by `FlatGeometry::fingerprint`: frames that move
+    /// only the camera reuse it instead of rebuilding the hierarchies.
+    geometry_upload: Option<(u64, std::sync::Arc<GeometryUpload>)>,
     /// The key the last frame actually ran with (hardware filter can fall back to exact).
     pub last_key: Option<FeatureKey>,
     /// The last geometry frame's peel output (None until one ran; cleared by other frames).
@@ -505,6 +512,7 @@ impl OpenClBackend {
             skip: None,
             skip_build_ms: None,
             mp: None,
+            geometry_upload: None,
             last_key: None,
             peel: None,
             last_peel_ms: None,
@@ -1093,21 +1101,32 @@ impl Backend for OpenClBackend {
             self.ensure_multipass(rays, passes)?;
         }
         let program = self.program(key, geometry)?.clone();
-        // The geometry, flattened and uploaded per frame (meshes are not shared between scenes,
-        // and flattening a 6k-triangle mesh takes milliseconds).
+        // The geometry, flattened and uploaded when it changed (flattening a 6k-triangle mesh
+        // takes milliseconds; a camera move keeps the fingerprint).
         let flat = if geometry {
             self.ensure_peel(w, h, scene.layers)?;
-            let flat = FlatGeometry::new(&Geometry::from_scene(scene))
-                .map_err(|m| Error::Scene(format!("[[mesh]] / [[clip]] geometry on opencl: {m}")))?;
-            let flat_f32 = |v: &[[f32; 4]]| v.iter().flatten().copied().collect::<Vec<f32>>();
-            Some((
-                self.upload("peel.nodes", &flat_f32(&flat.nodes))?,
-                self.upload("peel.triangles", &flat_f32(&flat.tris))?,
-                self.upload("peel.colors", &flat_f32(&flat.colors))?,
-                self.upload("peel.clip_meta", &flat.clip_meta.iter().flatten().copied().collect::<Vec<u32>>())?,
-                self.upload("peel.clip_planes", &flat_f32(&flat.clip_plane))?,
-                flat,
-            ))
+            let fingerprint = FlatGeometry::fingerprint(scene);
+            let cached = self.geometry_upload.as_ref().filter(|(f, _)| *f == fingerprint).map(|(_, u)| u.clone());
+            let upload = match cached {
+                Some(u) => u,
+                None => {
+                    self.geometry_upload = None;
+                    let flat = FlatGeometry::new(&Geometry::from_scene(scene))
+                        .map_err(|m| Error::Scene(format!("[[mesh]] / [[clip]] geometry on opencl: {m}")))?;
+                    let flat_f32 = |v: &[[f32; 4]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+                    let u = std::sync::Arc::new((
+                        self.upload("peel.nodes", &flat_f32(&flat.nodes))?,
+                        self.upload("peel.triangles", &flat_f32(&flat.tris))?,
+                        self.upload("peel.colors", &flat_f32(&flat.colors))?,
+                        self.upload("peel.clip_meta", &flat.clip_meta.iter().flatten().copied().collect::<Vec<u32>>())?,
+                        self.upload("peel.clip_planes", &flat_f32(&flat.clip_plane))?,
+                        flat,
+                    ));
+                    self.geometry_upload = Some((fingerprint, u.clone()));
+                    u
+                }
+            };
+            Some(upload)
         } else {
             None
         };
@@ -1142,7 +1161,8 @@ impl Backend for OpenClBackend {
         let mut multi_result = None;
         let gws = [(w.div_ceil(WORKGROUP[0]) * WORKGROUP[0]) as usize, (h.div_ceil(WORKGROUP[1]) * WORKGROUP[1]) as usize];
         let lws = [WORKGROUP[0] as usize, WORKGROUP[1] as usize];
-        if let (Some((nodes, tris, colors, meta, planes, flat)), Some(pb)) = (&flat, args.layers) {
+        if let (Some(upload), Some(pb)) = (&flat, args.layers) {
+            let (nodes, tris, colors, meta, planes, flat) = &**upload;
             let mut kb = Kernel::builder();
             kb.program(&program)
                 .name("peel")

@@ -13,6 +13,16 @@ use super::Geometry;
 /// Most clips the GPU peel tracks per ray (their kept states are the bits of a u32 there).
 pub const MAX_CLIPS: usize = 16;
 
+/// A word-at-a-time fold (multiply, rotate, xor): fast, and every input bit reaches every
+/// output bit within a few words.
+struct Fold(u64);
+
+impl Fold {
+    fn word(&mut self, w: u64) {
+        self.0 = (self.0 ^ w).wrapping_mul(0x1000_0000_01b3_f1a5).rotate_left(29) ^ (w >> 17);
+    }
+}
+
 /// What the peel kernel uploads. OpenCL has no zero-sized buffers: the arrays hold one dummy
 /// element where they would be empty, and the counts say what is real.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,6 +47,48 @@ pub struct FlatGeometry {
 }
 
 impl FlatGeometry {
+    /// A 64-bit fingerprint of everything `Geometry::from_scene` reads: every mesh's vertices,
+    /// triangles, colours and classes bit for bit, every clip's shape and side, and the volume's
+    /// world box. A backend keeps its flattened, uploaded geometry while the fingerprint stays
+    /// (frames that move only the camera), since building the hierarchies takes milliseconds;
+    /// hashing is one multiply-rotate per word, some 100x cheaper. Not cryptographic: two
+    /// different scenes share a fingerprint with probability ~2^-64.
+    pub fn fingerprint(scene: &crate::scene::Scene) -> u64 {
+        let mut h = Fold(0x9e37_79b9_7f4a_7c15);
+        let mesh = |h: &mut Fold, m: &super::Mesh| {
+            h.word(m.vertices.len() as u64);
+            for v in &m.vertices {
+                v.to_array().iter().for_each(|c| h.word(c.to_bits()));
+            }
+            h.word(m.triangles.len() as u64);
+            for t in &m.triangles {
+                h.word(t[0] as u64 | (t[1] as u64) << 32);
+                h.word(t[2] as u64);
+            }
+            for c in &m.colors {
+                c.iter().for_each(|x| h.word(x.to_bits()));
+            }
+            for &o in &m.opaque {
+                h.word(o as u64);
+            }
+        };
+        let (lo, hi) = scene.volume.world_box();
+        lo.iter().chain(&hi).for_each(|c| h.word(c.to_bits()));
+        h.word(scene.meshes.len() as u64);
+        for m in &scene.meshes {
+            mesh(&mut h, m);
+        }
+        h.word(scene.clips.len() as u64);
+        for c in &scene.clips {
+            h.word(u64::from(c.keep == Keep::Inside));
+            match &c.shape {
+                super::ClipShape::Plane(p) => p.iter().for_each(|x| h.word(x.to_bits())),
+                super::ClipShape::Mesh(m) => mesh(&mut h, m),
+            }
+        }
+        h.0
+    }
+
     /// Flattens `g`; an error names the limit it passes.
     pub fn new(g: &Geometry) -> Result<FlatGeometry, String> {
         if g.clips.len() > MAX_CLIPS {

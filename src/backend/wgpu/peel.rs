@@ -99,6 +99,18 @@ pub struct PeelResources {
     /// Transparent passes the last raster peel ran before one peeled nothing (occlusion
     /// query), None for a compute peel.
     pub last_raster_layers: Option<u32>,
+    /// The flattened geometry last uploaded, by `FlatGeometry::fingerprint`: frames that move
+    /// only the camera reuse it instead of rebuilding the hierarchies (milliseconds a frame).
+    inputs: Option<UploadedGeometry>,
+}
+
+/// One scene's flattened geometry on the device.
+struct UploadedGeometry {
+    fingerprint: u64,
+    any_opaque: bool,
+    surface_root: u32,
+    clip_count: u32,
+    group: wgpu::BindGroup,
 }
 
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
@@ -171,6 +183,7 @@ impl PeelResources {
             params,
             outputs: None,
             raster: None,
+            inputs: None,
             fresh: false,
             last_raster_layers: None,
         }
@@ -211,34 +224,10 @@ impl PeelResources {
         Ok(())
     }
 
-    /// Flattens and uploads the scene's geometry and records the peel into `enc`; returns the
-    /// layers bind group the ray caster reads. `params`: the frame's `raycast.params`.
-    pub fn encode(
-        &mut self,
-        ctx: &GpuContext,
-        scene: &Scene,
-        params: &wgpu::Buffer,
-        pipeline: &wgpu::ComputePipeline,
-        enc: &mut wgpu::CommandEncoder,
-        timestamps: Option<wgpu::ComputePassTimestampWrites>,
-        raster: bool,
-    ) -> Result<wgpu::BindGroup> {
-        let (w, h, n) = (scene.width, scene.height, scene.layers);
-        self.ensure_outputs(ctx, w, h, n)?;
-        self.last_raster_layers = None;
-        if raster {
-            self.raster_peel(ctx, scene, params)?;
-        }
+    /// Flattens the scene's geometry and uploads it (`peel.bind.inputs`).
+    fn upload_geometry(&self, ctx: &GpuContext, scene: &Scene, fingerprint: u64) -> Result<UploadedGeometry> {
         let flat = FlatGeometry::new(&Geometry::from_scene(scene))
             .map_err(|m| Error::Scene(format!("[[mesh]] / [[clip]] geometry on wgpu: {}", m.replace("OpenCL", "GPU"))))?;
-        let pp = PeelParams {
-            n_layers: n,
-            any_opaque: u32::from(flat.any_opaque),
-            surface_root: flat.surface_root,
-            n_clips: flat.clip_count,
-            inf: [f32::INFINITY, if raster { 1.0 } else { 0.0 }, 0.0, 0.0],
-        };
-        ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&pp));
         let d = &ctx.device;
         let lim = &ctx.limits;
         let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
@@ -262,15 +251,52 @@ impl PeelResources {
             upload("peel.clip_meta", bytemuck::cast_slice(&flat.clip_meta))?,
             upload("peel.clip_planes", bytemuck::cast_slice(&flat.clip_plane))?,
         ];
+        let entries: Vec<wgpu::BindGroupEntry> =
+            inputs.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
+        let group = d.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("peel.bind.inputs"), layout: &self.bgl_inputs, entries: &entries });
+        Ok(UploadedGeometry { fingerprint, any_opaque: flat.any_opaque, surface_root: flat.surface_root, clip_count: flat.clip_count, group })
+    }
+
+    /// Uploads the scene's geometry when it changed and records the peel into `enc`; returns
+    /// the layers bind group the ray caster reads. `params`: the frame's `raycast.params`.
+    pub fn encode(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        params: &wgpu::Buffer,
+        pipeline: &wgpu::ComputePipeline,
+        enc: &mut wgpu::CommandEncoder,
+        timestamps: Option<wgpu::ComputePassTimestampWrites>,
+        raster: bool,
+    ) -> Result<wgpu::BindGroup> {
+        let (w, h, n) = (scene.width, scene.height, scene.layers);
+        self.ensure_outputs(ctx, w, h, n)?;
+        self.last_raster_layers = None;
+        if raster {
+            self.raster_peel(ctx, scene, params)?;
+        }
+        let fingerprint = FlatGeometry::fingerprint(scene);
+        if self.inputs.as_ref().is_none_or(|g| g.fingerprint != fingerprint) {
+            self.inputs = None;
+            self.inputs = Some(self.upload_geometry(ctx, scene, fingerprint)?);
+        }
+        let g = self.inputs.as_ref().expect("uploaded above");
+        let pp = PeelParams {
+            n_layers: n,
+            any_opaque: u32::from(g.any_opaque),
+            surface_root: g.surface_root,
+            n_clips: g.clip_count,
+            inf: [f32::INFINITY, if raster { 1.0 } else { 0.0 }, 0.0, 0.0],
+        };
+        ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&pp));
+        let d = &ctx.device;
+        let lim = &ctx.limits;
         let out = self.outputs.as_ref().expect("made above");
         let bind_frame = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("peel.bind.frame"),
             layout: &self.bgl_frame,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }],
         });
-        let entries: Vec<wgpu::BindGroupEntry> =
-            inputs.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
-        let bind_inputs = d.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("peel.bind.inputs"), layout: &self.bgl_inputs, entries: &entries });
         let bind_layers = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("peel.bind.layers"),
             layout: &self.bgl_layers,
@@ -290,7 +316,7 @@ impl PeelResources {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.pass"), timestamp_writes: timestamps });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind_frame, &[]);
-            pass.set_bind_group(1, &bind_inputs, &[]);
+            pass.set_bind_group(1, &g.group, &[]);
             pass.set_bind_group(2, &bind_layers, &[]);
             pass.dispatch_workgroups(groups[0], groups[1], 1);
         }
