@@ -1,5 +1,6 @@
 //! Shared test support: backend construction, the shared-data rule, scene builders, and the
-//! macro that runs one test body over every GPU backend.
+//! macros that run one test body over every GPU backend (or every one that renders geometry;
+//! its scenes, tolerances and checks: `geometry`).
 #![allow(dead_code)]
 
 use glam::DVec3;
@@ -9,6 +10,8 @@ use volcast::camera::{Camera, Projection};
 use volcast::transfer::TransferFunction;
 use volcast::volume::{Volume, VoxelData};
 use volcast::Scene;
+
+pub mod geometry;
 
 /// Runs each listed test body (a `fn(BackendKind)`) once per GPU backend, as
 /// `<backend>::<test name>`, so every claim is checked on wgpu compute, wgpu fragment (the
@@ -21,6 +24,21 @@ macro_rules! for_each_gpu_backend {
         }
         mod fragment {
             $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Fragment) } )*
+        }
+        mod opencl {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Opencl) } )*
+        }
+    };
+}
+
+/// As `for_each_gpu_backend!`, over the GPU backends that render embedded geometry: wgpu compute
+/// and OpenCL (the fragment path refuses meshes and clips: tests/wgpu_geometry.rs). One body per
+/// claim of tests/gpu_geometry.rs, run as `wgpu::<test name>` and `opencl::<test name>`.
+#[macro_export]
+macro_rules! for_each_geometry_gpu_backend {
+    ($($name:ident => $body:ident;)*) => {
+        mod wgpu {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Wgpu) } )*
         }
         mod opencl {
             $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Opencl) } )*
