@@ -18,9 +18,9 @@ use volcast::Scene;
 /// exactly 0 and pieces are the same, so images agree to float rounding of two different
 /// kernels (single-pass vs main-pass loop): a few ulps of the 0..1 value.
 const SKIP_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-5, p99: 2e-6 };
-/// A GPU backend against the f64 CPU reference through geometry, exact filter: the bound of
-/// tests/wgpu_geometry.rs (f32 ray setup and depths, the 4096-entry TF table).
-const CPU_TOL: Tolerance = Tolerance { mean: 2e-6, max: 1e-4, p99: 2e-5 };
+/// A GPU backend against the f64 CPU reference through geometry, exact filter: the shared
+/// bound of tests/common/geometry.rs (f32 ray setup and depths, the 4096-entry TF table).
+const CPU_TOL: Tolerance = common::geometry::EXACT_TOL;
 
 macro_rules! for_each_geometry_backend {
     ($($name:ident => $body:ident;)*) => {
