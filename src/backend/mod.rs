@@ -163,7 +163,7 @@ pub trait Backend {
 pub fn refuse_geometry(scene: &Scene, backend: &str) -> Result<()> {
     if scene.has_geometry() {
         return Err(Error::Scene(format!(
-            "the {backend} backend does not render [[mesh]] / [[clip]] geometry yet; use --backend cpu"
+            "the {backend} backend does not render [[mesh]] / [[clip]] geometry yet; use --backend wgpu (the compute path), opencl or cpu"
         )));
     }
     Ok(())
