@@ -3,8 +3,9 @@
 //! geometry stages (multipass_layers.wgsl). Line-for-line twin of `GeoRay` in backend/cpu.rs
 //! (pass_to, skip_from, march_segment, finish) and of opencl/raycast.cl's geometry code.
 //!
-//! Needs common.wgsl and skip.wgsl in front. Reads the peel's output (`GpuLayers` layout: depth
-//! and rgba N + 1 slices, clip N slices, slice-major). The bindings say group 2 (the single-pass
+//! Needs common.wgsl and skip.wgsl in front. Reads the peel's output, 2-D array textures with
+//! one layer per slice (`GpuLayers`' slices: depth and rgba N + 1, slice N the opaque surface,
+//! clip N), by textureLoad at the ray's pixel. The bindings say group 2 (the single-pass
 //! layout); `shaders.rs` moves them to group 3 for the multi-pass stages, whose group 2 is the
 //! ray state (WGSL has no way to parametrise a group number).
 
@@ -20,18 +21,17 @@ struct LayerParams {
     inf: vec4<f32>,
 }
 
-// read_write as in peel.wgsl: one bind-group layout serves both (wgpu wants the access equal).
-@group(2) @binding(0) var<storage, read_write> layer_depth: array<f32>;
-@group(2) @binding(1) var<storage, read_write> layer_rgba: array<vec4<f32>>;
-@group(2) @binding(2) var<storage, read_write> layer_clip: array<f32>;
+// The peel's storage textures, bound here as sampled (unfilterable) textures.
+@group(2) @binding(0) var layer_depth: texture_2d_array<f32>;
+@group(2) @binding(1) var layer_rgba: texture_2d_array<f32>;
+@group(2) @binding(2) var layer_clip: texture_2d_array<f32>;
 @group(2) @binding(3) var<uniform> layer_params: LayerParams;
 
 // Where a ray stands among its layers: GeoRay's fields. `n` is the span's segment count cut at
 // the opaque surface; `layer` (layers passed: the ray's section) and `flip` index the lists,
 // `next_l` / `next_f` are their next depths (+inf past the end).
 struct GeoRay {
-    idx: u32,
-    plane: u32,
+    pix: vec2<i32>,
     t0: f32,
     t1: f32,
     t_end: f32,
@@ -51,14 +51,22 @@ fn layer_at(g: GeoRay, k: u32) -> f32 {
     if (k >= layer_params.n_layers) {
         return layer_inf();
     }
-    return layer_depth[k * g.plane + g.idx];
+    return textureLoad(layer_depth, g.pix, i32(k), 0).x;
+}
+
+fn layer_color(g: GeoRay, k: u32) -> vec4<f32> {
+    return textureLoad(layer_rgba, g.pix, i32(k), 0);
 }
 
 fn flip_at(g: GeoRay, k: u32) -> f32 {
     if (!CLIPS || k >= layer_params.n_layers) {
         return layer_inf();
     }
-    return layer_clip[k * g.plane + g.idx];
+    return textureLoad(layer_clip, g.pix, i32(k), 0).x;
+}
+
+fn pixel_of_id(idx: u32) -> vec2<i32> {
+    return vec2<i32>(i32(idx % params.image.x), i32(idx / params.image.x));
 }
 
 // Start of segment i: the expression every march uses for `ta`.
@@ -106,9 +114,8 @@ fn segment_of(t0: f32, n: u32, t: f32) -> u32 {
 // A ray of pixel `idx` with span `span` and `count` segments, before any layer: the section 0
 // state. (`count` is cut at the opaque depth here.)
 fn geo_begin(idx: u32, span: vec2<f32>, count: u32) -> GeoRay {
-    let plane = params.image.x * params.image.y;
-    var g = GeoRay(idx, plane, span.x, span.y, 0.0, 0u, 0u, 0u, true, 0.0, 0.0);
-    g.t_end = layer_depth[layer_params.n_layers * plane + idx];
+    var g = GeoRay(pixel_of_id(idx), span.x, span.y, 0.0, 0u, 0u, 0u, true, 0.0, 0.0);
+    g.t_end = textureLoad(layer_depth, g.pix, i32(layer_params.n_layers), 0).x;
     g.n = first_at_or_after(span.x, count, g.t_end);
     g.next_l = layer_at(g, 0u);
     g.next_f = flip_at(g, 0u);
@@ -117,9 +124,8 @@ fn geo_begin(idx: u32, span: vec2<f32>, count: u32) -> GeoRay {
 
 // The same ray resumed at its stored layer and flip indices and clip state.
 fn geo_resume(idx: u32, span: vec2<f32>, n: u32, layer: u32, flip: u32, kept: bool) -> GeoRay {
-    let plane = params.image.x * params.image.y;
-    var g = GeoRay(idx, plane, span.x, span.y, 0.0, n, layer, flip, kept, 0.0, 0.0);
-    g.t_end = layer_depth[layer_params.n_layers * plane + idx];
+    var g = GeoRay(pixel_of_id(idx), span.x, span.y, 0.0, n, layer, flip, kept, 0.0, 0.0);
+    g.t_end = textureLoad(layer_depth, g.pix, i32(layer_params.n_layers), 0).x;
     g.next_l = layer_at(g, layer);
     g.next_f = flip_at(g, flip);
     return g;
@@ -149,7 +155,7 @@ fn geo_pass_to(g: ptr<function, GeoRay>, acc: ptr<function, Accum>, p: f32) -> b
             break;
         }
         if (!(*acc).done) {
-            composite_layer(acc, layer_rgba[(*g).layer * (*g).plane + (*g).idx]);
+            composite_layer(acc, layer_color(*g, (*g).layer));
         }
         (*g).layer += 1u;
         (*g).next_l = layer_at(*g, (*g).layer);
@@ -234,10 +240,10 @@ fn geo_finish(g: GeoRay, acc: ptr<function, Accum>) {
         if ((*acc).done || k >= layer_params.n_layers || layer_at(g, k) >= layer_inf()) {
             break;
         }
-        composite_layer(acc, layer_rgba[k * g.plane + g.idx]);
+        composite_layer(acc, layer_color(g, k));
         k += 1u;
     }
     if (!(*acc).done && g.t_end < layer_inf()) {
-        composite_layer(acc, layer_rgba[layer_params.n_layers * g.plane + g.idx]);
+        composite_layer(acc, layer_color(g, layer_params.n_layers));
     }
 }

@@ -30,10 +30,24 @@ struct PeelParams {
 @group(1) @binding(2) var<storage, read> colors: array<vec4<f32>>;
 @group(1) @binding(3) var<storage, read> clip_meta: array<vec4<u32>>;
 @group(1) @binding(4) var<storage, read> clip_plane: array<vec4<f32>>;
-@group(2) @binding(0) var<storage, read_write> out_depth: array<f32>;
-@group(2) @binding(1) var<storage, read_write> out_rgba: array<vec4<f32>>;
-@group(2) @binding(2) var<storage, read_write> out_clip: array<f32>;
+// The layers, in storage textures (2-D arrays, one layer per slice): depth and rgba N + 1
+// slices (N the opaque surface), clip N slices. Write-only here; the ray caster reads them
+// as sampled textures (layer_march.wgsl).
+@group(2) @binding(0) var out_depth: texture_storage_2d_array<r32float, write>;
+@group(2) @binding(1) var out_rgba: texture_storage_2d_array<rgba32float, write>;
+@group(2) @binding(2) var out_clip: texture_storage_2d_array<r32float, write>;
 @group(2) @binding(3) var<uniform> peel: PeelParams;
+// The raster peel's opaque depth per pixel, which its resolve writes and the flips here read
+// (a write-only texture cannot be read back in WebGPU's core).
+@group(2) @binding(4) var<storage, read_write> raster_opaque: array<f32>;
+
+fn put_depth(px: vec2<u32>, k: u32, t: f32) {
+    textureStore(out_depth, vec2<i32>(px), i32(k), vec4<f32>(t, 0.0, 0.0, 0.0));
+}
+
+fn put_clip(px: vec2<u32>, k: u32, t: f32) {
+    textureStore(out_clip, vec2<i32>(px), i32(k), vec4<f32>(t, 0.0, 0.0, 0.0));
+}
 
 // A ray prepared for the watertight test: origin, direction, dominant axis kz and the shear.
 struct PeelRay {
@@ -237,7 +251,7 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // inf.y = 1: the raster peel (peel_raster.wgsl) wrote the surfaces; only the flips here.
     let raster = peel.inf.y != 0.0;
     if (raster) {
-        t_op = out_depth[n * plane + idx];
+        t_op = raster_opaque[idx];
     }
     if (!raster && peel.surface_root != PEEL_NONE && n > 0u) {
         var stack: array<u32, PEEL_STACK>;
@@ -321,20 +335,20 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     for (var k = 0u; k < n && !raster; k++) {
         let real = k < count && lt[k] < t_op;
-        out_depth[k * plane + idx] = select(inf, lt[k], real);
+        put_depth(gid.xy, k, select(inf, lt[k], real));
         var c = vec4<f32>(0.0);
         if (real) {
             c = colors[lid[k]];
         }
-        out_rgba[k * plane + idx] = c;
+        textureStore(out_rgba, vec2<i32>(gid.xy), i32(k), c);
     }
     if (!raster) {
-        out_depth[n * plane + idx] = t_op;
+        put_depth(gid.xy, n, t_op);
         var oc = vec4<f32>(0.0);
         if (op_id != PEEL_NONE) {
             oc = vec4<f32>(colors[op_id].xyz, 1.0);
         }
-        out_rgba[n * plane + idx] = oc;
+        textureStore(out_rgba, vec2<i32>(gid.xy), i32(n), oc);
     }
 
     // ---- clip flips inside the span (t0, min(t1, t_op)), combined over the clips (clip.rs).
@@ -381,7 +395,7 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         var cur = kept == all_kept;
         if (!cur) {
-            out_clip[idx] = -inf;
+            put_clip(gid.xy, 0u, -inf);
             nf = 1u;
         }
         for (var e = 0u; e < CLIP_EVENTS_MAX && nf < n; e++) {
@@ -410,13 +424,13 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             let now = kept == all_kept;
             if (now != cur) {
-                out_clip[nf * plane + idx] = t;
+                put_clip(gid.xy, nf, t);
                 nf += 1u;
                 cur = now;
             }
         }
     }
     for (var k = nf; k < n; k++) {
-        out_clip[k * plane + idx] = inf;
+        put_clip(gid.xy, k, inf);
     }
 }

@@ -112,10 +112,12 @@ fn fs_peel(v: VsOut) {
 }
 
 // Resolve: the keys to `GpuLayers`' depth and rgba slices (the layers group of peel.wgsl).
-@group(2) @binding(0) var<storage, read_write> out_depth: array<f32>;
-@group(2) @binding(1) var<storage, read_write> out_rgba: array<vec4<f32>>;
-@group(2) @binding(2) var<storage, read_write> out_clip: array<f32>;
+@group(2) @binding(0) var out_depth: texture_storage_2d_array<r32float, write>;
+@group(2) @binding(1) var out_rgba: texture_storage_2d_array<rgba32float, write>;
+@group(2) @binding(2) var out_clip: texture_storage_2d_array<r32float, write>;
 @group(2) @binding(3) var<uniform> peel: PeelParams;
+// The opaque depth again, for peel_main's clip flips (it cannot read the write-only texture).
+@group(2) @binding(4) var<storage, read_write> raster_opaque: array<f32>;
 
 // Twin of backend::wgpu::peel::PeelParams (peel.wgsl).
 struct PeelParams {
@@ -152,7 +154,10 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
                 c.w = 1.0;
             }
         }
-        out_depth[k * plane + idx] = d;
-        out_rgba[k * plane + idx] = c;
+        textureStore(out_depth, vec2<i32>(gid.xy), i32(k), vec4<f32>(d, 0.0, 0.0, 0.0));
+        textureStore(out_rgba, vec2<i32>(gid.xy), i32(k), c);
+        if (k == n) {
+            raster_opaque[idx] = d;
+        }
     }
 }

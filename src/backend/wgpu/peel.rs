@@ -68,13 +68,54 @@ pub fn raster_source() -> String {
 pub const PEEL_WORKGROUP: [u32; 2] = [8, 8];
 
 /// The peel's output for one image size and layer count (kept between frames).
+/// The layers in 2-D array textures, one layer per slice (`GpuLayers`' slices): the peel and
+/// the raster resolve write them as storage textures, the ray casters read them as sampled
+/// ones. `opaque`: the raster resolve's opaque depth per pixel for peel_main's flips.
 struct Outputs {
     width: u32,
     height: u32,
     n: u32,
-    depth: wgpu::Buffer,
-    rgba: wgpu::Buffer,
-    clip: wgpu::Buffer,
+    depth: LayerTexture,
+    rgba: LayerTexture,
+    clip: LayerTexture,
+    opaque: wgpu::Buffer,
+}
+
+struct LayerTexture {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    /// Bytes of one texel (R32Float 4, Rgba32Float 16), for readback.
+    texel: u32,
+}
+
+/// The layer textures' formats: depth and clip one f32, rgba four.
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
+const RGBA_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+
+fn storage_texture_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::WriteOnly,
+            format,
+            view_dimension: wgpu::TextureViewDimension::D2Array,
+        },
+        count: None,
+    }
+}
+
+fn sampled_texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: false },
+            view_dimension: wgpu::TextureViewDimension::D2Array,
+            multisampled: false,
+        },
+        count: None,
+    }
 }
 
 /// Layouts, the uniform and the output buffers of the geometry stages.
@@ -83,8 +124,10 @@ pub struct PeelResources {
     pub bgl_frame: wgpu::BindGroupLayout,
     /// Group 1 of the peel: the flattened geometry.
     pub bgl_inputs: wgpu::BindGroupLayout,
-    /// Group 2 of both stages: the layers (written by the peel, read by the ray caster).
+    /// Group 2 of the peel and the raster resolve: the layer textures as storage (written).
     pub bgl_layers: wgpu::BindGroupLayout,
+    /// The ray casters' layers group: the same textures, sampled (read), and the parameters.
+    pub bgl_cast: wgpu::BindGroupLayout,
     pub peel_layout: wgpu::PipelineLayout,
     /// The ray caster's layouts, non-filtering and filtering group 0.
     pub cast_layouts: [wgpu::PipelineLayout; 2],
@@ -152,20 +195,27 @@ impl PeelResources {
         let bgl_inputs = bgl("peel.bgl.inputs", &(0..5).map(|b| storage_entry(b, true)).collect::<Vec<_>>());
         let bgl_layers = bgl(
             "peel.bgl.layers",
-            &[storage_entry(0, false), storage_entry(1, false), storage_entry(2, false), uniform_entry(3)],
+            &[
+                storage_texture_entry(0, DEPTH_FORMAT),
+                storage_texture_entry(1, RGBA_FORMAT),
+                storage_texture_entry(2, DEPTH_FORMAT),
+                uniform_entry(3),
+                storage_entry(4, false),
+            ],
         );
+        let bgl_cast = bgl("peel.bgl.cast", &[sampled_texture_entry(0), sampled_texture_entry(1), sampled_texture_entry(2), uniform_entry(3)]);
         let layout = |label, groups: &[&wgpu::BindGroupLayout]| {
             let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
             d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: &groups, immediate_size: 0 })
         };
         let peel_layout = layout("peel.layout", &[&bgl_frame, &bgl_inputs, &bgl_layers]);
         let cast_layouts = [
-            layout("raycast_layers.layout.nonfiltering", &[&group0[0], group_skip, &bgl_layers]),
-            layout("raycast_layers.layout.filtering", &[&group0[1], group_skip, &bgl_layers]),
+            layout("raycast_layers.layout.nonfiltering", &[&group0[0], group_skip, &bgl_cast]),
+            layout("raycast_layers.layout.filtering", &[&group0[1], group_skip, &bgl_cast]),
         ];
         let multi_layouts = [
-            layout("multipass_layers.layout.nonfiltering", &[&group0[0], group_skip, group_state, &bgl_layers]),
-            layout("multipass_layers.layout.filtering", &[&group0[1], group_skip, group_state, &bgl_layers]),
+            layout("multipass_layers.layout.nonfiltering", &[&group0[0], group_skip, group_state, &bgl_cast]),
+            layout("multipass_layers.layout.filtering", &[&group0[1], group_skip, group_state, &bgl_cast]),
         ];
         let params = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("peel.params"),
@@ -177,6 +227,7 @@ impl PeelResources {
             bgl_frame,
             bgl_inputs,
             bgl_layers,
+            bgl_cast,
             peel_layout,
             cast_layouts,
             multi_layouts,
@@ -189,39 +240,89 @@ impl PeelResources {
         }
     }
 
-    /// The output buffers for `w x h` pixels and `n` layers, checked against the device.
+    /// The layer textures for `w x h` pixels and `n` layers, checked against the device.
     fn ensure_outputs(&mut self, ctx: &GpuContext, w: u32, h: u32, n: u32) -> Result<()> {
         if matches!(&self.outputs, Some(o) if o.width == w && o.height == h && o.n == n) {
             return Ok(());
         }
         self.outputs = None;
-        let plane = w as u64 * h as u64;
         let lim = &ctx.limits;
-        let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
-        let buf = |label: &str, size: u64| -> Result<wgpu::Buffer> {
-            if size > max {
-                return Err(Error::DeviceLimit(format!(
-                    "{label} for {w}x{h} pixels and {n} layers needs {size} bytes; {} allows {max} in one binding",
-                    ctx.info.name
-                )));
-            }
-            Ok(ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        if w > lim.max_texture_dimension_2d || h > lim.max_texture_dimension_2d || n + 1 > lim.max_texture_array_layers {
+            return Err(Error::DeviceLimit(format!(
+                "the layer textures for {w}x{h} pixels and {n} layers exceed {}: 2-D textures of at most {} texels a side and {} array layers",
+                ctx.info.name, lim.max_texture_dimension_2d, lim.max_texture_array_layers
+            )));
+        }
+        let texture = |label: &str, format: wgpu::TextureFormat, layers: u32, texel: u32| {
+            let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
-                size: size.max(16),
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            }))
+                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: layers },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            });
+            // An explicit array view: a one-slice texture would otherwise default to D2.
+            let view = texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some(label),
+                dimension: Some(wgpu::TextureViewDimension::D2Array),
+                ..Default::default()
+            });
+            LayerTexture { texture, view, texel }
         };
-        let nl = n as u64;
+        let plane = w as u64 * h as u64;
+        let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        if 4 * plane > max {
+            return Err(Error::DeviceLimit(format!("peel.opaque for {w}x{h} pixels needs {} bytes; {} allows {max}", 4 * plane, ctx.info.name)));
+        }
         self.outputs = Some(Outputs {
             width: w,
             height: h,
             n,
-            depth: buf("peel.depth", 4 * (nl + 1) * plane)?,
-            rgba: buf("peel.rgba", 16 * (nl + 1) * plane)?,
-            clip: buf("peel.clip", 4 * nl * plane)?,
+            depth: texture("peel.depth", DEPTH_FORMAT, n + 1, 4),
+            rgba: texture("peel.rgba", RGBA_FORMAT, n + 1, 16),
+            clip: texture("peel.clip", DEPTH_FORMAT, n, 4),
+            opaque: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("peel.opaque"),
+                size: (4 * plane).max(16),
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            }),
         });
         Ok(())
+    }
+
+    /// The peel's (storage) and the ray caster's (sampled) bind groups of the layer textures.
+    fn layer_groups(&self, ctx: &GpuContext, label: &str) -> (wgpu::BindGroup, wgpu::BindGroup) {
+        let out = self.outputs.as_ref().expect("ensure_outputs ran");
+        let d = &ctx.device;
+        fn tex(binding: u32, t: &LayerTexture) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry { binding, resource: wgpu::BindingResource::TextureView(&t.view) }
+        }
+        let write = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout: &self.bgl_layers,
+            entries: &[
+                tex(0, &out.depth),
+                tex(1, &out.rgba),
+                tex(2, &out.clip),
+                wgpu::BindGroupEntry { binding: 3, resource: self.params.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: out.opaque.as_entire_binding() },
+            ],
+        });
+        let read = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("peel.bind.cast"),
+            layout: &self.bgl_cast,
+            entries: &[
+                tex(0, &out.depth),
+                tex(1, &out.rgba),
+                tex(2, &out.clip),
+                wgpu::BindGroupEntry { binding: 3, resource: self.params.as_entire_binding() },
+            ],
+        });
+        (write, read)
     }
 
     /// Flattens the scene's geometry and uploads it (`peel.bind.inputs`).
@@ -291,22 +392,12 @@ impl PeelResources {
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&pp));
         let d = &ctx.device;
         let lim = &ctx.limits;
-        let out = self.outputs.as_ref().expect("made above");
         let bind_frame = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("peel.bind.frame"),
             layout: &self.bgl_frame,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }],
         });
-        let bind_layers = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("peel.bind.layers"),
-            layout: &self.bgl_layers,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: out.depth.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: out.rgba.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: out.clip.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: self.params.as_entire_binding() },
-            ],
-        });
+        let (bind_layers, bind_cast) = self.layer_groups(ctx, "peel.bind.layers");
         let groups = [w.div_ceil(PEEL_WORKGROUP[0]), h.div_ceil(PEEL_WORKGROUP[1])];
         let maxg = lim.max_compute_workgroups_per_dimension;
         if groups[0] > maxg || groups[1] > maxg {
@@ -321,7 +412,7 @@ impl PeelResources {
             pass.dispatch_workgroups(groups[0], groups[1], 1);
         }
         self.fresh = true;
-        Ok(bind_layers)
+        Ok(bind_cast)
     }
 
     /// The last geometry frame's layers read back (None if the last frame had none).
@@ -329,29 +420,40 @@ impl PeelResources {
         let Some(out) = self.outputs.as_ref().filter(|_| self.fresh) else { return Ok(None) };
         let d = &ctx.device;
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("peel.readback") });
-        let staging = |label, src: &wgpu::Buffer, enc: &mut wgpu::CommandEncoder| {
+        let (w, h) = (out.width, out.height);
+        // Texture-to-buffer copies want rows padded to 256 bytes; `floats` strips the padding.
+        let padded = |t: &LayerTexture| (w * t.texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let staging = |label, t: &LayerTexture, enc: &mut wgpu::CommandEncoder| {
+            let layers = t.texture.depth_or_array_layers();
             let b = d.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
-                size: src.size(),
+                size: padded(t) as u64 * h as u64 * layers as u64,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
-            enc.copy_buffer_to_buffer(src, 0, &b, 0, src.size());
+            enc.copy_texture_to_buffer(
+                t.texture.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &b,
+                    layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded(t)), rows_per_image: Some(h) },
+                },
+                wgpu::Extent3d { width: w, height: h, depth_or_array_layers: layers },
+            );
             b
         };
         let depth = staging("peel.depth.read", &out.depth, &mut enc);
         let rgba = staging("peel.rgba.read", &out.rgba, &mut enc);
         let clip = staging("peel.clip.read", &out.clip, &mut enc);
         ctx.queue.submit([enc.finish()]);
-        let plane = out.width as usize * out.height as usize;
-        let nl = out.n as usize;
-        let floats = |b: &wgpu::Buffer, len: usize| -> Result<Vec<f32>> {
+        // Slice-major, rows top down, padding dropped: GpuLayers' layout.
+        let floats = |b: &wgpu::Buffer, t: &LayerTexture| -> Result<Vec<f32>> {
             let bytes = ctx.read_buffer(b)?;
-            Ok(bytemuck::cast_slice::<u8, f32>(&bytes)[..len].to_vec())
+            let row = (w * t.texel) as usize;
+            Ok(bytes.chunks_exact(padded(t) as usize).flat_map(|r| bytemuck::cast_slice::<u8, f32>(&r[..row]).iter().copied()).collect())
         };
-        let depth = floats(&depth, (nl + 1) * plane)?;
-        let rgba_f = floats(&rgba, 4 * (nl + 1) * plane)?;
-        let clip = floats(&clip, nl * plane)?;
+        let depth = floats(&depth, &out.depth)?;
+        let rgba_f = floats(&rgba, &out.rgba)?;
+        let clip = floats(&clip, &out.clip)?;
         Ok(Some(GpuLayers {
             width: out.width,
             height: out.height,
@@ -578,16 +680,7 @@ impl PeelResources {
         ctx.queue.write_buffer(&r.pass, 0, bytemuck::bytes_of(&RasterPass { stage: 0, slice: n, n_layers: n, pad: 0 }));
         let pp = PeelParams { n_layers: n, any_opaque: 0, surface_root: 0, n_clips: 0, inf: [f32::INFINITY, 1.0, 0.0, 0.0] };
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&pp));
-        let bind_layers = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("peel.resolve.bind.layers"),
-            layout: &self.bgl_layers,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: out.depth.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: out.rgba.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: out.clip.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: self.params.as_entire_binding() },
-            ],
-        });
+        let (bind_layers, _) = self.layer_groups(ctx, "peel.resolve.bind.layers");
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("peel.resolve") });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.resolve"), timestamp_writes: None });
