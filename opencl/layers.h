@@ -187,6 +187,10 @@ uint skip_from(
         return i;
     }
     uint j = skip_to(params, skip, block_empty, dist, g->ray, g->span, i, g->n);
+    // Most probes find no skip: leave before the cap's segment search.
+    if (j <= i) {
+        return i;
+    }
     // A layer behind the span's end is passed after the march, whatever the skip.
     float l = g->next_l;
     uint cap = l < g->span.y ? segment_of(g->span.x, params->box_min.w, g->n, l) : g->n;

@@ -181,6 +181,10 @@ fn geo_skip_from(ray: Ray, g: GeoRay, acc: Accum, i: u32) -> u32 {
         return i;
     }
     let j = skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
+    // Most probes find no skip: leave before the cap's segment search.
+    if (j <= i) {
+        return i;
+    }
     // A layer behind the span's end is passed after the march, whatever the skip.
     var cap = g.n;
     if (g.next_l < g.t1) {
