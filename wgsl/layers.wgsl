@@ -57,29 +57,10 @@ fn raycast_layers(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
-    let w = params.image.x;
-    let h = params.image.y;
     let px = pixel_of(wid, lid, nwg);
-    if (px.x < w && px.y < h) {
-        let c = cast_layers(px.x, px.y);
-        out_rgba[px.y * w + px.x] = vec4<f32>(c.rgb, 1.0);
-        atomicAdd(&wg_rays, 1u);
-        if (c.hit) {
-            atomicAdd(&wg_hits, 1u);
-        }
-        atomicAdd(&wg_samples, c.taken);
-        if (c.done) {
-            atomicAdd(&wg_terminated, 1u);
-        }
+    if (px.x < params.image.x && px.y < params.image.y) {
+        record_cast(px, cast_layers(px.x, px.y));
     }
     workgroupBarrier();
-    if (lid == 0u) {
-        let slot = wid.y * nwg.x + wid.x;
-        wg_counters[slot] = WgCounters(
-            atomicLoad(&wg_rays),
-            atomicLoad(&wg_hits),
-            atomicLoad(&wg_samples),
-            atomicLoad(&wg_terminated),
-        );
-    }
+    store_wg_counters(lid, wid, nwg);
 }

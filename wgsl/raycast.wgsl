@@ -55,28 +55,21 @@ fn pixel_of(wid: vec3<u32>, lid: u32, nwg: vec3<u32>) -> vec2<u32> {
     return wid.xy * vec2<u32>(WG_X, WG_Y) + local;
 }
 
-@compute @workgroup_size(WG_X, WG_Y, 1)
-fn raycast(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let w = params.image.x;
-    let h = params.image.y;
-    let px = pixel_of(wid, lid, nwg);
-    if (px.x < w && px.y < h) {
-        let c = cast_ray(px.x, px.y);
-        out_rgba[px.y * w + px.x] = vec4<f32>(c.rgb, 1.0);
-        atomicAdd(&wg_rays, 1u);
-        if (c.hit) {
-            atomicAdd(&wg_hits, 1u);
-        }
-        atomicAdd(&wg_samples, c.taken);
-        if (c.done) {
-            atomicAdd(&wg_terminated, 1u);
-        }
+// Writes a cast's pixel and adds it to the workgroup's counters (raycast and raycast_layers).
+fn record_cast(px: vec2<u32>, c: Cast) {
+    out_rgba[px.y * params.image.x + px.x] = vec4<f32>(c.rgb, 1.0);
+    atomicAdd(&wg_rays, 1u);
+    if (c.hit) {
+        atomicAdd(&wg_hits, 1u);
     }
-    workgroupBarrier();
+    atomicAdd(&wg_samples, c.taken);
+    if (c.done) {
+        atomicAdd(&wg_terminated, 1u);
+    }
+}
+
+// After the workgroup's barrier: its counters into its slot (one invocation writes them).
+fn store_wg_counters(lid: u32, wid: vec3<u32>, nwg: vec3<u32>) {
     if (lid == 0u) {
         let slot = wid.y * nwg.x + wid.x;
         wg_counters[slot] = WgCounters(
@@ -86,4 +79,18 @@ fn raycast(
             atomicLoad(&wg_terminated),
         );
     }
+}
+
+@compute @workgroup_size(WG_X, WG_Y, 1)
+fn raycast(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let px = pixel_of(wid, lid, nwg);
+    if (px.x < params.image.x && px.y < params.image.y) {
+        record_cast(px, cast_ray(px.x, px.y));
+    }
+    workgroupBarrier();
+    store_wg_counters(lid, wid, nwg);
 }

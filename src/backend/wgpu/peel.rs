@@ -78,7 +78,12 @@ struct Outputs {
     depth: LayerTexture,
     rgba: LayerTexture,
     clip: LayerTexture,
-    opaque: wgpu::Buffer,
+    /// Bound only through `write_group`; held here with the textures it belongs to.
+    _opaque: wgpu::Buffer,
+    /// The textures as the peel and the raster resolve write them (`peel.bgl.layers`), and as
+    /// the ray casters read them (`peel.bgl.cast`): made with the textures, reused every frame.
+    write_group: wgpu::BindGroup,
+    cast_group: wgpu::BindGroup,
 }
 
 struct LayerTexture {
@@ -277,52 +282,43 @@ impl PeelResources {
         if 4 * plane > max {
             return Err(Error::DeviceLimit(format!("peel.opaque for {w}x{h} pixels needs {} bytes; {} allows {max}", 4 * plane, ctx.info.name)));
         }
-        self.outputs = Some(Outputs {
-            width: w,
-            height: h,
-            n,
-            depth: texture("peel.depth", DEPTH_FORMAT, n + 1, 4),
-            rgba: texture("peel.rgba", RGBA_FORMAT, n + 1, 16),
-            clip: texture("peel.clip", DEPTH_FORMAT, n, 4),
-            opaque: ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("peel.opaque"),
-                size: (4 * plane).max(16),
-                usage: wgpu::BufferUsages::STORAGE,
-                mapped_at_creation: false,
-            }),
+        let (depth, rgba, clip) = (
+            texture("peel.depth", DEPTH_FORMAT, n + 1, 4),
+            texture("peel.rgba", RGBA_FORMAT, n + 1, 16),
+            texture("peel.clip", DEPTH_FORMAT, n, 4),
+        );
+        let opaque = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("peel.opaque"),
+            size: (4 * plane).max(16),
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
         });
-        Ok(())
-    }
-
-    /// The peel's (storage) and the ray caster's (sampled) bind groups of the layer textures.
-    fn layer_groups(&self, ctx: &GpuContext, label: &str) -> (wgpu::BindGroup, wgpu::BindGroup) {
-        let out = self.outputs.as_ref().expect("ensure_outputs ran");
-        let d = &ctx.device;
         fn tex(binding: u32, t: &LayerTexture) -> wgpu::BindGroupEntry<'_> {
             wgpu::BindGroupEntry { binding, resource: wgpu::BindingResource::TextureView(&t.view) }
         }
-        let write = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(label),
+        let write_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("peel.bind.layers"),
             layout: &self.bgl_layers,
             entries: &[
-                tex(0, &out.depth),
-                tex(1, &out.rgba),
-                tex(2, &out.clip),
+                tex(0, &depth),
+                tex(1, &rgba),
+                tex(2, &clip),
                 wgpu::BindGroupEntry { binding: 3, resource: self.params.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 4, resource: out.opaque.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: opaque.as_entire_binding() },
             ],
         });
-        let read = d.create_bind_group(&wgpu::BindGroupDescriptor {
+        let cast_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("peel.bind.cast"),
             layout: &self.bgl_cast,
             entries: &[
-                tex(0, &out.depth),
-                tex(1, &out.rgba),
-                tex(2, &out.clip),
+                tex(0, &depth),
+                tex(1, &rgba),
+                tex(2, &clip),
                 wgpu::BindGroupEntry { binding: 3, resource: self.params.as_entire_binding() },
             ],
         });
-        (write, read)
+        self.outputs = Some(Outputs { width: w, height: h, n, depth, rgba, clip, _opaque: opaque, write_group, cast_group });
+        Ok(())
     }
 
     /// Flattens the scene's geometry and uploads it (`peel.bind.inputs`).
@@ -397,7 +393,7 @@ impl PeelResources {
             layout: &self.bgl_frame,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }],
         });
-        let (bind_layers, bind_cast) = self.layer_groups(ctx, "peel.bind.layers");
+        let out = self.outputs.as_ref().expect("ensure_outputs ran");
         let groups = [w.div_ceil(PEEL_WORKGROUP[0]), h.div_ceil(PEEL_WORKGROUP[1])];
         let maxg = lim.max_compute_workgroups_per_dimension;
         if groups[0] > maxg || groups[1] > maxg {
@@ -408,11 +404,11 @@ impl PeelResources {
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind_frame, &[]);
             pass.set_bind_group(1, &g.group, &[]);
-            pass.set_bind_group(2, &bind_layers, &[]);
+            pass.set_bind_group(2, &out.write_group, &[]);
             pass.dispatch_workgroups(groups[0], groups[1], 1);
         }
         self.fresh = true;
-        Ok(bind_cast)
+        Ok(out.cast_group.clone())
     }
 
     /// The last geometry frame's layers read back (None if the last frame had none).
@@ -680,14 +676,14 @@ impl PeelResources {
         ctx.queue.write_buffer(&r.pass, 0, bytemuck::bytes_of(&RasterPass { stage: 0, slice: n, n_layers: n, pad: 0 }));
         let pp = PeelParams { n_layers: n, any_opaque: 0, surface_root: 0, n_clips: 0, inf: [f32::INFINITY, 1.0, 0.0, 0.0] };
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&pp));
-        let (bind_layers, _) = self.layer_groups(ctx, "peel.resolve.bind.layers");
+        let bind_layers = &out.write_group;
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("peel.resolve") });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.resolve"), timestamp_writes: None });
             pass.set_pipeline(&r.resolve);
             pass.set_bind_group(0, &bind_frame, &[]);
             pass.set_bind_group(1, &bind, &[]);
-            pass.set_bind_group(2, &bind_layers, &[]);
+            pass.set_bind_group(2, bind_layers, &[]);
             pass.dispatch_workgroups(w.div_ceil(PEEL_WORKGROUP[0]), h.div_ceil(PEEL_WORKGROUP[1]), 1);
         }
         ctx.queue.submit([enc.finish()]);
