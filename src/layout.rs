@@ -6,7 +6,7 @@
 //! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
 //! `SkipParams` is twinned in `wgsl/skip.wgsl` and `opencl/skip.h`, `RayState` and `PassFrame`
 //! in `wgsl/multipass.wgsl` and `opencl/multipass.h`, `DispatchArgs` in `wgsl/pass_control.wgsl`,
-//! `FragPass` in `wgsl/fragment.wgsl`.
+//! `FragPass` in `wgsl/fragment.wgsl`, `PeelParams` in `wgsl/peel_params.wgsl`.
 //! Members are 16-byte vectors or 4-byte scalars in groups of four, so std430, std140 and
 //! OpenCL agree without padding (RayState keeps rgb as three floats: an OpenCL float3 is 16).
 
@@ -110,6 +110,22 @@ pub struct DispatchArgs {
 }
 
 /// Per-pass uniform of the raster path, one 256-byte slot per pass of a dynamic-offset buffer.
+/// The geometry peel's uniform, read by the peel and by the stages that march through its
+/// layers. Twin: `struct PeelParams` in wgsl/peel_params.wgsl (one declaration for
+/// peel.wgsl, peel_raster.wgsl and layers_tex.wgsl; OpenCL passes these as kernel arguments).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
+pub struct PeelParams {
+    pub n_layers: u32,
+    pub any_opaque: u32,
+    /// The surface hierarchy's root node, `u32::MAX` without meshes.
+    pub surface_root: u32,
+    pub n_clips: u32,
+    /// x: +inf (WGSL has no infinity literal); y: 1 when the raster peel wrote the surfaces
+    /// (the compute peel then adds only the clip flips); zw unused.
+    pub inf: [f32; 4],
+}
+
 /// Twin: `struct FragPass` in wgsl/fragment.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
@@ -135,11 +151,12 @@ pub struct FeatureKey {
     pub skip: SkipMode,
     /// Single-pass compute only; other stages are keyed with the default.
     pub tile: Tile,
-    /// The scene has meshes or clips: wgpu peels (`Stage::Peel`) and ray casts through the
-    /// layers (`Stage::RaycastLayers`); OpenCL builds with `-D GEOMETRY=1` (docs/GEOMETRY.md).
+    /// The scene has meshes or clips: wgpu peels (`Stage::Peel`) and its marching stages read
+    /// the layers (`layers_tex.wgsl` composed in); OpenCL builds with `-D GEOMETRY=1`
+    /// (docs/GEOMETRY.md).
     pub geometry: bool,
-    /// The scene has clips (override `CLIPS` of wgsl/layers.wgsl; false compiles the flip test
-    /// out). Only meaningful with `geometry`.
+    /// The scene has clips (override `CLIPS` of wgsl/layers_tex.wgsl; false compiles the flip
+    /// test out). Only meaningful with `geometry`.
     pub clip: bool,
 }
 
@@ -189,8 +206,8 @@ impl FeatureKey {
         v
     }
 
-    /// The override constants, named as in `wgsl/common.wgsl` (and `CLIPS` in
-    /// wgsl/layers.wgsl, which only the geometry stages declare).
+    /// The override constants, named as in the WGSL modules that declare them
+    /// (`shaders::MODULES` lists which; a stage gets only those its composition declares).
     pub fn constants(&self) -> Vec<(&'static str, f64)> {
         vec![
             ("MODE", self.mode_id() as f64),

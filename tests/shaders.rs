@@ -1,21 +1,18 @@
 //! Shader permutations and shared layouts: every stage under every feature key parses,
-//! validates, specialises and compiles to SPIR-V with naga; the `#[repr(C)]` twins in
-//! layout.rs match the WGSL structs member by member; the device builds one pipeline per key.
+//! validates, specialises and compiles to SPIR-V with naga; the composition mechanism puts
+//! every import before its user once, picks the layer source, and each module's declared
+//! overrides are the ones naga finds; the `#[repr(C)]` twins in layout.rs match the WGSL
+//! structs member by member; the device builds one pipeline per key.
 
 mod common;
 use std::mem::{offset_of, size_of};
-use volcast::backend::wgpu::shaders::Stage;
+use volcast::backend::wgpu::shaders::{compose, Composition, Stage, MODULES};
 use volcast::backend::wgpu::WgpuBackend;
 use volcast::backend::Backend;
 use volcast::layout::{FeatureKey, RaycastParams, WgCounters};
 
 fn parse(stage: Stage) -> (naga::Module, naga::valid::ModuleInfo) {
-    let module = naga::front::wgsl::parse_str(&stage.source())
-        .unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&stage.source())));
-    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&stage.source())));
-    (module, info)
+    parse_source(&stage.file(), &stage.source(false))
 }
 
 #[test]
@@ -23,6 +20,7 @@ fn every_stage_permutation_validates_with_naga() {
     for stage in Stage::ALL {
         let (module, info) = parse(stage);
         for key in FeatureKey::all() {
+            assert!(!key.geometry);
             let mut constants = naga::back::PipelineConstants::default();
             for (name, value) in stage.constants(&key) {
                 constants.insert(name.to_string(), value);
@@ -186,8 +184,10 @@ fn every_fragment_stage_permutation_validates_with_naga() {
     use volcast::backend::wgpu::fragment::{self, FragStage};
     for early in [false, true] {
         let src = fragment::source(early);
-        assert_eq!(src.contains("/*EARLY_DEPTH_TEST*/"), !early, "the marker must be replaced exactly when forced");
         let (module, info) = parse_source("wgsl/fragment.wgsl", &src);
+        // The forced early depth test comes from the entry module composed in, not a patch.
+        let main = module.entry_points.iter().find(|e| e.name == "fs_march").expect("fs_march");
+        assert_eq!(main.early_depth_test.is_some(), early, "fs_march forces the early depth test exactly when asked");
         for stage in FragStage::ALL {
             let entries = [(naga::ShaderStage::Vertex, Some(stage.vertex_entry())), (naga::ShaderStage::Fragment, stage.fragment_entry())];
             for key in FeatureKey::all() {
@@ -226,4 +226,75 @@ fn frag_pass_layout_matches_wgsl() {
     assert_eq!(span as usize, size_of::<FragPass>());
     let src = volcast::backend::wgpu::fragment::source(false);
     assert!(src.contains(&format!("const COUNTER_SLOTS: u32 = {}u;", volcast::layout::FRAG_COUNTER_SLOTS)));
+}
+
+/// Every composition the backends build: the stages with and without layers, the fragment
+/// path with and without the forced early depth test, the raster peel.
+fn all_compositions() -> Vec<(String, Composition)> {
+    let mut v = Vec::new();
+    for stage in Stage::ALL.iter().chain(&Stage::GEOMETRY) {
+        for geometry in [false, true] {
+            v.push((format!("{} geometry={geometry}", stage.entry_point()), stage.composition(geometry)));
+        }
+    }
+    for early in [false, true] {
+        v.push((format!("fragment early={early}"), volcast::backend::wgpu::fragment::composition(early)));
+    }
+    v.push(("peel_raster".into(), compose("peel_raster", false)));
+    v
+}
+
+#[test]
+fn composition_puts_every_import_in_front_of_its_user_once() {
+    for (what, c) in all_compositions() {
+        let names: Vec<&str> = c.modules.iter().map(|m| m.name).collect();
+        for (k, m) in c.modules.iter().enumerate() {
+            assert_eq!(names.iter().filter(|n| **n == m.name).count(), 1, "{what}: {} twice in {names:?}", m.name);
+            for import in m.imports {
+                let import = if *import == volcast::backend::wgpu::shaders::LAYERS {
+                    names.iter().copied().find(|n| n.starts_with("layers_")).expect("a layer source")
+                } else {
+                    import
+                };
+                let at = names.iter().position(|n| *n == import).unwrap_or_else(|| panic!("{what}: {import} missing"));
+                assert!(at < k, "{what}: {import} must come before {} in {names:?}", m.name);
+            }
+        }
+        assert!(names.iter().filter(|n| n.starts_with("layers_")).count() <= 1, "{what}: one layer source at most");
+    }
+    // Every module is used by some composition.
+    let used: Vec<&str> = all_compositions().iter().flat_map(|(_, c)| c.modules.iter().map(|m| m.name).collect::<Vec<_>>()).collect();
+    for m in MODULES {
+        assert!(used.contains(&m.name), "module {} is in the table but no stage uses it", m.name);
+    }
+}
+
+#[test]
+fn only_the_marching_stages_of_a_geometry_frame_read_the_layers() {
+    for stage in Stage::ALL {
+        for geometry in [false, true] {
+            let names: Vec<&str> = stage.composition(geometry).modules.iter().map(|m| m.name).collect();
+            let tex = names.contains(&"layers_tex");
+            assert_eq!(tex, geometry && stage.marches(), "{} geometry={geometry}: {names:?}", stage.entry_point());
+            // A plain composition binds nothing in group 3 but the control stages' arguments.
+            if !tex {
+                let (module, _) = parse_source(&stage.file(), &stage.source(geometry));
+                let in_group3 = module.global_variables.iter().filter(|(_, g)| g.binding.as_ref().is_some_and(|b| b.group == 3)).count();
+                let control = matches!(stage, Stage::BeginPass | Stage::ListArgs | Stage::MainArgs);
+                assert_eq!(in_group3, usize::from(control), "{} geometry={geometry}", stage.entry_point());
+            }
+        }
+    }
+}
+
+#[test]
+fn each_module_declares_exactly_the_overrides_naga_finds() {
+    for (what, c) in all_compositions() {
+        let (module, _) = parse_source(&what, &c.source);
+        let mut found: Vec<String> = module.overrides.iter().filter_map(|(_, o)| o.name.clone()).collect();
+        let mut declared: Vec<String> = c.modules.iter().flat_map(|m| m.overrides.iter().map(|o| o.to_string())).collect();
+        found.sort();
+        declared.sort();
+        assert_eq!(found, declared, "{what}: the module table's overrides must be the shader's");
+    }
 }

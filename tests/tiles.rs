@@ -35,7 +35,7 @@ fn every_tile_shape_and_order_renders_the_default_image_exactly() {
 
 #[test]
 fn every_tile_shape_and_order_validates_with_naga() {
-    let src = Stage::Raycast.source();
+    let src = Stage::Raycast.source(false);
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
         .validate(&module)

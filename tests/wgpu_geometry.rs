@@ -30,7 +30,7 @@ fn wgpu() -> WgpuBackend {
 #[test]
 fn geometry_stages_validate_with_naga_for_every_geometry_key() {
     for stage in Stage::GEOMETRY {
-        let src = stage.source();
+        let src = stage.source(true);
         let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&src)));
         let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
             .validate(&module)
@@ -48,14 +48,15 @@ fn geometry_stages_validate_with_naga_for_every_geometry_key() {
         }
     }
     // The plain stages never declare the geometry constant: their pipelines are unchanged.
-    assert!(!Stage::Raycast.source().contains("override CLIPS"));
+    assert!(!Stage::Raycast.composition(false).declares("CLIPS"));
+    assert!(Stage::Raycast.composition(true).declares("CLIPS"));
 }
 
 #[test]
 fn peel_params_layout_matches_wgsl() {
     use std::mem::{offset_of, size_of};
-    use volcast::backend::wgpu::peel::PeelParams;
-    let module = naga::front::wgsl::parse_str(&Stage::Peel.source()).unwrap();
+    use volcast::layout::PeelParams;
+    let module = naga::front::wgsl::parse_str(&Stage::Peel.source(true)).unwrap();
     let ty = module.types.iter().find(|(_, t)| t.name.as_deref() == Some("PeelParams")).expect("PeelParams in peel.wgsl").1;
     let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("PeelParams is a struct") };
     let got: Vec<(String, u32)> = members.iter().map(|m| (m.name.clone().unwrap(), m.offset)).collect();

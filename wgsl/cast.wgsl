@@ -1,9 +1,10 @@
 //! cast.wgsl: one whole ray through the single-pass skeleton (setup, march, composite, finish),
 //! shared by the compute ray caster (raycast.wgsl) and the fragment one (fragment.wgsl), so the
-//! two entry points run the same source.
+//! two entry points run the same source. The same function serves plain scenes and scenes
+//! with geometry: the layer source composed in front of march.wgsl decides (GEOMETRY).
 //!
-//! Needs common.wgsl and skip.wgsl in front. With a skip structure (block, nn-*) it skips empty
-//! space inside the loop, the way modern single-pass ray casters do.
+//! Needs march.wgsl (and what it needs) in front. With a skip structure (block, nn-*) it skips
+//! empty space inside the loop, the way modern single-pass ray casters do.
 
 struct Cast {
     rgb: vec3<f32>,
@@ -18,37 +19,11 @@ struct Cast {
 fn cast_ray(px: u32, py: u32) -> Cast {
     let ray = setup_ray(px, py);
     let span = setup_span(ray);
-    let n = march_count(span);
+    let count = march_count(span);
     var acc = composite_init();
-    var taken = 0u;
-    var i = 0u;
-    // Probe the skip structure only after an invisible sample: inside visible matter the
-    // next cell is almost always visible too, and a probe costs a texture load.
-    var probe = true;
-    loop {
-        if (i >= n) {
-            break;
-        }
-        if (SKIP_MODE >= 2u && probe) {
-            let j = skip_to(ray, span, i, n);
-            if (j > i) {
-                i = j;
-                probe = false;
-                continue;
-            }
-        }
-        let ta = span.x + f32(i) * params.box_min.w;
-        let tb = min(ta + params.box_min.w, span.y);
-        let s = march_sample(ray.origin + (0.5 * (ta + tb)) * ray.dir);
-        taken += 1u;
-        // Mode none keeps marching a saturated ray (the cost ERT saves) but composites no more.
-        if (!acc.done) {
-            probe = composite_sample(&acc, s, tb - ta);
-        }
-        if (acc.done && SKIP_MODE != 0u) {
-            break;
-        }
-        i += 1u;
-    }
-    return Cast(finish(acc), n > 0u, taken, acc.done);
+    var g = geo_begin(py * params.image.x + px, span, count);
+    let w = march_window(ray, &g, &acc, 0u, g.n, true);
+    // A ray that misses the box (g.n = 0) still meets its layers and surface here.
+    finish_layers(g, &acc);
+    return Cast(finish(acc), count > 0u, w.taken, acc.done);
 }

@@ -3,7 +3,7 @@
 //! list only (indirect dispatch), so culled rays cost one 4-byte state read here and nothing
 //! else.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front. Mode none keeps saturated rays (the
+//! Needs multipass.wgsl in front. Mode none keeps saturated rays (the
 //! thesis's no-culling baseline); every other mode culls them (early ray termination).
 
 @compute @workgroup_size(64, 1, 1)

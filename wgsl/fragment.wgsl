@@ -1,9 +1,10 @@
 //! fragment.wgsl: the same ray casting on wgpu's raster pipeline, as the thesis ran it: the
 //! volume's box is rasterised as proxy geometry and each fragment casts its pixel's ray.
 //!
-//! Needs common.wgsl, skip.wgsl, cast.wgsl and multipass.wgsl in front: sampling, TF,
-//! compositing and the per-ray stage bodies are the compute path's own functions, called from
-//! fragment entry points here (one source, two entry points).
+//! Needs cast.wgsl, stages.wgsl and project.wgsl in front: sampling, TF, compositing and the
+//! per-ray stage bodies are the compute path's own functions, called from fragment entry
+//! points here (one source, two entry points). The main stage's entry point is composed in
+//! from fragment_march.wgsl or fragment_march_early.wgsl.
 //!
 //! Single pass: `fs_raycast` writes the colour target. Multi-pass (the thesis's structure):
 //! `fs_setup` over a full-screen triangle, then per pass `fs_intermediate` and `fs_march` over
@@ -100,21 +101,6 @@ const BOX_CORNERS = array<u32, 36>(
     4u, 5u, 7u, 4u, 7u, 6u,
 );
 
-// Clip position of world point p, with NDC depth z. Relative to q (the focus near the box, as
-// the rays use), so a camera far away loses no precision: w = dot(p - q, f) + D.
-fn project(p: vec3<f32>, z: f32) -> vec4<f32> {
-    let v = p - params.focus.xyz;
-    let x = dot(v, params.right.xyz) / params.right.w;
-    let y = dot(v, params.up.xyz) / params.up.w;
-    var w = 1.0;
-    if (params.forward.w < 0.5) {
-        w = dot(v, params.forward.xyz) + params.focus.w;
-    }
-    // z = depth * w: NDC depth after the divide is `z` on the whole face, and the clipper's
-    // 0 <= z <= w becomes w >= 0: the eye plane, where the rays start.
-    return vec4<f32>(x, y, z * w, w);
-}
-
 @vertex
 fn vs_box(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
     let c = BOX_CORNERS[vi];
@@ -159,7 +145,7 @@ fn fs_setup(@builtin(position) pos: vec4<f32>) -> @builtin(frag_depth) f32 {
     let py = u32(pos.y);
     let slot = slot_of(px, py);
     bump(C_RAYS, slot, 1u);
-    let hit = setup_state(py * params.image.x + px);
+    let hit = stage_setup(py * params.image.x + px).hit;
     bump(C_HITS, slot, select(0u, 1u, hit));
     return select(1.0, resume_depth(0u), hit);
 }
@@ -185,16 +171,16 @@ fn fs_intermediate(@builtin(position) pos: vec4<f32>) -> @builtin(frag_depth) f3
         discard;
     }
     bump(pass_row(p, P_INTERMEDIATE), slot, 1u);
-    let r = intermediate_ray(id, p);
+    let r = stage_intermediate(id, p).resume;
     if (r == RESUME_FINISHED) {
         states[id].flags |= FLAG_RETIRED;
     }
     return resume_depth(r);
 }
 
-/*EARLY_DEPTH_TEST*/
-@fragment
-fn fs_march(@builtin(position) pos: vec4<f32>) {
+// The main stage's body; its entry point `fs_march` is fragment_march.wgsl's or
+// fragment_march_early.wgsl's (the one that forces the early depth test).
+fn march_fragment(pos: vec4<f32>) {
     let px = u32(pos.x);
     let py = u32(pos.y);
     let slot = slot_of(px, py);
@@ -204,7 +190,7 @@ fn fs_march(@builtin(position) pos: vec4<f32>) {
     if (states[id].main_pass != p || (states[id].flags & FLAG_FINISHED) != 0u) {
         return;
     }
-    let o = march_ray(id, p);
+    let o = stage_march(id, p);
     bump(pass_row(p, P_MAIN), slot, 1u);
     bump(pass_row(p, P_SAMPLES), slot, o.taken);
     bump(pass_row(p, P_TERMINATED), slot, select(0u, 1u, o.terminated));

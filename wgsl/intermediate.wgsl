@@ -4,21 +4,15 @@
 //! pass (the per-ray skip counter) and are culled until then. A ray whose skip leaves the box is
 //! finished here.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl and the stage bodies (stages_plain.wgsl or
-//! multipass_layers.wgsl) in front. Over `lists[0, list_len)`, or with
-//! naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
+//! Needs stages.wgsl (the per-ray body) and finished_rays.wgsl in front. Over
+//! `lists[0, list_len)`, or with naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
 
 var<workgroup> wg_taken: atomic<u32>;
-// Rays finished so far this frame (compute only; the host stops the frame when all are). Bound
-// here and in ray_setup / march_pass.wgsl, not in multipass.wgsl, because the fragment path
-// uses binding 4 of group 2 for its own counters.
-@group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
 
 var<workgroup> wg_finished: atomic<u32>;
 var<workgroup> wg_terminated: atomic<u32>;
 // Geometry: rays taken per layer section (entry 2 k of section_counts).
 var<workgroup> wg_sections: array<atomic<u32>, MAX_SECTIONS>;
-
 
 @compute @workgroup_size(64, 1, 1)
 fn intermediate(

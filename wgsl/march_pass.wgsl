@@ -2,22 +2,17 @@
 //! up to the end of this pass's M-sample window, at exactly the positions of single-pass
 //! rendering, and composites them front to back into its state.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl and the stage bodies (stages_plain.wgsl or
-//! multipass_layers.wgsl) in front. Over `lists[rays, rays + main_len)`,
-//! or with naive dispatch over every ray, each checking `main_pass` for itself.
+//! Needs stages.wgsl (the per-ray body) and finished_rays.wgsl in front. Over
+//! `lists[rays, rays + main_len)`, or with naive dispatch over every ray, each checking
+//! `main_pass` for itself.
 
 var<workgroup> wg_rays: atomic<u32>;
 var<workgroup> wg_samples: atomic<u32>;
 var<workgroup> wg_terminated: atomic<u32>;
-// Rays finished so far this frame (compute only; the host stops the frame when all are). Bound
-// here and in ray_setup / march_pass.wgsl, not in multipass.wgsl, because the fragment path
-// uses binding 4 of group 2 for its own counters.
-@group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
 
 var<workgroup> wg_finished: atomic<u32>;
 // Geometry: rays taken per layer section (entry 2 k + 1 of section_counts).
 var<workgroup> wg_sections: array<atomic<u32>, MAX_SECTIONS>;
-
 
 @compute @workgroup_size(64, 1, 1)
 fn march_pass(

@@ -1,7 +1,7 @@
 //! pass_control.wgsl: single-thread stages between the multi-pass dispatches: start a pass
 //! (reset the lists), and turn a list's length into indirect dispatch arguments.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl in front.
+//! Needs multipass.wgsl in front.
 
 // Twin of layout::DispatchArgs; bound only in these stages (see PassFrame).
 struct DispatchArgs {

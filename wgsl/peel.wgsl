@@ -4,10 +4,11 @@
 //! over the flattened hierarchies of src/geometry (geometry::flat). Twin of opencl/peel.cl,
 //! line for line; its output is `GpuLayers`' slice-major layout, depths from the GPU ray origin.
 //!
-//! Needs common.wgsl in front (params, setup_ray, setup_span). Built only for scenes with
-//! meshes or clips (Stage::Peel). Limits as peel.cl: PEEL_MAX_LAYERS layers and flips a pixel,
-//! PEEL_STACK pending nodes, MAX_CLIPS clips, CLIP_EVENTS_MAX clip crossings walked per ray.
-//! WGSL has no infinity literal: +inf comes from the host in `peel.inf`.
+//! Needs common.wgsl (params, setup_ray, setup_span) and peel_params.wgsl in front. Built only
+//! for scenes with meshes or clips (Stage::Peel). Limits as peel.cl: PEEL_MAX_LAYERS layers and
+//! flips a pixel, PEEL_STACK pending nodes, MAX_CLIPS clips, CLIP_EVENTS_MAX clip crossings
+//! walked per ray.
+//! WGSL has no infinity literal: +inf comes from the host in `peel_params.inf`.
 
 const PEEL_MAX_LAYERS: u32 = 16u;
 const PEEL_STACK: u32 = 64u;
@@ -15,15 +16,6 @@ const MAX_CLIPS: u32 = 16u;
 const CLIP_EVENTS_MAX: u32 = 1024u;
 const PEEL_NONE: u32 = 0xffffffffu;
 
-// Twin of backend::wgpu::peel::PeelParams.
-struct PeelParams {
-    n_layers: u32,
-    any_opaque: u32,
-    surface_root: u32,
-    n_clips: u32,
-    // x: +inf (no infinity literal in WGSL); y: 1 when the raster peel wrote the surfaces.
-    inf: vec4<f32>,
-}
 
 @group(1) @binding(0) var<storage, read> nodes: array<vec4<f32>>;
 @group(1) @binding(1) var<storage, read> tris: array<vec4<f32>>;
@@ -32,11 +24,11 @@ struct PeelParams {
 @group(1) @binding(4) var<storage, read> clip_plane: array<vec4<f32>>;
 // The layers, in storage textures (2-D arrays, one layer per slice): depth and rgba N + 1
 // slices (N the opaque surface), clip N slices. Write-only here; the ray caster reads them
-// as sampled textures (layer_march.wgsl).
+// as sampled textures (layers_tex.wgsl).
 @group(2) @binding(0) var out_depth: texture_storage_2d_array<r32float, write>;
 @group(2) @binding(1) var out_rgba: texture_storage_2d_array<rgba32float, write>;
 @group(2) @binding(2) var out_clip: texture_storage_2d_array<r32float, write>;
-@group(2) @binding(3) var<uniform> peel: PeelParams;
+@group(2) @binding(3) var<uniform> peel_params: PeelParams;
 // The raster peel's opaque depth per pixel, which its resolve writes and the flips here read
 // (a write-only texture cannot be read back in WebGPU's core).
 @group(2) @binding(4) var<storage, read_write> raster_opaque: array<f32>;
@@ -96,7 +88,7 @@ fn peel_inside(e: f32, sign: f32, gx: f32, gy: f32) -> bool {
 
 fn is_finite(x: f32) -> bool {
     // False for +-inf and NaN.
-    return abs(x) < peel.inf.x;
+    return abs(x) < peel_params.inf.x;
 }
 
 struct Crossing {
@@ -141,8 +133,8 @@ fn peel_intersect(r: PeelRay, a0: vec3<f32>, b0: vec3<f32>, c0: vec3<f32>) -> Cr
 // Slab test of the box (lo, hi): (t0, t1), or t0 > t1 for a miss. A zero direction component
 // is a containment test (no 0 * inf).
 fn peel_slab(r: PeelRay, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
-    var t0 = -peel.inf.x;
-    var t1 = peel.inf.x;
+    var t0 = -peel_params.inf.x;
+    var t1 = peel_params.inf.x;
     for (var k = 0u; k < 3u; k++) {
         let o = r.o[k];
         let d = r.d[k];
@@ -175,7 +167,7 @@ struct ClipScan {
 // The nearest crossing with t > t_lo (+inf if none), how many lie exactly there, and with
 // `all` how many lie beyond t_lo (odd = inside just after t_lo; needs every box on the ray).
 fn peel_clip_scan(r: PeelRay, root: u32, t_lo: f32, all: bool) -> ClipScan {
-    var s = ClipScan(peel.inf.x, 0u, 0u);
+    var s = ClipScan(peel_params.inf.x, 0u, 0u);
     if (root == PEEL_NONE) {
         return s;
     }
@@ -226,16 +218,16 @@ fn peel_clip_scan(r: PeelRay, root: u32, t_lo: f32, all: bool) -> ClipScan {
 }
 
 @compute @workgroup_size(8, 8, 1)
-fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn peel(@builtin(global_invocation_id) gid: vec3<u32>) {
     let w = params.image.x;
     let h = params.image.y;
     if (gid.x >= w || gid.y >= h) {
         return;
     }
-    let inf = peel.inf.x;
+    let inf = peel_params.inf.x;
     let plane = w * h;
     let idx = gid.y * w + gid.x;
-    let n = min(peel.n_layers, PEEL_MAX_LAYERS);
+    let n = min(peel_params.n_layers, PEEL_MAX_LAYERS);
     let ray = setup_ray(gid.x, gid.y);
     let r = peel_ray(ray.origin, ray.dir);
     // Model t > 0 (in front of the eye) is t > t_eye on the GPU ray.
@@ -247,16 +239,16 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var count = 0u;
     var t_op = inf;
     var op_id = PEEL_NONE;
-    let any_opaque = peel.any_opaque != 0u;
+    let any_opaque = peel_params.any_opaque != 0u;
     // inf.y = 1: the raster peel (peel_raster.wgsl) wrote the surfaces; only the flips here.
-    let raster = peel.inf.y != 0.0;
+    let raster = peel_params.inf.y != 0.0;
     if (raster) {
         t_op = raster_opaque[idx];
     }
-    if (!raster && peel.surface_root != PEEL_NONE && n > 0u) {
+    if (!raster && peel_params.surface_root != PEEL_NONE && n > 0u) {
         var stack: array<u32, PEEL_STACK>;
         var sp = 0u;
-        var node = peel.surface_root;
+        var node = peel_params.surface_root;
         loop {
             let lo = nodes[2u * node];
             let hi = nodes[2u * node + 1u];
@@ -355,9 +347,9 @@ fn peel_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var nf = 0u;
     let span = setup_span(ray);
     let end = min(span.y, t_op);
-    if (peel.n_clips > 0u && span.y > span.x && end > span.x) {
+    if (peel_params.n_clips > 0u && span.y > span.x && end > span.x) {
         let t0 = span.x;
-        let nc = min(peel.n_clips, MAX_CLIPS);
+        let nc = min(peel_params.n_clips, MAX_CLIPS);
         var t_next: array<f32, MAX_CLIPS>;
         var n_next: array<u32, MAX_CLIPS>;
         // Bit c set: clip c keeps the volume just after the current depth.

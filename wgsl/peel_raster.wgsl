@@ -10,9 +10,9 @@
 //! opaque depth. Limits: coverage is the rasteriser's (pixel centres within its sub-pixel
 //! snapping of an edge may differ from the watertight test: see the tests' named bound).
 //!
-//! Needs common.wgsl in front (params, setup_ray). Slot `2 * (k * plane + pixel)` holds the
-//! complement of slice k's t key, `+ 1` the complement of its index: atomicMax of a complement
-//! is the minimum, and a cleared buffer (0) means "none".
+//! Needs common.wgsl (params, setup_ray), project.wgsl and peel_params.wgsl in front. Slot
+//! `2 * (k * plane + pixel)` holds the complement of slice k's t key, `+ 1` the complement of
+//! its index: atomicMax of a complement is the minimum, and a cleared buffer (0) means "none".
 
 // Twin of backend::wgpu::peel::RasterPass.
 struct RasterPass {
@@ -27,18 +27,6 @@ struct RasterPass {
 @group(1) @binding(0) var<storage, read> corners: array<vec4<f32>>;
 @group(1) @binding(1) var<storage, read_write> keys: array<atomic<u32>>;
 @group(1) @binding(2) var<uniform> rp: RasterPass;
-
-// Twin of `project` in fragment.wgsl: clip position of world point p, NDC depth z.
-fn project(p: vec3<f32>, z: f32) -> vec4<f32> {
-    let v = p - params.focus.xyz;
-    let x = dot(v, params.right.xyz) / params.right.w;
-    let y = dot(v, params.up.xyz) / params.up.w;
-    var w = 1.0;
-    if (params.forward.w < 0.5) {
-        w = dot(v, params.forward.xyz) + params.focus.w;
-    }
-    return vec4<f32>(x, y, z * w, w);
-}
 
 struct VsOut {
     @builtin(position) pos: vec4<f32>,
@@ -115,18 +103,10 @@ fn fs_peel(v: VsOut) {
 @group(2) @binding(0) var out_depth: texture_storage_2d_array<r32float, write>;
 @group(2) @binding(1) var out_rgba: texture_storage_2d_array<rgba32float, write>;
 @group(2) @binding(2) var out_clip: texture_storage_2d_array<r32float, write>;
-@group(2) @binding(3) var<uniform> peel: PeelParams;
-// The opaque depth again, for peel_main's clip flips (it cannot read the write-only texture).
+@group(2) @binding(3) var<uniform> peel_params: PeelParams;
+// The opaque depth again, for the peel's clip flips (it cannot read the write-only texture).
 @group(2) @binding(4) var<storage, read_write> raster_opaque: array<f32>;
 
-// Twin of backend::wgpu::peel::PeelParams (peel.wgsl).
-struct PeelParams {
-    n_layers: u32,
-    any_opaque: u32,
-    surface_root: u32,
-    n_clips: u32,
-    inf: vec4<f32>,
-}
 @group(1) @binding(3) var<storage, read> colors: array<vec4<f32>>;
 
 fn key_t(k: u32) -> f32 {
@@ -145,7 +125,7 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var k = 0u; k <= n; k++) {
         let s = 2u * (k * plane + idx);
         let stored = atomicLoad(&keys[s]);
-        var d = peel.inf.x;
+        var d = peel_params.inf.x;
         var c = vec4<f32>(0.0);
         if (stored != 0u) {
             d = key_t(~stored);

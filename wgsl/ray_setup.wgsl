@@ -1,20 +1,14 @@
 //! ray_setup.wgsl: the multi-pass setup stage: each ray's span and sample count, its initial
 //! state, and the pixel of rays that miss the box. Counts rays and hits per workgroup.
 //!
-//! Needs common.wgsl, skip.wgsl, multipass.wgsl and the stage bodies (stages_plain.wgsl or
-//! multipass_layers.wgsl) in front.
+//! Needs stages.wgsl (the per-ray body) and finished_rays.wgsl in front.
 
 @group(0) @binding(5) var<storage, read_write> wg_counters: array<WgCounters>;
 
 var<workgroup> wg_rays: atomic<u32>;
 var<workgroup> wg_hits: atomic<u32>;
-// Rays finished so far this frame (compute only; the host stops the frame when all are). Bound
-// here and in ray_setup / march_pass.wgsl, not in multipass.wgsl, because the fragment path
-// uses binding 4 of group 2 for its own counters.
-@group(2) @binding(4) var<storage, read_write> finished_rays: atomic<u32>;
 
 var<workgroup> wg_finished: atomic<u32>;
-
 
 @compute @workgroup_size(64, 1, 1)
 fn ray_setup(

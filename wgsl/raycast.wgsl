@@ -1,8 +1,9 @@
 //! raycast.wgsl: the single-pass compute ray caster: one invocation per pixel runs the whole
-//! skeleton (setup, march, composite, finish) and stops at early termination.
+//! skeleton (setup, march, composite, finish) and stops at early termination; with
+//! layers_tex.wgsl in the composition it marches through the scene's geometry layers (the peel
+//! runs first), with layers_none.wgsl it is the plain caster.
 //!
-//! Needs common.wgsl, skip.wgsl and cast.wgsl (the ray itself, shared with the fragment path)
-//! in front. Counters are reduced per workgroup (no global atomics); the host sums them in u64.
+//! Needs cast.wgsl (the ray itself, shared with the fragment path) in front. Counters are reduced per workgroup (no global atomics); the host sums them in u64.
 //! Workgroup shape comes from layout::WORKGROUP via WG_X / WG_Y.
 
 override WG_X: u32 = 8u;
@@ -55,7 +56,7 @@ fn pixel_of(wid: vec3<u32>, lid: u32, nwg: vec3<u32>) -> vec2<u32> {
     return wid.xy * vec2<u32>(WG_X, WG_Y) + local;
 }
 
-// Writes a cast's pixel and adds it to the workgroup's counters (raycast and raycast_layers).
+// Writes a cast's pixel and adds it to the workgroup's counters.
 fn record_cast(px: vec2<u32>, c: Cast) {
     out_rgba[px.y * params.image.x + px.x] = vec4<f32>(c.rgb, 1.0);
     atomicAdd(&wg_rays, 1u);

@@ -10,7 +10,7 @@
 //! device's 2-D texture limit; `compaction = false` has no meaning here (the depth test is the
 //! raster path's compaction) and is ignored.
 
-use super::shaders::{CAST_WGSL, COMMON_WGSL, FRAGMENT_WGSL, MULTIPASS_WGSL, SKIP_WGSL};
+use super::shaders::{compose, Composition};
 use super::{Prepared, Readback, WgpuBackend};
 use crate::backend::{Backend, Counters, FragmentStats, Frame, PassCounts};
 use crate::error::{Error, Result};
@@ -63,22 +63,20 @@ impl FragStage {
     }
 }
 
-/// The raster path's WGSL: the compute path's shared files, then wgsl/fragment.wgsl.
-/// `early_depth`: force the early depth test on the main stage (needs
-/// `Features::SHADER_EARLY_DEPTH_TEST`).
-pub fn source(early_depth: bool) -> String {
-    let body = if early_depth {
-        FRAGMENT_WGSL.replace("/*EARLY_DEPTH_TEST*/", "@early_depth_test(force)")
-    } else {
-        FRAGMENT_WGSL.to_string()
-    };
-    format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{CAST_WGSL}\n{MULTIPASS_WGSL}\n{body}")
+/// The raster path's shader: the compute path's modules, then wgsl/fragment.wgsl and the main
+/// stage's entry point; `early_depth` composes the one that forces the early depth test
+/// (needs `Features::SHADER_EARLY_DEPTH_TEST`).
+pub fn composition(early_depth: bool) -> Composition {
+    compose(if early_depth { "fragment_march_early" } else { "fragment_march" }, false)
 }
 
-/// The key's override constants that the raster source declares.
+pub fn source(early_depth: bool) -> String {
+    composition(early_depth).source
+}
+
+/// The key's override constants that the raster shader declares.
 pub fn constants(key: &FeatureKey) -> Vec<(&'static str, f64)> {
-    let src = source(false);
-    key.constants().into_iter().filter(|(name, _)| src.contains(&format!("override {name}:"))).collect()
+    composition(false).constants(key)
 }
 
 /// Counter rows of a frame (see the C_* / P_* constants in wgsl/fragment.wgsl).

@@ -381,20 +381,21 @@ impl WgpuBackend {
             mp.reset(&self.ctx.queue, &mut enc);
             let layouts = &self.pipeline_layouts;
             let geo_layout = &self.peel.multi_layouts[filterable as usize];
+            // A geometry frame's setup / intermediate / main stages march through the layers
+            // (group 3); the key's geometry flag composes them with layers_tex.wgsl.
+            let geo = layers.is_some();
             let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
-                let pl = if Stage::GEOMETRY.contains(&stage) { geo_layout } else { &layouts[&(filterable, stage.group_count())] };
+                let pl = if geo && stage.marches() { geo_layout } else { &layouts[&(filterable, stage.group_count())] };
                 self.pipelines.get(device, stage, key.untiled(), filterable, pl).clone()
             };
-            // A geometry frame's setup / intermediate / main stages march through the layers.
-            let geo = layers.is_some();
             let stages = multipass::Pipelines {
-                setup: pipe(if geo { Stage::RaySetupLayers } else { Stage::RaySetup }),
+                setup: pipe(Stage::RaySetup),
                 begin: pipe(Stage::BeginPass),
                 cull: pipe(Stage::Cull),
                 list_args: pipe(Stage::ListArgs),
-                intermediate: pipe(if geo { Stage::IntermediateLayers } else { Stage::Intermediate }),
+                intermediate: pipe(Stage::Intermediate),
                 main_args: pipe(Stage::MainArgs),
-                march: pipe(if geo { Stage::MarchPassLayers } else { Stage::MarchPass }),
+                march: pipe(Stage::MarchPass),
             };
             let per_batch = multipass::BATCH_PASSES.max(passes.div_ceil(MAX_BATCHES));
             let mut first = 0;
@@ -425,15 +426,15 @@ impl WgpuBackend {
             // The frame's GPU time is the peel's and the ray caster's.
             batches = 2;
             let pl = &self.peel.cast_layouts[filterable as usize];
-            let pipeline = self.pipelines.get(device, Stage::RaycastLayers, key, filterable, pl);
+            let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("raycast_layers.dispatch"),
+                label: Some("raycast.layers.dispatch"),
                 timestamp_writes: timestamps(1),
             });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind0, &[]);
             pass.set_bind_group(1, &bind1, &[]);
-            pass.set_bind_group(2, layers, &[]);
+            pass.set_bind_group(3, layers, &[]);
             pass.dispatch_workgroups(groups[0], groups[1], 1);
         } else {
             let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];

@@ -14,24 +14,11 @@
 use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::geometry::flat::FlatGeometry;
+use crate::layout::PeelParams;
 use crate::geometry::{Geometry, GpuLayers};
 use crate::scene::Scene;
 use bytemuck::{Pod, Zeroable};
 
-/// The peel's uniform. Twin: `struct PeelParams` in wgsl/peel.wgsl (`LayerParams` in
-/// wgsl/layers.wgsl).
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
-pub struct PeelParams {
-    pub n_layers: u32,
-    pub any_opaque: u32,
-    /// The surface hierarchy's root node, `u32::MAX` without meshes.
-    pub surface_root: u32,
-    pub n_clips: u32,
-    /// x: +inf (WGSL has no infinity literal); y: 1 when the raster peel wrote the surfaces
-    /// (the compute peel then adds only the clip flips); zw unused.
-    pub inf: [f32; 4],
-}
 
 /// One raster peel pass's uniform. Twin: `struct RasterPass` in wgsl/peel_raster.wgsl.
 #[repr(C)]
@@ -57,20 +44,18 @@ struct Raster {
     query_read: wgpu::Buffer,
 }
 
-pub const PEEL_RASTER_WGSL: &str = include_str!("../../../wgsl/peel_raster.wgsl");
-
-/// The full source of the raster peel: common.wgsl, then peel_raster.wgsl.
+/// The full source of the raster peel (wgsl/peel_raster.wgsl and its imports).
 pub fn raster_source() -> String {
-    format!("{}\n{PEEL_RASTER_WGSL}", super::shaders::COMMON_WGSL)
+    super::shaders::compose("peel_raster", false).source
 }
 
-/// Workgroup shape of `peel_main` (`@workgroup_size(8, 8, 1)` in wgsl/peel.wgsl).
+/// Workgroup shape of `peel` (`@workgroup_size(8, 8, 1)` in wgsl/peel.wgsl).
 pub const PEEL_WORKGROUP: [u32; 2] = [8, 8];
 
 /// The peel's output for one image size and layer count (kept between frames).
 /// The layers in 2-D array textures, one layer per slice (`GpuLayers`' slices): the peel and
 /// the raster resolve write them as storage textures, the ray casters read them as sampled
-/// ones. `opaque`: the raster resolve's opaque depth per pixel for peel_main's flips.
+/// ones. `opaque`: the raster resolve's opaque depth per pixel for peel's flips.
 struct Outputs {
     width: u32,
     height: u32,
@@ -214,13 +199,18 @@ impl PeelResources {
             d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: &groups, immediate_size: 0 })
         };
         let peel_layout = layout("peel.layout", &[&bgl_frame, &bgl_inputs, &bgl_layers]);
+        // Group 2 stays empty: the layers are group 3 in every marching stage (layers_tex.wgsl).
+        let cast_layout = |label, g0: &wgpu::BindGroupLayout| {
+            let groups = [Some(g0), Some(group_skip), None, Some(&bgl_cast)];
+            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: &groups, immediate_size: 0 })
+        };
         let cast_layouts = [
-            layout("raycast_layers.layout.nonfiltering", &[&group0[0], group_skip, &bgl_cast]),
-            layout("raycast_layers.layout.filtering", &[&group0[1], group_skip, &bgl_cast]),
+            cast_layout("raycast.layers.layout.nonfiltering", &group0[0]),
+            cast_layout("raycast.layers.layout.filtering", &group0[1]),
         ];
         let multi_layouts = [
-            layout("multipass_layers.layout.nonfiltering", &[&group0[0], group_skip, group_state, &bgl_cast]),
-            layout("multipass_layers.layout.filtering", &[&group0[1], group_skip, group_state, &bgl_cast]),
+            layout("multipass.layers.layout.nonfiltering", &[&group0[0], group_skip, group_state, &bgl_cast]),
+            layout("multipass.layers.layout.filtering", &[&group0[1], group_skip, group_state, &bgl_cast]),
         ];
         let params = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("peel.params"),

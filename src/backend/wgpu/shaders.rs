@@ -1,39 +1,125 @@
-//! WGSL sources of the stages, assembled from `wgsl/*.wgsl` (common code first), and the
-//! pipeline cache keyed by `FeatureKey`.
+//! WGSL composition as data: the module table (each `wgsl/*.wgsl` file, the modules it needs
+//! in front of it, the override constants it declares), the stages' entry modules, and the
+//! compute pipeline cache keyed by `FeatureKey`.
 //!
-//! WGSL has no include: each stage file is compiled with `common.wgsl` in front of it. The
-//! same assembled text is what `tests/shaders.rs` validates with naga for every permutation.
+//! WGSL has no include, so a shader is the concatenation of its module's imports in dependency
+//! order (each once), then the module itself (`compose`). One import is a choice, `LAYERS`:
+//! the layer source of the march, `layers_tex` for a scene with meshes or clips and
+//! `layers_none` (no bindings, `GEOMETRY = false`) otherwise, so one march serves both and a
+//! plain scene constant-folds to the plain loop. `tests/shaders.rs` validates every
+//! composition with naga under every key, and checks each module's declared overrides.
 
 use crate::layout::FeatureKey;
 use std::collections::HashMap;
 
-pub const COMMON_WGSL: &str = include_str!("../../../wgsl/common.wgsl");
-pub const SKIP_WGSL: &str = include_str!("../../../wgsl/skip.wgsl");
-pub const MULTIPASS_WGSL: &str = include_str!("../../../wgsl/multipass.wgsl");
-pub const CAST_WGSL: &str = include_str!("../../../wgsl/cast.wgsl");
-pub const FRAGMENT_WGSL: &str = include_str!("../../../wgsl/fragment.wgsl");
-pub const RAYCAST_WGSL: &str = include_str!("../../../wgsl/raycast.wgsl");
-pub const RAY_SETUP_WGSL: &str = include_str!("../../../wgsl/ray_setup.wgsl");
-pub const CULL_WGSL: &str = include_str!("../../../wgsl/cull.wgsl");
-pub const INTERMEDIATE_WGSL: &str = include_str!("../../../wgsl/intermediate.wgsl");
-pub const MARCH_PASS_WGSL: &str = include_str!("../../../wgsl/march_pass.wgsl");
-pub const PASS_CONTROL_WGSL: &str = include_str!("../../../wgsl/pass_control.wgsl");
-pub const PEEL_WGSL: &str = include_str!("../../../wgsl/peel.wgsl");
-pub const LAYERS_WGSL: &str = include_str!("../../../wgsl/layers.wgsl");
-pub const LAYER_MARCH_WGSL: &str = include_str!("../../../wgsl/layer_march.wgsl");
-pub const STAGES_PLAIN_WGSL: &str = include_str!("../../../wgsl/stages_plain.wgsl");
-pub const MULTIPASS_LAYERS_WGSL: &str = include_str!("../../../wgsl/multipass_layers.wgsl");
-
-/// layer_march.wgsl with its bindings moved from group 2 (the single-pass layout) to group 3
-/// (the multi-pass stages', whose group 2 is the ray state).
-fn layer_march_group3() -> String {
-    LAYER_MARCH_WGSL.replace("@group(2)", "@group(3)")
+/// One WGSL file and what it needs.
+#[derive(Debug)]
+pub struct Module {
+    /// The name imports use; the file is `wgsl/{name}.wgsl`.
+    pub name: &'static str,
+    pub source: &'static str,
+    /// Modules that must come in front of this one (`LAYERS`: the composition's layer source).
+    pub imports: &'static [&'static str],
+    /// The override constants the file declares (WebGPU refuses constants a shader lacks).
+    pub overrides: &'static [&'static str],
 }
 
-/// A compute stage: its WGSL file and entry point.
+/// The import that stands for the march's layer source.
+pub const LAYERS: &str = "LAYERS";
+
+macro_rules! module {
+    ($name:literal, [$($import:expr),*], [$($ov:literal),*]) => {
+        Module {
+            name: $name,
+            source: include_str!(concat!("../../../wgsl/", $name, ".wgsl")),
+            imports: &[$($import),*],
+            overrides: &[$($ov),*],
+        }
+    };
+}
+
+/// Every WGSL module. Order does not matter: `compose` orders by imports.
+pub const MODULES: &[Module] = &[
+    module!("common", [], ["MODE", "EXACT_FILTER"]),
+    module!("skip", ["common"], ["SKIP_MODE"]),
+    module!("layers_none", ["common"], []),
+    module!("layers_tex", ["common", "peel_params"], ["CLIPS"]),
+    module!("march", ["common", "skip", LAYERS], []),
+    module!("cast", ["march"], []),
+    module!("raycast", ["cast"], ["WG_X", "WG_Y", "PIXEL_ORDER"]),
+    module!("multipass", ["common", "skip"], []),
+    module!("stages", ["multipass", "march"], []),
+    module!("finished_rays", ["multipass"], []),
+    module!("ray_setup", ["stages", "finished_rays"], []),
+    module!("cull", ["multipass"], []),
+    module!("intermediate", ["stages", "finished_rays"], []),
+    module!("march_pass", ["stages", "finished_rays"], []),
+    module!("pass_control", ["multipass"], []),
+    module!("project", ["common"], []),
+    module!("fragment", ["cast", "stages", "project"], ["FRAG_COUNTERS"]),
+    module!("fragment_march", ["fragment"], []),
+    module!("fragment_march_early", ["fragment"], []),
+    module!("peel_params", [], []),
+    module!("peel", ["common", "peel_params"], []),
+    module!("peel_raster", ["common", "project", "peel_params"], []),
+];
+
+pub fn module(name: &str) -> &'static Module {
+    MODULES.iter().find(|m| m.name == name).unwrap_or_else(|| panic!("no WGSL module {name:?} in shaders::MODULES"))
+}
+
+/// A composed shader: its modules in order and their concatenated source.
+#[derive(Debug, Clone)]
+pub struct Composition {
+    pub modules: Vec<&'static Module>,
+    pub source: String,
+}
+
+impl Composition {
+    /// `raycast+layers_tex`: the top module and the layer source, if any (the module label).
+    pub fn name(&self) -> String {
+        let top = self.modules.last().map_or("", |m| m.name);
+        match self.modules.iter().find(|m| m.name.starts_with("layers_")) {
+            Some(l) => format!("wgsl/{top}+{}", l.name),
+            None => format!("wgsl/{top}"),
+        }
+    }
+    pub fn declares(&self, constant: &str) -> bool {
+        self.modules.iter().any(|m| m.overrides.contains(&constant))
+    }
+    /// The key's override constants that this shader declares.
+    pub fn constants(&self, key: &FeatureKey) -> Vec<(&'static str, f64)> {
+        key.constants().into_iter().filter(|(name, _)| self.declares(name)).collect()
+    }
+}
+
+/// `top` and everything it imports, dependencies first, each once; `geometry` picks the layer
+/// source.
+pub fn compose(top: &str, geometry: bool) -> Composition {
+    fn visit(name: &str, geometry: bool, out: &mut Vec<&'static Module>, path: &mut Vec<&'static str>) {
+        let name = if name == LAYERS { if geometry { "layers_tex" } else { "layers_none" } } else { name };
+        let m = module(name);
+        if out.iter().any(|o| o.name == m.name) {
+            return;
+        }
+        assert!(!path.contains(&m.name), "WGSL import cycle: {path:?} -> {}", m.name);
+        path.push(m.name);
+        for i in m.imports {
+            visit(i, geometry, out, path);
+        }
+        path.pop();
+        out.push(m);
+    }
+    let mut modules = Vec::new();
+    visit(top, geometry, &mut modules, &mut Vec::new());
+    let source = modules.iter().map(|m| m.source).collect::<Vec<_>>().join("\n");
+    Composition { modules, source }
+}
+
+/// A compute stage: its entry module and entry point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stage {
-    /// Single-pass ray casting, `wgsl/raycast.wgsl`.
+    /// Single-pass ray casting, `wgsl/raycast.wgsl` (through the layers on a geometry key).
     Raycast,
     /// Multi-pass: per-ray setup, `wgsl/ray_setup.wgsl`.
     RaySetup,
@@ -51,17 +137,10 @@ pub enum Stage {
     MarchPass,
     /// Geometry: the depth peel, `wgsl/peel.wgsl` (scenes with meshes or clips only).
     Peel,
-    /// Geometry: single-pass ray casting through the layers, `wgsl/layers.wgsl`.
-    RaycastLayers,
-    /// Geometry, multi-pass: `ray_setup.wgsl` over the bodies of `multipass_layers.wgsl`.
-    RaySetupLayers,
-    /// Geometry, multi-pass: `intermediate.wgsl` over `multipass_layers.wgsl`.
-    IntermediateLayers,
-    /// Geometry, multi-pass: `march_pass.wgsl` over `multipass_layers.wgsl`.
-    MarchPassLayers,
 }
 
 impl Stage {
+    /// The stages every frame without geometry may run, validated over `FeatureKey::all()`.
     pub const ALL: [Stage; 8] = [
         Stage::Raycast,
         Stage::RaySetup,
@@ -73,100 +152,78 @@ impl Stage {
         Stage::MarchPass,
     ];
 
-    /// The stages of a geometry frame (`FeatureKey::geometry`), validated over
-    /// `FeatureKey::all_geometry()`; the stages of `ALL` never see a geometry key.
-    pub const GEOMETRY: [Stage; 5] =
-        [Stage::Peel, Stage::RaycastLayers, Stage::RaySetupLayers, Stage::IntermediateLayers, Stage::MarchPassLayers];
+    /// The stages that differ in a geometry frame (`FeatureKey::geometry`), validated over
+    /// `FeatureKey::all_geometry()`: the peel, and the stages that march through its layers.
+    pub const GEOMETRY: [Stage; 5] = [Stage::Peel, Stage::Raycast, Stage::RaySetup, Stage::Intermediate, Stage::MarchPass];
 
     pub fn entry_point(self) -> &'static str {
         match self {
-            Stage::Peel => "peel_main",
-            Stage::RaycastLayers => "raycast_layers",
+            Stage::Peel => "peel",
             Stage::Raycast => "raycast",
-            Stage::RaySetup | Stage::RaySetupLayers => "ray_setup",
+            Stage::RaySetup => "ray_setup",
             Stage::BeginPass => "begin_pass",
             Stage::Cull => "cull",
             Stage::ListArgs => "list_args",
-            Stage::Intermediate | Stage::IntermediateLayers => "intermediate",
+            Stage::Intermediate => "intermediate",
             Stage::MainArgs => "main_args",
-            Stage::MarchPass | Stage::MarchPassLayers => "march_pass",
+            Stage::MarchPass => "march_pass",
         }
     }
-    /// The stage file and, for the geometry variants of the multi-pass stages, the body file
-    /// in front of it: the shader module's name (one module per distinct source).
-    pub fn module_name(self) -> &'static str {
+    /// The module holding the entry point.
+    pub fn top(self) -> &'static str {
         match self {
-            Stage::RaySetupLayers => "wgsl/ray_setup.wgsl+multipass_layers.wgsl",
-            Stage::IntermediateLayers => "wgsl/intermediate.wgsl+multipass_layers.wgsl",
-            Stage::MarchPassLayers => "wgsl/march_pass.wgsl+multipass_layers.wgsl",
-            s => s.file(),
+            Stage::Raycast => "raycast",
+            Stage::RaySetup => "ray_setup",
+            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => "pass_control",
+            Stage::Cull => "cull",
+            Stage::Intermediate => "intermediate",
+            Stage::MarchPass => "march_pass",
+            Stage::Peel => "peel",
         }
     }
-    pub fn file(self) -> &'static str {
-        match self {
-            Stage::Raycast => "wgsl/raycast.wgsl",
-            Stage::RaySetup | Stage::RaySetupLayers => "wgsl/ray_setup.wgsl",
-            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => "wgsl/pass_control.wgsl",
-            Stage::Cull => "wgsl/cull.wgsl",
-            Stage::Intermediate | Stage::IntermediateLayers => "wgsl/intermediate.wgsl",
-            Stage::MarchPass | Stage::MarchPassLayers => "wgsl/march_pass.wgsl",
-            Stage::Peel => "wgsl/peel.wgsl",
-            Stage::RaycastLayers => "wgsl/layers.wgsl",
-        }
+    pub fn file(self) -> String {
+        format!("wgsl/{}.wgsl", self.top())
     }
-    /// Bind groups the stage's pipeline layout has: 0 frame, 1 skip, 2 multi-pass state,
-    /// 3 indirect arguments (only the control stages write those). The geometry stages have
-    /// their own layouts (`peel::PeelResources`): 3 groups for the peel and the single-pass
-    /// caster, 4 for the multi-pass geometry stages (group 3: the peel's layers).
+    /// Whether the stage marches rays, and so reads the peel's layers in a geometry frame.
+    pub fn marches(self) -> bool {
+        matches!(self, Stage::Raycast | Stage::RaySetup | Stage::Intermediate | Stage::MarchPass)
+    }
+    /// Bind groups the stage's pipeline layout has without geometry: 0 frame, 1 skip, 2
+    /// multi-pass state, 3 indirect arguments (only the control stages write those). With
+    /// geometry the marching stages read the layers in group 3 (`peel::PeelResources`' layouts;
+    /// the single-pass caster leaves group 2 empty) and the peel has its own 3 groups.
     pub fn group_count(self) -> usize {
         match self {
             Stage::Raycast => 2,
-            Stage::Peel | Stage::RaycastLayers => 3,
+            Stage::Peel => 3,
             Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => 4,
-            Stage::RaySetupLayers | Stage::IntermediateLayers | Stage::MarchPassLayers => 4,
             _ => 3,
         }
     }
-    /// The full source of the stage: shared files in dependency order, then the stage file.
-    pub fn source(self) -> String {
-        let body = match self {
-            Stage::Raycast => RAYCAST_WGSL,
-            Stage::RaySetup | Stage::RaySetupLayers => RAY_SETUP_WGSL,
-            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => PASS_CONTROL_WGSL,
-            Stage::Cull => CULL_WGSL,
-            Stage::Intermediate | Stage::IntermediateLayers => INTERMEDIATE_WGSL,
-            Stage::MarchPass | Stage::MarchPassLayers => MARCH_PASS_WGSL,
-            Stage::Peel => return format!("{COMMON_WGSL}\n{PEEL_WGSL}"),
-            Stage::RaycastLayers => {
-                return format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{CAST_WGSL}\n{RAYCAST_WGSL}\n{LAYER_MARCH_WGSL}\n{LAYERS_WGSL}")
-            }
-        };
-        match self {
-            Stage::Raycast => format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{CAST_WGSL}\n{body}"),
-            Stage::RaySetupLayers | Stage::IntermediateLayers | Stage::MarchPassLayers => format!(
-                "{COMMON_WGSL}\n{SKIP_WGSL}\n{MULTIPASS_WGSL}\n{}\n{MULTIPASS_LAYERS_WGSL}\n{body}",
-                layer_march_group3()
-            ),
-            _ => format!("{COMMON_WGSL}\n{SKIP_WGSL}\n{MULTIPASS_WGSL}\n{STAGES_PLAIN_WGSL}\n{body}"),
-        }
+    /// The stage's shader for a frame with (`geometry`) or without layers.
+    pub fn composition(self, geometry: bool) -> Composition {
+        compose(self.top(), geometry && self.marches())
     }
-    /// The key's override constants that this stage declares (WebGPU refuses unknown ones).
+    pub fn source(self, geometry: bool) -> String {
+        self.composition(geometry).source
+    }
+    /// The key's override constants that this stage declares.
     pub fn constants(self, key: &FeatureKey) -> Vec<(&'static str, f64)> {
-        let src = self.source();
-        key.constants().into_iter().filter(|(name, _)| src.contains(&format!("override {name}:"))).collect()
+        self.composition(key.geometry).constants(key)
     }
 }
 
 /// Compute pipelines built on demand and kept for the backend's lifetime.
 #[derive(Default)]
 pub struct PipelineCache {
-    modules: HashMap<&'static str, wgpu::ShaderModule>,
+    modules: HashMap<String, wgpu::ShaderModule>,
     pipelines: HashMap<(Stage, FeatureKey, bool), wgpu::ComputePipeline>,
 }
 
 impl PipelineCache {
-    /// The pipeline for `stage` specialised on `key`; `filterable` picks the bind-group layout
-    /// variant (filtering sampler or not), which `layout` must match.
+    /// The pipeline for `stage` specialised on `key` (whose `geometry` picks the layer
+    /// source); `filterable` picks the bind-group layout variant (filtering sampler or not),
+    /// which `layout` must match.
     pub fn get(
         &mut self,
         device: &wgpu::Device,
@@ -175,14 +232,16 @@ impl PipelineCache {
         filterable: bool,
         layout: &wgpu::PipelineLayout,
     ) -> &wgpu::ComputePipeline {
-        let module = self.modules.entry(stage.module_name()).or_insert_with(|| {
+        let comp = stage.composition(key.geometry);
+        let name = comp.name();
+        let module = self.modules.entry(name.clone()).or_insert_with(|| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(stage.module_name()),
-                source: wgpu::ShaderSource::Wgsl(stage.source().into()),
+                label: Some(&name),
+                source: wgpu::ShaderSource::Wgsl(comp.source.clone().into()),
             })
         });
         self.pipelines.entry((stage, key, filterable)).or_insert_with(|| {
-            let constants = stage.constants(&key);
+            let constants = comp.constants(&key);
             let label = format!("{}.{}", stage.entry_point(), key.label());
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&label),

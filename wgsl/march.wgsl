@@ -1,0 +1,293 @@
+//! march.wgsl: the one ray march: a window of segments `[i, end)` of a ray, through its
+//! geometry layers and clip flips (docs/GEOMETRY.md sections 5 and 7), with skipping and early
+//! termination. Single pass (cast.wgsl), the multi-pass main stage (stages.wgsl) and the
+//! fragment entry points (fragment.wgsl) all call `march_window`.
+//!
+//! Needs common.wgsl, skip.wgsl and a layer source in front: layers_tex.wgsl (GEOMETRY true)
+//! or layers_none.wgsl (GEOMETRY false, a plain ray: no layers). Every geometry-only statement
+//! is behind the `GEOMETRY` constant, so a plain scene compiles to the plain loop: sample at
+//! each segment's midpoint, composite, stop at the termination threshold, probe the skip
+//! structure after an invisible sample. Line-for-line twin of `GeoRay` in backend/cpu.rs and
+//! of opencl/march.h (same names).
+//!
+//! Cost of the one form through geometry: the layer test at each segment's start runs in the
+//! multi-pass main stage too (before, only single pass had it): one comparison of the next
+//! layer's depth per segment, no texture load.
+
+// Where a ray stands among its layers: GeoRay's fields. `n` is the span's segment count cut at
+// the opaque surface; `layer` (layers passed: the ray's section) and `flip` index the lists,
+// `next_l` / `next_f` are their next depths (+inf past the end). A plain ray: no layers,
+// `n` the span's count.
+struct GeoRay {
+    pix: vec2<i32>,
+    t0: f32,
+    t1: f32,
+    t_end: f32,
+    n: u32,
+    layer: u32,
+    flip: u32,
+    kept: bool,
+    next_l: f32,
+    next_f: f32,
+}
+
+fn pixel_of_id(idx: u32) -> vec2<i32> {
+    return vec2<i32>(i32(idx % params.image.x), i32(idx / params.image.x));
+}
+
+// Start of segment i: the expression every march uses for `ta`.
+fn seg_boundary(t0: f32, i: u32) -> f32 {
+    return t0 + f32(i) * params.box_min.w;
+}
+
+// The first k <= n whose boundary is at or behind t (cpu.rs first_at_or_after).
+fn first_at_or_after(t0: f32, n: u32, t: f32) -> u32 {
+    if (t <= t0) {
+        return 0u;
+    }
+    if (t >= layer_inf()) {
+        return n;
+    }
+    var k = u32(min(max(ceil((t - t0) / params.box_min.w), 0.0), f32(n)));
+    // The division rounds: settle k on the boundaries the march itself computes.
+    loop {
+        if (k == 0u || seg_boundary(t0, k - 1u) < t) {
+            break;
+        }
+        k -= 1u;
+    }
+    loop {
+        if (k >= n || seg_boundary(t0, k) >= t) {
+            break;
+        }
+        k += 1u;
+    }
+    return k;
+}
+
+// The last k <= n with boundary <= t: the segment holding depth t (cpu.rs segment_of).
+fn segment_of(t0: f32, n: u32, t: f32) -> u32 {
+    if (t >= layer_inf()) {
+        return n;
+    }
+    let k = first_at_or_after(t0, n, t);
+    if (seg_boundary(t0, k) <= t) {
+        return k;
+    }
+    return max(k, 1u) - 1u;
+}
+
+// A ray of pixel `idx` with span `span` and `count` segments, before any layer: the section 0
+// state (`n` is cut at the opaque depth).
+fn geo_begin(idx: u32, span: vec2<f32>, count: u32) -> GeoRay {
+    var g = GeoRay(pixel_of_id(idx), span.x, span.y, BIG, count, 0u, 0u, true, BIG, BIG);
+    if (GEOMETRY) {
+        g.t_end = opaque_depth(g.pix);
+        g.n = first_at_or_after(span.x, count, g.t_end);
+        g.next_l = layer_at(g.pix, 0u);
+        g.next_f = flip_at(g.pix, 0u);
+    }
+    return g;
+}
+
+// The same ray resumed at its stored layer and flip indices and clip state (multi-pass).
+fn geo_resume(idx: u32, span: vec2<f32>, n: u32, layer: u32, flip: u32, kept: bool) -> GeoRay {
+    var g = GeoRay(pixel_of_id(idx), span.x, span.y, BIG, n, layer, flip, kept, BIG, BIG);
+    if (GEOMETRY) {
+        g.t_end = opaque_depth(g.pix);
+        g.next_l = layer_at(g.pix, layer);
+        g.next_f = flip_at(g.pix, flip);
+    }
+    return g;
+}
+
+// A geometry layer (docs/GEOMETRY.md 5.3, composite mode): C += T a rgb, T *= 1 - a; done
+// once the ray reaches the termination threshold.
+fn composite_layer(acc: ptr<function, Accum>, c: vec4<f32>) {
+    (*acc).rgb += (*acc).trans * c.w * c.xyz;
+    (*acc).trans *= 1.0 - c.w;
+    if (1.0 - (*acc).trans >= params.background.w) {
+        (*acc).done = true;
+    }
+}
+
+// The ray stops marching. Mode none keeps marching a saturated ray (the cost early termination
+// saves) but composites no more.
+fn stops(acc: Accum) -> bool {
+    return acc.done && SKIP_MODE != 0u;
+}
+
+// Passes every layer at or before p (compositing it unless saturated), then applies the flips
+// there; returns whether a layer was passed. A plain ray has none.
+fn pass_to(g: ptr<function, GeoRay>, acc: ptr<function, Accum>, p: f32) -> bool {
+    if (!GEOMETRY) {
+        return false;
+    }
+    var passed = false;
+    loop {
+        if ((*g).next_l > p) {
+            break;
+        }
+        if (!(*acc).done) {
+            composite_layer(acc, layer_color((*g).pix, (*g).layer));
+        }
+        (*g).layer += 1u;
+        (*g).next_l = layer_at((*g).pix, (*g).layer);
+        passed = true;
+    }
+    if (CLIPS) {
+        loop {
+            if ((*g).next_f > p) {
+                break;
+            }
+            (*g).kept = !(*g).kept;
+            (*g).flip += 1u;
+            (*g).next_f = flip_at((*g).pix, (*g).flip);
+        }
+    }
+    return passed;
+}
+
+// The first segment >= i that may hold a visible sample. Through geometry it never lands past
+// the segment of the next layer: the skip counter restarts at every layer (thesis 6.2.3).
+fn skip_from(ray: Ray, g: GeoRay, acc: Accum, i: u32) -> u32 {
+    if (!GEOMETRY) {
+        return skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
+    }
+    if (acc.done || SKIP_MODE < 2u) {
+        return i;
+    }
+    let j = skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
+    // Most probes find no skip: leave before the cap's segment search.
+    if (j <= i) {
+        return i;
+    }
+    // A layer behind the span's end is passed after the march, whatever the skip.
+    var cap = g.n;
+    if (g.next_l < g.t1) {
+        cap = segment_of(g.t0, g.n, g.next_l);
+    }
+    return max(min(j, cap), i);
+}
+
+struct SegmentOutcome {
+    // Whether to probe the skip structure next (single pass).
+    probe: bool,
+    taken: u32,
+}
+
+// Segment i. Plain: one sample at its midpoint over its length. Through geometry: the pieces
+// of the segment, cut at every layer and flip inside it (and at the opaque depth), each
+// sampled at its own midpoint over its own length where the clip state keeps it; `sections`
+// gets bit k for every section the march enters (multi-pass counts).
+fn march_segment(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, i: u32, probe_in: bool, sections: ptr<function, u32>) -> SegmentOutcome {
+    let ta = seg_boundary((*g).t0, i);
+    var tb = min(ta + params.box_min.w, (*g).t1);
+    if (GEOMETRY) {
+        tb = min(tb, (*g).t_end);
+    }
+    var pa = ta;
+    var probe = probe_in;
+    var taken = 0u;
+    loop {
+        var pb = tb;
+        if (GEOMETRY) {
+            if (pass_to(g, acc, pa)) {
+                probe = true;
+                if (!stops(*acc)) {
+                    *sections |= 1u << min((*g).layer, 31u);
+                }
+            }
+            if (stops(*acc)) {
+                break;
+            }
+            pb = min(tb, min((*g).next_l, (*g).next_f));
+        }
+        if (!GEOMETRY || (pb > pa && (*g).kept)) {
+            let s = march_sample(ray.origin + (0.5 * (pa + pb)) * ray.dir);
+            taken += 1u;
+            if (!(*acc).done) {
+                probe = composite_sample(acc, s, pb - pa);
+            }
+            if (stops(*acc)) {
+                break;
+            }
+        }
+        // A plain segment is one piece (and a NaN depth can never keep the loop going).
+        if (!GEOMETRY || pb >= tb) {
+            break;
+        }
+        pa = pb;
+    }
+    return SegmentOutcome(probe, taken);
+}
+
+struct WindowOutcome {
+    // The segment the ray goes on from.
+    next: u32,
+    taken: u32,
+    // Bit k for every layer section entered (geometry, multi-pass counts).
+    sections: u32,
+}
+
+// The one march: segments [start, end) through the layers and flips. `in_loop_skip` (single
+// pass) probes the skip structure after an invisible sample and after a layer: inside
+// visible matter the next cell is almost always visible too, and a probe costs a texture
+// load. The multi-pass main stage passes false: its intermediate stage reads the structure.
+fn march_window(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, start: u32, end: u32, in_loop_skip: bool) -> WindowOutcome {
+    var i = start;
+    var taken = 0u;
+    var sections = 0u;
+    var probe = true;
+    loop {
+        if (i >= end) {
+            break;
+        }
+        if (GEOMETRY) {
+            // Layers at the segment's start pass before the probe, so a skip starts behind them.
+            if (pass_to(g, acc, seg_boundary((*g).t0, i))) {
+                probe = true;
+                if (!stops(*acc)) {
+                    sections |= 1u << min((*g).layer, 31u);
+                }
+            }
+            if (stops(*acc)) {
+                break;
+            }
+        }
+        if (in_loop_skip && SKIP_MODE >= 2u && probe) {
+            let j = skip_from(ray, *g, *acc, i);
+            if (j > i) {
+                i = j;
+                probe = false;
+                continue;
+            }
+        }
+        let o = march_segment(ray, g, acc, i, probe, &sections);
+        probe = o.probe;
+        taken += o.taken;
+        i += 1u;
+        if (stops(*acc)) {
+            break;
+        }
+    }
+    return WindowOutcome(i, taken, sections);
+}
+
+// Layers behind the march, then the opaque surface (alpha 1). Nothing on a plain ray.
+fn finish_layers(g: GeoRay, acc: ptr<function, Accum>) {
+    if (!GEOMETRY) {
+        return;
+    }
+    var k = g.layer;
+    loop {
+        if ((*acc).done || k >= layer_count() || layer_at(g.pix, k) >= layer_inf()) {
+            break;
+        }
+        composite_layer(acc, layer_color(g.pix, k));
+        k += 1u;
+    }
+    if (!(*acc).done && g.t_end < layer_inf()) {
+        composite_layer(acc, layer_color(g.pix, layer_count()));
+    }
+}
