@@ -195,7 +195,7 @@ fn clip_plane_and_clip_mesh_match_cpu(kind: BackendKind) {
 /// A scene without geometry peels nothing and renders through the kernel (OpenCL `raycast`) or
 /// pipeline (wgpu raycast.wgsl) it always had: a geometry frame in between changes nothing
 /// about the next plain one, and a clip that keeps the whole volume sends the rays through the
-/// layers path (OpenCL `raycast_layers`, wgpu layers.wgsl) with no layer or flip: the same
+/// layers path (OpenCL's geometry kernel, wgpu's layers_tex.wgsl composition) with no layer or flip: the same
 /// samples, the same image, bit for bit. (What the plain program or pipeline holds:
 /// tests/opencl_geometry.rs, tests/wgpu_geometry.rs.)
 fn scene_without_geometry_renders_bit_identically_through_the_path_it_always_had(kind: BackendKind) {

@@ -4,9 +4,9 @@
 //! The context (device, queue) is shared process-wide; a backend keeps its pipelines, the
 //! uploaded volume and TF, and its frame buffers, and re-creates only what a new scene changes.
 //!
-//! Scenes with meshes or clips run the peel (`peel.rs`, `wgsl/peel.wgsl`) and then
-//! `wgsl/layers.wgsl` (single pass) instead of `raycast.wgsl`, or the multi-pass stages over
-//! `wgsl/multipass_layers.wgsl` (docs/GEOMETRY.md, "wgpu").
+//! Scenes with meshes or clips run the peel (`peel.rs`, `wgsl/peel.wgsl`) first; the same
+//! `raycast.wgsl` or multi-pass stages then march through its layers, composed with
+//! `wgsl/layers_tex.wgsl` as the layer source (`shaders.rs`; docs/GEOMETRY.md, "wgpu").
 
 pub mod context;
 pub mod fragment;

@@ -1,7 +1,7 @@
 //! Geometry on the wgpu compute path (docs/GEOMETRY.md, "wgpu"): the depth peel
 //! (`wgsl/peel.wgsl`, a compute pass per frame, twin of opencl/peel.cl: per-pixel watertight
 //! ray/triangle tests over the flattened hierarchies of `geometry::flat`) and the bind groups
-//! of the ray caster through its layers (`wgsl/layers.wgsl`).
+//! of the ray casters through its layers (`wgsl/layers_tex.wgsl`, group 3).
 //!
 //! Opt-in (`WgpuBackend::raster_peel`): raster depth peeling of the surfaces
 //! (`wgsl/peel_raster.wgsl`), a render pass per slice with an occlusion query for the early
