@@ -6,7 +6,7 @@
 //! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
 //! `SkipParams` is twinned in `wgsl/skip.wgsl` and `opencl/skip.h`, `RayState` and `PassFrame`
 //! in `wgsl/multipass.wgsl` and `opencl/multipass.h`, `DispatchArgs` in `wgsl/pass_control.wgsl`,
-//! `FragPass` in `wgsl/fragment.wgsl`, `PeelParams` in `wgsl/peel_params.wgsl`.
+//! `FragPass` in `wgsl/fragment.wgsl`, `PeelParams` in `wgsl/peel_params.wgsl`, `RasterPass` in `wgsl/peel_raster.wgsl`.
 //! Members are 16-byte vectors or 4-byte scalars in groups of four, so std430, std140 and
 //! OpenCL agree without padding (RayState keeps rgb as three floats: an OpenCL float3 is 16).
 
@@ -124,6 +124,19 @@ pub struct PeelParams {
     /// x: +inf (WGSL has no infinity literal); y: 1 when the raster peel wrote the surfaces
     /// (the compute peel then adds only the clip flips); zw unused.
     pub inf: [f32; 4],
+}
+
+/// One raster peel pass's uniform (backend::wgpu::peel::raster). Twin: `struct RasterPass` in
+/// wgsl/peel_raster.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq)]
+pub struct RasterPass {
+    /// 0: the nearest t; 1: the lowest triangle index at that t.
+    pub stage: u32,
+    /// The slice written (`n_layers`: the opaque one).
+    pub slice: u32,
+    pub n_layers: u32,
+    pub pad: u32,
 }
 
 /// Twin: `struct FragPass` in wgsl/fragment.wgsl.

@@ -298,3 +298,25 @@ fn each_module_declares_exactly_the_overrides_naga_finds() {
         assert_eq!(found, declared, "{what}: the module table's overrides must be the shader's");
     }
 }
+
+#[test]
+fn peel_layouts_match_wgsl() {
+    use volcast::layout::{PeelParams, RasterPass};
+    let (module, _) = parse_source("wgsl/peel_raster.wgsl", &compose("peel_raster", false).source);
+    let (members, span) = wgsl_struct(&module, "RasterPass");
+    let rust: Vec<(String, u32)> = [
+        ("stage", offset_of!(RasterPass, stage)),
+        ("slice", offset_of!(RasterPass, slice)),
+        ("n_layers", offset_of!(RasterPass, n_layers)),
+        ("pad", offset_of!(RasterPass, pad)),
+    ]
+    .iter()
+    .map(|(n, o)| (n.to_string(), *o as u32))
+    .collect();
+    assert_eq!(members, rust);
+    assert_eq!(span as usize, size_of::<RasterPass>());
+    // The one PeelParams declaration reaches the raster resolve too.
+    let (members, span) = wgsl_struct(&module, "PeelParams");
+    assert_eq!(members.len(), 5);
+    assert_eq!(span as usize, size_of::<PeelParams>());
+}

@@ -10,7 +10,7 @@ cargo bench --bench render --bench skip_modes --bench tiles --no-run 2>&1 | tee 
 bench=$(grep -o '[^ (]*/release/deps/render-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
 skipbench=$(grep -o '[^ (]*/release/deps/skip_modes-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
 tilesbench=$(grep -o '[^ (]*/release/deps/tiles-[0-9a-f]*' /tmp/volcast-bench-build.log | tail -1)
-rm -rf .device && mkdir -p .device/bin .device/data/volumes .device/scenes/counts
+bash benches/device/stage.sh
 cp "$target/release/volcast" .device/bin/
 cp "$bench" .device/bin/render-bench
 cp "$skipbench" .device/bin/skip-bench
@@ -19,19 +19,6 @@ cp "$tilesbench" .device/bin/tiles-bench
 strip .device/bin/*
 git rev-parse --short HEAD > .device/commit.txt
 git diff --quiet HEAD -- src wgsl benches || echo "(with uncommitted changes)" >> .device/commit.txt
-for v in engine_256x256x128_uint8 vispy_mri_head_256x256x256_uint8 neghip_66x66x66_uint8; do
-    cp "../shared/data/volumes/$v.nhdr" "../shared/data/volumes/$v.raw.gz" .device/data/volumes/
-done
-mkdir -p .device/data/meshes
-for m in sphere_ico4.obj ico4.mtl torus.obj; do
-    cp "../shared/data/meshes/$m" .device/data/meshes/
-done
-for s in scenes/*.toml; do
-    sed 's|\.\./\.\./shared/data/volumes/|../data/volumes/|; s|\.\./\.\./shared/data/meshes/|../data/meshes/|' "$s" > ".device/scenes/$(basename "$s")"
-done
-for s in scenes/counts/*.toml; do
-    sed 's|\.\./\.\./\.\./shared/data/volumes/|../../data/volumes/|; s|\.\./\.\./\.\./shared/data/meshes/|../../data/meshes/|' "$s" > ".device/scenes/counts/$(basename "$s")"
-done
 ls .gl/*.deb >/dev/null 2>&1 || { echo "fetch the loader .debs into .gl first (see docs/BENCHMARKS.md)"; exit 1; }
 ls .whl/*.whl >/dev/null 2>&1 || bash benches/peers/fetch_wheels.sh
 du -sh .device .gl .whl

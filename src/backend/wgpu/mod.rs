@@ -9,6 +9,7 @@
 //! `wgsl/layers_tex.wgsl` as the layer source (`shaders.rs`; docs/GEOMETRY.md, "wgpu").
 
 pub mod context;
+mod frame;
 pub mod fragment;
 pub mod multipass;
 pub mod peel;
@@ -22,6 +23,7 @@ use crate::layout::{FeatureKey, RaycastParams, WgCounters};
 use crate::scene::{Filter, Passes, Scene};
 use skip_res::SkipResources;
 use context::GpuContext;
+use frame::{encode_multi, encode_single, FramePlan, Spans};
 use shaders::{PipelineCache, Stage};
 use std::sync::Arc;
 use upload::{TfTexture, VolumeTexture};
@@ -354,108 +356,63 @@ impl WgpuBackend {
         // Single pass fills one slot per 2-D workgroup, multi-pass setup one per 1-D workgroup:
         // a slot the other structure wrote in an earlier frame must not be counted again.
         enc.clear_buffer(&frame.counters, 0, None);
-        let timestamps = |batch: u32| {
-            self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
-                query_set: &t.queries,
-                beginning_of_pass_write_index: Some(2 * batch),
-                end_of_pass_write_index: Some(2 * batch + 1),
-            })
-        };
-        // Compute passes the frame used (each has its begin / end timestamps).
-        let mut batches = 1u32;
-        // Geometry: the peel runs first (timestamp span 0), the ray caster reads its output.
-        let layers = if key.geometry {
+        let plan = FramePlan::of(&key, multi);
+        let mut spans = Spans { timer: self.timer.as_ref(), used: 0 };
+        // Geometry: the peel runs first (its own span), the ray caster reads its output.
+        let layers = if plan.peels() {
             let raster = self.raster_peel || scene.peel == crate::scene::Peel::Raster;
             let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
-            Some(self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, timestamps(0), raster)?)
+            Some(self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, spans.next(), raster)?)
         } else {
             None
         };
-        let first_batch = u32::from(layers.is_some());
-        if multi {
-            let rays = scene.width * scene.height;
-            if !matches!(&self.mp, Some(m) if m.fits(rays, passes)) {
-                self.mp = Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
+        match plan {
+            FramePlan::Multi { .. } => {
+                let rays = scene.width * scene.height;
+                if !matches!(&self.mp, Some(m) if m.fits(rays, passes)) {
+                    self.mp = Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
+                }
+                let mp = self.mp.as_ref().expect("made above");
+                mp.reset(&self.ctx.queue, &mut enc);
+                let layouts = &self.pipeline_layouts;
+                let geo_layout = &self.peel.multi_layouts[filterable as usize];
+                // A geometry frame's setup / intermediate / main stages march through the layers
+                // (group 3); the key's geometry flag composes them with layers_tex.wgsl.
+                let geo = layers.is_some();
+                let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
+                    let pl = if geo && stage.marches() { geo_layout } else { &layouts[&(filterable, stage.group_count())] };
+                    self.pipelines.get(device, stage, key.untiled(), filterable, pl).clone()
+                };
+                let stages = multipass::Pipelines {
+                    setup: pipe(Stage::RaySetup),
+                    begin: pipe(Stage::BeginPass),
+                    cull: pipe(Stage::Cull),
+                    list_args: pipe(Stage::ListArgs),
+                    intermediate: pipe(Stage::Intermediate),
+                    main_args: pipe(Stage::MainArgs),
+                    march: pipe(Stage::MarchPass),
+                };
+                let binds = [&bind0, &bind1];
+                enc = encode_multi(&self.ctx, mp, &stages, enc, &mut spans, binds, layers.as_ref(), rays, passes, scene.compaction)?;
             }
-            let mp = self.mp.as_ref().expect("made above");
-            mp.reset(&self.ctx.queue, &mut enc);
-            let layouts = &self.pipeline_layouts;
-            let geo_layout = &self.peel.multi_layouts[filterable as usize];
-            // A geometry frame's setup / intermediate / main stages march through the layers
-            // (group 3); the key's geometry flag composes them with layers_tex.wgsl.
-            let geo = layers.is_some();
-            let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
-                let pl = if geo && stage.marches() { geo_layout } else { &layouts[&(filterable, stage.group_count())] };
-                self.pipelines.get(device, stage, key.untiled(), filterable, pl).clone()
-            };
-            let stages = multipass::Pipelines {
-                setup: pipe(Stage::RaySetup),
-                begin: pipe(Stage::BeginPass),
-                cull: pipe(Stage::Cull),
-                list_args: pipe(Stage::ListArgs),
-                intermediate: pipe(Stage::Intermediate),
-                main_args: pipe(Stage::MainArgs),
-                march: pipe(Stage::MarchPass),
-            };
-            let per_batch = multipass::BATCH_PASSES.max(passes.div_ceil(MAX_BATCHES));
-            let mut first = 0;
-            batches = first_batch;
-            loop {
-                let last = (first + per_batch).min(passes);
-                {
-                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some("raycast.multipass"),
-                        timestamp_writes: timestamps(batches),
-                    });
-                    mp.encode(&mut pass, &stages, &bind0, &bind1, layers.as_ref(), rays, first == 0, first..last, scene.compaction);
-                }
-                batches += 1;
-                first = last;
-                if first >= passes {
-                    break;
-                }
-                // Every ray finished: the remaining passes would find nothing to do.
-                mp.copy_finished(&mut enc);
-                self.ctx.queue.submit([enc.finish()]);
-                enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("raycast.frame") });
-                if mp.finished_rays(&self.ctx)? >= rays {
-                    break;
-                }
+            FramePlan::SingleLayers => {
+                let pl = &self.peel.cast_layouts[filterable as usize];
+                let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
+                let layers = layers.as_ref().expect("the plan peeled");
+                let binds = [(0, &bind0), (1, &bind1), (3, layers)];
+                encode_single(&mut enc, "raycast.layers.dispatch", pipeline, &binds, spans.next(), groups);
             }
-        } else if let Some(layers) = &layers {
-            // The frame's GPU time is the peel's and the ray caster's.
-            batches = 2;
-            let pl = &self.peel.cast_layouts[filterable as usize];
-            let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("raycast.layers.dispatch"),
-                timestamp_writes: timestamps(1),
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &bind0, &[]);
-            pass.set_bind_group(1, &bind1, &[]);
-            pass.set_bind_group(3, layers, &[]);
-            pass.dispatch_workgroups(groups[0], groups[1], 1);
-        } else {
-            let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];
-            let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("raycast.dispatch"),
-                timestamp_writes: timestamps(0),
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &bind0, &[]);
-            pass.set_bind_group(1, &bind1, &[]);
-            pass.dispatch_workgroups(groups[0], groups[1], 1);
+            FramePlan::Single => {
+                let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];
+                let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
+                encode_single(&mut enc, "raycast.dispatch", pipeline, &[(0, &bind0), (1, &bind1)], spans.next(), groups);
+            }
         }
         if readback == Readback::Full {
             enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());
         }
         enc.copy_buffer_to_buffer(&frame.counters, 0, &frame.counters_read, 0, frame.counters.size());
-        if let Some(t) = &self.timer {
-            enc.resolve_query_set(&t.queries, 0..2 * batches, &t.resolve, 0);
-            enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16 * batches as u64);
-        }
+        spans.resolve(&mut enc);
         if multi {
             self.mp.as_ref().expect("made above").copy_results(&mut enc);
         }
@@ -482,8 +439,8 @@ impl WgpuBackend {
             }
         }
         let gpu_time_ms = match &self.timer {
-            // Multi-pass: one span per batch of passes.
-            Some(t) => Some(self.ctx.read_timestamp_spans(&t.read, batches)?),
+            // The sum of the spans the plan used (multi-pass: one per batch of passes).
+            Some(t) => Some(self.ctx.read_timestamp_spans(&t.read, spans.used)?),
             None => None,
         };
         let rgb = if readback == Readback::Full {
