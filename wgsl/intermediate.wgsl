@@ -7,8 +7,9 @@
 //! Needs stages.wgsl (the per-ray body) and finished_rays.wgsl in front. Over
 //! `lists[0, list_len)`, or with naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
 
+// The workgroup's counts, added to the pass's (pass_counts), to the frame's terminations and
+// to the finished rays once per workgroup, not once per ray.
 var<workgroup> wg_taken: atomic<u32>;
-
 var<workgroup> wg_finished: atomic<u32>;
 var<workgroup> wg_terminated: atomic<u32>;
 // Geometry: rays taken per layer section (entry 2 k of section_counts).

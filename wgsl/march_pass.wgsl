@@ -6,10 +6,11 @@
 //! `lists[rays, rays + main_len)`, or with naive dispatch over every ray, each checking
 //! `main_pass` for itself.
 
+// Rays and samples of the workgroup, added to the pass's (pass_counts) once per workgroup;
+// terminations and finished rays likewise to the frame's.
 var<workgroup> wg_rays: atomic<u32>;
 var<workgroup> wg_samples: atomic<u32>;
 var<workgroup> wg_terminated: atomic<u32>;
-
 var<workgroup> wg_finished: atomic<u32>;
 // Geometry: rays taken per layer section (entry 2 k + 1 of section_counts).
 var<workgroup> wg_sections: array<atomic<u32>, MAX_SECTIONS>;

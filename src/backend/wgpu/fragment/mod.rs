@@ -120,10 +120,11 @@ impl WgpuBackend {
                 slots[at..at + std::mem::size_of::<FragPass>()].copy_from_slice(bytemuck::bytes_of(&slot));
             }
             ctx.queue.write_buffer(&bufs.pass_uniform, 0, &slots);
+            let inputs = FrameInputs { scene, key, filterable, back, bind0: &bind0, bind1: &bind1, readback };
             if multi {
-                self.fragment_multi(&mut fr, scene, key, filterable, back, &bind0, &bind1, readback)
+                self.fragment_multi(&mut fr, inputs)
             } else {
-                self.fragment_single(&mut fr, scene, key, filterable, back, &bind0, &bind1, readback)
+                self.fragment_single(&mut fr, inputs)
             }
         })();
         self.frag = Some(fr);
@@ -132,18 +133,8 @@ impl WgpuBackend {
         Ok(frame)
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn fragment_single(
-        &self,
-        fr: &mut FragmentResources,
-        scene: &Scene,
-        key: FeatureKey,
-        filterable: bool,
-        back: bool,
-        bind0: &wgpu::BindGroup,
-        bind1: &wgpu::BindGroup,
-        readback: Readback,
-    ) -> Result<Frame> {
+    fn fragment_single(&self, fr: &mut FragmentResources, inputs: FrameInputs<'_>) -> Result<Frame> {
+        let FrameInputs { scene, key, filterable, back, bind0, bind1, readback } = inputs;
         let ctx = &self.ctx;
         let pipeline = fr.pipeline(&ctx.device, FragStage::Raycast, key, filterable, back, self.fragment_counters);
         let bufs = fr.bufs.as_ref().expect("ensured by the caller");
@@ -225,18 +216,8 @@ impl WgpuBackend {
         })
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn fragment_multi(
-        &self,
-        fr: &mut FragmentResources,
-        scene: &Scene,
-        key: FeatureKey,
-        filterable: bool,
-        back: bool,
-        bind0: &wgpu::BindGroup,
-        bind1: &wgpu::BindGroup,
-        readback: Readback,
-    ) -> Result<Frame> {
+    fn fragment_multi(&self, fr: &mut FragmentResources, inputs: FrameInputs<'_>) -> Result<Frame> {
+        let FrameInputs { scene, key, filterable, back, bind0, bind1, readback } = inputs;
         let ctx = &self.ctx;
         let device = &ctx.device;
         let setup = fr.pipeline(device, FragStage::Setup, key, filterable, back, self.fragment_counters);
@@ -413,6 +394,19 @@ impl Backend for FragmentBackend {
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         self.inner.render_fragment(scene, Readback::Full)
     }
+}
+
+/// What both frame shapes of the raster path take: the scene, its key, whether the eye is in
+/// the box (back faces), and the bind groups prepared for it.
+#[derive(Clone, Copy)]
+struct FrameInputs<'a> {
+    scene: &'a Scene,
+    key: FeatureKey,
+    filterable: bool,
+    back: bool,
+    bind0: &'a wgpu::BindGroup,
+    bind1: &'a wgpu::BindGroup,
+    readback: Readback,
 }
 
 /// One render pass of the raster path: the five (single pass; setup, intermediate, main and
