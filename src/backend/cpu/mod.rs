@@ -2,17 +2,23 @@
 //!
 //! Written from `../shared/design/rendering-model.md`, not from the shaders: exact TF (no
 //! table), trilinear reconstruction of the stored values in f64, rays from the eye. The phases
-//! carry the shaders' names (setup, march, composite, finish) so the two read side by side.
-//! Multi-threaded over rows with rayon; a progress bar shows on a terminal for large images.
-//! With meshes or clips, rays composite through the exact layers of `geometry` (the rules of
-//! docs/GEOMETRY.md); without, the code path is the one the GPUs are checked against.
+//! carry the shaders' names (`setup_span`, `march_sample`, `composite`, `finish`, and the march
+//! of `march.rs`) so they read side by side. Multi-threaded over rows with rayon; a progress
+//! bar shows on a terminal for large images. With meshes or clips, rays composite through the
+//! exact layers of `geometry` (the rules of docs/GEOMETRY.md); without, the same march runs
+//! over no layers.
+
+mod march;
+
+pub use march::{first_at_or_after, segment_of};
 
 use super::{Backend, Counters, Frame, LayerCounts, PassCounts};
 use crate::error::Result;
-use crate::geometry::{Geometry, LayerImage};
+use crate::geometry::{Geometry, LayerImage, PixelLayers};
 use crate::scene::{Mode, Passes, Scene, SkipMode};
 use crate::skip::SkipData;
 use glam::DVec3;
+use march::GeoRay;
 use rayon::prelude::*;
 
 /// Opacity cap for X-ray's optical depth (twin of XRAY_ALPHA_MAX in the shaders).
@@ -58,7 +64,7 @@ impl Backend for CpuBackend {
             .map(|py| {
                 let mut c = Counters::default();
                 let mut pc = vec![PassCounts::default(); npasses];
-                let mut lc = vec![LayerCounts::default(); nsections.max(1)];
+                let mut lc = vec![LayerCounts::default(); nsections];
                 let row = (0..w)
                     .map(|px| {
                         let rgb = ctx.trace(px, py, &mut c, &mut pc, &mut lc);
@@ -139,139 +145,40 @@ impl<'a> Context<'a> {
         }
     }
 
-    /// Midpoint of segment i of [t0, t1].
+    /// Midpoint of segment i of [t0, t1]: where the skip structure is asked, and a plain
+    /// ray's sample i.
     fn sample_t(&self, t0: f64, t1: f64, i: u64) -> f64 {
-        let ta = t0 + i as f64 * self.dt;
+        let ta = march::seg_boundary(t0, self.dt, i);
         0.5 * (ta + (ta + self.dt).min(t1))
     }
 
-    /// Takes sample i: its value at the segment's midpoint and the segment's length in dref.
-    fn take(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64) -> (f64, f64) {
-        let ta = t0 + i as f64 * self.dt;
-        let tb = (ta + self.dt).min(t1);
-        (self.march_sample(o + d * (0.5 * (ta + tb))), (tb - ta) / self.dref)
-    }
-
+    /// One pixel: setup, the march (one `march_window` in a single pass, the pass schedule in
+    /// a multi-pass frame), then `finish_layers`. Through geometry (docs/GEOMETRY.md sections 5
+    /// and 7) the segments of dt are cut at every layer and clip flip inside them, each piece
+    /// sampled at its midpoint over its own length; layers composite between the pieces, pieces
+    /// outside the kept clip set are left out, the opaque surface ends the ray. Skips never
+    /// cross a layer (the skip counter restarts there, thesis 6.2.3), so every skip mode gives
+    /// `none`'s image. A plain ray is a ray with no layers, marched by the same code.
     fn trace(&self, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) -> DVec3 {
-        if let Some(layers) = &self.layers {
-            return self.trace_layers(layers, px, py, c, passes, sections);
-        }
         let s = self.scene;
         c.rays += 1;
         // setup
         let (o, d) = s.camera.ray(px, py, s.width, s.height);
-        let mut acc = Accum::new(s.mode);
-        let Some((t0, t1)) = setup_span(o, d, self.bmin, self.bmax) else {
-            return acc.finish(s);
-        };
-        c.hits += 1;
-        // march: n segments of dt, the last one cut at the exit; a sample at each midpoint.
-        let n = ((t1 - t0) / self.dt).ceil() as u64;
-        // Mode none keeps marching a saturated ray (what ERT saves) but composites no more.
-        let keep_going = s.skip == SkipMode::None;
-        let mut done = false;
-        if s.passes == Passes::Single {
-            let mut i = 0;
-            let mut probe = true;
-            while i < n {
-                if probe {
-                    let j = self.skip_to(o, d, t0, t1, i, n);
-                    if j > i {
-                        i = j;
-                        probe = false;
-                        continue;
-                    }
-                }
-                let (v, len) = self.take(o, d, t0, t1, i);
-                c.samples += 1;
-                if !done {
-                    let (term, invisible) = acc.composite(s, v, len);
-                    probe = invisible;
-                    if term {
-                        done = true;
-                        c.terminated += 1;
-                    }
-                }
-                if done && !keep_going {
-                    break;
-                }
-                i += 1;
-            }
-            return acc.finish(s);
-        }
-        // The multi-pass schedule of wgsl/{cull,intermediate,march_pass}.wgsl, per ray.
-        let m = s.samples_per_pass as u64;
-        let (mut next, mut resume) = (0u64, 0u64);
-        for (p, pc) in passes.iter_mut().enumerate() {
-            let p = p as u64;
-            if resume > p || (done && !keep_going) {
-                continue;
-            }
-            pc.intermediate += 1;
-            if !done {
-                next = self.skip_to(o, d, t0, t1, next, n);
-            }
-            if next >= n {
-                break;
-            }
-            resume = next / m;
-            if resume != p {
-                continue;
-            }
-            pc.main += 1;
-            let end = ((p + 1) * m).min(n);
-            let mut i = next;
-            while i < end {
-                let (v, len) = self.take(o, d, t0, t1, i);
-                pc.samples += 1;
-                c.samples += 1;
-                if !done && acc.composite(s, v, len).0 {
-                    done = true;
-                    c.terminated += 1;
-                }
-                i += 1;
-                if done && !keep_going {
-                    break;
-                }
-            }
-            next = i;
-            resume = p + 1;
-            if i >= n || (done && !keep_going) {
-                break;
-            }
-        }
-        acc.finish(s)
-    }
-
-    /// A ray through geometry (docs/GEOMETRY.md sections 5 and 7): the segments of dt are cut
-    /// at every layer and clip flip inside them, each piece sampled at its midpoint over its own
-    /// length; layers composite between the pieces, pieces outside the kept clip set are left
-    /// out, the opaque surface ends the ray. Skips never cross a layer (the skip counter
-    /// restarts there, thesis 6.2.3), so every skip mode gives `none`'s image; a multi-pass
-    /// frame runs the schedule of `trace` and counts per pass and per layer section.
-    fn trace_layers(&self, li: &LayerImage, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) -> DVec3 {
-        let s = self.scene;
-        c.rays += 1;
-        let (o, d) = s.camera.ray(px, py, s.width, s.height);
-        let pl = li.pixel(px, py);
-        let t_end = pl.opaque.map_or(f64::INFINITY, |l| l.t);
-        let mut g = GeoRay { ctx: self, pl: &pl, o, d, t0: 0.0, t1: 0.0, t_end, n: 0, acc: Accum::new(s.mode), done: false, layer: 0, flip: 0, kept: true };
-        if let Some((t0, t1)) = setup_span(o, d, self.bmin, self.bmax) {
+        let pl = self.layers.as_ref().map_or_else(PixelLayers::default, |li| li.pixel(px, py));
+        let span = setup_span(o, d, self.bmin, self.bmax);
+        let mut ray = GeoRay::new(self, &pl, o, d, span);
+        if span.is_some() {
             c.hits += 1;
-            g.t0 = t0;
-            g.t1 = t1;
-            let n = ((t1 - t0) / self.dt).ceil() as u64;
-            // Segments that start at or behind the opaque surface are never marched.
-            g.n = n.min(first_at_or_after(t0, self.dt, n, t_end));
             if s.passes == Passes::Single {
-                g.single(c);
+                ray.march_window(0, ray.n, true, c, |_| {});
             } else {
-                g.multi(c, passes, sections);
+                ray.march_passes(c, passes, sections);
             }
         }
         // A ray that misses the box is finished by setup: its layers and surface, no pass.
-        g.finish(c)
+        ray.finish_layers(c)
     }
+
     /// s at world point p: trilinear between voxel centres, clamped to the outermost centres,
     /// then the window.
     fn march_sample(&self, p: DVec3) -> f64 {
@@ -416,7 +323,7 @@ pub fn audit_skips(scene: &Scene) -> SkipAudit {
                 for i in 0..n {
                     let j = ctx.skip_to(o, d, t0, t1, i, n);
                     for k in i..j {
-                        let (v, _) = ctx.take(o, d, t0, t1, k);
+                        let v = ctx.march_sample(o + d * ctx.sample_t(t0, t1, k));
                         a.skipped += 1;
                         if scene.transfer.eval(v)[3] > 0.0 || baked_alpha(v) > 0.0 {
                             a.visible_skipped += 1;
@@ -430,246 +337,4 @@ pub fn audit_skips(scene: &Scene) -> SkipAudit {
             skipped: x.skipped + y.skipped,
             visible_skipped: x.visible_skipped + y.visible_skipped,
         })
-}
-
-/// Boundary `i` of a ray's segments: `t0 + i dt` (the start of segment `i`).
-fn boundary(t0: f64, dt: f64, i: u64) -> f64 {
-    t0 + i as f64 * dt
-}
-
-/// The first segment index `k <= n` whose start `t0 + k dt` is at or behind `t` (n if none):
-/// where the march stops in front of an opaque surface at `t`.
-pub fn first_at_or_after(t0: f64, dt: f64, n: u64, t: f64) -> u64 {
-    if t <= t0 {
-        return 0;
-    }
-    if !t.is_finite() {
-        return n;
-    }
-    let mut k = (((t - t0) / dt).ceil().max(0.0) as u64).min(n);
-    // The division rounds: settle k on the boundaries the march itself computes.
-    while k > 0 && boundary(t0, dt, k - 1) >= t {
-        k -= 1;
-    }
-    while k < n && boundary(t0, dt, k) < t {
-        k += 1;
-    }
-    k
-}
-
-/// The segment a depth `t >= t0` falls in: the last `k <= n` with `t0 + k dt <= t`. A skip
-/// may land there and no further, so it never crosses the layer at `t`.
-pub fn segment_of(t0: f64, dt: f64, n: u64, t: f64) -> u64 {
-    if !t.is_finite() {
-        return n;
-    }
-    let k = first_at_or_after(t0, dt, n, t);
-    if boundary(t0, dt, k) <= t {
-        k
-    } else {
-        k.saturating_sub(1)
-    }
-}
-
-
-/// A pixel's ray through its layers: the march state the GPU keeps in `RayState` (layer and
-/// flip index, clip state, the accumulator), with the piece loop of docs/GEOMETRY.md 5.
-struct GeoRay<'a, 'c> {
-    ctx: &'c Context<'a>,
-    pl: &'c crate::geometry::PixelLayers,
-    o: DVec3,
-    d: DVec3,
-    t0: f64,
-    t1: f64,
-    /// The opaque surface's depth (+inf without one): the march ends there.
-    t_end: f64,
-    /// Segments to march: the span's, cut at the opaque surface.
-    n: u64,
-    acc: Accum,
-    /// The ray reached the termination threshold.
-    done: bool,
-    /// Layers passed (the ray's section) and flips applied.
-    layer: usize,
-    flip: usize,
-    kept: bool,
-}
-
-impl GeoRay<'_, '_> {
-    fn next_layer(&self) -> f64 {
-        self.pl.layers.get(self.layer).map_or(f64::INFINITY, |l| l.t)
-    }
-    fn next_flip(&self) -> f64 {
-        self.pl.clip.get(self.flip).copied().unwrap_or(f64::INFINITY)
-    }
-    /// Mode none keeps marching a saturated ray (the cost early termination saves).
-    fn stops(&self) -> bool {
-        self.done && self.ctx.scene.skip != SkipMode::None
-    }
-
-    /// Passes every layer at or before `p` (compositing it unless saturated) and applies the
-    /// flips there; returns whether a layer was passed.
-    fn pass_to(&mut self, p: f64, c: &mut Counters) -> bool {
-        let mut passed = false;
-        while self.next_layer() <= p {
-            if !self.done && self.acc.layer(self.ctx.scene, self.pl.layers[self.layer].rgba) {
-                self.done = true;
-                c.terminated += 1;
-            }
-            self.layer += 1;
-            passed = true;
-        }
-        while self.next_flip() <= p {
-            self.kept = !self.kept;
-            self.flip += 1;
-        }
-        passed
-    }
-
-    /// The first segment >= i that may hold a visible sample, but never past the segment of
-    /// the next layer: the skip counter restarts at every layer.
-    fn skip_from(&self, i: u64) -> u64 {
-        if self.done {
-            return i;
-        }
-        let j = self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i, self.n);
-        // A layer behind the span's end is passed after the march, whatever the skip.
-        let l = self.next_layer();
-        let cap = if l < self.t1 { segment_of(self.t0, self.ctx.dt, self.n, l) } else { self.n };
-        j.min(cap).max(i)
-    }
-
-    /// The pieces of segment `i`; `entered(k)` is told of each section the march enters.
-    /// Returns (whether to probe the skip structure next: `probe` as it came in, then set by a
-    /// layer passed (true) and by each sample (its invisibility); samples taken).
-    fn march_segment(&mut self, i: u64, c: &mut Counters, mut probe: bool, mut entered: impl FnMut(usize)) -> (bool, u64) {
-        let dt = self.ctx.dt;
-        let ta = boundary(self.t0, dt, i);
-        let tb = (ta + dt).min(self.t1).min(self.t_end);
-        let mut pa = ta;
-        let mut taken = 0;
-        loop {
-            if self.pass_to(pa, c) {
-                probe = true;
-                if !self.stops() {
-                    entered(self.layer);
-                }
-            }
-            if self.stops() {
-                break;
-            }
-            let pb = tb.min(self.next_layer()).min(self.next_flip());
-            if pb > pa && self.kept {
-                let v = self.ctx.march_sample(self.o + self.d * (0.5 * (pa + pb)));
-                taken += 1;
-                c.samples += 1;
-                if !self.done {
-                    let (term, invisible) = self.acc.composite(self.ctx.scene, v, (pb - pa) / self.ctx.dref);
-                    probe = invisible;
-                    if term {
-                        self.done = true;
-                        c.terminated += 1;
-                    }
-                }
-                if self.stops() {
-                    break;
-                }
-            }
-            if pb >= tb {
-                break;
-            }
-            pa = pb;
-        }
-        (probe, taken)
-    }
-
-    /// Single pass: probe the skip structure after an invisible sample or a layer, as
-    /// `cast_ray` does; layers at a segment's start pass before the probe.
-    fn single(&mut self, c: &mut Counters) {
-        let mut i = 0;
-        let mut probe = true;
-        while i < self.n {
-            let ta = boundary(self.t0, self.ctx.dt, i);
-            if self.pass_to(ta, c) {
-                probe = true;
-            }
-            if self.stops() {
-                return;
-            }
-            if probe {
-                let j = self.skip_from(i);
-                if j > i {
-                    i = j;
-                    probe = false;
-                    continue;
-                }
-            }
-            probe = self.march_segment(i, c, probe, |_| {}).0;
-            if self.stops() {
-                return;
-            }
-            i += 1;
-        }
-    }
-
-    /// The multi-pass schedule of wgsl/multipass_layers.wgsl for this ray: per pass, an
-    /// intermediate stage (the skip read, capped at the next layer) and a main stage over the
-    /// pass's window of M segments, through the layers inside it.
-    fn multi(&mut self, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) {
-        let m = self.ctx.scene.samples_per_pass as u64;
-        let mut next = 0u64;
-        let mut resume = 0u64;
-        for (p, pc) in passes.iter_mut().enumerate() {
-            let p = p as u64;
-            if resume > p {
-                continue;
-            }
-            // intermediate: the layers at the ray's boundary pass first, so the skip is read
-            // (and counted) in the section the ray is in.
-            self.pass_to(boundary(self.t0, self.ctx.dt, next), c);
-            if self.stops() {
-                return;
-            }
-            pc.intermediate += 1;
-            sections[self.layer].intermediate += 1;
-            next = self.skip_from(next);
-            if next >= self.n {
-                return;
-            }
-            resume = next / m;
-            if resume != p {
-                continue;
-            }
-            // main
-            pc.main += 1;
-            sections[self.layer].main += 1;
-            let end = ((p + 1) * m).min(self.n);
-            let mut i = next;
-            while i < end {
-                let (_, taken) = self.march_segment(i, c, false, |k| sections[k].main += 1);
-                pc.samples += taken;
-                i += 1;
-                if self.stops() {
-                    return;
-                }
-            }
-            next = i;
-            resume = p + 1;
-            if next >= self.n {
-                return;
-            }
-        }
-    }
-
-    /// Layers behind the march, then the opaque surface (alpha 1), then the pixel.
-    fn finish(mut self, c: &mut Counters) -> DVec3 {
-        let s = self.ctx.scene;
-        if !self.done {
-            let rest = self.pl.layers[self.layer.min(self.pl.layers.len())..].iter().chain(&self.pl.opaque);
-            if rest.into_iter().any(|l| self.acc.layer(s, l.rgba)) {
-                self.done = true;
-                c.terminated += 1;
-            }
-        }
-        self.acc.finish(s)
-    }
 }
