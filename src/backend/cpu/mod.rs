@@ -1,0 +1,340 @@
+//! The float64 CPU reference renderer: the ground truth that tests compare every GPU image to.
+//!
+//! Written from `../shared/design/rendering-model.md`, not from the shaders: exact TF (no
+//! table), trilinear reconstruction of the stored values in f64, rays from the eye. The phases
+//! carry the shaders' names (`setup_span`, `march_sample`, `composite`, `finish`, and the march
+//! of `march.rs`) so they read side by side. Multi-threaded over rows with rayon; a progress
+//! bar shows on a terminal for large images. With meshes or clips, rays composite through the
+//! exact layers of `geometry` (the rules of docs/GEOMETRY.md); without, the same march runs
+//! over no layers.
+
+mod march;
+
+pub use march::{first_at_or_after, segment_of};
+
+use super::{Backend, Counters, Frame, LayerCounts, PassCounts};
+use crate::error::Result;
+use crate::geometry::{Geometry, LayerImage, PixelLayers};
+use crate::scene::{Mode, Passes, Scene, SkipMode};
+use crate::skip::SkipData;
+use glam::DVec3;
+use march::GeoRay;
+use rayon::prelude::*;
+
+/// Opacity cap for X-ray's optical depth (twin of XRAY_ALPHA_MAX in the shaders).
+pub const XRAY_ALPHA_MAX: f64 = 0.999999;
+
+#[derive(Default)]
+pub struct CpuBackend;
+
+impl CpuBackend {
+    pub fn new() -> Self {
+        CpuBackend
+    }
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+    fn device_name(&self) -> String {
+        format!("CPU float64 reference ({} threads)", rayon::current_num_threads())
+    }
+    fn render(&mut self, scene: &Scene) -> Result<Frame> {
+        scene.validate()?;
+        let start = std::time::Instant::now();
+        let (w, h) = (scene.width, scene.height);
+        let mut ctx = Context::new(scene);
+        if scene.has_geometry() {
+            ctx.layers = Some(Geometry::from_scene(scene).layer_image(&scene.camera, w, h, scene.layers));
+        }
+        // A bar only where a render is slow enough to want one.
+        let work = w as u64 * h as u64 * scene.volume.dims.iter().map(|&d| d as u64).max().unwrap_or(1);
+        let bar = if work > 50_000_000 {
+            indicatif::ProgressBar::new(h as u64).with_message("cpu reference")
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        let multi = scene.passes == Passes::Multi;
+        let npasses = if multi { scene.pass_count() as usize } else { 0 };
+        let nsections = if multi && scene.has_geometry() { scene.layers as usize + 1 } else { 0 };
+        type Row = (Vec<[f32; 3]>, Counters, Vec<PassCounts>, Vec<LayerCounts>);
+        let rows: Vec<Row> = (0..h)
+            .into_par_iter()
+            .map(|py| {
+                let mut c = Counters::default();
+                let mut pc = vec![PassCounts::default(); npasses];
+                let mut lc = vec![LayerCounts::default(); nsections];
+                let row = (0..w)
+                    .map(|px| {
+                        let rgb = ctx.trace(px, py, &mut c, &mut pc, &mut lc);
+                        [rgb.x as f32, rgb.y as f32, rgb.z as f32]
+                    })
+                    .collect();
+                bar.inc(1);
+                (row, c, pc, lc)
+            })
+            .collect();
+        bar.finish_and_clear();
+        let mut counters = Counters::default();
+        let mut passes = vec![PassCounts::default(); npasses];
+        let mut layers = vec![LayerCounts::default(); nsections];
+        let mut rgb = Vec::with_capacity((w * h) as usize);
+        for (row, c, pc, lc) in rows {
+            rgb.extend(row);
+            counters.add(&c);
+            for (a, b) in passes.iter_mut().zip(&pc) {
+                a.intermediate += b.intermediate;
+                a.main += b.main;
+                a.samples += b.samples;
+            }
+            for (a, b) in layers.iter_mut().zip(&lc) {
+                a.add(b);
+            }
+        }
+        while passes.last().is_some_and(|p| *p == PassCounts::default()) {
+            passes.pop();
+        }
+        Ok(Frame {
+            width: w,
+            height: h,
+            rgb,
+            counters,
+            passes,
+            layers,
+            skip_build_ms: ctx.skip.as_ref().and_then(|s| s.structure_build_ms()),
+            fragment: None,
+            gpu_time_ms: None,
+            wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+}
+
+/// Per-frame constants.
+struct Context<'a> {
+    scene: &'a Scene,
+    bmin: DVec3,
+    bmax: DVec3,
+    dt: f64,
+    dref: f64,
+    skip: Option<SkipData>,
+    /// The scene's geometry layers, when it has meshes or clips.
+    layers: Option<LayerImage>,
+}
+
+impl<'a> Context<'a> {
+    fn new(scene: &'a Scene) -> Self {
+        let (lo, hi) = scene.volume.world_box();
+        let needs_skip = !matches!(scene.skip, SkipMode::None | SkipMode::Ert);
+        Context {
+            scene,
+            bmin: DVec3::from_array(lo),
+            bmax: DVec3::from_array(hi),
+            dt: scene.world_step(),
+            dref: scene.volume.reference_length(),
+            skip: needs_skip.then(|| SkipData::build(scene)),
+            layers: None,
+        }
+    }
+
+    /// The first sample index >= i that may be visible (i itself without a skip structure).
+    fn skip_to(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64, n: u64) -> u64 {
+        match &self.skip {
+            Some(sk) => sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * self.sample_t(t0, t1, i), i, n, self.dt),
+            None => i,
+        }
+    }
+
+    /// Midpoint of segment i of [t0, t1]: where the skip structure is asked, and a plain
+    /// ray's sample i.
+    fn sample_t(&self, t0: f64, t1: f64, i: u64) -> f64 {
+        let ta = march::seg_boundary(t0, self.dt, i);
+        0.5 * (ta + (ta + self.dt).min(t1))
+    }
+
+    /// One pixel: setup, the march (one `march_window` in a single pass, the pass schedule in
+    /// a multi-pass frame), then `finish_layers`. Through geometry (docs/GEOMETRY.md sections 5
+    /// and 7) the segments of dt are cut at every layer and clip flip inside them, each piece
+    /// sampled at its midpoint over its own length; layers composite between the pieces, pieces
+    /// outside the kept clip set are left out, the opaque surface ends the ray. Skips never
+    /// cross a layer (the skip counter restarts there, thesis 6.2.3), so every skip mode gives
+    /// `none`'s image. A plain ray is a ray with no layers, marched by the same code.
+    fn trace(&self, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) -> DVec3 {
+        let s = self.scene;
+        c.rays += 1;
+        // setup
+        let (o, d) = s.camera.ray(px, py, s.width, s.height);
+        let pl = self.layers.as_ref().map_or_else(PixelLayers::default, |li| li.pixel(px, py));
+        let span = setup_span(o, d, self.bmin, self.bmax);
+        let mut ray = GeoRay::new(self, &pl, o, d, span);
+        if span.is_some() {
+            c.hits += 1;
+            if s.passes == Passes::Single {
+                ray.march_window(0, ray.n, true, c, |_| {});
+            } else {
+                ray.march_passes(c, passes, sections);
+            }
+        }
+        // A ray that misses the box is finished by setup: its layers and surface, no pass.
+        ray.finish_layers(c)
+    }
+
+    /// s at world point p: trilinear between voxel centres, clamped to the outermost centres,
+    /// then the window.
+    fn march_sample(&self, p: DVec3) -> f64 {
+        let vol = &self.scene.volume;
+        let n = vol.dims;
+        let rel = (p - self.bmin) / (self.bmax - self.bmin);
+        let mut i0 = [0u32; 3];
+        let mut i1 = [0u32; 3];
+        let mut f = [0f64; 3];
+        for a in 0..3 {
+            let g = (rel[a] * n[a] as f64 - 0.5).clamp(0.0, (n[a] - 1) as f64);
+            let lo = (g.floor() as u32).min(n[a].saturating_sub(2));
+            i0[a] = lo;
+            i1[a] = (lo + 1).min(n[a] - 1);
+            f[a] = g - lo as f64;
+        }
+        let v = |x: u32, y: u32, z: u32| vol.at(x, y, z);
+        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let x00 = lerp(v(i0[0], i0[1], i0[2]), v(i1[0], i0[1], i0[2]), f[0]);
+        let x10 = lerp(v(i0[0], i1[1], i0[2]), v(i1[0], i1[1], i0[2]), f[0]);
+        let x01 = lerp(v(i0[0], i0[1], i1[2]), v(i1[0], i0[1], i1[2]), f[0]);
+        let x11 = lerp(v(i0[0], i1[1], i1[2]), v(i1[0], i1[1], i1[2]), f[0]);
+        let raw = lerp(lerp(x00, x10, f[1]), lerp(x01, x11, f[1]), f[2]);
+        self.scene.window.normalize(raw)
+    }
+}
+
+/// The ray's segment in the closed box, clipped to t >= 0; None when it has no length.
+pub fn setup_span(o: DVec3, d: DVec3, bmin: DVec3, bmax: DVec3) -> Option<(f64, f64)> {
+    let mut t0 = 0.0f64;
+    let mut t1 = f64::INFINITY;
+    for a in 0..3 {
+        if d[a] == 0.0 {
+            if o[a] < bmin[a] || o[a] > bmax[a] {
+                return None;
+            }
+        } else {
+            let ta = (bmin[a] - o[a]) / d[a];
+            let tb = (bmax[a] - o[a]) / d[a];
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+    }
+    (t1 > t0).then_some((t0, t1))
+}
+
+/// The running result of a ray, per mode.
+struct Accum {
+    rgb: DVec3,
+    /// Composite: transparency T. X-ray: optical depth.
+    trans: f64,
+    max_s: Option<f64>,
+}
+
+impl Accum {
+    fn new(mode: Mode) -> Self {
+        Accum { rgb: DVec3::ZERO, trans: if mode == Mode::Xray { 0.0 } else { 1.0 }, max_s: None }
+    }
+
+    /// composite: folds sample `s` over a segment `rel_len` reference lengths long; returns
+    /// (the ray reached the termination threshold, the sample was invisible).
+    fn composite(&mut self, scene: &Scene, s: f64, rel_len: f64) -> (bool, bool) {
+        match scene.mode {
+            Mode::Mip => {
+                self.max_s = Some(self.max_s.map_or(s, |m| m.max(s)));
+                (false, false)
+            }
+            Mode::Xray => {
+                let c = scene.transfer.eval(s);
+                let tau = -(1.0 - c[3].min(XRAY_ALPHA_MAX)).ln() * rel_len;
+                self.trans += tau;
+                self.rgb += tau * DVec3::new(c[0], c[1], c[2]);
+                (false, c[3] == 0.0)
+            }
+            Mode::Composite => {
+                let c = scene.transfer.eval(s);
+                let alpha = if c[3] >= 1.0 { 1.0 } else { 1.0 - (1.0 - c[3]).powf(rel_len) };
+                self.rgb += self.trans * alpha * DVec3::new(c[0], c[1], c[2]);
+                self.trans *= 1.0 - alpha;
+                (1.0 - self.trans >= scene.termination, c[3] == 0.0)
+            }
+        }
+    }
+
+    /// A geometry layer (composite mode only): `C += T a rgb`, `T *= 1 - a`; returns whether
+    /// the ray reached the termination threshold.
+    fn layer(&mut self, scene: &Scene, rgba: [f64; 4]) -> bool {
+        let a = rgba[3];
+        self.rgb += self.trans * a * DVec3::new(rgba[0], rgba[1], rgba[2]);
+        self.trans *= 1.0 - a;
+        1.0 - self.trans >= scene.termination
+    }
+
+    fn finish(&self, scene: &Scene) -> DVec3 {
+        let bg = DVec3::from_array(scene.background);
+        match scene.mode {
+            Mode::Mip => match self.max_s {
+                None => bg,
+                Some(m) => {
+                    let c = scene.transfer.eval(m);
+                    c[3] * DVec3::new(c[0], c[1], c[2]) + (1.0 - c[3]) * bg
+                }
+            },
+            Mode::Xray => {
+                let tr = (-self.trans).exp();
+                let mean = if self.trans > 0.0 { self.rgb / self.trans } else { DVec3::ZERO };
+                tr * bg + (1.0 - tr) * mean
+            }
+            Mode::Composite => self.rgb + self.trans * bg,
+        }
+    }
+}
+
+/// What `audit_skips` found: how many samples the skip structure let rays jump over, and how
+/// many of those had a non-zero opacity (under the exact TF or the GPUs' baked table).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SkipAudit {
+    pub skipped: u64,
+    pub visible_skipped: u64,
+}
+
+/// Brute-force safety check of a scene's skip structure: marches every pixel's ray, asks the
+/// structure at *every* sample how far it may skip, and evaluates each sample it would jump
+/// over. A correct structure gives `visible_skipped == 0`.
+pub fn audit_skips(scene: &Scene) -> SkipAudit {
+    let ctx = Context::new(scene);
+    let table = scene.transfer.bake();
+    let baked_alpha = |s: f64| {
+        let x = s * (table.len() - 1) as f64;
+        let i0 = (x.floor() as usize).min(table.len() - 2);
+        let f = x - i0 as f64;
+        table[i0][3] as f64 * (1.0 - f) + table[i0 + 1][3] as f64 * f
+    };
+    (0..scene.height)
+        .into_par_iter()
+        .map(|py| {
+            let mut a = SkipAudit::default();
+            for px in 0..scene.width {
+                let (o, d) = scene.camera.ray(px, py, scene.width, scene.height);
+                let Some((t0, t1)) = setup_span(o, d, ctx.bmin, ctx.bmax) else { continue };
+                let n = ((t1 - t0) / ctx.dt).ceil() as u64;
+                for i in 0..n {
+                    let j = ctx.skip_to(o, d, t0, t1, i, n);
+                    for k in i..j {
+                        let v = ctx.march_sample(o + d * ctx.sample_t(t0, t1, k));
+                        a.skipped += 1;
+                        if scene.transfer.eval(v)[3] > 0.0 || baked_alpha(v) > 0.0 {
+                            a.visible_skipped += 1;
+                        }
+                    }
+                }
+            }
+            a
+        })
+        .reduce(SkipAudit::default, |x, y| SkipAudit {
+            skipped: x.skipped + y.skipped,
+            visible_skipped: x.visible_skipped + y.visible_skipped,
+        })
+}
