@@ -7,7 +7,7 @@
 //! or layers_none.wgsl (GEOMETRY false, a plain ray: no layers). Every geometry-only statement
 //! is behind the `GEOMETRY` constant, so a plain scene compiles to the plain loop: sample at
 //! each segment's midpoint, composite, stop at the termination threshold, probe the skip
-//! structure after an invisible sample. Line-for-line twin of `GeoRay` in backend/cpu.rs and
+//! structure after an invisible sample. Line-for-line twin of `GeoRay` in backend/cpu/march.rs and
 //! of opencl/march.h (same names).
 //!
 //! Cost of the one form through geometry: the layer test at each segment's start runs in the
@@ -40,7 +40,7 @@ fn seg_boundary(t0: f32, i: u32) -> f32 {
     return t0 + f32(i) * params.box_min.w;
 }
 
-// The first k <= n whose boundary is at or behind t (cpu.rs first_at_or_after).
+// The first k <= n whose boundary is at or behind t (cpu/march.rs first_at_or_after).
 fn first_at_or_after(t0: f32, n: u32, t: f32) -> u32 {
     if (t <= t0) {
         return 0u;
@@ -65,7 +65,7 @@ fn first_at_or_after(t0: f32, n: u32, t: f32) -> u32 {
     return k;
 }
 
-// The last k <= n with boundary <= t: the segment holding depth t (cpu.rs segment_of).
+// The last k <= n with boundary <= t: the segment holding depth t (cpu/march.rs segment_of).
 fn segment_of(t0: f32, n: u32, t: f32) -> u32 {
     if (t >= layer_inf()) {
         return n;

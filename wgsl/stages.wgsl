@@ -1,5 +1,5 @@
 //! stages.wgsl: the per-ray bodies of the multi-pass stages (setup, intermediate, main: the
-//! schedule of `GeoRay::multi` in backend/cpu.rs), one body each for plain rays and rays through
+//! schedule of `GeoRay::march_passes` in backend/cpu/march.rs), one body each for plain rays and rays through
 //! geometry, shared by the compute entry points (ray_setup / intermediate / march_pass.wgsl)
 //! and the fragment ones (fragment.wgsl). Through geometry, the intermediate stage passes the
 //! layers at the ray's position, then reads the skip structure capped at the next layer's
