@@ -19,6 +19,7 @@
 pub mod block;
 pub mod classify;
 pub mod distance;
+mod transform;
 
 pub use block::BlockGrid;
 pub use classify::Visibility;
