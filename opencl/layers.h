@@ -1,30 +1,43 @@
-//! layers.h: a ray through geometry layers (docs/GEOMETRY.md sections 5, 7 and 9), shared by
-//! the single-pass `raycast_layers` (raycast.cl) and the multi-pass kernels (multipass.cl) when
-//! built with -D GEOMETRY=1; empty otherwise. Needs common.h, skip.h and multipass.h in front.
+//! layers.h: the one ray march of the OpenCL ray caster, a ray through its geometry layers and
+//! clip flips (docs/GEOMETRY.md sections 5, 7 and 9); a plain ray is a ray with no layers. Run
+//! by the single-pass `raycast` (raycast.cl, with in-loop skipping) and the multi-pass main
+//! stage `stage_march` (multipass.cl, one pass's window). Needs common.h and skip.h in front.
 //!
-//! Twin of `GeoRay` in backend/cpu.rs, function by function and in the same order of events
-//! (pass_to, stops, skip_from, march_segment, finish, first_at_or_after, segment_of), in f32:
+//! Twin of `GeoRay` in backend/cpu.rs and of wgsl/layer_march.wgsl, function by function and
+//! in the same order of events (seg_boundary, first_at_or_after, segment_of, layer_at, flip_at,
+//! layer_color, pass_to, stops, skip_from, march_segment, march_window, finish_layers), in f32:
 //! the CPU code is the spec, so a change there is mirrored here. Skips are capped at the next
 //! layer's segment (the skip counter restarts at every layer), so every skip mode gives the
 //! image of `none`.
+//!
+//! Geometry is a compile-time choice, like the skip mode and the render mode: every statement
+//! that only a ray with layers needs stands under `#if GEOMETRY`, so a scene without meshes or
+//! clips (GEOMETRY 0) compiles to the plain loop it always had, with no layer test in it.
 //!
 //! The layers are the peel's output in the `GpuLayers` layout (slice-major, element k of the
 //! pixel at k * W * H + idx): depth and rgba N + 1 slices (slice N the opaque surface), clip N
 //! flip depths; a missing entry is +inf, and depths are from the GPU ray's origin, so they
 //! compare with the ray parameters of setup_ray directly.
-//!
-//! Multi-pass keeps the march state between kernels in RayState.flags, whose bits 0..2 are
-//! multipass.h's: bit 4 is set while the clip state is "not kept" (so a fresh state of 0 is
-//! kept), bits 8..15 are the layers passed (the ray's section, <= N <= 16) and bits 16..23 the
-//! flips applied (<= N). The same bits as wgsl/multipass_layers.wgsl (whose bit 3 is the
-//! fragment path's), so the state stays layout::RayState's 48 bytes on both.
 
 #if GEOMETRY
+// The peel's output as the last parameters of a function or kernel (LAYER_PARAMS) and as the
+// matching arguments of a call (LAYER_ARGS); both are empty in a plain program.
+#define LAYER_PARAMS                                                                            \
+    , uint n_layers, __global const float* layer_depth, __global const float4* layer_rgba,      \
+        __global const float* layer_clip
+#define LAYER_ARGS , n_layers, layer_depth, layer_rgba, layer_clip
+#else
+#define LAYER_PARAMS
+#define LAYER_ARGS
+#endif
 
-#define FLAG_NOT_KEPT 16u
-#define LAYER_SHIFT 8u
-#define FLIP_SHIFT 16u
-#define INDEX_MASK 0xffu
+// Boundary i of a ray's segments: the start of segment i, the expression every march uses
+// for `ta`, so the comparisons with layer depths see the boundaries the march samples between.
+float seg_boundary(float t0, float dt, uint i) {
+    return t0 + (float)i * dt;
+}
+
+#if GEOMETRY
 
 // A geometry layer (docs/GEOMETRY.md 5.3, composite mode): C += T a rgb, T *= 1 - a; sets
 // done once the ray reaches the termination threshold.
@@ -34,12 +47,6 @@ void composite_layer(const struct Params* params, struct Accum* acc, float4 c) {
     if (1.0f - acc->trans >= params->background.w) {
         acc->done = true;
     }
-}
-
-// Boundary i of a ray's segments: the start of segment i, the expression every march uses
-// for `ta`, so the comparisons below see the boundaries the march samples between.
-float boundary(float t0, float dt, uint i) {
-    return t0 + (float)i * dt;
 }
 
 // The first segment index k <= n whose start is at or behind t (n if none): where the march
@@ -55,10 +62,10 @@ uint first_at_or_after(float t0, float dt, uint n, float t) {
     float q = fmin(fmax(ceil((t - t0) / dt), 0.0f), (float)n);
     uint k = min((uint)q, n);
     // The division rounds: settle k on the boundaries the march itself computes.
-    while (k > 0u && boundary(t0, dt, k - 1u) >= t) {
+    while (k > 0u && seg_boundary(t0, dt, k - 1u) >= t) {
         k -= 1u;
     }
-    while (k < n && boundary(t0, dt, k) < t) {
+    while (k < n && seg_boundary(t0, dt, k) < t) {
         k += 1u;
     }
     return k;
@@ -71,22 +78,26 @@ uint segment_of(float t0, float dt, uint n, float t) {
         return n;
     }
     uint k = first_at_or_after(t0, dt, n, t);
-    if (boundary(t0, dt, k) <= t) {
+    if (seg_boundary(t0, dt, k) <= t) {
         return k;
     }
     return k > 0u ? k - 1u : 0u;
 }
 
-// A pixel's ray through its layers (GeoRay on the CPU). next_l / next_f cache the next layer
-// and flip depth (+inf past the list), which every piece compares against.
+#endif
+
+// A pixel's ray through its layers (GeoRay on the CPU). A plain program keeps only the ray,
+// its span, its segment count and the accumulator; next_l / next_f cache the next layer and
+// flip depth (+inf past the list), which every piece compares against.
 struct GeoRay {
     struct Ray ray;
     float2 span;
-    // The opaque surface's depth (+inf without one): the march ends there.
-    float t_end;
     // Segments to march: the span's, cut at the opaque surface.
     uint n;
     struct Accum acc;
+#if GEOMETRY
+    // The opaque surface's depth (+inf without one): the march ends there.
+    float t_end;
     // Layers passed (the ray's section) and flips applied.
     uint layer;
     uint flip;
@@ -99,52 +110,56 @@ struct GeoRay {
     __global const float* depth;
     __global const float4* rgba;
     __global const float* clip;
+#endif
 };
 
-float layer_depth_at(const struct GeoRay* g, uint k) {
+#if GEOMETRY
+
+// Depth of transparent layer k (+inf past the end).
+float layer_at(const struct GeoRay* g, uint k) {
     return k < g->n_layers ? g->depth[(size_t)k * g->plane + g->idx] : INFINITY;
 }
 
-float flip_depth_at(const struct GeoRay* g, uint k) {
+// Depth of clip flip k (+inf past the end).
+float flip_at(const struct GeoRay* g, uint k) {
     return k < g->n_layers ? g->clip[(size_t)k * g->plane + g->idx] : INFINITY;
 }
 
-// The opaque surface's depth (+inf: none).
-float opaque_depth(const struct GeoRay* g) {
-    return g->depth[(size_t)g->n_layers * g->plane + g->idx];
+// Colour of layer k; k = n_layers is the opaque surface.
+float4 layer_color(const struct GeoRay* g, uint k) {
+    return g->rgba[(size_t)k * g->plane + g->idx];
 }
 
+// The bit of `section` in a march's sections mask (the section counts have <= 17 sections).
+uint section_bit(uint section) {
+    return 1u << min(section, 31u);
+}
+
+#endif
+
 // A fresh ray of pixel idx: nothing passed, kept, the accumulator empty; n is the span's
-// segment count cut at the opaque surface (0 for a ray that misses the box).
-struct GeoRay geo_ray(
-    const struct Params* params,
-    struct Ray ray,
-    float2 span,
-    uint n_span,
-    uint n_layers,
-    size_t plane,
-    size_t idx,
-    __global const float* depth,
-    __global const float4* rgba,
-    __global const float* clip
-) {
+// segment count, with geometry cut at the opaque surface (0 for a ray that misses the box).
+struct GeoRay geo_begin(const struct Params* params, struct Ray ray, float2 span, uint n, size_t idx LAYER_PARAMS) {
     struct GeoRay g;
     g.ray = ray;
     g.span = span;
+    g.n = n;
     g.acc = composite_init();
+#if GEOMETRY
     g.layer = 0u;
     g.flip = 0u;
     g.kept = true;
     g.n_layers = n_layers;
-    g.plane = plane;
+    g.plane = (size_t)params->image.x * (size_t)params->image.y;
     g.idx = idx;
-    g.depth = depth;
-    g.rgba = rgba;
-    g.clip = clip;
-    g.next_l = layer_depth_at(&g, 0u);
-    g.next_f = flip_depth_at(&g, 0u);
-    g.t_end = opaque_depth(&g);
-    g.n = n_span > 0u ? first_at_or_after(span.x, params->box_min.w, n_span, g.t_end) : 0u;
+    g.depth = layer_depth;
+    g.rgba = layer_rgba;
+    g.clip = layer_clip;
+    g.next_l = layer_at(&g, 0u);
+    g.next_f = flip_at(&g, 0u);
+    g.t_end = g.depth[(size_t)n_layers * g.plane + idx];
+    g.n = n > 0u ? first_at_or_after(span.x, params->box_min.w, n, g.t_end) : 0u;
+#endif
     return g;
 }
 
@@ -153,28 +168,44 @@ bool stops(const struct GeoRay* g) {
     return g->acc.done && SKIP_MODE != 0;
 }
 
+#if GEOMETRY
+
 // Passes every layer at or before p (compositing it unless saturated) and applies the flips
 // there; returns whether a layer was passed.
 bool pass_to(const struct Params* params, struct GeoRay* g, float p) {
     bool passed = false;
     while (g->next_l <= p) {
         if (!g->acc.done) {
-            composite_layer(params, &g->acc, g->rgba[(size_t)g->layer * g->plane + g->idx]);
+            composite_layer(params, &g->acc, layer_color(g, g->layer));
         }
         g->layer += 1u;
-        g->next_l = layer_depth_at(g, g->layer);
+        g->next_l = layer_at(g, g->layer);
         passed = true;
     }
     while (g->next_f <= p) {
         g->kept = !g->kept;
         g->flip += 1u;
-        g->next_f = flip_depth_at(g, g->flip);
+        g->next_f = flip_at(g, g->flip);
     }
     return passed;
 }
 
-// The first segment >= i that may hold a visible sample, but never past the segment of the
-// next layer: the skip counter restarts at every layer.
+// pass_to in a march: a layer passed asks for a skip probe, and the section it enters, unless
+// the ray stops there, is marked in *sections. Returns whether to probe.
+bool pass_marking(const struct Params* params, struct GeoRay* g, float p, bool probe, uint* sections) {
+    if (pass_to(params, g, p)) {
+        probe = true;
+        if (!stops(g)) {
+            *sections |= section_bit(g->layer);
+        }
+    }
+    return probe;
+}
+
+#endif
+
+// The first segment >= i that may hold a visible sample; with geometry never past the segment
+// of the next layer (the skip counter restarts at every layer). Plain, exactly skip_to.
 uint skip_from(
     const struct Params* params,
     const struct SkipParams* skip,
@@ -183,10 +214,13 @@ uint skip_from(
     const struct GeoRay* g,
     uint i
 ) {
+#if GEOMETRY
     if (g->acc.done) {
         return i;
     }
+#endif
     uint j = skip_to(params, skip, block_empty, dist, g->ray, g->span, i, g->n);
+#if GEOMETRY
     // Most probes find no skip: leave before the cap's segment search.
     if (j <= i) {
         return i;
@@ -195,13 +229,39 @@ uint skip_from(
     float l = g->next_l;
     uint cap = l < g->span.y ? segment_of(g->span.x, params->box_min.w, g->n, l) : g->n;
     return max(min(j, cap), i);
+#else
+    return j;
+#endif
 }
 
-// The pieces of segment i (the last one ends at the opaque surface): cut at every layer and
-// flip inside it, each kept piece sampled at its own midpoint over its own length. `probe` comes in as the caller's, is set by a layer
-// passed (true) and by each sample (its invisibility), and is returned: whether to probe the
-// skip structure next. Samples add to *taken; with `sections` (multi-pass), each section the
-// march enters counts a main visit there.
+// One sample at the midpoint of [pa, pb] over its length, into the accumulator; returns
+// whether to probe the skip structure next (the sample's invisibility, or `probe` as it came
+// for a saturated ray). Mode none keeps marching a saturated ray (the cost ERT saves) but
+// composites no more.
+bool march_piece(
+    const struct Params* params,
+    VOLUME_T volume,
+    __global const float4* tf,
+    struct GeoRay* g,
+    float pa,
+    float pb,
+    bool probe,
+    uint* taken
+) {
+    float s = march_sample(params, volume, g->ray.origin + (0.5f * (pa + pb)) * g->ray.dir);
+    *taken += 1u;
+    if (!g->acc.done) {
+        probe = composite_sample(params, tf, &g->acc, s, pb - pa);
+    }
+    return probe;
+}
+
+// Segment i. Plain: one sample at its midpoint. With geometry its pieces (the last segment
+// ends at the opaque surface): cut at every layer and flip inside it, each kept piece sampled
+// at its own midpoint over its own length; the layers at each piece's start pass first, and
+// the sections entered are marked in *sections. `probe` comes in as the caller's, is set by a
+// layer passed (true) and by each sample (its invisibility), and is returned: whether to probe
+// the skip structure next. Samples add to *taken.
 bool march_segment(
     const struct Params* params,
     VOLUME_T volume,
@@ -210,29 +270,22 @@ bool march_segment(
     uint i,
     bool probe,
     uint* taken,
-    __global uint* sections
+    uint* sections
 ) {
     float dt = params->box_min.w;
-    float ta = boundary(g->span.x, dt, i);
-    float tb = fmin(fmin(ta + dt, g->span.y), g->t_end);
+    float ta = seg_boundary(g->span.x, dt, i);
+    float tb = fmin(ta + dt, g->span.y);
+#if GEOMETRY
+    tb = fmin(tb, g->t_end);
     float pa = ta;
     while (true) {
-        if (pass_to(params, g, pa)) {
-            probe = true;
-            if (!stops(g) && sections != 0) {
-                atomic_inc(&sections[2u * g->layer + 1u]);
-            }
-        }
+        probe = pass_marking(params, g, pa, probe, sections);
         if (stops(g)) {
             break;
         }
         float pb = fmin(tb, fmin(g->next_l, g->next_f));
         if (pb > pa && g->kept) {
-            float s = march_sample(params, volume, g->ray.origin + (0.5f * (pa + pb)) * g->ray.dir);
-            *taken += 1u;
-            if (!g->acc.done) {
-                probe = composite_sample(params, tf, &g->acc, s, pb - pa);
-            }
+            probe = march_piece(params, volume, tf, g, pa, pb, probe, taken);
             if (stops(g)) {
                 break;
             }
@@ -243,82 +296,86 @@ bool march_segment(
         pa = pb;
     }
     return probe;
+#else
+    return march_piece(params, volume, tf, g, ta, tb, probe, taken);
+#endif
+}
+
+// The one march: segments [i, end) of the ray, through its layers and clip flips, with
+// skipping (in_loop_skip: single pass probes the skip structure after an invisible sample or
+// a layer; the multi-pass main stage leaves skipping to its intermediate stage) and
+// termination. Returns the next segment; samples add to *taken, and with geometry each section
+// the march enters is marked in *sections (bit k: section k, see section_bit).
+//
+// What the one form costs: nothing in a plain program, where every layer statement is
+// compiled out and in_loop_skip is a constant at each (inlined) call, so the loop is the plain
+// loop of old. With geometry, every segment starts with pass_to at its boundary and a stop
+// test, and march_segment's first piece passes that boundary again (two float comparisons,
+// against the next layer and flip depths, passing nothing). Single pass always did both; the
+// multi-pass main stage, which left the boundary to march_segment, now pays the first pass_to
+// and stop test on top: two comparisons and a flag test per segment.
+uint march_window(
+    const struct Params* params,
+    const struct SkipParams* skip,
+    VOLUME_T volume,
+    __global const float4* tf,
+    __global const uchar* block_empty,
+    __global const uchar* dist,
+    struct GeoRay* g,
+    uint i,
+    uint end,
+    bool in_loop_skip,
+    uint* taken,
+    uint* sections
+) {
+    // Probe the skip structure only after an invisible sample: inside visible matter the next
+    // cell is almost always visible too, and a probe costs a load.
+    bool probe = true;
+    while (i < end) {
+#if GEOMETRY
+        // Layers at a segment's start pass before the skip probe, and a probe follows a layer
+        // as it follows an invisible sample.
+        probe = pass_marking(params, g, seg_boundary(g->span.x, params->box_min.w, i), probe, sections);
+        if (stops(g)) {
+            break;
+        }
+#endif
+#if SKIP_MODE >= 2
+        if (in_loop_skip && probe) {
+            uint j = skip_from(params, skip, block_empty, dist, g, i);
+            if (j > i) {
+                i = j;
+                probe = false;
+                continue;
+            }
+        }
+#endif
+        probe = march_segment(params, volume, tf, g, i, probe, taken, sections);
+        i += 1u;
+        if (stops(g)) {
+            break;
+        }
+    }
+    return i;
 }
 
 // Layers behind the march, then the opaque surface (alpha 1): the CPU's `finish` before the
-// pixel. The first that reaches the threshold ends it.
+// pixel. The first that reaches the threshold ends it. Plain: nothing.
 void finish_layers(const struct Params* params, struct GeoRay* g) {
+#if GEOMETRY
     if (g->acc.done) {
         return;
     }
     while (g->layer < g->n_layers && g->next_l < INFINITY) {
-        composite_layer(params, &g->acc, g->rgba[(size_t)g->layer * g->plane + g->idx]);
+        composite_layer(params, &g->acc, layer_color(g, g->layer));
         g->layer += 1u;
-        g->next_l = layer_depth_at(g, g->layer);
+        g->next_l = layer_at(g, g->layer);
         if (g->acc.done) {
             return;
         }
     }
     if (g->t_end < INFINITY) {
-        composite_layer(params, &g->acc, g->rgba[(size_t)g->n_layers * g->plane + g->idx]);
+        composite_layer(params, &g->acc, layer_color(g, g->n_layers));
     }
-}
-
-// ---- multi-pass state ----------------------------------------------------------------------
-
-// The ray `id` of a multi-pass frame from its stored state (accumulator, span, section, flips,
-// clip state); n is the stored count, already cut at the opaque surface.
-struct GeoRay geo_load(
-    const struct Params* params,
-    uint id,
-    const struct RayState* st,
-    uint n_layers,
-    __global const float* depth,
-    __global const float4* rgba,
-    __global const float* clip
-) {
-    size_t plane = (size_t)params->image.x * (size_t)params->image.y;
-    struct GeoRay g = geo_ray(params, ray_of(params, id), st->span, 0u, n_layers, plane, (size_t)id, depth, rgba, clip);
-    g.n = st->count;
-    g.acc = state_accum(st);
-    g.layer = (st->flags >> LAYER_SHIFT) & INDEX_MASK;
-    g.flip = (st->flags >> FLIP_SHIFT) & INDEX_MASK;
-    g.kept = (st->flags & FLAG_NOT_KEPT) == 0u;
-    g.next_l = layer_depth_at(&g, g.layer);
-    g.next_f = flip_depth_at(&g, g.flip);
-    return g;
-}
-
-// Stores the ray's march state into st; a ray that reached the threshold since it was loaded
-// counts one termination of the frame (wherever it happened: a sample, a layer, the surface).
-void geo_store(const struct GeoRay* g, struct RayState* st, __global struct PassFrame* frame) {
-    st->rgb[0] = g->acc.rgb.x;
-    st->rgb[1] = g->acc.rgb.y;
-    st->rgb[2] = g->acc.rgb.z;
-    st->trans = g->acc.trans;
-    st->max_s = g->acc.max_s;
-    uint keep = st->flags & (FLAG_HIT | FLAG_TERMINATED | FLAG_FINISHED);
-    st->flags = keep | (g->kept ? 0u : FLAG_NOT_KEPT) | ((g->layer & INDEX_MASK) << LAYER_SHIFT)
-                | ((g->flip & INDEX_MASK) << FLIP_SHIFT);
-    if (g->acc.done && (keep & FLAG_TERMINATED) == 0u) {
-        st->flags |= FLAG_TERMINATED;
-        atomic_inc(&frame->terminated);
-    }
-}
-
-// The end of a multi-pass ray: its remaining layers and surface, its state, its pixel.
-void geo_finish_ray(
-    const struct Params* params,
-    __global const float4* tf,
-    __global float4* out_rgba,
-    __global struct PassFrame* frame,
-    uint id,
-    struct GeoRay* g,
-    struct RayState* st
-) {
-    finish_layers(params, g);
-    geo_store(g, st, frame);
-    finish_ray(params, tf, out_rgba, id, st);
-}
-
 #endif
+}

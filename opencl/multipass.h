@@ -1,6 +1,7 @@
 //! multipass.h: per-ray state and work lists shared by the multi-pass kernels of multipass.cl
 //! (ray_setup, cull, intermediate, march_pass): the thesis's main/intermediate passes, with
-//! per-ray resume passes standing in for the depth-bounds test.
+//! per-ray resume passes standing in for the depth-bounds test. (The structs are here, ahead of
+//! raycast.cl, for its layout probe; what turns a state into a ray is multipass.cl's.)
 //!
 //! Twin of wgsl/multipass.wgsl; needs common.h and skip.h in front. Structs are twins of
 //! layout::{RayState, PassFrame} (checked by tests/opencl_backend.rs::opencl_layout_matches_rust).
@@ -15,7 +16,8 @@ struct RayState {
     float trans;
     float2 span;
     float max_s;
-    // bit 0 hit, bit 1 terminated, bit 2 finished (pixel written).
+    // bit 0 hit, bit 1 terminated, bit 2 finished (pixel written); with geometry also the
+    // march state of multipass.cl (FLAG_NOT_KEPT, LAYER_SHIFT, FLIP_SHIFT).
     uint flags;
     // Next sample index along the ray, and the ray's sample count.
     uint next;
@@ -61,11 +63,4 @@ bool eligible(const struct RayState* st, uint pass_index) {
         return false;
     }
     return SKIP_MODE == 0 || (st->flags & FLAG_TERMINATED) == 0u;
-}
-
-// Writes the pixel of a ray that has nothing left to do.
-void finish_ray(const struct Params* params, __global const float4* tf, __global float4* out_rgba, uint id, struct RayState* st) {
-    struct Accum acc = state_accum(st);
-    out_rgba[id] = (float4)(finish(params, tf, acc), 1.0f);
-    st->flags |= FLAG_FINISHED;
 }

@@ -1,9 +1,10 @@
-//! raycast.cl: the single-pass OpenCL ray caster, twin of wgsl/raycast.wgsl: one work-item per
-//! pixel runs the whole skeleton (setup, march, composite, finish). Needs common.h, skip.h,
-//! (for the layout probe) multipass.h and (for raycast_layers) layers.h in front;
-//! backend::opencl concatenates them. With a skip structure (block, nn-*) it skips empty space
-//! inside the loop; mode none keeps marching a saturated ray without compositing (the cost
-//! early termination saves) and counts those samples; every other mode stops there.
+//! raycast.cl: the single-pass OpenCL ray caster, twin of wgsl/raycast.wgsl and (through
+//! geometry layers) wgsl/layers.wgsl: one work-item per pixel runs the whole skeleton (setup,
+//! march, composite, finish), the march being layers.h's march_window over all the ray's
+//! segments. Needs common.h, skip.h, (for the layout probe) multipass.h and layers.h in front;
+//! backend::opencl::program concatenates them. With a skip structure (block, nn-*) it skips
+//! empty space inside the loop; mode none keeps marching a saturated ray without compositing
+//! (the cost early termination saves) and counts those samples; every other mode stops there.
 //!
 //! Counters: each work-item writes its own uint4 (rays, hits, samples, terminated), the host
 //! sums them in u64. No global atomics (one contended address per counter), no work-group
@@ -26,7 +27,24 @@
 //! the wgpu path: on a GPU the texture unit is the fast one. On PoCL, `filter = "exact"` is both
 //! faster and the same image.
 
-__kernel void raycast(
+// The single-pass kernel's name: `raycast`, and `raycast_layers` in a geometry program. One
+// body serves both, and the host passes the layer arguments by name either way, so it could
+// launch `raycast` in both; the second name stays only because tests/opencl_geometry.rs (owned
+// by the test suite, not by this file) checks that a geometry program holds `raycast_layers`.
+// backend::opencl::program::raycast_kernel picks the name; both go once that check does.
+#if GEOMETRY
+#define RAYCAST_KERNEL raycast_layers
+#else
+#define RAYCAST_KERNEL raycast
+#endif
+
+// Through geometry (docs/GEOMETRY.md sections 5 and 8, twin of GeoRay::single and
+// GeoRay::finish in backend/cpu.rs): the segments of a plain ray (same positions), cut at
+// every layer and clip flip inside them into pieces, each kept piece sampled at its own
+// midpoint over its own length; layers composite when reached, then those behind the march
+// and the opaque surface. A skip stops at the next layer's segment. The layer arguments (the
+// peel's output, `GpuLayers` layout, see layers.h) come after the others, with GEOMETRY only.
+__kernel void RAYCAST_KERNEL(
     struct Params params,
     struct SkipParams skip,
     VOLUME_T volume,
@@ -35,6 +53,7 @@ __kernel void raycast(
     __global const uchar* dist,
     __global float4* out_rgba,
     __global uint4* counters
+    LAYER_PARAMS
 ) {
     uint gx = (uint)get_global_id(0);
     uint gy = (uint)get_global_id(1);
@@ -45,119 +64,25 @@ __kernel void raycast(
         return;
     }
     const struct Params* p = &params;
-    struct Ray ray = setup_ray(p, gx, gy);
-    float2 span = setup_span(p, ray);
-    uint n = march_count(p, span);
-    struct Accum acc = composite_init();
-    uint taken = 0u;
-    float dt = p->box_min.w;
-    uint i = 0u;
-    // Probe the skip structure only after an invisible sample: inside visible matter the next
-    // cell is almost always visible too, and a probe costs a load.
-    bool probe = true;
-    while (i < n) {
-#if SKIP_MODE >= 2
-        if (probe) {
-            uint j = skip_to(p, &skip, block_empty, dist, ray, span, i, n);
-            if (j > i) {
-                i = j;
-                probe = false;
-                continue;
-            }
-        }
-#endif
-        float ta = span.x + (float)i * dt;
-        float tb = fmin(ta + dt, span.y);
-        float s = march_sample(p, volume, ray.origin + (0.5f * (ta + tb)) * ray.dir);
-        taken += 1u;
-        // Mode none keeps marching a saturated ray (the cost ERT saves) but composites no more.
-        if (!acc.done) {
-            probe = composite_sample(p, tf, &acc, s, tb - ta);
-        }
-        if (acc.done && SKIP_MODE != 0) {
-            break;
-        }
-        i += 1u;
-    }
-    size_t idx = (size_t)gy * (size_t)w + (size_t)gx;
-    out_rgba[idx] = (float4)(finish(p, tf, acc), 1.0f);
-    counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, acc.done ? 1u : 0u);
-}
-
-#if GEOMETRY
-// The single-pass ray caster through geometry layers (docs/GEOMETRY.md sections 5 and 8), twin
-// of GeoRay::single and GeoRay::finish in backend/cpu.rs (the helpers are layers.h's): the
-// segments of `raycast` (same positions), cut at every layer and clip flip inside them into
-// pieces, each kept piece sampled at its own midpoint over its own length; layers composite
-// when reached, then those behind the march and the opaque surface. Layers at a segment's start
-// pass before the skip probe, and a probe follows a layer as it follows an invisible sample; a
-// skip stops at the next layer's segment. The arguments are raycast's, then the peel's output
-// (`GpuLayers` layout, see layers.h).
-__kernel void raycast_layers(
-    struct Params params,
-    struct SkipParams skip,
-    VOLUME_T volume,
-    __global const float4* tf,
-    __global const uchar* block_empty,
-    __global const uchar* dist,
-    __global float4* out_rgba,
-    __global uint4* counters,
-    uint n_layers,
-    __global const float* layer_depth,
-    __global const float4* layer_rgba,
-    __global const float* layer_clip
-) {
-    uint gx = (uint)get_global_id(0);
-    uint gy = (uint)get_global_id(1);
-    uint w = params.image.x;
-    uint h = params.image.y;
-    if (gx >= w || gy >= h) {
-        return;
-    }
-    const struct Params* p = &params;
-    size_t plane = (size_t)w * (size_t)h;
     size_t idx = (size_t)gy * (size_t)w + (size_t)gx;
     struct Ray ray = setup_ray(p, gx, gy);
     float2 span = setup_span(p, ray);
     uint n = march_count(p, span);
-    struct GeoRay g = geo_ray(p, ray, span, n, n_layers, plane, idx, layer_depth, layer_rgba, layer_clip);
+    struct GeoRay g = geo_begin(p, ray, span, n, idx LAYER_ARGS);
     uint taken = 0u;
-    float dt = p->box_min.w;
-    uint i = 0u;
-    bool probe = true;
-    while (i < g.n) {
-        if (pass_to(p, &g, boundary(span.x, dt, i))) {
-            probe = true;
-        }
-        if (stops(&g)) {
-            break;
-        }
-#if SKIP_MODE >= 2
-        // (Without a skip structure skip_from returns i: nothing to probe.)
-        if (probe) {
-            uint j = skip_from(p, &skip, block_empty, dist, &g, i);
-            if (j > i) {
-                i = j;
-                probe = false;
-                continue;
-            }
-        }
-#endif
-        probe = march_segment(p, volume, tf, &g, i, probe, &taken, (__global uint*)0);
-        if (stops(&g)) {
-            break;
-        }
-        i += 1u;
-    }
+    // Single pass counts no sections.
+    uint sections = 0u;
+    march_window(p, &skip, volume, tf, block_empty, dist, &g, 0u, g.n, true, &taken, &sections);
     finish_layers(p, &g);
     out_rgba[idx] = (float4)(finish(p, tf, g.acc), 1.0f);
     counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, g.acc.done ? 1u : 0u);
 }
-#endif
 
 // Writes sizeof and member offsets of the structs shared with Rust, in the order of
-// backend::opencl::LAYOUT_PROBE; tests/opencl_backend.rs compares them with offset_of!.
-#define PROBE_OFFSET(var, member) ((uint)((__private char*)&var.member - (__private char*)&var))
+// backend::opencl::LAYOUT_PROBE (one line a struct, as there); tests/opencl_backend.rs compares
+// them with offset_of!.
+#define PROBE_SIZE(type) out[k++] = (uint)sizeof(type);
+#define PROBE_OFFSET(var, member) out[k++] = (uint)((__private char*)&var.member - (__private char*)&var);
 __kernel void layout_probe(__global uint* out) {
     if (get_global_id(0) != 0) {
         return;
@@ -167,40 +92,17 @@ __kernel void layout_probe(__global uint* out) {
     struct SkipParams sk;
     struct RayState rs;
     struct PassFrame pf;
-    out[0] = (uint)sizeof(struct Params);
-    out[1] = PROBE_OFFSET(q, focus);
-    out[2] = PROBE_OFFSET(q, right);
-    out[3] = PROBE_OFFSET(q, up);
-    out[4] = PROBE_OFFSET(q, forward);
-    out[5] = PROBE_OFFSET(q, box_min);
-    out[6] = PROBE_OFFSET(q, box_max);
-    out[7] = PROBE_OFFSET(q, background);
-    out[8] = PROBE_OFFSET(q, norm);
-    out[9] = PROBE_OFFSET(q, dims);
-    out[10] = PROBE_OFFSET(q, image);
-    out[11] = (uint)sizeof(struct WgCounters);
-    out[12] = PROBE_OFFSET(c, rays);
-    out[13] = PROBE_OFFSET(c, hits);
-    out[14] = PROBE_OFFSET(c, samples);
-    out[15] = PROBE_OFFSET(c, terminated);
-    out[16] = (uint)sizeof(uint4);
-    out[17] = (uint)sizeof(struct SkipParams);
-    out[18] = PROBE_OFFSET(sk, cells);
-    out[19] = PROBE_OFFSET(sk, blocks);
-    out[20] = PROBE_OFFSET(sk, misc);
-    out[21] = (uint)sizeof(struct RayState);
-    out[22] = PROBE_OFFSET(rs, rgb);
-    out[23] = PROBE_OFFSET(rs, trans);
-    out[24] = PROBE_OFFSET(rs, span);
-    out[25] = PROBE_OFFSET(rs, max_s);
-    out[26] = PROBE_OFFSET(rs, flags);
-    out[27] = PROBE_OFFSET(rs, next);
-    out[28] = PROBE_OFFSET(rs, count);
-    out[29] = PROBE_OFFSET(rs, resume);
-    out[30] = PROBE_OFFSET(rs, main_pass);
-    out[31] = (uint)sizeof(struct PassFrame);
-    out[32] = PROBE_OFFSET(pf, pass_index);
-    out[33] = PROBE_OFFSET(pf, list_len);
-    out[34] = PROBE_OFFSET(pf, main_len);
-    out[35] = PROBE_OFFSET(pf, terminated);
+    uint k = 0u;
+    PROBE_SIZE(struct Params) PROBE_OFFSET(q, focus) PROBE_OFFSET(q, right) PROBE_OFFSET(q, up)
+    PROBE_OFFSET(q, forward) PROBE_OFFSET(q, box_min) PROBE_OFFSET(q, box_max)
+    PROBE_OFFSET(q, background) PROBE_OFFSET(q, norm) PROBE_OFFSET(q, dims) PROBE_OFFSET(q, image)
+    PROBE_SIZE(struct WgCounters) PROBE_OFFSET(c, rays) PROBE_OFFSET(c, hits)
+    PROBE_OFFSET(c, samples) PROBE_OFFSET(c, terminated)
+    PROBE_SIZE(uint4)
+    PROBE_SIZE(struct SkipParams) PROBE_OFFSET(sk, cells) PROBE_OFFSET(sk, blocks) PROBE_OFFSET(sk, misc)
+    PROBE_SIZE(struct RayState) PROBE_OFFSET(rs, rgb) PROBE_OFFSET(rs, trans) PROBE_OFFSET(rs, span)
+    PROBE_OFFSET(rs, max_s) PROBE_OFFSET(rs, flags) PROBE_OFFSET(rs, next) PROBE_OFFSET(rs, count)
+    PROBE_OFFSET(rs, resume) PROBE_OFFSET(rs, main_pass)
+    PROBE_SIZE(struct PassFrame) PROBE_OFFSET(pf, pass_index) PROBE_OFFSET(pf, list_len)
+    PROBE_OFFSET(pf, main_len) PROBE_OFFSET(pf, terminated)
 }
