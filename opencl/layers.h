@@ -308,12 +308,14 @@ bool march_segment(
 // the march enters is marked in *sections (bit k: section k, see section_bit).
 //
 // What the one form costs: nothing in a plain program, where every layer statement is
-// compiled out and in_loop_skip is a constant at each (inlined) call, so the loop is the plain
-// loop of old. With geometry, every segment starts with pass_to at its boundary and a stop
-// test, and march_segment's first piece passes that boundary again (two float comparisons,
-// against the next layer and flip depths, passing nothing). Single pass always did both; the
-// multi-pass main stage, which left the boundary to march_segment, now pays the first pass_to
-// and stop test on top: two comparisons and a flag test per segment.
+// compiled out and in_loop_skip is a literal at each call, folded once march_window is inlined
+// into its kernel, so the loop is the plain loop of old. With geometry, every segment starts
+// with pass_to at its boundary and a stop test, and march_segment's first piece passes that
+// boundary again (two float comparisons, against the next layer and flip depths, passing
+// nothing). Single pass always did both; the multi-pass main stage, which left the boundary to
+// march_segment, now pays the first pass_to and stop test on top: two comparisons and a flag
+// test per segment. Its section counts cost no more: the sections entered go into a private
+// mask and stage_march counts them at its end, one atomic per section as before.
 uint march_window(
     const struct Params* params,
     const struct SkipParams* skip,
