@@ -6,7 +6,7 @@
 //! Features are `-D MODE=<0|1|2>`, `-D EXACT_FILTER=<0|1>` and `-D SKIP_MODE=<0..5>` from
 //! `layout::FeatureKey` (`backend::opencl::build_options`), so a program compiles in only what
 //! its scene uses. `backend::opencl::program` concatenates this file, skip.h, multipass.h,
-//! layers.h, raycast.cl, multipass.cl and peel.cl (`PROGRAM_FILES`, include_str!, one program
+//! march.h, raycast.cl, multipass.cl and peel.cl (`PROGRAM_FILES`, include_str!, one program
 //! string), so the binary needs no kernel files at run time; these files are the source.
 
 // Contraction to fma would round differently from the WGSL path and the CPU reference.
@@ -19,7 +19,7 @@
 #error "EXACT_FILTER must be given: -D EXACT_FILTER=<0|1> (FeatureKey::filter)"
 #endif
 #ifndef GEOMETRY
-// -D GEOMETRY=1 compiles in the peel (peel.cl) and the layer statements of the march (layers.h)
+// -D GEOMETRY=1 compiles in the peel (peel.cl) and the layer statements of the march (march.h)
 // and of the kernels; scenes without meshes or clips build without it, so their kernels are the
 // ones they always were.
 #define GEOMETRY 0

@@ -3,8 +3,8 @@
 //! per-ray decisions): setup once, then per pass cull (candidate list), intermediate (skip,
 //! resume pass, main list) and march_pass (the M-sample window). Each kernel picks its ray and
 //! runs that stage's one per-ray body (stage_setup, stage_intermediate, stage_march); the main
-//! stage's march is layers.h's march_window over the pass's window. Needs common.h, skip.h,
-//! multipass.h and layers.h in front.
+//! stage's march is march.h's march_window over the pass's window. Needs common.h, skip.h,
+//! multipass.h and march.h in front.
 //!
 //! How this differs from the wgpu path, and why: OpenCL 1.2 has no indirect dispatch, so there
 //! are no begin_pass / list_args / main_args kernels. The host writes the pass index and the two
@@ -20,11 +20,11 @@
 //! the same. ray_setup writes its rays / hits as one uint4 per ray, like raycast.
 //!
 //! With -D GEOMETRY=1 every stage runs through the peel's layers (the stage bodies' lines under
-//! `#if GEOMETRY`), twin of GeoRay::multi in backend/cpu.rs: setup cuts the ray's count at the
+//! `#if GEOMETRY`), twin of GeoRay::march_passes in backend/cpu/march.rs: setup cuts the ray's count at the
 //! opaque surface and finishes a ray that misses the box through its layers and surface; the
 //! intermediate stage first passes the layers at the ray's boundary (so the skip is read, and
 //! counted, in the ray's section), then skips no further than the next layer's segment; the
-//! main stage marches the window's segments piece by piece (layers.h's march_segment). Each
+//! main stage marches the window's segments piece by piece (march.h's march_segment). Each
 //! stage also counts per layer section (`section_counts`, two words a section: intermediate,
 //! main), and every termination, wherever it happens, counts in frame->terminated.
 
@@ -53,7 +53,7 @@
 // With geometry RayState.flags also holds the march state, above multipass.h's bits 0..2: bit
 // 4 is set while the clip state is "not kept" (so a fresh state of 0 is kept), bits 8..15 are
 // the layers passed (the ray's section, <= N <= 16) and bits 16..23 the flips applied (<= N).
-// The same bits as wgsl/multipass_layers.wgsl (whose bit 3 is the fragment path's), so the
+// The same bits as wgsl/stages.wgsl (whose bit 3 is the fragment path's), so the
 // state stays layout::RayState's 48 bytes on both.
 #define FLAG_NOT_KEPT 16u
 #define LAYER_SHIFT 8u

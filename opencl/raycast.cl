@@ -1,7 +1,7 @@
-//! raycast.cl: the single-pass OpenCL ray caster, twin of wgsl/raycast.wgsl and (through
-//! geometry layers) wgsl/layers.wgsl: one work-item per pixel runs the whole skeleton (setup,
-//! march, composite, finish), the march being layers.h's march_window over all the ray's
-//! segments. Needs common.h, skip.h, (for the layout probe) multipass.h and layers.h in front;
+//! raycast.cl: the single-pass OpenCL ray caster, twin of wgsl/raycast.wgsl (with geometry
+//! layers: its layers_tex.wgsl composition): one work-item per pixel runs the whole skeleton
+//! (setup, march, composite, finish), the march being march.h's march_window over all the ray's
+//! segments. Needs common.h, skip.h, (for the layout probe) multipass.h and march.h in front;
 //! backend::opencl::program concatenates them. With a skip structure (block, nn-*) it skips
 //! empty space inside the loop; mode none keeps marching a saturated ray without compositing
 //! (the cost early termination saves) and counts those samples; every other mode stops there.
@@ -27,24 +27,14 @@
 //! the wgpu path: on a GPU the texture unit is the fast one. On PoCL, `filter = "exact"` is both
 //! faster and the same image.
 
-// The single-pass kernel's name: `raycast`, and `raycast_layers` in a geometry program. One
-// body serves both, and the host passes the layer arguments by name either way, so it could
-// launch `raycast` in both; the second name stays only because tests/opencl_geometry.rs (owned
-// by the test suite, not by this file) checks that a geometry program holds `raycast_layers`.
-// backend::opencl::program::raycast_kernel picks the name; both go once that check does.
-#if GEOMETRY
-#define RAYCAST_KERNEL raycast_layers
-#else
-#define RAYCAST_KERNEL raycast
-#endif
-
-// Through geometry (docs/GEOMETRY.md sections 5 and 8, twin of GeoRay::single and
-// GeoRay::finish in backend/cpu.rs): the segments of a plain ray (same positions), cut at
+// The single-pass kernel, for plain and geometry programs alike (one name, as in WGSL).
+// Through geometry (docs/GEOMETRY.md sections 5 and 8, twin of `march_window` and
+// `finish_layers` in backend/cpu/march.rs): the segments of a plain ray (same positions), cut at
 // every layer and clip flip inside them into pieces, each kept piece sampled at its own
 // midpoint over its own length; layers composite when reached, then those behind the march
 // and the opaque surface. A skip stops at the next layer's segment. The layer arguments (the
-// peel's output, `GpuLayers` layout, see layers.h) come after the others, with GEOMETRY only.
-__kernel void RAYCAST_KERNEL(
+// peel's output, `GpuLayers` layout, see march.h) come after the others, with GEOMETRY only.
+__kernel void raycast(
     struct Params params,
     struct SkipParams skip,
     VOLUME_T volume,

@@ -184,7 +184,8 @@ impl Tile {
     }
     pub fn validate(&self) -> Result<()> {
         let [w, h] = self.size;
-        if !(w.is_power_of_two() && h.is_power_of_two() && w * h <= 1024) {
+        // In u64: 65536 x 65536 would wrap to 0 in u32.
+        if !(w.is_power_of_two() && h.is_power_of_two() && w as u64 * h as u64 <= 1024) {
             return Err(Error::Scene(format!(
                 "[render] tile {w}x{h}: both sides must be powers of two with at most 1024 invocations"
             )));
@@ -202,6 +203,18 @@ pub const DEFAULT_STEP: f64 = 0.5;
 pub const DEFAULT_TERMINATION: f64 = 0.99;
 /// Smallest step a scene may ask for: below it a 256^3 volume needs > 10^5 samples a ray.
 pub const MIN_STEP: f64 = 1e-3;
+/// Largest image side: 16384, the 2-D texture limit of most GPUs (the fragment path renders
+/// into one texture); the devices' own limits are checked again up front.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Largest image in pixels, 2^26 (8192 x 8192, or 16384 x 4096): a frame holds 12 bytes a pixel
+/// on the host (f32 RGB) and the GPU backends 16 a pixel in one storage buffer, 1 GiB here,
+/// within what most devices allow in one binding; the pixel index stays far inside u32.
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 26;
+/// Most samples one ray may take: 2^20, over 8 x those of a 512^3 volume's diagonal at the
+/// smallest step (MIN_STEP), so any sensible scene fits, while a spacing that makes the voxel
+/// unit vanish (`1 1 1e-9`) is refused before a frame runs for hours (or past a driver's loop
+/// limit). Checked on the longest chord through the box, so it bounds every ray.
+pub const MAX_SAMPLES_PER_RAY: f64 = 1_048_576.0;
 
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -292,9 +305,17 @@ impl Scene {
         if self.width == 0 || self.height == 0 {
             return Err(Error::Scene(format!("[image] size {}x{} has a zero side", self.width, self.height)));
         }
+        let pixels = self.width as u64 * self.height as u64;
+        if self.width > MAX_IMAGE_SIDE || self.height > MAX_IMAGE_SIDE || pixels > MAX_IMAGE_PIXELS {
+            return Err(Error::Scene(format!(
+                "image size {}x{} ({pixels} pixels): at most {MAX_IMAGE_SIDE} a side and {MAX_IMAGE_PIXELS} pixels (e.g. 8192x8192)",
+                self.width, self.height
+            )));
+        }
         if !(self.step >= MIN_STEP && self.step.is_finite()) {
             return Err(Error::Scene(format!("[render] step {} must be >= {MIN_STEP} voxels", self.step)));
         }
+        self.check_samples_per_ray()?;
         if !(self.termination > 0.0 && self.termination <= 1.0) {
             return Err(Error::Scene(format!("[render] termination {} must lie in (0, 1]", self.termination)));
         }
@@ -319,6 +340,24 @@ impl Scene {
         }
         for c in &self.clips {
             c.validate()?;
+        }
+        Ok(())
+    }
+
+    /// The longest chord through the box (its diagonal) over the step must stay within
+    /// MAX_SAMPLES_PER_RAY; the message gives both numbers and what to change.
+    fn check_samples_per_ray(&self) -> Result<()> {
+        let (lo, hi) = self.volume.world_box();
+        let diag = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
+        let dt = self.world_step();
+        let samples = (diag / dt).ceil();
+        if !(samples <= MAX_SAMPLES_PER_RAY) {
+            return Err(Error::Scene(format!(
+                "[render] step {} (voxels of the finest axis, {dt:.3e} world units) takes {samples:.3e} samples along the longest \
+                 chord through the volume ({diag:.4} world units), more than the {MAX_SAMPLES_PER_RAY} a ray may take: raise \
+                 [render] step, or check [volume] spacing {:?} (its finest axis is the step's unit)",
+                self.step, self.volume.spacing
+            )));
         }
         Ok(())
     }

@@ -23,8 +23,8 @@ fn opencl() -> OpenClBackend {
 }
 
 /// A scene without geometry is built from options without GEOMETRY, into a program that holds
-/// `raycast` and no geometry kernel; with geometry the program holds `peel` and
-/// `raycast_layers`. (That its frames are bit-identical around a geometry frame:
+/// `raycast` and no geometry kernel; with geometry the program holds `peel` and `raycast`,
+/// the same single-pass kernel compiled with its layer arguments (one name in WGSL and OpenCL). (That its frames are bit-identical around a geometry frame:
 /// tests/gpu_geometry.rs.)
 #[test]
 fn the_plain_program_is_built_without_geometry_and_holds_no_geometry_kernel() {
@@ -43,9 +43,9 @@ fn the_plain_program_is_built_without_geometry_and_holds_no_geometry_kernel() {
         other => panic!("kernel names: {other:?}"),
     };
     let plain_names = names(&plain);
-    assert!(plain_names.contains("raycast") && !plain_names.contains("peel") && !plain_names.contains("raycast_layers"), "{plain_names}");
+    assert!(plain_names.contains("raycast") && !plain_names.contains("peel"), "{plain_names}");
     let geo = cl.build_source(&program_source(), &geometry_build_options(&key), "geometry").unwrap();
-    assert!(names(&geo).contains("peel") && names(&geo).contains("raycast_layers"));
+    assert!(names(&geo).contains("peel") && names(&geo).contains("raycast"));
 }
 
 /// Multi-pass through geometry runs the single-pass rays' decisions, spread over passes: the

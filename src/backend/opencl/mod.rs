@@ -4,7 +4,7 @@
 //! the thesis's structure, `ray_setup` then per pass `cull` / `intermediate` / `march_pass`
 //! (`opencl/multipass.cl`), driven from the host because OpenCL 1.2 has no indirect dispatch
 //! (`multipass::render_multipass` says how that differs from wgpu). Both march a ray with the
-//! one `march_window` of `opencl/layers.h`.
+//! one `march_window` of `opencl/march.h`.
 //!
 //! The `.cl`/`.h` files are the kernel source; they are compiled into the binary with
 //! `include_str!` and concatenated into one program string, so the binary runs from any
@@ -15,7 +15,7 @@
 //! GPU time is the sum of the frame's kernel event profiling intervals (not the gaps between).
 //! Scenes with meshes or clips build with `-D GEOMETRY=1` and run `peel` (`opencl/peel.cl`, the
 //! layers from the device's own ray/triangle crossings) then the single-pass kernel or the
-//! multi-pass kernels through those layers (`opencl/layers.h`, twin of the CPU's `GeoRay`;
+//! multi-pass kernels through those layers (`opencl/march.h`, twin of the CPU's `GeoRay`;
 //! docs/GEOMETRY.md section 9), in every skip mode; multi-pass frames also count per layer
 //! section (`Frame::layers`).
 //!
@@ -37,7 +37,7 @@ mod upload;
 
 pub use device::list_devices;
 pub use program::{
-    build_options, geometry_build_options, program_source, COMMON_H, LAYERS_H, LAYOUT_PROBE, MULTIPASS_CL, MULTIPASS_H,
+    build_options, geometry_build_options, program_source, COMMON_H, MARCH_H, LAYOUT_PROBE, MULTIPASS_CL, MULTIPASS_H,
     PEEL_CL, PROGRAM_FILES, RAYCAST_CL, SKIP_H,
 };
 
@@ -52,7 +52,7 @@ use multipass::{render_multipass, MultiPassBuffers};
 use ocl::enums::ImageChannelDataType;
 use ocl::{Context, Device, Program, Queue};
 use peel::{run_peel, GeometryUpload, PeelBuffers};
-use program::{raycast_kernel, ClParams, ClSkipParams, FrameArgs};
+use program::{ClParams, ClSkipParams, FrameArgs};
 use std::collections::HashMap;
 use std::sync::Arc;
 use upload::{image_type, FrameBuffers, SkipUpload, TfUpload, VolumeUpload};
@@ -217,9 +217,8 @@ impl Backend for OpenClBackend {
             let mp = self.mp.as_ref().expect("multi-pass buffers made above");
             multi_result = Some(render_multipass(&args, mp, scene.compaction, &mut events)?);
         } else {
-            let name = raycast_kernel(geometry);
-            let kernel = args.kernel(name, None)?;
-            launch(&kernel, gws, lws, &mut events, name)?;
+            let kernel = args.kernel("raycast", None)?;
+            launch(&kernel, gws, lws, &mut events, "raycast")?;
         }
         // Blocking reads on the in-order queue: every kernel has finished when they return.
         frame.out.read(&mut frame.host_out).queue(&self.queue).enq().map_err(cl_err("image readback"))?;

@@ -27,14 +27,14 @@ pub const MULTIPASS_CL: &str = include_str!("../../../opencl/multipass.cl");
 /// The depth-peeling kernel (`-D GEOMETRY=1` only): layers and clip flips per pixel.
 pub const PEEL_CL: &str = include_str!("../../../opencl/peel.cl");
 /// A ray through the peel's layers (`-D GEOMETRY=1` only; twin of the CPU's `GeoRay`).
-pub const LAYERS_H: &str = include_str!("../../../opencl/layers.h");
+pub const MARCH_H: &str = include_str!("../../../opencl/march.h");
 
 /// The program's files in concatenation order (each needs the ones before it).
 pub const PROGRAM_FILES: [(&str, &str); 7] = [
     ("opencl/common.h", COMMON_H),
     ("opencl/skip.h", SKIP_H),
     ("opencl/multipass.h", MULTIPASS_H),
-    ("opencl/layers.h", LAYERS_H),
+    ("opencl/march.h", MARCH_H),
     ("opencl/raycast.cl", RAYCAST_CL),
     ("opencl/multipass.cl", MULTIPASS_CL),
     ("opencl/peel.cl", PEEL_CL),
@@ -98,23 +98,13 @@ pub fn build_options(key: &FeatureKey) -> String {
 }
 
 /// The options of a program for a scene with meshes or clips: `build_options` plus
-/// `-D GEOMETRY=1`, which compiles in `peel`, the march's layer statements (opencl/layers.h)
+/// `-D GEOMETRY=1`, which compiles in `peel`, the march's layer statements (opencl/march.h)
 /// and the kernels' layer arguments. Scenes without geometry get `build_options` alone, so their program is the
 /// one it always was.
 pub fn geometry_build_options(key: &FeatureKey) -> String {
     format!("{} -D GEOMETRY=1", build_options(key))
 }
 
-/// The single-pass kernel of a program: one body (opencl/raycast.cl), named `raycast_layers`
-/// in a geometry program only because tests/opencl_geometry.rs looks for that name there; the
-/// host passes the layer arguments after the others to either (`FrameArgs::kernel`).
-pub(super) fn raycast_kernel(geometry: bool) -> &'static str {
-    if geometry {
-        "raycast_layers"
-    } else {
-        "raycast"
-    }
-}
 
 /// `RaycastParams` as a by-value kernel argument (`struct Params params`).
 #[repr(transparent)]

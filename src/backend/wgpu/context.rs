@@ -25,6 +25,7 @@ pub struct GpuContext {
 
 impl GpuContext {
     pub fn new() -> Result<GpuContext> {
+        quiet_wsi_runtime_dir();
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
@@ -126,5 +127,27 @@ impl GpuContext {
             .to_vec();
         buffer.unmap();
         Ok(bytes)
+    }
+}
+
+/// Mesa's Vulkan WSI layer prints `error: XDG_RUNTIME_DIR is invalid or not set` on stderr at
+/// instance creation when the variable is unset, even for a run that never presents and
+/// succeeds, which users read as a failure. The ray caster opens no window, so where the
+/// variable is unset (or names no directory) point it at a private directory of our own.
+fn quiet_wsi_runtime_dir() {
+    let ok = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
+    if ok {
+        return;
+    }
+    // One per user, reused by every run (not one per process left behind in the temp dir).
+    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+    let dir = std::env::temp_dir().join(format!("volcast-runtime-{user}"));
+    if std::fs::create_dir_all(&dir).is_ok() {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+        }
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
     }
 }

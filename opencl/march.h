@@ -1,9 +1,9 @@
-//! layers.h: the one ray march of the OpenCL ray caster, a ray through its geometry layers and
+//! march.h: the one ray march of the OpenCL ray caster, a ray through its geometry layers and
 //! clip flips (docs/GEOMETRY.md sections 5, 7 and 9); a plain ray is a ray with no layers. Run
 //! by the single-pass `raycast` (raycast.cl, with in-loop skipping) and the multi-pass main
 //! stage `stage_march` (multipass.cl, one pass's window). Needs common.h and skip.h in front.
 //!
-//! Twin of `GeoRay` in backend/cpu.rs and of wgsl/layer_march.wgsl, function by function and
+//! Twin of `GeoRay` in backend/cpu/march.rs and of wgsl/march.wgsl, function by function and
 //! in the same order of events (seg_boundary, first_at_or_after, segment_of, layer_at, flip_at,
 //! layer_color, pass_to, stops, skip_from, march_segment, march_window, finish_layers), in f32:
 //! the CPU code is the spec, so a change there is mirrored here. Skips are capped at the next
