@@ -344,13 +344,21 @@ impl Scene {
         Ok(())
     }
 
+    /// Segments of the longest ray: the box's diagonal over the step (no ray through the box
+    /// is longer), NaN where the volume's extent is not representable.
+    pub fn longest_ray_segments(&self) -> f64 {
+        let (lo, hi) = self.volume.world_box();
+        let diag = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
+        (diag / self.world_step()).ceil()
+    }
+
     /// The longest chord through the box (its diagonal) over the step must stay within
     /// MAX_SAMPLES_PER_RAY; the message gives both numbers and what to change.
     fn check_samples_per_ray(&self) -> Result<()> {
         let (lo, hi) = self.volume.world_box();
         let diag = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
         let dt = self.world_step();
-        let samples = (diag / dt).ceil();
+        let samples = self.longest_ray_segments();
         if !(samples <= MAX_SAMPLES_PER_RAY) {
             return Err(Error::Scene(format!(
                 "[render] step {} (voxels of the finest axis, {dt:.3e} world units) takes {samples:.3e} samples along the longest \

@@ -169,6 +169,33 @@ pub fn refuse_geometry(scene: &Scene, backend: &str) -> Result<()> {
     Ok(())
 }
 
+/// Segments a single-pass ray may march in one shader invocation. Some drivers cap the loop
+/// iterations of an invocation: llvmpipe stops the loops of an invocation after 65,535
+/// iterations in total, silently, whatever their nesting, so a longer ray came back short. A
+/// single-pass ray takes at most two iterations a segment (a skip, then a sample) plus its
+/// layers and flips, so 16384 segments stay far below any such cap.
+pub const SINGLE_PASS_MAX_SEGMENTS: f64 = 16384.0;
+/// Samples a pass marches when a long single-pass frame is split into passes (the most a scene
+/// may ask for): a 2^20-sample ray takes 256 passes.
+pub const LONG_RAY_SAMPLES_PER_PASS: u32 = 4096;
+
+/// A single-pass scene whose longest ray has more segments than one invocation may march
+/// (`SINGLE_PASS_MAX_SEGMENTS`), as the multi-pass schedule that marches the same samples at
+/// the same positions in windows of `LONG_RAY_SAMPLES_PER_PASS`, one invocation a window; None
+/// for every other scene (every benchmark scene: ~900 segments at step 0.5 on 256^3). The GPU
+/// backends render such a frame this way and report it as the single-pass frame it stands for
+/// (no per-pass counts).
+pub fn long_ray_schedule(scene: &Scene) -> Option<Scene> {
+    if scene.passes != crate::scene::Passes::Single || !(scene.longest_ray_segments() > SINGLE_PASS_MAX_SEGMENTS) {
+        return None;
+    }
+    let mut s = scene.clone();
+    s.passes = crate::scene::Passes::Multi;
+    s.samples_per_pass = LONG_RAY_SAMPLES_PER_PASS;
+    s.compaction = true;
+    Some(s)
+}
+
 /// Backends by name, for the CLI and tests.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]

@@ -343,6 +343,11 @@ impl WgpuBackend {
 
     /// Renders one frame; `readback` says whether the image comes back.
     pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        if let Some(long) = crate::backend::long_ray_schedule(scene) {
+            let mut f = self.render_with(&long, readback)?;
+            (f.passes, f.layers) = (Vec::new(), Vec::new());
+            return Ok(f);
+        }
         let start = std::time::Instant::now();
         self.peel.fresh = false;
         let Prepared { key, filterable, multi, passes } = self.prepare(scene, !scene.compaction)?;

@@ -91,6 +91,12 @@ fn eye_inside(scene: &Scene, margin: f64) -> bool {
 impl WgpuBackend {
     /// Renders one frame on the raster pipeline (see the module docs).
     pub fn render_fragment(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        // Rays longer than one invocation may march run as passes (crate::backend).
+        if let Some(long) = crate::backend::long_ray_schedule(scene) {
+            let mut f = self.render_fragment(&long, readback)?;
+            f.passes = Vec::new();
+            return Ok(f);
+        }
         let start = std::time::Instant::now();
         // The raster path has no piece loop yet (docs/GEOMETRY.md, "wgpu: status").
         crate::backend::refuse_geometry(scene, "fragment")?;
