@@ -8,6 +8,12 @@
 use crate::error::{Error, Result};
 use glam::DVec3;
 
+/// Largest |coordinate| of the camera's eye and target, in world units (the volume's box is 1
+/// across, centred on the origin). f64 positions at 1e9 are exact to 1.2e-7 world units (1/30000
+/// of a voxel of a 256^3 volume), which both the f64 reference and the GPUs' origin shift
+/// resolve; at 1e20 the spacing of f64 values is 1e4 and no ray can find the box.
+pub const MAX_CAMERA_COORDINATE: f64 = 1e9;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Projection {
     /// Vertical field of view in degrees.
@@ -38,11 +44,26 @@ impl Camera {
         if v.iter().any(|x| !x.is_finite()) {
             return Err(Error::Scene("[camera] eye, target and up must be finite".into()));
         }
+        for (name, p) in [("eye", self.eye), ("target", self.target)] {
+            if p.abs().max_element() > MAX_CAMERA_COORDINATE {
+                return Err(Error::Scene(format!(
+                    "[camera] {name} {:?} is farther than {MAX_CAMERA_COORDINATE:e} world units from the volume's centre \
+                     (the volume is 1 across): positions there cannot be represented finely enough to find it; \
+                     move the camera closer and narrow fov instead",
+                    p.to_array()
+                )));
+            }
+        }
         let f = self.target - self.eye;
         if f.length() == 0.0 {
             return Err(Error::Scene("[camera] eye and target coincide".into()));
         }
-        if f.normalize().cross(self.up).length() < 1e-9 {
+        // Scale-free: an `up` of any finite, non-zero length only gives a direction.
+        let up = self.up / self.up.abs().max_element();
+        if !(up.length() > 0.0) {
+            return Err(Error::Scene("[camera] up must not be zero".into()));
+        }
+        if f.normalize().cross(up.normalize()).length() < 1e-9 {
             return Err(Error::Scene("[camera] up is parallel to the viewing direction".into()));
         }
         match self.projection {

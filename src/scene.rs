@@ -194,6 +194,28 @@ impl Tile {
     }
 }
 
+/// Largest |coordinate| of a placed mesh vertex, in world units (the volume's box is 1 across):
+/// the GPUs peel in f32, whose values 1e4 away are 1e-3 apart, a quarter voxel of a 256^3
+/// volume; farther out the depths of crossings in the volume cannot be trusted (meshes scaled
+/// by 1e14 vanished on the GPUs, by 1e200 on the CPU).
+pub const MAX_VERTEX_COORDINATE: f64 = 1e4;
+
+/// A mesh as placed in the scene: its vertices within MAX_VERTEX_COORDINATE.
+fn check_placed(m: &crate::geometry::Mesh) -> Result<()> {
+    match m.vertices.iter().position(|v| v.abs().max_element() > MAX_VERTEX_COORDINATE) {
+        Some(i) => Err(Error::format(
+            &m.source,
+            format!(
+                "vertex {} at {:?} lies more than {MAX_VERTEX_COORDINATE:e} world units from the volume's centre once placed \
+                 (the volume is 1 across): too far to peel in f32; scale the mesh down with [[mesh]] transform",
+                i + 1,
+                m.vertices[i].to_array()
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Default samples per main pass (the thesis's M).
 pub const DEFAULT_SAMPLES_PER_PASS: u32 = 8;
 
@@ -337,9 +359,13 @@ impl Scene {
         }
         for m in &self.meshes {
             m.validate()?;
+            check_placed(m)?;
         }
         for c in &self.clips {
             c.validate()?;
+            if let crate::geometry::ClipShape::Mesh(m) = &c.shape {
+                check_placed(m)?;
+            }
         }
         Ok(())
     }
