@@ -4,6 +4,7 @@
 //! Limits: small images (64^2 to 96^2) so the CPU reference stays fast in debug builds.
 
 mod common;
+use common::tolerance::{GPU_CPU_EXACT_TOL, GPU_CPU_HARDWARE_TOL};
 use common::*;
 use volcast::backend::BackendKind;
 use volcast::compare::{compare, Tolerance};
@@ -11,17 +12,11 @@ use volcast::scene::{Filter, Mode};
 use volcast::volume::procedural;
 use volcast::Scene;
 
-/// Exact filter (eight loads, f32 blend): differences come only from f32 ray setup and the
-/// 4096-entry TF table. Mean and 99th percentile of the per-pixel max-channel |diff| (0..1).
-const EXACT_TOL: Tolerance = Tolerance { mean: 2e-6, max: 1e-4, p99: 2e-5 };
-/// Hardware filter: the texture unit's interpolation weights are fixed point (8 fractional
-/// bits on lavapipe and NVIDIA), which moves each sample by up to 1/512 voxel.
-const HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-3, max: 1e-2, p99: 5e-3 };
 
 fn tol(filter: Filter) -> Tolerance {
     match filter {
-        Filter::Exact => EXACT_TOL,
-        Filter::Hardware => HARDWARE_TOL,
+        Filter::Exact => GPU_CPU_EXACT_TOL,
+        Filter::Hardware => GPU_CPU_HARDWARE_TOL,
     }
 }
 

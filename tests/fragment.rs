@@ -5,18 +5,15 @@
 //! `for_each_gpu_backend!` in agreement.rs, known_answers.rs, hard_cases.rs, skip_safety.rs.)
 
 mod common;
+use common::tolerance::FRAGMENT_COMPUTE_TOL;
 use common::*;
 use volcast::backend::wgpu::{Readback, WgpuBackend};
 use volcast::backend::Frame;
-use volcast::compare::{compare, Tolerance};
+use volcast::compare::compare;
 use volcast::scene::{Filter, Mode, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-/// Compute against fragment, same device, same WGSL functions at the same sample positions:
-/// the images differ only where a compiler contracts a multiply-add differently in the two
-/// stages (lavapipe gives bit-identical images). Linear 0..1 units.
-const FRAGMENT_COMPUTE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p99: 1e-5 };
 
 fn sparse_scene(size: u32) -> Scene {
     let vol = volcast::volume::procedural::phantom("marschner-lobb", [33, 33, 33]).unwrap();

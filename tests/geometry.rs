@@ -3,6 +3,7 @@
 //! reference's compositing through layers against closed forms.
 
 mod common;
+use common::tolerance::{CPU_ANALYTIC_TOL, LAYER_CONTINUITY_TOL};
 use common::*;
 use glam::DVec3;
 use std::path::{Path, PathBuf};
@@ -16,14 +17,6 @@ use volcast::transfer::TransferFunction;
 use volcast::volume::{Volume, VoxelData};
 use volcast::Scene;
 
-/// A CPU image against a closed form evaluated in f64: the reference's f64 rounding over ~100
-/// samples (~1e-14) plus the f32 output (half an ulp, <= 6e-8); inputs that come from other
-/// f32 images (C and T of a volume-only render) add a few ulps more.
-const ANALYTIC_TOL: Tolerance = Tolerance { mean: 1e-7, max: 1e-6, p99: 5e-7 };
-/// A layer moved by 2^-30 (~1e-9) world units moves one piece boundary by as much: the pixel
-/// changes by that times the TF slope and opacity gradients, far below these bounds (a rule
-/// that dropped or doubled a partial piece would jump by ~1e-2).
-const CONTINUITY_TOL: Tolerance = Tolerance { mean: 1e-8, max: 1e-6, p99: 1e-7 };
 /// Layer depths against exact sphere intersections: f64 rounding only.
 const DEPTH_EPS: f64 = 1e-12;
 /// Where a closed form is bounded rather than exact (clip by a tessellated sphere): f32 output.
@@ -431,7 +424,7 @@ fn camera_inside_a_closed_mesh_sees_one_layer_per_pixel() {
     sc.meshes = vec![m];
     let f = cpu(&sc);
     let want = frame_of(32, 32, vec![(0.4 * v3([0.9, 0.3, 0.1]) + 0.6 * v3(BG)).to_array(); 32 * 32]);
-    assert_within("inside the sphere", &f, &want, ANALYTIC_TOL);
+    assert_within("inside the sphere", &f, &want, CPU_ANALYTIC_TOL);
 }
 
 /// Crossings of the ray with a mesh, as layers (the mesh transparent, no layer limit).
@@ -535,7 +528,7 @@ fn layers_beyond_the_limit_are_dropped_and_counted() {
     // Only the first four composite.
     let layers: Vec<(f64, [f64; 4])> = p.layers.iter().map(|l| (l.t, l.rgba)).collect();
     let want = analytic(None, 0.0, 1.0 / 16.0, &whole, &layers, None);
-    assert_within("four of six layers", &cpu(&sc), &frame_of(16, 16, vec![want; 256]), ANALYTIC_TOL);
+    assert_within("four of six layers", &cpu(&sc), &frame_of(16, 16, vec![want; 256]), CPU_ANALYTIC_TOL);
 }
 
 #[test]
@@ -634,7 +627,7 @@ fn layer_on_a_sample_position_splits_its_segment_continuously() {
         };
         let exact = at(0.0);
         for dz in [-eps, eps] {
-            assert_within(&format!("layer at z = {z} moved by {dz:e}"), &at(dz), &exact, CONTINUITY_TOL);
+            assert_within(&format!("layer at z = {z} moved by {dz:e}"), &at(dz), &exact, LAYER_CONTINUITY_TOL);
         }
     }
     // On the midpoint the segment becomes two samples: one more per ray than on a boundary.
@@ -656,7 +649,7 @@ fn layers_on_boundaries_and_sample_positions_match_the_closed_form() {
             .iter()
             .map(|&(_, _, o, d)| analytic(setup_span(o, d, DVec3::splat(-0.5), DVec3::splat(0.5)), a, 1.0 / 16.0, &whole, &[(1.5 + k * DT, rgba)], None))
             .collect();
-        assert_within(&format!("layer at b_{k}"), &cpu(&sc), &frame_of(16, 16, want), ANALYTIC_TOL);
+        assert_within(&format!("layer at b_{k}"), &cpu(&sc), &frame_of(16, 16, want), CPU_ANALYTIC_TOL);
     }
 }
 
@@ -713,7 +706,7 @@ fn pieces_are_sampled_at_their_own_midpoints_on_a_ramp() {
         }
         let want = (c + tr * v3(BG)).to_array();
         let what = format!("layer at b_{layer_k}, clip at {clip_z:?}");
-        assert_within(&what, &cpu(&sc), &frame_of(16, 16, vec![want; 256]), ANALYTIC_TOL);
+        assert_within(&what, &cpu(&sc), &frame_of(16, 16, vec![want; 256]), CPU_ANALYTIC_TOL);
     }
 }
 
@@ -754,7 +747,7 @@ fn transparent_sphere_around_volume_matches_analytic() {
         })
         .collect();
     assert!(around > 500, "rays through sphere and box: {around}");
-    assert_within("sphere around the volume", &cpu(&sc), &frame_of(48, 48, want), ANALYTIC_TOL);
+    assert_within("sphere around the volume", &cpu(&sc), &frame_of(48, 48, want), CPU_ANALYTIC_TOL);
 }
 
 #[test]
@@ -779,7 +772,7 @@ fn sphere_cutting_through_the_volume_matches_analytic() {
         })
         .collect();
     assert!(inside > 500, "layers inside the volume: {inside}");
-    assert_within("sphere through the volume", &cpu(&sc), &frame_of(48, 48, want), ANALYTIC_TOL);
+    assert_within("sphere through the volume", &cpu(&sc), &frame_of(48, 48, want), CPU_ANALYTIC_TOL);
 }
 
 #[test]
@@ -809,7 +802,7 @@ fn two_intersecting_meshes_interleave_where_object_sorting_fails() {
         let sorted = analytic(None, 0.0, 1.0, &whole, &[(1.0, ra), (2.0, ra), (3.0, rb), (4.0, rb)], None);
         let got = f.pixel(px, py).map(|c| c as f64);
         for k in 0..3 {
-            assert!((got[k] - want[k]).abs() <= ANALYTIC_TOL.max, "pixel ({px}, {py}): {got:?} vs {want:?}");
+            assert!((got[k] - want[k]).abs() <= CPU_ANALYTIC_TOL.max, "pixel ({px}, {py}): {got:?} vs {want:?}");
         }
         assert!((got[0] - sorted[0]).abs() > 0.1, "object order would differ visibly: {got:?} vs {sorted:?}");
     }
@@ -827,7 +820,7 @@ fn opaque_quad_ends_the_ray() {
         .iter()
         .map(|&(_, _, o, d)| analytic(setup_span(o, d, DVec3::splat(-0.5), DVec3::splat(0.5)), a, 1.0 / 16.0, &whole, &[], Some((2.0, q))))
         .collect();
-    assert_within("opaque quad at z = 0", &f, &frame_of(16, 16, want), ANALYTIC_TOL);
+    assert_within("opaque quad at z = 0", &f, &frame_of(16, 16, want), CPU_ANALYTIC_TOL);
     // The quad sits on b_16 of 32 segments: exactly the first 16 are sampled, and every ray
     // stops there (an opaque surface is a termination).
     assert_eq!(f.counters.samples, 16 * f.counters.hits);
@@ -868,7 +861,7 @@ fn clip_plane_through_a_uniform_box_gives_one_minus_exp_sigma_chord() {
                     px.to_array()
                 })
                 .collect();
-            assert_within(&format!("plane clip, keep {keep:?}, {}", mode.name()), &cpu(&sc), &frame_of(32, 32, want), ANALYTIC_TOL);
+            assert_within(&format!("plane clip, keep {keep:?}, {}", mode.name()), &cpu(&sc), &frame_of(32, 32, want), CPU_ANALYTIC_TOL);
         }
     }
 }
@@ -904,7 +897,7 @@ fn clip_sphere_keeps_a_chord_between_the_inscribed_and_circumscribed_spheres() {
             assert_eq!(flips.len(), 3, "pixel ({px}, {py}): {flips:?}");
             assert_eq!(flips[0], f64::NEG_INFINITY);
             let want = pixel(flips[2] - flips[1]);
-            assert!((0..3).all(|k| (got[k] - want[k]).abs() <= ANALYTIC_TOL.max), "pixel ({px}, {py}): {got:?} vs {want:?}");
+            assert!((0..3).all(|k| (got[k] - want[k]).abs() <= CPU_ANALYTIC_TOL.max), "pixel ({px}, {py}): {got:?} vs {want:?}");
             cut += 1;
         }
     }

@@ -5,22 +5,16 @@
 //! path refuses geometry: tests/wgpu_geometry.rs).
 
 mod common;
+use common::tolerance::{GPU_CPU_EXACT_TOL, SKIP_VS_NONE_TOL};
 use common::*;
 use glam::DVec3;
 use volcast::backend::{BackendKind, Frame, LayerCounts};
-use volcast::compare::{diff, sections_within_bound, Tolerance};
+use volcast::compare::{diff, sections_within_bound};
 use volcast::geometry::{shapes, Clip, Geometry, Keep, Transform};
 use volcast::scene::{Filter, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-/// One backend, skip mode against `none` through the same layers: skipped samples have opacity
-/// exactly 0 and pieces are the same, so images agree to float rounding of two different
-/// kernels (single-pass vs main-pass loop): a few ulps of the 0..1 value.
-const SKIP_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-5, p99: 2e-6 };
-/// A GPU backend against the f64 CPU reference through geometry, exact filter: the shared
-/// bound of tests/common/geometry.rs (f32 ray setup and depths, the 4096-entry TF table).
-const CPU_TOL: Tolerance = common::geometry::EXACT_TOL;
 
 macro_rules! for_each_geometry_backend {
     ($($name:ident => $body:ident;)*) => {
@@ -80,9 +74,9 @@ fn skip_modes_match_none_through_geometry(kind: BackendKind) {
     for skip in SkipMode::ALL {
         for passes in [Passes::Single, Passes::Multi] {
             let f = frame_of(kind, &sc, skip, passes);
-            let d = diff(&f, &reference, &SKIP_TOL);
+            let d = diff(&f, &reference, &SKIP_VS_NONE_TOL);
             eprintln!("{} {} {passes:?}: {d:?} samples {} (none {none_samples})", kind.name(), skip.name(), f.counters.samples);
-            assert!(d.within(&SKIP_TOL), "{} {} {passes:?}: {d:?}", kind.name(), skip.name());
+            assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?}: {d:?}", kind.name(), skip.name());
             assert_eq!(f.counters.hits, reference.counters.hits, "{} {} {passes:?}: hits", kind.name(), skip.name());
             if !matches!(skip, SkipMode::None | SkipMode::Ert) {
                 assert!(f.counters.samples < none_samples, "{} {passes:?}: skipping took no fewer samples", skip.name());
@@ -92,7 +86,7 @@ fn skip_modes_match_none_through_geometry(kind: BackendKind) {
 }
 
 /// Each GPU backend's frames through geometry against the CPU reference, in every skip mode and
-/// both schedules: images within CPU_TOL, counts within the float flip bound of
+/// both schedules: images within GPU_CPU_EXACT_TOL, counts within the float flip bound of
 /// tests/skip_safety.rs and per-section counts within `sections_within_bound` (a skip length or
 /// a segment index can flip between f32 and f64, moving one ray's work by at most a pass).
 fn geometry_frames_match_cpu(kind: BackendKind) {
@@ -102,8 +96,8 @@ fn geometry_frames_match_cpu(kind: BackendKind) {
             let want = frame_of(BackendKind::Cpu, &sc, skip, passes);
             let got = frame_of(kind, &sc, skip, passes);
             let what = format!("{} {} {passes:?}", kind.name(), skip.name());
-            let d = diff(&got, &want, &CPU_TOL);
-            assert!(d.within(&CPU_TOL), "{what}: image vs cpu {d:?}");
+            let d = diff(&got, &want, &GPU_CPU_EXACT_TOL);
+            assert!(d.within(&GPU_CPU_EXACT_TOL), "{what}: image vs cpu {d:?}");
             assert_eq!(got.counters.rays, want.counters.rays, "{what}: rays");
             let bound = |x: u64| x / 50 + 4;
             assert!(got.counters.samples.abs_diff(want.counters.samples) <= bound(want.counters.samples) * 2, "{what}: samples {} vs {}", got.counters.samples, want.counters.samples);
@@ -167,8 +161,8 @@ fn sphere_around_the_volume_moves_all_work_to_section_1(kind: BackendKind) {
         assert_eq!(with.layers[1], LayerCounts { intermediate: inter, main }, "{what}: section 1 against the volume alone");
         assert!(with.layers[2..].iter().all(|l| *l == LayerCounts::default()), "{what}: nothing behind the back layer");
         assert_eq!(with.passes, alone.passes, "{what}: per-pass counts");
-        let d = diff(&with, &alone, &SKIP_TOL);
-        assert!(d.within(&SKIP_TOL), "{what}: a zero-alpha layer changed the image: {d:?}");
+        let d = diff(&with, &alone, &SKIP_VS_NONE_TOL);
+        assert!(d.within(&SKIP_VS_NONE_TOL), "{what}: a zero-alpha layer changed the image: {d:?}");
     }
 }
 

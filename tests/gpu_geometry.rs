@@ -16,19 +16,16 @@
 
 mod common;
 use common::geometry::*;
+use common::tolerance::{GPU_PAIR_GEOMETRY_TOL, OPENCL_CPU_HARDWARE_TOL, PEEL_DEPTH_TOL, WGPU_GEOMETRY_HARDWARE_TOL};
 use common::*;
 use glam::DVec3;
 use volcast::backend::opencl::OpenClBackend;
 use volcast::backend::{BackendKind, Frame};
-use volcast::compare::{compare, layer_diff, Tolerance};
+use volcast::compare::{compare, layer_diff};
 use volcast::geometry::{self, shapes, Clip, GpuLayers, Keep, Transform};
 use volcast::scene::{Filter, Mode, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
-
-/// wgpu against OpenCL through geometry (both f32, exact filter): each is within EXACT_TOL of
-/// the CPU, and both run the same f32 program, so they agree at least as closely.
-const GPU_PAIR_TOL: Tolerance = EXACT_TOL;
 
 /// The clip scenes, 40x40, with the least number of layers their peel must compare: a plane
 /// kept inside or outside in every mode, an icosphere clip kept inside or outside, and both
@@ -99,7 +96,7 @@ fn peel_counts_rays_tangent_to_a_cube_as_the_cpu(kind: BackendKind) {
     let want = cpu_layers(&sc);
     let d = layer_diff(&got, &want);
     assert_eq!(d.count_mismatch, 0, "the same rules give the same counts: {d:?}");
-    assert!(d.within(&DEPTH_TOL, 0), "{d:?}");
+    assert!(d.within(&PEEL_DEPTH_TOL, 0), "{d:?}");
     // The tangent rows do occur: pixels at y or z = +-5/8.
     let tangent = (0..16u32).filter(|&p| (15.0 - 2.0 * p as f64) / 8.0 == 0.625 || (15.0 - 2.0 * p as f64) / 8.0 == -0.625).count();
     assert_eq!(tangent, 2);
@@ -144,7 +141,7 @@ fn peel_depths_equal_cpu_on_the_teapot_and_report_the_time(kind: BackendKind) {
         let d = layer_diff(&got, &cpu_layers(&sc));
         let pixels = (size * size) as usize;
         eprintln!("teapot {size}: {d:?}");
-        assert!(d.within(&DEPTH_TOL, gpu_layer_count_bound(pixels)), "{size}x{size}: {d:?}");
+        assert!(d.within(&PEEL_DEPTH_TOL, gpu_layer_count_bound(pixels)), "{size}x{size}: {d:?}");
         assert_eq!(d.color_mismatch, 0, "{size}x{size}");
         assert!(d.compared > pixels / 10, "{size}x{size}: {d:?}");
     }
@@ -166,8 +163,8 @@ fn images_through_layers_with_the_hardware_filter_match_cpu(kind: BackendKind) {
     // weights, which OpenCL's stricter bound cannot hold (measured on lavapipe: mean 2.6e-4,
     // p99 1.3e-3, against its mean 1e-4 and p99 1e-3), so wgpu keeps the bound it always had.
     let tol = match kind {
-        BackendKind::Opencl => Tolerance { mean: 1e-4, max: 5e-3, p99: 1e-3 },
-        BackendKind::Wgpu => Tolerance { mean: 2e-3, max: 5e-2, p99: 1e-2 },
+        BackendKind::Opencl => OPENCL_CPU_HARDWARE_TOL,
+        BackendKind::Wgpu => WGPU_GEOMETRY_HARDWARE_TOL,
         other => panic!("no hardware-filter bound for {}", other.name()),
     };
     let mut sc = intersecting_scene();
@@ -278,7 +275,7 @@ fn peel_scenes() -> Vec<(String, Scene, usize)> {
 }
 
 /// The OpenCL peel is the same f32 program as wgpu's: the bound each meets against the CPU
-/// (DEPTH_TOL, the same count bound) holds between them, with equal colours.
+/// (PEEL_DEPTH_TOL, the same count bound) holds between them, with equal colours.
 #[test]
 fn wgpu_and_opencl_peels_agree_through_geometry() {
     for (what, sc, max_mismatch) in peel_scenes() {
@@ -286,11 +283,11 @@ fn wgpu_and_opencl_peels_agree_through_geometry() {
         let (_, theirs) = gpu_frame(BackendKind::Opencl, &sc);
         let e = layer_diff(&ours, &theirs);
         eprintln!("{what}: wgpu-opencl {e:?}");
-        assert!(e.within(&DEPTH_TOL, max_mismatch) && e.color_mismatch == 0, "{what}: wgpu against opencl: {e:?}");
+        assert!(e.within(&PEEL_DEPTH_TOL, max_mismatch) && e.color_mismatch == 0, "{what}: wgpu against opencl: {e:?}");
     }
 }
 
-/// Images through layers and clips (exact filter), wgpu against OpenCL within GPU_PAIR_TOL.
+/// Images through layers and clips (exact filter), wgpu against OpenCL within GPU_PAIR_GEOMETRY_TOL.
 #[test]
 fn wgpu_and_opencl_images_agree_through_geometry() {
     let mut scenes = vec![
@@ -305,7 +302,7 @@ fn wgpu_and_opencl_images_agree_through_geometry() {
         let ours = render(BackendKind::Wgpu, &sc);
         let theirs = render(BackendKind::Opencl, &sc);
         assert_finite(&ours, &what);
-        let c = compare(&ours, &theirs, GPU_PAIR_TOL, ("wgpu", "opencl"));
+        let c = compare(&ours, &theirs, GPU_PAIR_GEOMETRY_TOL, ("wgpu", "opencl"));
         eprintln!("{what}: wgpu-opencl {:?}", c.stats);
         if let Err(m) = c.check(&format!("wgpu-opencl-geometry-{what}")) {
             panic!("{m}");

@@ -5,15 +5,14 @@
 //! (All-zero and all-opaque TFs are in known_answers.rs.)
 
 mod common;
+use common::tolerance::HARD_CASES_EXACT_TOL;
 use common::*;
 use volcast::backend::{BackendKind, Frame};
-use volcast::compare::{compare, diff, Tolerance};
+use volcast::compare::{compare, diff};
 use volcast::scene::Filter;
 use volcast::volume::procedural;
 use volcast::Scene;
 
-/// Exact filter against the f64 reference: f32 ray setup and TF table only (see agreement.rs).
-const EXACT_TOL: Tolerance = Tolerance { mean: 5e-6, max: 2e-4, p99: 5e-5 };
 /// Largest per-pixel change between views 0.01 degrees apart (sphere phantom, 64^2): sample
 /// positions move by < 2e-4 world units, so any jump above this is a discontinuity.
 const CONTINUITY_MAX: f64 = 1e-2;
@@ -25,7 +24,7 @@ fn agree(kind: BackendKind, sc: &Scene, name: &str) -> Frame {
     let got = render(kind, sc);
     assert_finite(&reference, name);
     assert_finite(&got, name);
-    let c = compare(&got, &reference, EXACT_TOL, (kind.name(), "cpu"));
+    let c = compare(&got, &reference, HARD_CASES_EXACT_TOL, (kind.name(), "cpu"));
     if let Err(m) = c.check(&format!("{}-{name}", kind.name())) {
         panic!("{m}");
     }
@@ -66,9 +65,9 @@ fn rays_through_edges_and_corners_hit_or_miss_cleanly(kind: BackendKind) {
             let d = (0..3).map(|c| (g[c] - r[c]).abs() as f64).fold(0.0, f64::max);
             if on_face(x) || on_face(y) {
                 let is_bg = g == [0.1, 0.2, 0.3];
-                assert!(d <= EXACT_TOL.max || is_bg, "{}: grazing pixel ({x},{y}) = {g:?}, cpu {r:?}", kind.name());
+                assert!(d <= HARD_CASES_EXACT_TOL.max || is_bg, "{}: grazing pixel ({x},{y}) = {g:?}, cpu {r:?}", kind.name());
             } else {
-                assert!(d <= EXACT_TOL.max, "{}: pixel ({x},{y}) = {g:?}, cpu {r:?}", kind.name());
+                assert!(d <= HARD_CASES_EXACT_TOL.max, "{}: pixel ({x},{y}) = {g:?}, cpu {r:?}", kind.name());
             }
         }
     }
@@ -122,8 +121,8 @@ fn extreme_spacings_render_as_unit_spacing(kind: BackendKind) {
         v.spacing = [s; 3];
         sc.volume = std::sync::Arc::new(v);
         let f = agree(kind, &sc, &format!("spacing-{s:e}"));
-        let d = diff(&f, &unit, &EXACT_TOL);
-        assert!(d.within(&EXACT_TOL), "{}: spacing {s} differs from spacing 1: {d:?}", kind.name());
+        let d = diff(&f, &unit, &HARD_CASES_EXACT_TOL);
+        assert!(d.within(&HARD_CASES_EXACT_TOL), "{}: spacing {s} differs from spacing 1: {d:?}", kind.name());
     }
 }
 

@@ -8,6 +8,8 @@
 //! on a 2-core CPU device. Images that fail a comparison are written under
 //! target/volcast-failures.
 
+mod common;
+use common::tolerance::{OPENCL_CPU_EXACT_TOL, OPENCL_CPU_HARDWARE_TOL};
 use glam::DVec3;
 use std::sync::Arc;
 use volcast::backend::cpu::{setup_span, CpuBackend};
@@ -24,39 +26,12 @@ use volcast::Scene;
 
 // ---------------------------------------------------------------- tolerances
 
-// OpenCL vs the CPU reference at the same step, per filter, in linear 0..1 units of the
-// per-pixel difference (max over r, g, b). Sample positions and counts are the same on both
-// sides (a ray whose f32 count is one higher adds a segment of ~zero length), so what is left
-// is f32 rounding along the ray and the baked TF (4096 entries; at a TF kink between two
-// entries the table is off by up to ~1e-4 for samples within one entry of the kink).
-// Measured on PoCL 3.1, 64x64, all three modes, both filters: mean <= 3e-8, p99 <= 2e-7,
-// max <= 1e-5; llvmpipe's wgpu against the CPU is within the same bounds. A half-voxel offset
-// or a wrong normalisation moves the mean by > 1e-3, far outside every bound here.
-
-/// Exact filter, mean |diff| over pixels: f32 rounding only (~30x the PoCL value).
-const EXACT_MEAN_TOL: f64 = 1e-6;
-/// Exact filter, 99th percentile of |diff|: the few pixels whose samples straddle a TF kink.
-const EXACT_P99_TOL: f64 = 1e-5;
-/// Exact filter, largest |diff| at any pixel: the TF bake error at a kink, ~1e-4, with room.
-const EXACT_MAX_TOL: f64 = 2e-4;
-
-// The hardware filter is a texture unit's trilinear blend. PoCL computes it in f32 (so it
-// matches like the exact one), but GPU texture units blend with 8-bit fractional weights: an
-// error in s up to ~1/512 of a voxel-to-voxel step per axis (sphere phantom at 32^3: ~4e-4),
-// times the TF's slope (<= 1.8 here). Measured on an H100 (NVIDIA OpenCL 3.0, driver 580):
-// mean <= 6.4e-6, p99 <= 1.2e-4, max <= 4.9e-4 (mip); the bounds leave ~10x.
-
-/// Hardware filter, mean |diff| over pixels.
-const HW_MEAN_TOL: f64 = 1e-4;
-/// Hardware filter, 99th percentile of |diff|.
-const HW_P99_TOL: f64 = 1e-3;
-/// Hardware filter, largest |diff| at any pixel.
-const HW_MAX_TOL: f64 = 5e-3;
-
+/// OpenCL against the CPU reference (and wgpu), per filter: tests/common/tolerance.rs gives
+/// each bound's reasons and the values measured on PoCL and an H100.
 fn tol(filter: Filter) -> Tolerance {
     match filter {
-        Filter::Exact => Tolerance { mean: EXACT_MEAN_TOL, max: EXACT_MAX_TOL, p99: EXACT_P99_TOL },
-        Filter::Hardware => Tolerance { mean: HW_MEAN_TOL, max: HW_MAX_TOL, p99: HW_P99_TOL },
+        Filter::Exact => OPENCL_CPU_EXACT_TOL,
+        Filter::Hardware => OPENCL_CPU_HARDWARE_TOL,
     }
 }
 

@@ -10,10 +10,11 @@
 
 mod common;
 use common::geometry::*;
+use common::tolerance::OPENCL_MULTI_VS_SINGLE_GEOMETRY_TOL;
 use common::*;
 use volcast::backend::opencl::{build_options, geometry_build_options, program_source, OpenClBackend};
 use volcast::backend::Backend;
-use volcast::compare::{diff, Tolerance};
+use volcast::compare::diff;
 use volcast::geometry::{shapes, Clip, Keep};
 use volcast::layout::FeatureKey;
 use volcast::scene::{Filter, Passes, SkipMode};
@@ -64,7 +65,7 @@ fn multi_pass_geometry_renders_the_single_pass_image_naive_or_compacted() {
     sc.meshes = vec![quad(-0.1, [0.1, 0.9, 0.3, 1.0]), quad(0.2, [0.9, 0.5, 0.1, 0.25])];
     sc.clips = vec![Clip::plane([1.0, 0.4, 0.0, -0.2], Keep::Inside).unwrap()];
     sc.layers = 4;
-    let tol = Tolerance { mean: 1e-7, max: 1e-6, p99: 1e-6 };
+    let tol = OPENCL_MULTI_VS_SINGLE_GEOMETRY_TOL;
     let mut cl = opencl();
     for skip in [SkipMode::None, SkipMode::Ert, SkipMode::NnOmni] {
         sc.skip = skip;

@@ -3,17 +3,13 @@
 //! multi-pass counts obey the invariants of the algorithm.
 
 mod common;
+use common::tolerance::{SKIP_MULTIPASS_CPU_TOL, SKIP_VS_NONE_TOL};
 use common::*;
 use volcast::backend::{BackendKind, Frame};
-use volcast::compare::{diff, Tolerance};
+use volcast::compare::diff;
 use volcast::scene::{Filter, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
-
-/// Skipped samples have opacity exactly 0, so C and T are unchanged by them: images agree to
-/// the last bit except where a backend's compiler reorders float arithmetic between two
-/// different kernels (single-pass vs main-pass loop): a few ulps of the 0..1 value.
-const SKIP_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-5, p99: 2e-6 };
 
 fn sparse_scene() -> Scene {
     // Marschner-Lobb with its low half transparent: lots of empty space between ridges.
@@ -38,9 +34,9 @@ fn every_skip_mode_matches_none(kind: BackendKind) {
     for skip in SkipMode::ALL {
         for (passes, compaction) in [(Passes::Single, true), (Passes::Multi, true), (Passes::Multi, false)] {
             let f = frame_of(kind, &sc, skip, passes, compaction);
-            let d = diff(&f, &reference, &SKIP_TOL);
+            let d = diff(&f, &reference, &SKIP_VS_NONE_TOL);
             eprintln!("{} {:?} {passes:?} compaction={compaction}: {:?} samples {} passes {}", kind.name(), skip, d, f.counters.samples, f.passes.len());
-            assert!(d.within(&SKIP_TOL), "{} {} {passes:?} compaction={compaction}: {d:?}", kind.name(), skip.name());
+            assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?} compaction={compaction}: {d:?}", kind.name(), skip.name());
             assert_eq!(f.counters.hits, reference.counters.hits);
         }
     }
@@ -58,8 +54,8 @@ fn multipass_counts_match_cpu(kind: BackendKind) {
         sc.skip = skip;
         let a = cpu(&sc);
         let b = render(kind, &sc);
-        let d = diff(&b, &a, &SKIP_CPU_TOL);
-        assert!(d.within(&SKIP_CPU_TOL), "{} {}: image vs cpu {d:?}", kind.name(), skip.name());
+        let d = diff(&b, &a, &SKIP_MULTIPASS_CPU_TOL);
+        assert!(d.within(&SKIP_MULTIPASS_CPU_TOL), "{} {}: image vs cpu {d:?}", kind.name(), skip.name());
         assert_eq!(a.counters.rays, b.counters.rays);
         assert_eq!(a.counters.hits, b.counters.hits);
         let bound = |x: u64| x / 50 + 4;
@@ -71,9 +67,6 @@ fn multipass_counts_match_cpu(kind: BackendKind) {
         }
     }
 }
-
-/// Exact filter, CPU f64 against GPU f32 (as in agreement.rs).
-const SKIP_CPU_TOL: Tolerance = Tolerance { mean: 5e-6, max: 2e-4, p99: 5e-5 };
 
 for_each_gpu_backend! {
     every_skip_mode_matches_none => every_skip_mode_matches_none;

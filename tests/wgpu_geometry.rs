@@ -11,11 +11,12 @@
 
 mod common;
 use common::geometry::*;
+use common::tolerance::{GPU_CPU_EXACT_TOL, PEEL_DEPTH_TOL};
 use common::*;
 use glam::DVec3;
 use volcast::backend::wgpu::shaders::Stage;
 use volcast::backend::wgpu::{Readback, WgpuBackend};
-use volcast::compare::{layer_diff, Tolerance};
+use volcast::compare::layer_diff;
 use volcast::geometry::{shapes, Clip, Keep, Transform};
 use volcast::layout::FeatureKey;
 use volcast::scene::{Filter, SkipMode};
@@ -115,10 +116,6 @@ fn raster_layer_count_bound(pixels: usize) -> usize {
     pixels / 100 + 2
 }
 
-/// Raster peel depths against the CPU's: the exact t of each fragment's own triangle plane in
-/// f32 (not the interpolated depth), so the compute peel's bound holds.
-const RASTER_DEPTH_TOL: Tolerance = DEPTH_TOL;
-
 fn raster_wgpu() -> WgpuBackend {
     let mut b = wgpu();
     b.raster_peel = true;
@@ -134,7 +131,7 @@ fn raster_peel_depths_equal_cpu_within_the_coverage_bound() {
         let pixels = (sc.width * sc.height) as usize;
         eprintln!("raster {what}: {d:?}, {:?} layers peeled", b.last_raster_layers());
         assert!(d.compared > pixels / 4, "{what}: {d:?}");
-        assert!(d.within(&RASTER_DEPTH_TOL, raster_layer_count_bound(pixels)), "{what}: {d:?}");
+        assert!(d.within(&PEEL_DEPTH_TOL, raster_layer_count_bound(pixels)), "{what}: {d:?}");
         assert!(d.color_mismatch <= raster_layer_count_bound(pixels), "{what}: {d:?}");
     }
     // A closed sphere has two layers: the third pass peels nothing and stops the peel.
@@ -155,8 +152,8 @@ fn raster_peel_images_match_cpu_but_for_the_coverage_bound() {
         let want = cpu(&sc);
         let (got, _) = frame_on(&mut raster_wgpu(), &sc);
         let pixels = (sc.width * sc.height) as usize;
-        let over = volcast::compare::pixel_diffs(&got, &want).iter().filter(|&&e| e > EXACT_TOL.max).count();
-        eprintln!("raster image {what}: {over} pixels over {}", EXACT_TOL.max);
+        let over = volcast::compare::pixel_diffs(&got, &want).iter().filter(|&&e| e > GPU_CPU_EXACT_TOL.max).count();
+        eprintln!("raster image {what}: {over} pixels over {}", GPU_CPU_EXACT_TOL.max);
         assert!(over <= raster_layer_count_bound(pixels), "{what}: {over} pixels differ");
     }
 }
@@ -190,7 +187,7 @@ fn raster_peel_of_rays_tangent_to_a_cube_stays_within_the_coverage_bound() {
     eprintln!("raster tangent cube: {d:?}");
     // Rows at y = +-5/8 and columns at z = +-5/8 inside the face: at most 4 * 10 pixels.
     assert!(d.count_mismatch <= 40, "{d:?}");
-    assert!(d.within(&RASTER_DEPTH_TOL, 40), "{d:?}");
+    assert!(d.within(&PEEL_DEPTH_TOL, 40), "{d:?}");
 }
 
 #[test]
@@ -212,7 +209,7 @@ fn scene_file_peel_raster_selects_the_raster_peel_on_wgpu() {
     let (f, got) = frame_on(&mut b, &sc);
     assert_eq!(b.last_raster_layers(), Some(1), "one quad: one layer, then a pass that peels nothing");
     let dl = layer_diff(&got, &cpu_layers(&sc));
-    assert!(dl.within(&RASTER_DEPTH_TOL, raster_layer_count_bound(24 * 24)), "{dl:?}");
+    assert!(dl.within(&PEEL_DEPTH_TOL, raster_layer_count_bound(24 * 24)), "{dl:?}");
     assert_finite(&f, "raster scene file");
     // The default is the compute peel.
     std::fs::write(&p, text("compute")).unwrap();

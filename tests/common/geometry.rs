@@ -1,28 +1,17 @@
 //! Shared support for the geometry tests of the GPU backends (tests/gpu_geometry.rs,
-//! tests/wgpu_geometry.rs, tests/opencl_geometry.rs): the tolerances of a GPU peel and of images
-//! through its layers against the CPU reference, the CPU's exact layers as a GPU uploads them,
-//! the peel and image checks run on any backend through the `Backend` trait, and the scenes.
+//! tests/wgpu_geometry.rs, tests/opencl_geometry.rs): the CPU's exact layers as a GPU uploads
+//! them, the peel and image checks run on any backend through the `Backend` trait (their bounds:
+//! `PEEL_DEPTH_TOL` and `GPU_CPU_EXACT_TOL` of tolerance.rs), and the scenes.
 
+use super::tolerance::{GPU_CPU_EXACT_TOL, PEEL_DEPTH_TOL};
 use super::{assert_finite, backend, cpu, hashed_u8, look_from, scene};
 use glam::DVec3;
 use volcast::backend::{BackendKind, Frame};
 use volcast::camera::{Camera, Projection};
-use volcast::compare::{compare, counters_within_bound, layer_count_bound, layer_diff, LayerDiff, Tolerance};
+use volcast::compare::{compare, counters_within_bound, layer_count_bound, layer_diff, LayerDiff};
 use volcast::geometry::{shapes, Geometry, GpuLayers, Transform};
 use volcast::scene::Filter;
 use volcast::Scene;
-
-/// GPU peel depths against the CPU's `to_gpu` depths, in world units (the scenes are ~1
-/// across): f32 ray setup, f32 vertices and f32 edge functions against f64, i.e. ~1e-6 of the
-/// O(1) distance from the GPU ray's origin; more at grazing incidence, where a crossing's depth
-/// is ill-conditioned. A missed or mis-ordered surface is off by >= 1e-2. One bound for both
-/// peels: wgsl/peel.wgsl is the f32 twin of opencl/peel.cl.
-pub const DEPTH_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p99: 1e-5 };
-/// Images through geometry against the CPU reference, exact filter, in linear 0..1 units: the
-/// bound tests/agreement.rs uses for OpenCL vs CPU with the exact filter (f32 ray setup and the
-/// 4096-entry TF table), which wgpu meets too; piece boundaries move with the f32 depths
-/// (~1e-6), which changes a pixel far less.
-pub const EXACT_TOL: Tolerance = Tolerance { mean: 2e-6, max: 1e-4, p99: 2e-5 };
 
 /// Pixels whose layer counts may differ from the f64 reference: neither GPU peel (wgsl/peel.wgsl,
 /// opencl/peel.cl) has an exact fallback for an edge function within f32 rounding of zero (as
@@ -56,7 +45,7 @@ pub fn frame_on(b: &mut dyn volcast::Backend, sc: &Scene) -> (Frame, GpuLayers) 
     (f, layers)
 }
 
-/// The peel of `kind` against the CPU's: depths within DEPTH_TOL, at most `max_mismatch`
+/// The peel of `kind` against the CPU's: depths within PEEL_DEPTH_TOL, at most `max_mismatch`
 /// pixels with other counts, colours equal where the counts are. Returns the comparison.
 pub fn check_peel(kind: BackendKind, what: &str, sc: &Scene, max_mismatch: usize) -> LayerDiff {
     let (_, got) = gpu_frame(kind, sc);
@@ -65,8 +54,8 @@ pub fn check_peel(kind: BackendKind, what: &str, sc: &Scene, max_mismatch: usize
     eprintln!("{what}: {}-cpu {d:?}", kind.name());
     assert!(d.compared > 0, "{what}: no layers to compare");
     assert!(
-        d.within(&DEPTH_TOL, max_mismatch),
-        "{what}: {} depth mean {:.3e} max {:.3e} p99 {:.3e} (tolerance {DEPTH_TOL:?}), {} pixels with other counts (at most {max_mismatch})",
+        d.within(&PEEL_DEPTH_TOL, max_mismatch),
+        "{what}: {} depth mean {:.3e} max {:.3e} p99 {:.3e} (tolerance {PEEL_DEPTH_TOL:?}), {} pixels with other counts (at most {max_mismatch})",
         kind.name(),
         d.mean,
         d.max,
@@ -84,7 +73,7 @@ pub fn check_image(kind: BackendKind, what: &str, sc: &Scene) {
     let want = cpu(&sc);
     let (got, _) = gpu_frame(kind, &sc);
     assert_finite(&got, what);
-    let c = compare(&got, &want, EXACT_TOL, (kind.name(), "cpu"));
+    let c = compare(&got, &want, GPU_CPU_EXACT_TOL, (kind.name(), "cpu"));
     eprintln!("{what}: {}-cpu {:?}", kind.name(), c.stats);
     if let Err(m) = c.check(&format!("{}-geometry-{what}", kind.name())) {
         panic!("{m}");

@@ -1,0 +1,109 @@
+//! Every image and depth tolerance of the tests, each defined once, named for the two renderers
+//! (or the renderer and the closed form) it bounds, with why the bound has its size.
+//!
+//! Image bounds are in linear 0..1 units of the per-pixel difference (the largest |a - b| over
+//! r, g, b): `mean` over the pixels, `max` at any pixel, `p99` the 99th percentile. Depth bounds
+//! are in world units (the scenes are ~1 across). A test that needs a looser bound gets a new
+//! constant here with its reason; none may loosen an existing one.
+
+use volcast::compare::Tolerance;
+
+// ------------------------------------------------------------ a GPU backend against the CPU
+
+/// Any GPU backend (wgpu compute, fragment, OpenCL) against the f64 CPU reference, exact filter
+/// (eight loads blended in f32), on the ordinary scenes (64^2 to 96^2, generic view angles):
+/// what differs is only the f32 ray setup and the 4096-entry TF table (up to ~1e-4 at a TF kink
+/// between two entries, hence `max`). Through geometry (tests/common/geometry.rs,
+/// geometry_passes.rs) the piece boundaries also move with the f32 depths (~1e-6), which changes
+/// a pixel far less. Used by agreement.rs and the geometry image checks.
+pub const GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 2e-6, max: 1e-4, p99: 2e-5 };
+
+/// Any GPU backend against the CPU reference, hardware filter: the texture unit's trilinear
+/// weights are fixed point (8 fractional bits on lavapipe and NVIDIA), which moves each sample
+/// by up to 1/512 voxel. agreement.rs.
+pub const GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-3, max: 1e-2, p99: 5e-3 };
+
+/// A GPU backend against the CPU reference, exact filter, on the numerically hard cases of
+/// hard_cases.rs (axis-parallel rays, rays through edges and corners, the camera on a face,
+/// 1-voxel-thin volumes, extreme spacings): f32 ray setup is ill-conditioned there, so the
+/// bound is 2.5x `GPU_CPU_EXACT_TOL`'s mean and p99 and 2x its max.
+pub const HARD_CASES_EXACT_TOL: Tolerance = Tolerance { mean: 5e-6, max: 2e-4, p99: 5e-5 };
+
+/// A GPU backend's multi-pass frame with each skip mode against the CPU's, exact filter, on
+/// skip_safety.rs's sparse Marschner-Lobb scene (48^2): as `GPU_CPU_EXACT_TOL`, plus the f32/f64
+/// flips of a sample count, a termination test or a skip length that lies within rounding of an
+/// integer, which move a few rays by a pass's worth; the bound is `HARD_CASES_EXACT_TOL`'s value.
+pub const SKIP_MULTIPASS_CPU_TOL: Tolerance = Tolerance { mean: 5e-6, max: 2e-4, p99: 5e-5 };
+
+/// OpenCL against the CPU reference at the same step, exact filter (opencl_backend.rs; it also
+/// bounds OpenCL against wgpu). Sample positions and counts are the same on both sides (a ray
+/// whose f32 count is one higher adds a segment of ~zero length), so what is left is f32
+/// rounding along the ray and the baked TF (4096 entries; at a TF kink between two entries the
+/// table is off by up to ~1e-4 for samples within one entry of the kink). Measured on PoCL 3.1,
+/// 64x64, all three modes: mean <= 3e-8, p99 <= 2e-7, max <= 1e-5; llvmpipe's wgpu against the
+/// CPU is within the same bounds. `mean`: f32 rounding only (~30x the PoCL value); `p99`: the
+/// few pixels whose samples straddle a TF kink; `max`: the TF bake error at a kink, with room.
+/// A half-voxel offset or a wrong normalisation moves the mean by > 1e-3.
+pub const OPENCL_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 1e-6, max: 2e-4, p99: 1e-5 };
+
+/// OpenCL against the CPU reference, hardware filter (opencl_backend.rs, and gpu_geometry.rs
+/// through geometry). PoCL blends in f32 (so it matches like the exact filter), but GPU texture
+/// units blend with 8-bit fractional weights: an error in s up to ~1/512 of a voxel-to-voxel
+/// step per axis (sphere phantom at 32^3: ~4e-4), times the TF's slope (<= 1.8 here). Measured
+/// on an H100 (NVIDIA OpenCL 3.0, driver 580): mean <= 6.4e-6, p99 <= 1.2e-4, max <= 4.9e-4
+/// (mip); the bound leaves ~10x.
+pub const OPENCL_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-4, max: 5e-3, p99: 1e-3 };
+
+/// wgpu against the CPU reference through geometry, hardware filter (gpu_geometry.rs): lavapipe
+/// filters with 8-bit weights, which `OPENCL_CPU_HARDWARE_TOL` cannot hold (measured on
+/// lavapipe: mean 2.6e-4, p99 1.3e-3), so wgpu keeps the bound it always had (the value of
+/// volcast's `CROSSCHECK_HARDWARE_TOL`).
+pub const WGPU_GEOMETRY_HARDWARE_TOL: Tolerance = Tolerance { mean: 2e-3, max: 5e-2, p99: 1e-2 };
+
+// ------------------------------------------------------------ two GPU paths, or one path twice
+
+/// wgpu against OpenCL through geometry, exact filter (gpu_geometry.rs): each is within
+/// `GPU_CPU_EXACT_TOL` of the CPU and both run the same f32 program, so they agree at least as
+/// closely.
+pub const GPU_PAIR_GEOMETRY_TOL: Tolerance = GPU_CPU_EXACT_TOL;
+
+/// wgpu's compute ray caster against its fragment-shader twin, same device, same WGSL
+/// functions at the same sample positions (fragment.rs): the images differ only where a
+/// compiler contracts a multiply-add differently in the two stages (lavapipe gives
+/// bit-identical images).
+pub const FRAGMENT_COMPUTE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p99: 1e-5 };
+
+/// One backend, each skip mode against `none`, with or without geometry (skip_safety.rs,
+/// geometry_passes.rs): skipped samples have opacity exactly 0 and the pieces are the same, so
+/// C and T are unchanged by them; images agree to the last bit except where a compiler reorders
+/// float arithmetic between two different kernels (single-pass vs main-pass loop): a few ulps
+/// of the 0..1 value.
+pub const SKIP_VS_NONE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-5, p99: 2e-6 };
+
+/// OpenCL's multi-pass frame through layers and a clip against its single-pass frame, exact
+/// filter (opencl_geometry.rs): the same pieces and samples in other launches; only float
+/// rounding of the two kernels differs, ~1e-6 at a pixel.
+pub const OPENCL_MULTI_VS_SINGLE_GEOMETRY_TOL: Tolerance = Tolerance { mean: 1e-7, max: 1e-6, p99: 1e-6 };
+
+// ------------------------------------------------------------ the CPU against closed forms
+
+/// A CPU image against a closed form evaluated in f64 (geometry.rs): the reference's f64
+/// rounding over ~100 samples (~1e-14) plus the f32 output (half an ulp, <= 6e-8); inputs that
+/// come from other f32 images (C and T of a volume-only render) add a few ulps more.
+pub const CPU_ANALYTIC_TOL: Tolerance = Tolerance { mean: 1e-7, max: 1e-6, p99: 5e-7 };
+
+/// The CPU image before and after a layer moves by 2^-30 (~1e-9) world units (geometry.rs): one
+/// piece boundary moves by as much, so the pixel changes by that times the TF slope and opacity
+/// gradients, far below these bounds (a rule that dropped or doubled a partial piece would jump
+/// by ~1e-2).
+pub const LAYER_CONTINUITY_TOL: Tolerance = Tolerance { mean: 1e-8, max: 1e-6, p99: 1e-7 };
+
+// ------------------------------------------------------------ layer depths
+
+/// GPU peel depths against the CPU's `to_gpu` depths, in world units: f32 ray setup, f32
+/// vertices and f32 edge functions against f64, i.e. ~1e-6 of the O(1) distance from the GPU
+/// ray's origin; more at grazing incidence, where a crossing's depth is ill-conditioned. A
+/// missed or mis-ordered surface is off by >= 1e-2. One bound for every peel: wgsl/peel.wgsl is
+/// the f32 twin of opencl/peel.cl, and wgpu's raster peel (wgpu_geometry.rs) takes the exact t
+/// of each fragment's own triangle plane in f32, not the interpolated depth.
+pub const PEEL_DEPTH_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p99: 1e-5 };
