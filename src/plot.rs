@@ -1,6 +1,17 @@
-//! Grouped bar charts as `RgbImage`s for benchmark reports; built-in 5x8 bitmap font, ASCII only, no antialiasing.
+//! Grouped bar charts for benchmark reports (`volcast compare --plot`, `volcast bench --plot`),
+//! drawn by plotters into an RGB buffer and written as PNG through `output::write_png`.
+//!
+//! Text is DejaVu Sans (assets/fonts, licence beside it), embedded and drawn by ab_glyph through
+//! the backend in `text`, so no system font is looked up. A log-scale value axis plots log10 of
+//! the values on a linear axis with labels at 1-2-5 values or decades.
 
-use image::{Rgb, RgbImage};
+mod text;
+
+use image::RgbImage;
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::path::Path;
 
 /// One bar per category; `whiskers[i]`, when present, is an upper marker (e.g. p90) for `values[i]`.
 pub struct Series {
@@ -12,6 +23,8 @@ pub struct Series {
 /// A grouped bar chart: each category is a group holding one bar per series.
 pub struct BarChart {
     pub title: String,
+    /// What the categories are (below their labels); may be empty.
+    pub x_label: String,
     pub y_label: String,
     pub categories: Vec<String>,
     pub series: Vec<Series>,
@@ -20,70 +33,73 @@ pub struct BarChart {
 
 // Okabe-Ito, chosen because it stays distinguishable under the common colour-vision
 // deficiencies; black goes last so it is only used once seven series are exhausted.
-const PALETTE: [[u8; 3]; 8] = [
-    [0, 114, 178],
-    [230, 159, 0],
-    [0, 158, 115],
-    [213, 94, 0],
-    [86, 180, 233],
-    [204, 121, 167],
-    [240, 228, 66],
-    [0, 0, 0],
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(0, 114, 178),
+    RGBColor(230, 159, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(213, 94, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(204, 121, 167),
+    RGBColor(240, 228, 66),
+    RGBColor(0, 0, 0),
 ];
-const BG: Rgb<u8> = Rgb([255, 255, 255]);
-const INK: Rgb<u8> = Rgb([25, 25, 25]);
-const GRID: Rgb<u8> = Rgb([222, 222, 222]);
-const AXIS: Rgb<u8> = Rgb([90, 90, 90]);
-const WHISKER: Rgb<u8> = Rgb([45, 45, 45]);
-// Caps the pixel buffer so width * height * 3 can neither overflow nor exhaust memory.
-const MAX_DIM: u32 = 8192;
-// Data beyond this would make axis spans overflow to infinity; such bars are clipped instead.
+const INK: RGBColor = RGBColor(25, 25, 25);
+const GRID: RGBColor = RGBColor(222, 222, 222);
+const AXIS: RGBColor = RGBColor(90, 90, 90);
+const WHISKER: RGBColor = RGBColor(45, 45, 45);
+/// Caps the pixel buffer so width * height * 3 can neither overflow nor exhaust memory.
+pub const MAX_DIM: u32 = 8192;
+/// Below this a side holds no readable chart: the image stays white.
+pub const MIN_DIM: u32 = 64;
+/// Data beyond this would make axis spans overflow to infinity; such values are clipped.
 const MAX_ABS: f64 = 1e300;
+/// The family plotters' styles name; `text::Backend` draws every family in the embedded font.
+const FONT: &str = "sans-serif";
 
-pub(crate) fn series_colour(j: usize) -> Rgb<u8> {
-    Rgb(PALETTE[j % PALETTE.len()])
+pub fn series_colour(j: usize) -> RGBColor {
+    PALETTE[j % PALETTE.len()]
+}
+
+type DrawResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+
+/// A linear f64 axis over `lo..hi` whose grid lines and labels are at `ticks` (plotters' own
+/// f64 axes pick their key points themselves).
+#[derive(Clone)]
+struct Ticked {
+    lo: f64,
+    hi: f64,
+    ticks: Vec<f64>,
+}
+
+impl Ranged for Ticked {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let t = ((v - self.lo) / (self.hi - self.lo)).clamp(-1.0, 2.0);
+        let t = if t.is_finite() { t } else { 0.0 };
+        limit.0 + (t * (limit.1 - limit.0) as f64).round() as i32
+    }
+
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            self.ticks.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
+    }
 }
 
 fn usable(v: f64, log: bool) -> bool {
     v.is_finite() && (!log || v > 0.0)
 }
 
-/// Value-to-row mapping shared by the renderer and the tests, so both agree on bar heights.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Axis {
-    pub lo: f64,
-    pub hi: f64,
-    pub log: bool,
-    pub top: i64,
-    pub bottom: i64,
-}
-
-impl Axis {
-    pub(crate) fn row(&self, v: f64) -> Option<i64> {
-        if !usable(v, self.log) {
-            return None;
-        }
-        let t = if self.log {
-            (v.log10() - self.lo.log10()) / (self.hi.log10() - self.lo.log10())
-        } else {
-            (v - self.lo) / (self.hi - self.lo)
-        };
-        let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
-        Some(self.bottom - (t * (self.bottom - self.top) as f64).round() as i64)
-    }
-
-    /// Where bars start: zero on a linear axis, the lowest decade on a log axis (which has no zero).
-    pub(crate) fn base(&self) -> f64 {
-        if self.log {
-            self.lo
-        } else {
-            0.0f64.max(self.lo).min(self.hi)
-        }
-    }
-}
-
 /// 1-2-5 ticks covering [lo, hi]; the outer ticks become the axis limits so no bar overruns.
-pub(crate) fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
+pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
     let (lo, hi) = if lo.is_finite() && hi.is_finite() { (lo.min(hi), lo.max(hi)) } else { (0.0, 1.0) };
     let (lo, hi) = match (hi > lo, lo == 0.0) {
         (true, _) => (lo, hi),
@@ -104,7 +120,7 @@ pub(crate) fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
 
 /// Decade ticks, several decades per step when one per decade would crowd the axis; a range of
 /// few decades gets 1-2-5 ticks instead, so 2.8..15 spans 1..20 rather than a mostly empty 1..100.
-pub(crate) fn log_ticks(min: f64, max: f64, target: usize) -> Vec<f64> {
+pub fn log_ticks(min: f64, max: f64, target: usize) -> Vec<f64> {
     if !(min > 0.0 && max.is_finite() && min.is_finite()) {
         return vec![1.0, 10.0];
     }
@@ -125,6 +141,7 @@ pub(crate) fn log_ticks(min: f64, max: f64, target: usize) -> Vec<f64> {
     (0..=n).map(|i| 10f64.powf(d0 + i as f64 * k)).take_while(|t| t.is_finite()).collect()
 }
 
+/// A tick label: plain decimals within 1e-4..1e6 (as many as the tick step needs), else `me±x`.
 fn fmt_tick(v: f64, step: f64) -> String {
     let a = v.abs();
     if v == 0.0 || (1e-4..1e6).contains(&a) {
@@ -136,487 +153,239 @@ fn fmt_tick(v: f64, step: f64) -> String {
     format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
 }
 
-fn glyph(c: char) -> &'static [u8; 8] {
-    let i = c as u32;
-    let i = if (0x20..=0x7E).contains(&i) { i - 0x20 } else { '?' as u32 - 0x20 };
-    &FONT[i as usize]
+/// Greedy wrap at spaces to lines of at most `fits` width; None when a word alone is too wide
+/// or more than `max_lines` lines are needed.
+fn wrap(text: &str, max_lines: usize, fits: &dyn Fn(&str) -> bool) -> Option<Vec<String>> {
+    let mut lines: Vec<String> = Vec::new();
+    for word in text.split_whitespace() {
+        match lines.last_mut() {
+            Some(l) if fits(&format!("{l} {word}")) => {
+                l.push(' ');
+                l.push_str(word);
+            }
+            _ if fits(word) => lines.push(word.to_string()),
+            _ => return None,
+        }
+    }
+    (lines.len() <= max_lines).then_some(lines)
 }
 
-pub(crate) fn text_width(text: &str, sc: i64) -> i64 {
-    (text.chars().count() as i64 * 6 * sc - sc).max(0)
-}
-
-/// How many glyphs fit in `max_w` pixels at scale `sc`.
-fn chars_fit(max_w: i64, sc: i64) -> usize {
-    ((max_w + sc) / (6 * sc)).max(0) as usize
-}
-
-/// Cuts to `max` characters, marking the cut with '~' so a shortened label is not mistaken for a real one.
-fn truncate(text: &str, max: usize) -> String {
-    if text.chars().count() <= max {
+/// Cuts `text` to the longest prefix that fits, marked with an ellipsis.
+fn truncate(text: &str, fits: &dyn Fn(&str) -> bool) -> String {
+    if fits(text) {
         return text.to_string();
     }
-    let mut s: String = text.chars().take(max.saturating_sub(1)).collect();
-    if max > 0 {
-        s.push('~');
-    }
-    s
-}
-
-/// Largest scale <= `s` at which `text` fits `max_w`, truncating at scale 1 as a last resort.
-fn fit_line(text: &str, max_w: i64, s: i64) -> (String, i64) {
-    for sc in (1..=s).rev() {
-        if text_width(text, sc) <= max_w {
-            return (text.to_string(), sc);
-        }
-    }
-    (truncate(text, chars_fit(max_w, 1)), 1)
-}
-
-/// Greedy wrap to `max` chars per line, breaking after separators common in mode names
-/// ("nn-omni", "ray_march"); the flag tells whether some word had to be split mid-word.
-pub(crate) fn wrap(text: &str, max: usize) -> (Vec<String>, bool) {
-    let (mut lines, mut hard) = (Vec::new(), false);
-    if max == 0 {
-        return (lines, !text.is_empty());
-    }
-    let mut pieces: Vec<Vec<char>> = vec![Vec::new()];
-    for c in text.chars() {
-        if let Some(p) = pieces.last_mut() {
-            p.push(c);
-        }
-        if " -_/.".contains(c) {
-            pieces.push(Vec::new());
-        }
-    }
-    let mut cur: Vec<char> = Vec::new();
-    let push = |l: &[char], lines: &mut Vec<String>| lines.push(l.iter().collect::<String>().trim_end().to_string());
-    for p in pieces.into_iter().filter(|p| !p.is_empty()) {
-        if cur.len() + p.len() <= max {
-            cur.extend(p);
-            continue;
-        }
-        if !cur.is_empty() {
-            push(&cur, &mut lines);
-        }
-        cur = p;
-        while cur.len() > max {
-            hard = true;
-            push(&cur[..max], &mut lines);
-            cur.drain(..max);
-        }
-    }
-    if !cur.is_empty() {
-        push(&cur, &mut lines);
-    }
-    (lines, hard)
-}
-
-/// One scale for all category labels. Preference order: two clean lines at a readable size (at
-/// least half the base scale), then three lines with words split, then the same at smaller sizes;
-/// at scale 1 labels are cut to three lines.
-pub(crate) fn fit_labels(labels: &[String], max_w: i64, s: i64) -> (i64, Vec<Vec<String>>) {
-    let h = (s + 1) / 2;
-    for (lo, hi, n, split_ok) in [(h, s, 2, false), (h, s, 3, true), (1, h - 1, 2, false), (1, h - 1, 3, true)] {
-        for sc in (lo..=hi).rev() {
-            let wrapped: Vec<(Vec<String>, bool)> = labels.iter().map(|l| wrap(l, chars_fit(max_w, sc))).collect();
-            if wrapped.iter().all(|(l, split)| l.len() <= n && (split_ok || !split)) {
-                return (sc, wrapped.into_iter().map(|w| w.0).collect());
-            }
-        }
-    }
-    let mc = chars_fit(max_w, 1);
-    let cut = |l: &String| {
-        let mut l = wrap(l, mc).0;
-        if l.len() > 3 {
-            l.truncate(3);
-            l[2] = format!("{}~", l[2].chars().take(mc.saturating_sub(1)).collect::<String>());
-        }
-        l
-    };
-    (1, labels.iter().map(cut).collect())
-}
-
-/// Everything the renderer places, computed once so tests can ask where a bar must be.
-pub(crate) struct Layout {
-    pub axis: Axis,
-    pub left: i64,
-    pub right: i64,
-    ncat: usize,
-    nser: usize,
-    ticks: Vec<(f64, String)>,
-    ylabel: (Vec<String>, i64),
-    legend: Vec<(i64, i64, usize, String)>,
-    cat_scale: i64,
-    cat_lines: Vec<Vec<String>>,
-}
-
-impl Layout {
-    /// Pixel columns [x0, x1) of the bar of series `j` in category `i`.
-    pub(crate) fn bar_x(&self, i: usize, j: usize) -> (i64, i64) {
-        let gw = (self.right - self.left) as f64 / self.ncat.max(1) as f64;
-        let bw = gw * 0.8 / self.nser.max(1) as f64;
-        let x = self.left as f64 + gw * (i as f64 + 0.1) + bw * j as f64;
-        let x0 = (x + bw * 0.06).round() as i64;
-        (x0, ((x + bw * 0.94).round() as i64).max(x0 + 1))
-    }
+    let chars: Vec<char> = text.chars().collect();
+    (0..chars.len()).rev().map(|n| format!("{}…", chars[..n].iter().collect::<String>())).find(|t| fits(t)).unwrap_or_default()
 }
 
 impl BarChart {
-    /// Drawable bars as (category, series, value, whisker); values past the last category are ignored.
-    fn cells(&self) -> impl Iterator<Item = (usize, usize, f64, Option<f64>)> + '_ {
+    /// Drawable bars as (category, series, value, whisker); values past the last category,
+    /// non-finite ones and, on a log axis, non-positive ones are left out.
+    fn cells(&self) -> Vec<(usize, usize, f64, Option<f64>)> {
         let (n, log) = (self.categories.len(), self.log_y);
-        self.series.iter().enumerate().flat_map(move |(j, s)| {
-            s.values.iter().take(n).enumerate().filter(move |(_, v)| usable(**v, log)).map(move |(i, &v)| {
+        let clip = |v: f64| v.clamp(-MAX_ABS, MAX_ABS);
+        let mut out = Vec::new();
+        for (j, s) in self.series.iter().enumerate() {
+            for (i, &v) in s.values.iter().take(n).enumerate().filter(|(_, v)| usable(**v, log)) {
                 let wk = s.whiskers.as_ref().and_then(|w| w.get(i).copied()).filter(|&w| usable(w, log));
-                (i, j, v, wk)
-            })
-        })
+                out.push((i, j, clip(v), wk.map(clip)));
+            }
+        }
+        out
     }
 
-    /// Legend entries (x, y, series, name), centred row by row, and the number of rows used.
-    fn legend(&self, w: i64, h: i64, y0: i64, s: i64) -> (Vec<(i64, i64, usize, String)>, i64) {
-        let (m, ch, rh) = (3 * s, 8 * s, 10 * s);
-        // A legend of hundreds of series must not push the plot off the image.
-        let max_rows = (h / (4 * rh)).max(1);
-        let (mut items, mut ends) = (Vec::new(), vec![m]);
-        let (mut x, mut row) = (m, 0);
-        for (j, ser) in self.series.iter().enumerate() {
-            let name = truncate(&ser.name, chars_fit(w - 2 * m - ch - 3 * s, s));
-            let iw = ch + 3 * s + text_width(&name, s);
-            if x > m && x + iw > w - m {
-                row += 1;
-                x = m;
-                ends.push(m);
-            }
-            if row >= max_rows {
-                break;
-            }
-            items.push((x, y0 + row * rh, j, name));
-            ends[row as usize] = x + iw;
-            x += iw + 2 * ch;
-        }
-        for it in &mut items {
-            it.0 += (w - m - ends[((it.1 - y0) / rh) as usize]) / 2;
-        }
-        let rows = items.last().map_or(0, |it| (it.1 - y0) / rh + 1);
-        (items, rows)
-    }
-
-    /// `None` when nothing is drawable (no categories, no series, no finite or, on log, positive value).
-    pub(crate) fn layout(&self, w: i64, h: i64) -> Option<Layout> {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, _, v, wk) in self.cells() {
-            for x in std::iter::once(v).chain(wk) {
-                lo = lo.min(x.clamp(-MAX_ABS, MAX_ABS));
-                hi = hi.max(x.clamp(-MAX_ABS, MAX_ABS));
-            }
-        }
-        if lo > hi {
-            return None;
-        }
-        let s = text_scale(w, h);
-        let (ch, m) = (8 * s, 3 * s);
-        let mut y = m;
-        if !fit_line(&self.title, w - 2 * m, s + 1).0.is_empty() {
-            y += 8 * (s + 1) + 2 * s;
-        }
-        let (legend, rows) = self.legend(w, h, y, s);
-        let top = y + rows * 10 * s + ch / 2;
-        // Two lines at full size read better than one tiny line; units often make y labels long.
-        let avail = h - top - 3 * ch;
-        let ylabel = match wrap(&self.y_label, chars_fit(avail, s)) {
-            (l, false) if l.len() <= 2 => (l, s),
-            _ => {
-                let (t, sc) = fit_line(&self.y_label, avail, s);
-                (vec![t], sc)
-            }
-        };
-        // Leave about three text heights between tick labels so they never touch.
-        let target = ((h - top - 3 * ch) / (3 * ch)).clamp(2, 10) as usize;
-        let tv = if self.log_y { log_ticks(lo, hi, target) } else { nice_ticks(lo.min(0.0), hi.max(0.0), target) };
-        let step = if tv.len() >= 2 { tv[1] - tv[0] } else { 1.0 };
-        let ticks: Vec<(f64, String)> =
-            tv.iter().map(|&t| (t, fmt_tick(t, if self.log_y { t } else { step }))).collect();
-        let tw = ticks.iter().map(|t| text_width(&t.1, s)).max().unwrap_or(0);
-        let ylw = ylabel.0.len() as i64 * 9 * ylabel.1;
-        let (left, right) = (m + ylw + tw + 4 * s, w - 1 - m);
-        let ncat = self.categories.len();
-        let gw = (right - left) / ncat.max(1) as i64;
-        let (cat_scale, cat_lines) = fit_labels(&self.categories, gw - 2 * s, s);
-        let nl = cat_lines.iter().map(Vec::len).max().unwrap_or(0) as i64;
-        let bottom = h - 1 - m - nl * 9 * cat_scale - 2 * s;
-        let (alo, ahi) = (tv.first().copied().unwrap_or(0.0), tv.last().copied().unwrap_or(1.0));
-        let axis = Axis { lo: alo, hi: ahi, log: self.log_y, top, bottom };
-        let nser = self.series.len();
-        Some(Layout { axis, left, right, ncat, nser, ticks, ylabel, legend, cat_scale, cat_lines })
-    }
-
-    /// Renders the chart; sizes are clamped to 8192 px a side, and no input makes it panic.
-    pub fn render(&self, width: u32, height: u32) -> RgbImage {
+    /// The chart as an RGB image of `width` x `height` (each side at most `MAX_DIM`); sides below
+    /// `MIN_DIM` give a white image. Errs only where plotters fails to draw.
+    pub fn render(&self, width: u32, height: u32) -> Result<RgbImage, String> {
         let (w, h) = (width.min(MAX_DIM), height.min(MAX_DIM));
-        let mut img = RgbImage::from_pixel(w, h, BG);
-        let (w, h) = (w as i64, h as i64);
-        let s = text_scale(w, h);
-        let (title, ts) = fit_line(&self.title, w - 6 * s, s + 1);
-        draw_text(&mut img, (w - text_width(&title, ts)) / 2, 3 * s, &title, ts, INK, false);
-        let Some(l) = self.layout(w, h) else {
-            let (msg, ms) = fit_line("no data", w, s);
-            draw_text(&mut img, (w - text_width(&msg, ms)) / 2, h / 2 - 4 * ms, &msg, ms, INK, false);
-            return img;
+        let mut buf = vec![255u8; w as usize * h as usize * 3];
+        if w >= MIN_DIM && h >= MIN_DIM {
+            let font = text::font().ok_or("the embedded chart font cannot be read")?;
+            let root = text::Backend::new(&mut buf, (w, h), font).into_drawing_area();
+            self.draw(&root).and_then(|()| Ok(root.present()?)).map_err(|e| format!("cannot draw the chart: {e}"))?;
+        }
+        RgbImage::from_raw(w, h, buf).ok_or_else(|| "chart buffer of the wrong size".to_string())
+    }
+
+    /// Renders the chart and writes it as PNG (temporary file and rename).
+    pub fn save(&self, path: &Path, width: u32, height: u32) -> crate::Result<()> {
+        let img = self.render(width, height).map_err(|e| crate::Error::format(path, e))?;
+        crate::output::write_png(path, &img)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, plotters::coord::Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let (w, h) = root.dim_in_pixel();
+        let fs = (w.min(h) as f64 / 40.0).clamp(9.0, 60.0);
+        let m = (fs * 0.6) as i32;
+        let style = |size: f64| TextStyle::from((FONT, size).into_font()).color(&INK);
+        let width_of = |t: &str, s: &TextStyle| root.estimate_text_size(t, s).map(|(tw, _)| tw as i32).unwrap_or(i32::MAX);
+        let title_style = style(fs * 1.3);
+        let title = truncate(&self.title, &|t| width_of(t, &title_style) <= w as i32 - 2 * m);
+        let area = if title.is_empty() { root.clone() } else { root.titled(&title, title_style.clone())? };
+        let cells = self.cells();
+        if cells.is_empty() {
+            let (aw, ah) = area.dim_in_pixel();
+            let msg = style(fs).pos(Pos::new(HPos::Center, VPos::Center));
+            area.draw(&Text::new("no data", (aw as i32 / 2, ah as i32 / 2), msg))?;
+            return Ok(());
+        }
+        let area = self.draw_legend(&area, fs, m)?;
+        let (aw, ah) = area.dim_in_pixel();
+
+        // The value axis: ticks first, their outer values are its limits.
+        let ty = |v: f64| if self.log_y { v.log10() } else { v };
+        let values = cells.iter().flat_map(|c| std::iter::once(c.2).chain(c.3));
+        let (lo, hi) = values.fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
+        let target = ((ah as f64 / (fs * 3.0)) as usize).clamp(2, 10);
+        let ticks = if self.log_y { log_ticks(lo, hi, target) } else { nice_ticks(lo.min(0.0), hi.max(0.0), target) };
+        let step = if ticks.len() >= 2 { ticks[1] - ticks[0] } else { 1.0 };
+        let labels: Vec<(f64, String)> = ticks.iter().map(|&t| (ty(t), fmt_tick(t, if self.log_y { t } else { step }))).collect();
+        let (y0, y1) = (labels[0].0, labels[labels.len() - 1].0);
+        let (y0, y1) = if y1 > y0 { (y0, y1) } else { (y0 - 1.0, y0 + 1.0) };
+        let base = if self.log_y { y0 } else { 0f64.clamp(y0, y1) };
+
+        // Category labels: wrapped horizontal lines while every label fits its group in three
+        // lines, else one rotated line each; the label area is sized to what they need.
+        let tick_style = style(fs * 0.85);
+        let tick_w = labels.iter().map(|l| width_of(&l.1, &tick_style)).max().unwrap_or(0);
+        let y_area = tick_w + (fs * 2.2) as i32;
+        let ncat = self.categories.len();
+        let group_w = ((aw as i32 - y_area - 2 * m) / ncat.max(1) as i32).max(1);
+        let line_h = (fs * 1.05) as i32;
+        let cat_style = style(fs * 0.8);
+        let fits = |t: &str| width_of(t, &cat_style) <= group_w - (fs * 0.3) as i32;
+        let wrapped: Option<Vec<Vec<String>>> = self.categories.iter().map(|c| wrap(c, 3, &fits)).collect();
+        let desc_h = if self.x_label.is_empty() { 0 } else { (fs * 1.6) as i32 };
+        let (cat_h, rotated) = match &wrapped {
+            Some(lines) => (lines.iter().map(Vec::len).max().unwrap_or(1) as i32 * line_h, None),
+            None => {
+                let max_len = (ah as i32 * 35 / 100).max(line_h);
+                let fits_len = |t: &str| width_of(t, &cat_style) <= max_len;
+                let cut: Vec<String> = self.categories.iter().map(|c| truncate(c, &fits_len)).collect();
+                (cut.iter().map(|c| width_of(c, &cat_style)).max().unwrap_or(0), Some(cut))
+            }
         };
-        let (a, lw) = (l.axis, (s / 2).max(1));
-        for (t, label) in &l.ticks {
-            let r = a.row(*t).unwrap_or(a.bottom);
-            fill(&mut img, l.left, r, l.right - l.left + 1, lw, GRID);
-            fill(&mut img, l.left - 2 * s, r, 2 * s, lw, AXIS);
-            draw_text(&mut img, l.left - 3 * s - text_width(label, s), r - 7 * s / 2, label, s, INK, false);
-        }
-        let base = a.row(a.base()).unwrap_or(a.bottom);
-        for (i, j, v, wk) in self.cells() {
-            let ((x0, x1), r) = (l.bar_x(i, j), a.row(v).unwrap_or(base));
-            fill(&mut img, x0, r.min(base), x1 - x0, (r - base).abs() + 1, series_colour(j));
-            if let Some(rw) = wk.and_then(|wv| a.row(wv)) {
-                let (xm, cap) = ((x0 + x1) / 2, ((x1 - x0) / 4).max(1));
-                fill(&mut img, xm - lw / 2, rw.min(r), lw, (r - rw).abs() + 1, WHISKER);
-                fill(&mut img, xm - cap, rw, 2 * cap + 1, lw, WHISKER);
-            }
-        }
-        fill(&mut img, l.left, a.top, lw, a.bottom - a.top + 1, AXIS);
-        fill(&mut img, l.left, base, l.right - l.left + 1, lw, AXIS);
-        let gw = (l.right - l.left) as f64 / l.ncat.max(1) as f64;
-        let cs = l.cat_scale;
-        for (i, lines) in l.cat_lines.iter().enumerate() {
-            let cx = l.left + (gw * (i as f64 + 0.5)).round() as i64;
-            for (k, line) in lines.iter().enumerate() {
-                let y = a.bottom + 2 * s + k as i64 * 9 * cs;
-                draw_text(&mut img, cx - text_width(line, cs) / 2, y, line, cs, INK, false);
-            }
-        }
-        for (x, y, j, name) in &l.legend {
-            fill(&mut img, *x, *y, 8 * s, 8 * s, series_colour(*j));
-            draw_text(&mut img, x + 11 * s, y + s / 2, name, s, INK, false);
-        }
-        let ys = l.ylabel.1;
-        for (k, yl) in l.ylabel.0.iter().enumerate() {
-            let y = (a.top + a.bottom + text_width(yl, ys)) / 2;
-            draw_text(&mut img, 3 * s + k as i64 * 9 * ys, y, yl, ys, INK, true);
-        }
-        img
-    }
-}
+        let x_area = cat_h + desc_h + (fs * 0.8) as i32;
+        let desc_style = style(fs * 0.9);
+        let y_desc = truncate(&self.y_label, &|t| width_of(t, &desc_style) <= ah as i32 - x_area - 2 * m);
+        let x_desc = truncate(&self.x_label, &|t| width_of(t, &desc_style) <= aw as i32 - y_area - 2 * m);
 
-/// Text grows with the image so a 4000 px chart stays as readable as an 800 px one.
-fn text_scale(w: i64, h: i64) -> i64 {
-    ((w.min(h) as f64 / 280.0).round() as i64).max(1)
-}
+        let key_x: Vec<f64> = (0..ncat).map(|i| i as f64 + 0.5).collect();
+        let key_y: Vec<f64> = labels.iter().map(|l| l.0).collect();
+        let mut chart = ChartBuilder::on(&area)
+            .margin(m)
+            .margin_top(m / 2)
+            .x_label_area_size(x_area)
+            .y_label_area_size(y_area)
+            .build_cartesian_2d(Ticked { lo: 0.0, hi: ncat as f64, ticks: key_x }, Ticked { lo: y0, hi: y1, ticks: key_y })?;
+        let y_fmt = |v: &f64| {
+            let label = labels.iter().find(|l| (l.0 - v).abs() <= 1e-9 * (1.0 + v.abs()));
+            label.map(|l| l.1.clone()).unwrap_or_default()
+        };
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_label_formatter(&|_| String::new())
+            .y_label_formatter(&y_fmt)
+            .y_label_style(tick_style.clone())
+            .y_desc(y_desc)
+            .axis_desc_style(desc_style.clone())
+            .bold_line_style(GRID)
+            .axis_style(AXIS)
+            .draw()?;
 
-/// Clipped rectangle fill; everything drawn goes through here, so off-image shapes are harmless.
-fn fill(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, col: Rgb<u8>) {
-    let (x1, y1) = (x.saturating_add(w).min(img.width() as i64), y.saturating_add(h).min(img.height() as i64));
-    for yy in y.max(0)..y1 {
-        for xx in x.max(0)..x1 {
-            img.put_pixel(xx as u32, yy as u32, col);
+        let nser = self.series.len().max(1) as f64;
+        let bar_x = |i: usize, j: usize| {
+            let x = i as f64 + 0.1 + 0.8 * j as f64 / nser;
+            (x + 0.8 / nser * 0.06, x + 0.8 / nser * 0.94)
+        };
+        chart.draw_series(cells.iter().map(|&(i, j, v, _)| {
+            let (x0, x1) = bar_x(i, j);
+            Rectangle::new([(x0, base), (x1, ty(v).clamp(y0, y1))], series_colour(j).filled())
+        }))?;
+        let whisker = ShapeStyle::from(&WHISKER).stroke_width(((fs / 10.0) as u32).max(1));
+        for &(i, j, v, wk) in &cells {
+            let Some(wv) = wk else { continue };
+            let (x0, x1) = bar_x(i, j);
+            let (xm, cap) = ((x0 + x1) / 2.0, (x1 - x0) / 4.0);
+            let (top, bar) = (ty(wv).clamp(y0, y1), ty(v).clamp(y0, y1));
+            chart.draw_series([PathElement::new(vec![(xm, bar), (xm, top)], whisker)])?;
+            chart.draw_series([PathElement::new(vec![(xm - cap, top), (xm + cap, top)], whisker)])?;
         }
-    }
-}
 
-/// Draws `text` with its top-left at (x, y); vertical text reads bottom-to-top with (x, y) its bottom-left.
-pub(crate) fn draw_text(img: &mut RgbImage, x: i64, y: i64, text: &str, sc: i64, col: Rgb<u8>, vertical: bool) {
-    for (k, c) in text.chars().enumerate() {
-        for (r, bits) in glyph(c).iter().enumerate() {
-            for cx in 0..5i64 {
-                if bits >> (4 - cx) & 1 == 1 {
-                    let (gx, gy) = (k as i64 * 6 * sc + cx * sc, r as i64 * sc);
-                    let (px, py) = if vertical { (x + gy, y - gx - sc + 1) } else { (x + gx, y + gy) };
-                    fill(img, px, py, sc, sc, col);
+        // Labels below the axis, centred on their groups, then the axis description.
+        let axis_px = chart.backend_coord(&(0.0, y0)).1 + (fs * 0.4) as i32;
+        let (ox, oy) = (area.get_base_pixel().0, area.get_base_pixel().1);
+        for i in 0..ncat {
+            let cx = chart.backend_coord(&(i as f64 + 0.5, y0)).0 - ox;
+            match (&wrapped, &rotated) {
+                (Some(lines), _) => {
+                    for (k, line) in lines[i].iter().enumerate() {
+                        let s = cat_style.pos(Pos::new(HPos::Center, VPos::Top));
+                        area.draw(&Text::new(line.as_str(), (cx, axis_px - oy + k as i32 * line_h), s))?;
+                    }
                 }
+                (None, Some(cut)) => {
+                    let s = cat_style.transform(FontTransform::Rotate270).pos(Pos::new(HPos::Right, VPos::Center));
+                    area.draw(&Text::new(cut[i].as_str(), (cx, axis_px - oy), s))?;
+                }
+                (None, None) => {}
             }
         }
-    }
-}
-
-// Glyphs are 5 columns (bit 4 = leftmost) by 8 rows: rows 0-6 hold capitals and digits, row 7 descenders.
-#[rustfmt::skip]
-const FONT: [[u8; 8]; 95] = [
-    [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00], [0x04, 0x04, 0x04, 0x04, 0x04, 0x00, 0x04, 0x00], // ' ' '!'
-    [0x0a, 0x0a, 0x0a, 0x00, 0x00, 0x00, 0x00, 0x00], [0x0a, 0x0a, 0x1f, 0x0a, 0x1f, 0x0a, 0x0a, 0x00], // '"' '#'
-    [0x04, 0x0f, 0x14, 0x0e, 0x05, 0x1e, 0x04, 0x00], [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03, 0x00], // '$' '%'
-    [0x0c, 0x12, 0x14, 0x08, 0x15, 0x12, 0x0d, 0x00], [0x04, 0x04, 0x08, 0x00, 0x00, 0x00, 0x00, 0x00], // '&' "'"
-    [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02, 0x00], [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08, 0x00], // '(' ')'
-    [0x00, 0x04, 0x15, 0x0e, 0x15, 0x04, 0x00, 0x00], [0x00, 0x04, 0x04, 0x1f, 0x04, 0x04, 0x00, 0x00], // '*' '+'
-    [0x00, 0x00, 0x00, 0x00, 0x00, 0x0c, 0x04, 0x08], [0x00, 0x00, 0x00, 0x1f, 0x00, 0x00, 0x00, 0x00], // ',' '-'
-    [0x00, 0x00, 0x00, 0x00, 0x00, 0x0c, 0x0c, 0x00], [0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00, 0x00], // '.' '/'
-    [0x0e, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0e, 0x00], [0x04, 0x0c, 0x04, 0x04, 0x04, 0x04, 0x0e, 0x00], // '0' '1'
-    [0x0e, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1f, 0x00], [0x1f, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0e, 0x00], // '2' '3'
-    [0x02, 0x06, 0x0a, 0x12, 0x1f, 0x02, 0x02, 0x00], [0x1f, 0x10, 0x1e, 0x01, 0x01, 0x11, 0x0e, 0x00], // '4' '5'
-    [0x06, 0x08, 0x10, 0x1e, 0x11, 0x11, 0x0e, 0x00], [0x1f, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08, 0x00], // '6' '7'
-    [0x0e, 0x11, 0x11, 0x0e, 0x11, 0x11, 0x0e, 0x00], [0x0e, 0x11, 0x11, 0x0f, 0x01, 0x02, 0x0c, 0x00], // '8' '9'
-    [0x00, 0x0c, 0x0c, 0x00, 0x0c, 0x0c, 0x00, 0x00], [0x00, 0x0c, 0x0c, 0x00, 0x00, 0x0c, 0x04, 0x08], // ':' ';'
-    [0x02, 0x04, 0x08, 0x10, 0x08, 0x04, 0x02, 0x00], [0x00, 0x00, 0x1f, 0x00, 0x1f, 0x00, 0x00, 0x00], // '<' '='
-    [0x08, 0x04, 0x02, 0x01, 0x02, 0x04, 0x08, 0x00], [0x0e, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04, 0x00], // '>' '?'
-    [0x0e, 0x11, 0x01, 0x0d, 0x15, 0x15, 0x0e, 0x00], [0x0e, 0x11, 0x11, 0x1f, 0x11, 0x11, 0x11, 0x00], // '@' 'A'
-    [0x1e, 0x11, 0x11, 0x1e, 0x11, 0x11, 0x1e, 0x00], [0x0e, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0e, 0x00], // 'B' 'C'
-    [0x1c, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1c, 0x00], [0x1f, 0x10, 0x10, 0x1e, 0x10, 0x10, 0x1f, 0x00], // 'D' 'E'
-    [0x1f, 0x10, 0x10, 0x1e, 0x10, 0x10, 0x10, 0x00], [0x0e, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0f, 0x00], // 'F' 'G'
-    [0x11, 0x11, 0x11, 0x1f, 0x11, 0x11, 0x11, 0x00], [0x0e, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0e, 0x00], // 'H' 'I'
-    [0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0c, 0x00], [0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11, 0x00], // 'J' 'K'
-    [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1f, 0x00], [0x11, 0x1b, 0x15, 0x15, 0x11, 0x11, 0x11, 0x00], // 'L' 'M'
-    [0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11, 0x00], [0x0e, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0e, 0x00], // 'N' 'O'
-    [0x1e, 0x11, 0x11, 0x1e, 0x10, 0x10, 0x10, 0x00], [0x0e, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0d, 0x00], // 'P' 'Q'
-    [0x1e, 0x11, 0x11, 0x1e, 0x14, 0x12, 0x11, 0x00], [0x0f, 0x10, 0x10, 0x0e, 0x01, 0x01, 0x1e, 0x00], // 'R' 'S'
-    [0x1f, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x00], [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0e, 0x00], // 'T' 'U'
-    [0x11, 0x11, 0x11, 0x11, 0x11, 0x0a, 0x04, 0x00], [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0a, 0x00], // 'V' 'W'
-    [0x11, 0x11, 0x0a, 0x04, 0x0a, 0x11, 0x11, 0x00], [0x11, 0x11, 0x11, 0x0a, 0x04, 0x04, 0x04, 0x00], // 'X' 'Y'
-    [0x1f, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1f, 0x00], [0x0e, 0x08, 0x08, 0x08, 0x08, 0x08, 0x0e, 0x00], // 'Z' '['
-    [0x00, 0x10, 0x08, 0x04, 0x02, 0x01, 0x00, 0x00], [0x0e, 0x02, 0x02, 0x02, 0x02, 0x02, 0x0e, 0x00], // '\\' ']'
-    [0x04, 0x0a, 0x11, 0x00, 0x00, 0x00, 0x00, 0x00], [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1f, 0x00], // '^' '_'
-    [0x08, 0x04, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00], [0x00, 0x00, 0x0e, 0x01, 0x0f, 0x11, 0x0f, 0x00], // '`' 'a'
-    [0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x1e, 0x00], [0x00, 0x00, 0x0e, 0x10, 0x10, 0x11, 0x0e, 0x00], // 'b' 'c'
-    [0x01, 0x01, 0x0d, 0x13, 0x11, 0x11, 0x0f, 0x00], [0x00, 0x00, 0x0e, 0x11, 0x1f, 0x10, 0x0e, 0x00], // 'd' 'e'
-    [0x06, 0x09, 0x08, 0x1c, 0x08, 0x08, 0x08, 0x00], [0x00, 0x00, 0x0f, 0x11, 0x11, 0x0f, 0x01, 0x0e], // 'f' 'g'
-    [0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x11, 0x00], [0x04, 0x00, 0x0c, 0x04, 0x04, 0x04, 0x0e, 0x00], // 'h' 'i'
-    [0x02, 0x00, 0x06, 0x02, 0x02, 0x02, 0x12, 0x0c], [0x10, 0x10, 0x12, 0x14, 0x18, 0x14, 0x12, 0x00], // 'j' 'k'
-    [0x0c, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0e, 0x00], [0x00, 0x00, 0x1a, 0x15, 0x15, 0x15, 0x15, 0x00], // 'l' 'm'
-    [0x00, 0x00, 0x16, 0x19, 0x11, 0x11, 0x11, 0x00], [0x00, 0x00, 0x0e, 0x11, 0x11, 0x11, 0x0e, 0x00], // 'n' 'o'
-    [0x00, 0x00, 0x1e, 0x11, 0x11, 0x1e, 0x10, 0x10], [0x00, 0x00, 0x0f, 0x11, 0x11, 0x0f, 0x01, 0x01], // 'p' 'q'
-    [0x00, 0x00, 0x16, 0x19, 0x10, 0x10, 0x10, 0x00], [0x00, 0x00, 0x0f, 0x10, 0x0e, 0x01, 0x1e, 0x00], // 'r' 's'
-    [0x08, 0x08, 0x1c, 0x08, 0x08, 0x09, 0x06, 0x00], [0x00, 0x00, 0x11, 0x11, 0x11, 0x13, 0x0d, 0x00], // 't' 'u'
-    [0x00, 0x00, 0x11, 0x11, 0x11, 0x0a, 0x04, 0x00], [0x00, 0x00, 0x11, 0x11, 0x15, 0x15, 0x0a, 0x00], // 'v' 'w'
-    [0x00, 0x00, 0x11, 0x0a, 0x04, 0x0a, 0x11, 0x00], [0x00, 0x00, 0x11, 0x11, 0x11, 0x0f, 0x01, 0x0e], // 'x' 'y'
-    [0x00, 0x00, 0x1f, 0x02, 0x04, 0x08, 0x1f, 0x00], [0x02, 0x04, 0x04, 0x08, 0x04, 0x04, 0x02, 0x00], // 'z' '{'
-    [0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x00], [0x08, 0x04, 0x04, 0x02, 0x04, 0x04, 0x08, 0x00], // '|' '}'
-    [0x00, 0x00, 0x08, 0x15, 0x02, 0x00, 0x00, 0x00], // '~'
-];
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn series(name: &str, values: &[f64], whiskers: Option<&[f64]>) -> Series {
-        Series { name: name.into(), values: values.to_vec(), whiskers: whiskers.map(<[f64]>::to_vec) }
-    }
-
-    fn chart(cats: &[&str], series: Vec<Series>, log_y: bool) -> BarChart {
-        let categories = cats.iter().map(|c| c.to_string()).collect();
-        BarChart { title: "Frame time".into(), y_label: "GPU ms".into(), categories, series, log_y }
-    }
-
-    /// The bar's left column must be the series colour from the value's row down to the base row,
-    /// and not just above the bar top; returns the image and layout for further checks.
-    fn assert_bar(c: &BarChart, (w, h): (u32, u32), i: usize, j: usize, v: f64) -> (RgbImage, Layout) {
-        let (img, l) = (c.render(w, h), c.layout(w as i64, h as i64).expect("layout"));
-        let (x0, (top, base)) = (l.bar_x(i, j).0 as u32, (l.axis.row(v).unwrap(), l.axis.row(l.axis.base()).unwrap()));
-        assert!(base - top > 20, "bar too short to test: {top}..{base}");
-        for r in top..base {
-            assert_eq!(*img.get_pixel(x0, r as u32), series_colour(j), "row {r}");
+        if desc_h > 0 {
+            let cx = chart.backend_coord(&(ncat as f64 / 2.0, y0)).0 - ox;
+            let s = desc_style.pos(Pos::new(HPos::Center, VPos::Top));
+            area.draw(&Text::new(x_desc, (cx, axis_px - oy + cat_h + (fs * 0.3) as i32), s))?;
         }
-        assert_ne!(*img.get_pixel(x0, (top - 2) as u32), series_colour(j));
-        (img, l)
+        Ok(())
     }
 
-    #[test]
-    fn bars_and_whiskers_reach_the_mapped_rows() {
-        let s = vec![series("compute", &[4.0, 7.5], Some(&[5.0, 9.0])), series("fragment", &[2.0, 3.0], None)];
-        let c = chart(&["none", "ert"], s, false);
-        assert_bar(&c, (800, 500), 0, 1, 2.0);
-        let (img, l) = assert_bar(&c, (800, 500), 1, 0, 7.5);
-        let a = l.axis;
-        assert!(a.lo <= 0.0 && a.hi >= 9.0 && a.row(7.5).unwrap() < a.row(4.0).unwrap());
-        // Pin the shared mapping itself, which a bar-vs-row check alone could not catch.
-        assert_eq!((a.row(a.lo), a.row(a.hi)), (Some(a.bottom), Some(a.top)));
-        assert!((a.row((a.lo + a.hi) / 2.0).unwrap() - (a.top + a.bottom) / 2).abs() <= 1);
-        let (x0, x1) = l.bar_x(1, 0);
-        assert_eq!(*img.get_pixel(((x0 + x1) / 2) as u32, (a.row(8.25).unwrap()) as u32), WHISKER);
-    }
-
-    #[test]
-    fn log_axis_skips_non_positive_values() {
-        let c = chart(&["a", "b", "c"], vec![series("s", &[-1.0, 0.0, 50.0], Some(&[0.0, -3.0, 80.0]))], true);
-        let (_, l) = assert_bar(&c, (600, 400), 2, 0, 50.0);
-        assert!(l.axis.row(0.0).is_none() && l.axis.row(-1.0).is_none());
-        let a = l.axis;
-        assert!(
-            a.lo <= 50.0 && a.hi >= 80.0 && (a.row((a.lo * a.hi).sqrt()).unwrap() - (a.top + a.bottom) / 2).abs() <= 1
-        );
-        let all_bad = chart(&["a"], vec![series("s", &[0.0], None)], true);
-        assert!(all_bad.layout(100, 100).is_none());
-    }
-
-    #[test]
-    fn ticks_are_1_2_5_and_cover_the_range() {
-        let cases = [(0.0, 7.3, 5), (0.0, 1.0, 4), (-3.2, 12.9, 6), (0.0, 4.2e-4, 5), (0.0, 98765.0, 8), (5.0, 5.0, 4)];
-        for &(lo, hi, n) in cases.iter().chain(&[(0.0, 1e300, 3)]) {
-            let t = nice_ticks(lo, hi, n);
-            assert!(t.len() >= 2 && t.len() <= 2 * n + 2 && t[0] <= lo && *t.last().unwrap() >= hi, "{t:?}");
-            let step = t[1] - t[0];
-            let mant = step / 10f64.powf(step.log10().floor());
-            assert!([1.0, 2.0, 5.0].iter().any(|m| (mant - m).abs() < 1e-6), "step {step}");
-            assert!(t.windows(2).all(|p| ((p[1] - p[0]) - step).abs() <= step * 1e-6));
+    /// The legend, one swatch and name per series in centred rows above the plot (at most a
+    /// quarter of the height); returns the area left below it.
+    fn draw_legend<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, plotters::coord::Shift>,
+        fs: f64,
+        m: i32,
+    ) -> DrawResult<DrawingArea<DB, plotters::coord::Shift>>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (w, h) = area.dim_in_pixel();
+        let style = TextStyle::from((FONT, fs * 0.9).into_font()).color(&INK).pos(Pos::new(HPos::Left, VPos::Center));
+        let (sw, gap, row_h) = ((fs * 0.8) as i32, (fs * 1.5) as i32, (fs * 1.4) as i32);
+        let width_of = |t: &str| area.estimate_text_size(t, &style).map(|(tw, _)| tw as i32).unwrap_or(i32::MAX);
+        let max_rows = ((h as i32 / 4) / row_h).max(1) as usize;
+        let mut rows: Vec<Vec<(usize, String, i32)>> = vec![Vec::new()];
+        let mut x = 0;
+        for (j, s) in self.series.iter().enumerate() {
+            let name = truncate(&s.name, &|t| width_of(t) <= w as i32 - 2 * m - sw * 2);
+            let iw = sw + sw / 2 + width_of(&name);
+            if x > 0 && x + iw > w as i32 - 2 * m {
+                if rows.len() == max_rows {
+                    break;
+                }
+                rows.push(Vec::new());
+                x = 0;
+            }
+            if let Some(r) = rows.last_mut() {
+                r.push((j, name, iw));
+            }
+            x += iw + gap;
         }
-        assert_eq!(log_ticks(2.8, 15.0, 8), vec![1.0, 2.0, 5.0, 10.0, 20.0]);
-        let d = log_ticks(0.03, 4200.0, 4);
-        assert!(d.len() <= 5 && d[0] <= 0.03 && *d.last().unwrap() >= 4200.0, "{d:?}");
-        assert!(d.iter().all(|t| (t.log10() - t.log10().round()).abs() < 1e-9));
-        assert!(log_ticks(1e-300, 1e300, 4).len() <= 5);
-    }
-
-    #[test]
-    fn text_draws_dark_pixels_only_inside_its_box() {
-        let mut img = RgbImage::from_pixel(60, 30, BG);
-        draw_text(&mut img, 5, 5, "Ab9", 2, INK, false);
-        let bw = text_width("Ab9", 2) as u32;
-        let dark: Vec<(u32, u32)> =
-            (0..60).flat_map(|x| (0..30).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y)[0] < 128).collect();
-        assert!(dark.len() > 40);
-        assert!(dark.iter().all(|&(x, y)| (5..5 + bw).contains(&x) && (5..5 + 16).contains(&y)));
-        assert_eq!(glyph('\u{e9}'), glyph('?'));
-    }
-
-    #[test]
-    fn degenerate_inputs_do_not_panic() {
-        let (nan, inf, big) = (f64::NAN, f64::INFINITY, f64::MAX);
-        let long = "an extremely long label that is much wider than any image could be ".repeat(20);
-        let many: Vec<Series> = (0..20).map(|j| series(&format!("s{j}"), &[j as f64, -(j as f64)], None)).collect();
-        let mut charts = vec![
-            chart(&[], vec![series("a", &[1.0], None)], false),
-            chart(&["a", "b"], vec![], false),
-            chart(&["a", "b"], vec![series("a", &[nan, nan], Some(&[nan, nan]))], false),
-            chart(&["a", "b"], vec![series("a", &[inf, -inf], Some(&[inf, 1.0]))], true),
-            chart(&["a", "b"], vec![series("a", &[big, f64::MIN_POSITIVE], Some(&[big]))], true),
-            chart(&["a", "b"], vec![series("a", &[big, -big], None)], false),
-            chart(&["a", "b"], vec![series("a", &[0.0, 0.0], None), series("b", &[], None)], false),
-            chart(&["x"; 3], many, false),
-            chart(&[long.as_str(), "b\u{2603}"], vec![series(&long, &[1.0, 2.0, 3.0], Some(&[0.5]))], false),
-            chart(&["a"], vec![series("a", &[1.0], None)], true),
-        ];
-        (charts[9].title, charts[9].y_label) = (long.clone(), long.clone());
-        for c in &charts {
-            for &(w, h) in &[(0, 0), (1, 1), (10, 10), (37, 500), (800, 500), (4000, 3000)] {
-                let img = c.render(w, h);
-                assert_eq!((img.width(), img.height()), (w, h));
+        for (r, items) in rows.iter().enumerate() {
+            let total: i32 = items.iter().map(|it| it.2).sum::<i32>() + gap * (items.len() as i32 - 1).max(0);
+            let (mut x, yc) = ((w as i32 - total) / 2, r as i32 * row_h + row_h / 2);
+            for (j, name, iw) in items {
+                area.draw(&Rectangle::new([(x, yc - sw / 2), (x + sw, yc + sw / 2)], series_colour(*j).filled()))?;
+                area.draw(&Text::new(name.as_str(), (x + sw + sw / 2, yc), style.clone()))?;
+                x += iw + gap;
             }
         }
-        assert_eq!(charts[9].render(u32::MAX, 2).width(), MAX_DIM);
-    }
-
-    #[test]
-    fn no_data_message_is_drawn() {
-        let img = chart(&["a"], vec![series("a", &[f64::NAN], None)], false).render(400, 300);
-        let centre = (120..280).flat_map(|x| (130..170).map(move |y| (x, y)));
-        assert!(centre.filter(|&(x, y)| img.get_pixel(x, y)[0] < 128).count() > 30);
-    }
-
-    #[test]
-    fn category_labels_fit_their_group() {
-        let labels: Vec<String> = ["none", "nn-octant", "a_very_long_mode_name", "x"].map(String::from).to_vec();
-        for &(max_w, s) in &[(120, 2), (60, 2), (20, 1), (3, 3), (0, 1), (300, 11)] {
-            let (sc, lines) = fit_labels(&labels, max_w, s);
-            assert!(lines.iter().all(|l| l.len() <= 3));
-            assert!(lines.iter().flatten().all(|l| text_width(l, sc) <= max_w.max(0)), "{max_w}: {lines:?}");
-        }
-        assert_eq!(wrap("nn-octant", 5).0, vec!["nn-", "octan", "t"]);
-        assert_eq!(fit_labels(&labels[..2], 80, 2).1[1], vec!["nn-", "octant"]);
-        assert_eq!(series_colour(1), series_colour(1 + PALETTE.len()));
+        Ok(area.split_vertically(rows.len() as i32 * row_h + m / 2).1)
     }
 }

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// How samples along a ray become a pixel (README "Render modes" gives the formulas).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     #[default]
@@ -45,7 +45,7 @@ pub enum Filter {
 }
 
 /// What the ray caster culls or skips (README "Skip modes"). Every mode gives the same image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum SkipMode {
     /// Nothing is culled: saturated rays are marched to the end of the box (not composited).
@@ -98,7 +98,7 @@ pub enum NnBuild {
 }
 
 /// Single pass (one dispatch, in-loop skipping) or the thesis's multi-pass structure.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Passes {
     #[default]
@@ -120,7 +120,7 @@ pub enum Peel {
 }
 
 /// How the single-pass compute ray caster maps pixels to invocations (`volcast bench --tiles`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum PixelOrder {
     /// Workgroups take consecutive runs of `w * h` pixels of the image in row-major order

@@ -67,6 +67,40 @@ fn bad_scene_is_a_clear_error_and_leaves_no_output() {
     assert!(stderr(&o).contains("/nonexistent/scene.toml"));
 }
 
+/// `--size` is parsed by clap for every command: a bad value names the option and what is
+/// wrong with it, exits 1 before anything runs, and writes nothing.
+#[test]
+fn bad_size_is_a_clear_error_and_leaves_no_output() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let out = d.path().join("o.png");
+    let (s, o) = (scene.to_str().unwrap(), out.to_str().unwrap());
+    for (args, why) in [
+        (vec!["render", s, "-o", o, "--size", "0x5"], "width and height must be > 0"),
+        (vec!["render", s, "-o", o, "--size", "64"], "expected WIDTHxHEIGHT"),
+        (vec!["demo", "-o", o, "--size", "12xq"], "bad height"),
+        (vec!["counts", s, "--size", "x12"], "bad width"),
+        (vec!["bench", s, "--size=-3x3"], "bad width"),
+    ] {
+        let r = volcast(&args);
+        assert_eq!(r.status.code(), Some(1), "{args:?}");
+        let e = stderr(&r);
+        assert!(e.contains("--size") && e.contains(why) && !e.contains("panicked"), "{args:?}: {e}");
+        assert!(!out.exists(), "{args:?}");
+    }
+}
+
+/// The enum options' allowed values come from clap, in short and long help alike.
+#[test]
+fn help_lists_the_allowed_values() {
+    let short = String::from_utf8_lossy(&volcast(&["counts", "-h"]).stdout).into_owned();
+    assert!(short.contains("[possible values: none, ert, block, nn-omni, nn-octant, nn-view]"), "{short}");
+    let long = String::from_utf8_lossy(&volcast(&["bench", "--help"]).stdout).into_owned();
+    for v in ["- nn-view:", "- fragment:", "[possible values: composite, mip, xray]", "[possible values: single, multi]"] {
+        assert!(long.contains(v), "bench --help must list {v}: {long}");
+    }
+}
+
 #[test]
 fn info_describes_a_shared_volume() {
     let Some(dir) = common::shared_volumes() else { return };

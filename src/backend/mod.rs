@@ -135,11 +135,9 @@ impl Frame {
     }
 }
 
+/// Writes `img` as PNG through `output::write_png` (a temporary file and a rename).
 pub fn save_png_atomic(img: &image::RgbaImage, path: &Path) -> Result<()> {
-    let tmp = path.with_extension("png.partial");
-    img.save_with_format(&tmp, image::ImageFormat::Png)
-        .map_err(|e| Error::format(path, format!("cannot write PNG: {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    crate::output::write_png(path, img)
 }
 
 /// A renderer of scenes. Backends keep their device, pipelines and uploaded volume between

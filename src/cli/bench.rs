@@ -8,7 +8,9 @@ use crate::backend::cpu::CpuBackend;
 use crate::backend::wgpu::{Readback, WgpuBackend};
 use crate::backend::{Backend, Frame};
 use crate::bench::{self, protocol_cameras, Path as GpuPath, Timing};
-use crate::cli::compare::{passes_name, write_atomic};
+use super::compare::passes_name;
+use super::table::{Column, Table};
+use super::values::Size;
 use crate::compare::{diff, DiffStats, CROSSCHECK_HARDWARE_TOL};
 use crate::scene::{Mode, Passes, Scene, SkipMode, Tile};
 use anyhow::{Context, Result};
@@ -44,7 +46,7 @@ pub struct BenchArgs {
     pub tiles: bool,
     pub tile: Option<Tile>,
     pub mode: Option<Mode>,
-    pub size: Option<(u32, u32)>,
+    pub size: Option<Size>,
     pub error: bool,
     pub csv: Option<PathBuf>,
     pub plot: Option<PathBuf>,
@@ -92,11 +94,7 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
     let device = b.device_name();
     let mut scenes = Vec::new();
     for p in &args.scenes {
-        let mut sc = Scene::from_file(p)?;
-        if let Some((w, h)) = args.size {
-            sc.width = w;
-            sc.height = h;
-        }
+        let mut sc = super::load_scene(p, args.size)?;
         if let Some(m) = args.mode {
             sc.mode = m;
         }
@@ -145,12 +143,11 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
     bar.finish_and_clear();
     print_table(args, &device, &results);
     if let Some(p) = &args.csv {
-        write_atomic(p, &csv(&results, &device))?;
+        crate::output::write_text(p, &csv(&results, &device))?;
         eprintln!("{}: written", p.display());
     }
     if let Some(p) = &args.plot {
-        let img = chart(&results, &device, args).render(1400, 800);
-        crate::backend::save_png_atomic(&image::DynamicImage::ImageRgb8(img).to_rgba8(), p)?;
+        chart(&results, &device, args).save(p, 1400, 800)?;
         eprintln!("{}: written", p.display());
     }
     Ok(results)
@@ -165,25 +162,35 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
         "bench on {device}: {} frames after {} warm-up, camera +1 deg azimuth and elevation per frame",
         args.frames, args.warmup
     );
-    println!(
-        "  {:<16} {:<44} {:>10} {:>10} {:>10} {:>10} {:>13} {:>9}  {}",
-        "scene", "config", "gpu med", "gpu p90", "wall med", "wall p90", "samples/frame", "build ms", "error mean/max/p99"
+    let table = Table::new(
+        2,
+        vec![
+            Column::left("scene", 16),
+            Column::left("config", 44),
+            Column::right("gpu med", 10),
+            Column::right("gpu p90", 10),
+            Column::right("wall med", 10),
+            Column::right("wall p90", 10),
+            Column::right("samples/frame", 13),
+            Column::right("build ms", 9),
+            Column::left("error mean/max/p99", 0).gap(2),
+        ],
     );
+    table.print_header();
     for r in rs {
         let build = bench::percentile(&r.timing.build_ms, 50.0).map(|b| format!("{b:.1}")).unwrap_or_else(|| "-".into());
         let err = r.error.map(|d| format!("{:.1e}/{:.1e}/{:.1e}", d.mean, d.max, d.p99)).unwrap_or_else(|| "-".into());
-        println!(
-            "  {:<16} {:<44} {:>10} {:>10} {:>10} {:>10} {:>13.0} {:>9}  {}",
-            r.scene,
+        table.print_row(&[
+            r.scene.clone(),
             r.config.label(),
             ms(r.timing.gpu_median()),
             ms(r.timing.gpu_p90()),
             ms(r.timing.wall_median()),
             ms(r.timing.wall_p90()),
-            r.timing.mean_samples(),
+            format!("{:.0}", r.timing.mean_samples()),
             build,
-            err
-        );
+            err,
+        ]);
     }
 }
 
@@ -249,9 +256,10 @@ fn chart(rs: &[Result1], device: &str, args: &BenchArgs) -> crate::plot::BarChar
         title: format!(
             "volcast bench, {} frames{} on {}",
             args.frames,
-            args.size.map(|(w, h)| format!(" at {w}x{h}")).unwrap_or_default(),
+            args.size.map(|s| format!(" at {s}")).unwrap_or_default(),
             device.split(" (").next().unwrap_or(device)
         ),
+        x_label: "configuration: pipeline, passes, skip mode (tile)".into(),
         y_label: "GPU ms per frame (median; whisker: p90)".into(),
         categories,
         series,
@@ -308,7 +316,7 @@ fn write_peer_spec(
         "reference_png": ref_name,
     });
     let p = dir.join(format!("{stem}.peer.json"));
-    write_atomic(&p, &serde_json::to_string_pretty(&spec).context("spec to JSON")?)?;
+    crate::output::write_text(&p, &serde_json::to_string_pretty(&spec).context("spec to JSON")?)?;
     eprintln!("{}: peer spec written (reference {})", p.display(), ref_name);
     Ok(())
 }

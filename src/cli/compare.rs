@@ -8,6 +8,7 @@ use crate::backend::wgpu::{Readback, WgpuBackend};
 use crate::backend::Frame;
 use crate::bench::{self, Path as GpuPath, Timing};
 use crate::compare::{counters_within_bound, diff, DiffStats, CROSSCHECK_EXACT_TOL, CROSSCHECK_HARDWARE_TOL};
+use super::table::{Column, Table};
 use crate::scene::{Filter, Passes, Scene, SkipMode};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
@@ -104,13 +105,11 @@ pub fn run(args: &CompareArgs) -> Result<(Vec<Row>, bool)> {
     bar.finish_and_clear();
     print_table(args, &device, &rows);
     if let Some(p) = args.csv {
-        write_atomic(p, &csv(&rows, &device))?;
+        crate::output::write_text(p, &csv(&rows, &device))?;
         eprintln!("{}: written", p.display());
     }
     if let Some(p) = args.plot {
-        let img = chart(&rows, &device, args).render(1200, 700);
-        let rgba = image::DynamicImage::ImageRgb8(img).to_rgba8();
-        crate::backend::save_png_atomic(&rgba, p)?;
+        chart(&rows, &device, args).save(p, 1200, 700)?;
         eprintln!("{}: written", p.display());
     }
     let ok = rows.iter().all(|r| r.verdict.is_ok());
@@ -136,10 +135,26 @@ fn print_table(args: &CompareArgs, device: &str, rows: &[Row]) {
         args.frames,
         args.warmup
     );
-    println!(
-        "  {:<10} {:<6} {:>11} {:>11} {:>7}  {:>9} {:>9} {:>9}  {:>12} {:>12} {:>12} {:>12} {:>6}  result",
-        "skip", "passes", "compute ms", "fragment ms", "f/c", "mean", "max", "p99", "main c", "main f", "inter c", "inter f", "runs"
+    let table = Table::new(
+        2,
+        vec![
+            Column::left("skip", 10),
+            Column::left("passes", 6),
+            Column::right("compute ms", 11),
+            Column::right("fragment ms", 11),
+            Column::right("f/c", 7),
+            Column::right("mean", 9).gap(2),
+            Column::right("max", 9),
+            Column::right("p99", 9),
+            Column::right("main c", 12).gap(2),
+            Column::right("main f", 12),
+            Column::right("inter c", 12),
+            Column::right("inter f", 12),
+            Column::right("runs", 6),
+            Column::left("result", 0).gap(2),
+        ],
     );
+    table.print_header();
     for r in rows {
         let (gc, gf) = (r.timing[0].gpu_median(), r.timing[1].gpu_median());
         let ratio = match (gc, gf) {
@@ -149,26 +164,25 @@ fn print_table(args: &CompareArgs, device: &str, rows: &[Row]) {
         let (ic, mc) = totals(&r.frames[0]);
         let (iff, mf) = totals(&r.frames[1]);
         let runs = r.frames[1].fragment.as_ref().map(|s| s.passes_run).unwrap_or(0);
-        println!(
-            "  {:<10} {:<6} {:>11} {:>11} {:>7}  {:>9.2e} {:>9.2e} {:>9.2e}  {:>12} {:>12} {:>12} {:>12} {:>6}  {}",
-            r.mode.name(),
-            passes_name(r.passes),
+        table.print_row(&[
+            r.mode.name().to_string(),
+            passes_name(r.passes).to_string(),
             ms(gc),
             ms(gf),
             ratio,
-            r.diff.mean,
-            r.diff.max,
-            r.diff.p99,
-            mc,
-            mf,
-            ic,
-            iff,
+            format!("{:.2e}", r.diff.mean),
+            format!("{:.2e}", r.diff.max),
+            format!("{:.2e}", r.diff.p99),
+            mc.to_string(),
+            mf.to_string(),
+            ic.to_string(),
+            iff.to_string(),
             if r.passes == Passes::Multi { runs.to_string() } else { "-".into() },
             match &r.verdict {
                 Ok(()) => "ok".to_string(),
                 Err(e) => e.clone(),
-            }
-        );
+            },
+        ]);
     }
     if let Some(s) = rows.iter().find_map(|r| r.frames[1].fragment.as_ref()) {
         println!(
@@ -245,16 +259,10 @@ fn chart(rows: &[Row], device: &str, args: &CompareArgs) -> crate::plot::BarChar
             args.scene.height,
             device.split(" (").next().unwrap_or(device)
         ),
+        x_label: "skip mode, pass structure".into(),
         y_label: "GPU ms per frame (median; whisker: p90)".into(),
         categories,
         series,
         log_y: false,
     }
-}
-
-/// Writes through a temporary file and a rename, so a failed write leaves no partial file.
-pub fn write_atomic(path: &Path, text: &str) -> crate::Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, text).map_err(|e| crate::Error::io(path, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| crate::Error::io(path, e))
 }

@@ -1,0 +1,108 @@
+//! `volcast render` (a scene file to a PNG, optionally with frame statistics as JSON) and
+//! `volcast demo` (the built-in Shepp-Logan phantom scene, no data files needed).
+
+use super::values::Size;
+use crate::backend::{self, Backend, BackendKind, BackendOptions, Frame};
+use crate::camera::{Camera, Projection};
+use crate::scene::{Mode, Scene};
+use crate::transfer::TransferFunction;
+use crate::volume::procedural;
+use anyhow::{Context, Result};
+use glam::DVec3;
+use std::path::Path;
+
+/// What `render` was asked for.
+pub struct RenderArgs<'a> {
+    pub scene: &'a Path,
+    pub output: &'a Path,
+    pub backend: BackendKind,
+    pub size: Option<Size>,
+    pub stats: Option<&'a Path>,
+    pub cl_device: Option<String>,
+}
+
+pub fn render(args: &RenderArgs) -> Result<()> {
+    let sc = super::load_scene(args.scene, args.size)?;
+    let opts = BackendOptions { cl_device: args.cl_device.clone() };
+    let mut b = backend::create(args.backend, &opts)?;
+    let frame = b.render(&sc).with_context(|| format!("rendering {}", args.scene.display()))?;
+    frame.save_png(args.output)?;
+    if let Some(p) = args.stats {
+        write_stats(p, &sc, b.as_ref(), &frame)?;
+    }
+    eprintln!(
+        "{}: {}x{} with {} on {}{}",
+        args.output.display(),
+        frame.width,
+        frame.height,
+        b.name(),
+        b.device_name(),
+        frame.gpu_time_ms.map(|t| format!(", GPU {t:.3} ms")).unwrap_or_default()
+    );
+    Ok(())
+}
+
+pub fn demo(output: &Path, backend: BackendKind, size: Size) -> Result<()> {
+    let sc = demo_scene(size)?;
+    let mut b = backend::create(backend, &BackendOptions::default())
+        .context("try `volcast demo --backend cpu` if no GPU driver is installed")?;
+    let frame = b.render(&sc)?;
+    frame.save_png(output)?;
+    eprintln!("{}: demo rendered with {} on {}", output.display(), b.name(), b.device_name());
+    Ok(())
+}
+
+/// The demo: the 3-D Shepp-Logan phantom, skull faint, inner ellipsoids in colour.
+pub fn demo_scene(size: Size) -> crate::Result<Scene> {
+    let vol = procedural::phantom("shepp-logan", [128, 128, 128])?;
+    let mut sc = Scene::new(vol);
+    sc.transfer = TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.15, 0.2, 0.3, 0.8, 0.0],
+        [0.2, 0.3, 0.45, 0.9, 0.015],
+        [0.25, 0.9, 0.5, 0.2, 0.05],
+        [0.3, 1.0, 0.6, 0.2, 0.5],
+        [0.35, 1.0, 0.8, 0.5, 0.0],
+        [0.9, 1.0, 1.0, 1.0, 0.0],
+        [1.0, 1.0, 0.95, 0.9, 0.04],
+    ])?;
+    sc.camera = Camera {
+        eye: DVec3::new(1.4, 0.9, 1.6),
+        target: DVec3::ZERO,
+        up: DVec3::Z,
+        projection: Projection::Perspective { fov_deg: 35.0 },
+    };
+    size.apply(&mut sc);
+    sc.background = [0.05, 0.05, 0.08];
+    sc.mode = Mode::Composite;
+    sc.validate()?;
+    Ok(sc)
+}
+
+/// `--stats`: the frame's backend, adapter, scene facts, times and counters as JSON.
+fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()> {
+    let v = serde_json::json!({
+        "backend": b.name(),
+        "adapter": b.device_name(),
+        "volume": sc.volume.name,
+        "mode": sc.mode.name(),
+        "width": f.width,
+        "height": f.height,
+        "step": sc.step,
+        "gpu_time_ms": f.gpu_time_ms,
+        "wall_time_ms": f.wall_time_ms,
+        "rays": f.counters.rays,
+        "hits": f.counters.hits,
+        "samples": f.counters.samples,
+        "terminated": f.counters.terminated,
+        // Multi-pass: rays processed by the intermediate and main pass, and samples, per pass.
+        "passes": f.passes,
+        // Multi-pass with geometry: intermediate and main rays per layer section.
+        "layers": f.layers,
+        // The fragment backend only: invocations per stage and passes run (README).
+        "fragment": f.fragment,
+    });
+    let text = serde_json::to_string_pretty(&v)?;
+    crate::output::write_text(path, &(text + "\n"))?;
+    Ok(())
+}
