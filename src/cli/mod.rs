@@ -284,10 +284,14 @@ pub fn main() -> ExitCode {
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Render { scene, output, backend, size, stats, cl_device } => {
+            crate::output::check_outputs(&[Some(output.as_path()), stats.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
             let args = render::RenderArgs { scene: &scene, output: &output, backend, size, stats: stats.as_deref(), cl_device };
             render::render(&args)?;
         }
-        Command::Demo { output, backend, size } => render::demo(&output, backend, size)?,
+        Command::Demo { output, backend, size } => {
+            crate::output::check_outputs(&[output.as_path()])?;
+            render::demo(&output, backend, size)?
+        }
         Command::Crosscheck { scenes, backends, size, save, cl_device } => {
             if !crosscheck::run(&crosscheck::CrosscheckArgs { scenes, backends, size, save, cl_device })? {
                 eprintln!("volcast: crosscheck: some pairs are over tolerance");
@@ -295,11 +299,13 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             }
         }
         Command::Counts { scenes, skip, backend, size, samples_per_pass, csv, cl_device } => {
+            crate::output::check_outputs(&csv.as_deref().into_iter().collect::<Vec<_>>())?;
             let mut b = backend::create(backend, &BackendOptions { cl_device })?;
             let args = counts::CountsArgs { scenes: &scenes, modes: &skip, size, samples_per_pass, csv: csv.as_deref() };
             counts::run(&args, b.as_mut())?;
         }
         Command::Compare { scene, skip, passes, size, frames, warmup, csv, plot, save, no_fragment_counters } => {
+            crate::output::check_outputs(&[csv.as_deref(), plot.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
             let args = compare::CompareArgs {
                 scene_path: &scene,
                 scene: load_scene(&scene, size)?,
@@ -335,6 +341,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             peer_spec,
             no_fragment_counters,
         } => {
+            crate::output::check_outputs(&[csv.as_deref(), plot.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
             let args = bench::BenchArgs {
                 scenes,
                 frames: frames.max(1),
