@@ -13,7 +13,6 @@ use volcast::camera::{Camera, Projection};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-
 /// The benchmark scene (also used by docs/BENCHMARKS.md): engine, 1024^2, step 0.5, a TF
 /// with transparent air, translucent block and opaque-ish dense metal.
 pub fn engine_scene(dir: &std::path::Path) -> Scene {
@@ -53,9 +52,7 @@ fn bench(c: &mut Criterion) {
         sc.filter = filter;
         b.render_with(&sc, Readback::CountersOnly).unwrap();
         let label = format!("{filter:?}").to_lowercase();
-        g.bench_function(format!("{label}/wall"), |it| {
-            it.iter(|| b.render_with(&sc, Readback::CountersOnly).unwrap())
-        });
+        g.bench_function(format!("{label}/wall"), |it| it.iter(|| b.render_with(&sc, Readback::CountersOnly).unwrap()));
         g.bench_function(format!("{label}/gpu"), |it| {
             it.iter_custom(|n| {
                 let mut total = Duration::ZERO;

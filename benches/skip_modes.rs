@@ -16,7 +16,6 @@ use volcast::scene::{Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-
 /// Under `cargo test` (no `--bench` argument) criterion runs each benchmark once: keep that a
 /// smoke test (small image, the 66^3 neghip volume) so CI stays fast.
 fn smoke() -> bool {
@@ -43,7 +42,9 @@ fn scenes(dir: &std::path::Path) -> Vec<(&'static str, Scene)> {
         .map(|f| {
             let vol = volcast::volume::nrrd::load(&dir.join(format!("{f}.nhdr"))).expect("volume");
             let mut sc = Scene::new(vol);
-            sc.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
+            sc.transfer =
+                TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]])
+                    .unwrap();
             sc.camera = Camera {
                 eye: glam::DVec3::new(1.2, 0.9, 1.4),
                 target: glam::DVec3::ZERO,
@@ -86,7 +87,13 @@ fn bench(c: &mut Criterion) {
                 // The first frame builds (or reuses) the skip structure; its time is reported apart.
                 let first = b.render_with(&sc, Readback::CountersOnly).expect("frame");
                 let config = format!("{}/{tag}", skip.name());
-                let mut row = Row { volume: name, config: config.clone(), gpu_ms: Vec::new(), samples: first.counters.samples, build_ms: first.skip_build_ms };
+                let mut row = Row {
+                    volume: name,
+                    config: config.clone(),
+                    gpu_ms: Vec::new(),
+                    samples: first.counters.samples,
+                    build_ms: first.skip_build_ms,
+                };
                 g.bench_function(&config, |it| {
                     it.iter_custom(|n| {
                         let mut total = Duration::ZERO;

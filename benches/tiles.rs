@@ -31,7 +31,8 @@ fn bench(c: &mut Criterion) {
     for f in files {
         let vol = volcast::volume::nrrd::load(&dir.join(format!("{f}.nhdr"))).expect("volume");
         let mut sc = Scene::new(vol);
-        sc.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
+        sc.transfer =
+            TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
         sc.camera = Camera {
             eye: glam::DVec3::new(1.2, 0.9, 1.4),
             target: glam::DVec3::ZERO,

@@ -71,7 +71,14 @@ pub fn layer_diff(a: &crate::geometry::GpuLayers, b: &crate::geometry::GpuLayers
     let plane = a.width as usize * a.height as usize;
     if (a.width, a.height, a.n_layers) != (b.width, b.height, b.n_layers) {
         let pixels = plane.max(b.width as usize * b.height as usize);
-        return LayerDiff { mean: f64::INFINITY, max: f64::INFINITY, p99: f64::INFINITY, count_mismatch: pixels, pixels, ..Default::default() };
+        return LayerDiff {
+            mean: f64::INFINITY,
+            max: f64::INFINITY,
+            p99: f64::INFINITY,
+            count_mismatch: pixels,
+            pixels,
+            ..Default::default()
+        };
     }
     let n = a.n_layers as usize;
     let mut d = Vec::new();
@@ -287,7 +294,18 @@ mod tests {
     use crate::backend::{Counters, Frame};
 
     fn frame(v: f32) -> Frame {
-        Frame { width: 10, height: 10, rgb: vec![[v; 3]; 100], counters: Counters::default(), passes: Vec::new(), layers: Vec::new(), skip_build_ms: None, fragment: None, gpu_time_ms: None, wall_time_ms: 0.0 }
+        Frame {
+            width: 10,
+            height: 10,
+            rgb: vec![[v; 3]; 100],
+            counters: Counters::default(),
+            passes: Vec::new(),
+            layers: Vec::new(),
+            skip_build_ms: None,
+            fragment: None,
+            gpu_time_ms: None,
+            wall_time_ms: 0.0,
+        }
     }
 
     #[test]

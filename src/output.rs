@@ -133,12 +133,12 @@ where
 {
     use image::ImageEncoder as _;
     write_atomic(path, |w| {
-        image::codecs::png::PngEncoder::new(w)
-            .write_image(img.as_raw(), img.width(), img.height(), P::COLOR_TYPE)
-            .map_err(|e| match e {
+        image::codecs::png::PngEncoder::new(w).write_image(img.as_raw(), img.width(), img.height(), P::COLOR_TYPE).map_err(|e| {
+            match e {
                 image::ImageError::IoError(e) => e,
                 other => std::io::Error::other(format!("cannot write PNG: {other}")),
-            })
+            }
+        })
     })
 }
 

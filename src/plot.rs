@@ -276,12 +276,13 @@ impl BarChart {
 
         let key_x: Vec<f64> = (0..ncat).map(|i| i as f64 + 0.5).collect();
         let key_y: Vec<f64> = labels.iter().map(|l| l.0).collect();
-        let mut chart = ChartBuilder::on(&area)
-            .margin(m)
-            .margin_top(m / 2)
-            .x_label_area_size(x_area)
-            .y_label_area_size(y_area)
-            .build_cartesian_2d(Ticked { lo: 0.0, hi: ncat as f64, ticks: key_x }, Ticked { lo: y0, hi: y1, ticks: key_y })?;
+        let mut chart =
+            ChartBuilder::on(&area)
+                .margin(m)
+                .margin_top(m / 2)
+                .x_label_area_size(x_area)
+                .y_label_area_size(y_area)
+                .build_cartesian_2d(Ticked { lo: 0.0, hi: ncat as f64, ticks: key_x }, Ticked { lo: y0, hi: y1, ticks: key_y })?;
         let y_fmt = |v: &f64| {
             let label = labels.iter().find(|l| (l.0 - v).abs() <= 1e-9 * (1.0 + v.abs()));
             label.map(|l| l.1.clone()).unwrap_or_default()

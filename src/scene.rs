@@ -399,8 +399,7 @@ impl Scene {
     /// Loads and resolves a scene file; errors name the file.
     pub fn from_file(path: &Path) -> Result<Scene> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let file: SceneFile =
-            toml::from_str(&text).map_err(|e| Error::format(path, format!("scene file: {e}")))?;
+        let file: SceneFile = toml::from_str(&text).map_err(|e| Error::format(path, format!("scene file: {e}")))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         file.resolve(dir).map_err(|e| match e {
             Error::Scene(msg) => Error::format(path, msg),
@@ -589,14 +588,12 @@ impl SceneFile {
                     Projection::Perspective { fov_deg: c.fov.unwrap_or(40.0) }
                 }
                 "orthographic" => Projection::Orthographic {
-                    half_height: c.half_height.ok_or_else(|| {
-                        Error::Scene("[camera] projection = \"orthographic\" needs half_height".into())
-                    })?,
+                    half_height: c
+                        .half_height
+                        .ok_or_else(|| Error::Scene("[camera] projection = \"orthographic\" needs half_height".into()))?,
                 },
                 other => {
-                    return Err(Error::Scene(format!(
-                        "[camera] projection {other:?}: use \"perspective\" or \"orthographic\""
-                    )))
+                    return Err(Error::Scene(format!("[camera] projection {other:?}: use \"perspective\" or \"orthographic\"")))
                 }
             };
             scene.camera = Camera {
@@ -647,14 +644,20 @@ impl SceneFile {
                 }
                 (None, Some(plane)) => {
                     if c.transform.is_some() {
-                        return Err(Error::Scene(format!("{what}: transform is for mesh clips; a plane is given in world space")));
+                        return Err(Error::Scene(format!(
+                            "{what}: transform is for mesh clips; a plane is given in world space"
+                        )));
                     }
                     Clip::plane(plane, keep).map_err(|e| match e {
                         Error::Scene(m) => Error::Scene(format!("{what}: {m}")),
                         other => other,
                     })?
                 }
-                _ => return Err(Error::Scene(format!("{what} needs path = \"...\" (a closed mesh) or plane = [a, b, c, d], not both"))),
+                _ => {
+                    return Err(Error::Scene(format!(
+                        "{what} needs path = \"...\" (a closed mesh) or plane = [a, b, c, d], not both"
+                    )))
+                }
             };
             scene.clips.push(clip);
         }
@@ -666,9 +669,7 @@ impl SceneFile {
 impl VolumeSection {
     fn load(&self, dir: &Path) -> Result<Volume> {
         let mut vol = match (&self.path, &self.phantom) {
-            (Some(_), Some(_)) => {
-                return Err(Error::Scene("[volume] give either path or phantom, not both".into()))
-            }
+            (Some(_), Some(_)) => return Err(Error::Scene("[volume] give either path or phantom, not both".into())),
             (None, None) => return Err(Error::Scene("[volume] needs path = \"...\" or phantom = \"...\"".into())),
             (None, Some(name)) => {
                 if self.dims.is_some() || self.scalar.is_some() {
@@ -696,11 +697,14 @@ impl VolumeSection {
                     }
                     volume::nrrd::load_with(&path, self.nan)?
                 } else {
-                    let dims = self.dims.ok_or_else(|| {
-                        Error::Scene(format!("[volume] raw file {} needs dims = [nx, ny, nz]", path.display()))
-                    })?;
+                    let dims = self
+                        .dims
+                        .ok_or_else(|| Error::Scene(format!("[volume] raw file {} needs dims = [nx, ny, nz]", path.display())))?;
                     let tname = self.scalar.as_deref().ok_or_else(|| {
-                        Error::Scene(format!("[volume] raw file {} needs type = \"u8\" (or i8, u16, i16, u32, i32, f32, f64)", path.display()))
+                        Error::Scene(format!(
+                            "[volume] raw file {} needs type = \"u8\" (or i8, u16, i16, u32, i32, f32, f64)",
+                            path.display()
+                        ))
                     })?;
                     let scalar = ScalarType::parse(tname).ok_or_else(|| {
                         Error::Scene(format!("[volume] unknown type {tname:?}: use u8, i8, u16, i16, u32, i32, f32 or f64"))

@@ -12,7 +12,6 @@ use volcast::scene::{Filter, Mode};
 use volcast::volume::procedural;
 use volcast::Scene;
 
-
 fn tol(filter: Filter) -> Tolerance {
     match filter {
         Filter::Exact => GPU_CPU_EXACT_TOL,

@@ -27,7 +27,12 @@ fn demo_renders_the_same_picture_on_cpu_and_wgpu() {
         assert_eq!(img.dimensions(), (48, 40));
         imgs.push(img);
     }
-    let worst = imgs[0].pixels().zip(imgs[1].pixels()).flat_map(|(a, b)| (0..3).map(move |c| (a[c] as i32 - b[c] as i32).abs())).max().unwrap();
+    let worst = imgs[0]
+        .pixels()
+        .zip(imgs[1].pixels())
+        .flat_map(|(a, b)| (0..3).map(move |c| (a[c] as i32 - b[c] as i32).abs()))
+        .max()
+        .unwrap();
     assert!(worst <= PNG_LEVEL_TOL, "cpu and wgpu demo differ by {worst} levels");
     // Not a blank image: the phantom shows.
     assert!(imgs[0].pixels().any(|p| p[0] > 100));
@@ -40,7 +45,16 @@ fn render_writes_png_and_stats() {
     std::fs::write(&scene, "[volume]\nphantom = \"sphere\"\nsize = 16\n[image]\nsize = [20, 10]\n").unwrap();
     let out = d.path().join("o.png");
     let stats = d.path().join("o.json");
-    let o = volcast(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--stats", stats.to_str().unwrap(), "--size", "24x12"]);
+    let o = volcast(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--stats",
+        stats.to_str().unwrap(),
+        "--size",
+        "24x12",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(image::open(&out).unwrap().to_rgba8().dimensions(), (24, 12));
     let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
@@ -142,8 +156,18 @@ fn compare_writes_agreeing_rows_csv_and_chart() {
     let scene = small_scene(d.path());
     let (csv, plot) = (d.path().join("c.csv"), d.path().join("c.png"));
     let o = volcast(&[
-        "compare", scene.to_str().unwrap(), "--skip", "none,ert,nn-omni", "--passes", "multi,single", "--frames", "1",
-        "--csv", csv.to_str().unwrap(), "--plot", plot.to_str().unwrap(),
+        "compare",
+        scene.to_str().unwrap(),
+        "--skip",
+        "none,ert,nn-omni",
+        "--passes",
+        "multi,single",
+        "--frames",
+        "1",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).unwrap();
@@ -168,7 +192,19 @@ fn bench_tiles_sweeps_every_shape_and_order() {
     let d = tempfile::tempdir().unwrap();
     let scene = small_scene(d.path());
     let csv = d.path().join("b.csv");
-    let o = volcast(&["bench", scene.to_str().unwrap(), "--tiles", "--skip", "ert", "--frames", "2", "--warmup", "0", "--csv", csv.to_str().unwrap()]);
+    let o = volcast(&[
+        "bench",
+        scene.to_str().unwrap(),
+        "--tiles",
+        "--skip",
+        "ert",
+        "--frames",
+        "2",
+        "--warmup",
+        "0",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).unwrap();
     let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
@@ -182,7 +218,18 @@ fn bench_writes_peer_spec_with_the_protocol_camera_path() {
     let d = tempfile::tempdir().unwrap();
     let scene = small_scene(d.path());
     let peer = d.path().join("peer");
-    let o = volcast(&["bench", scene.to_str().unwrap(), "--frames", "3", "--warmup", "1", "--mode", "mip", "--peer-spec", peer.to_str().unwrap()]);
+    let o = volcast(&[
+        "bench",
+        scene.to_str().unwrap(),
+        "--frames",
+        "3",
+        "--warmup",
+        "1",
+        "--mode",
+        "mip",
+        "--peer-spec",
+        peer.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(peer.join("s.peer.json")).unwrap()).unwrap();
     assert_eq!(spec["mode"], "mip");
@@ -234,7 +281,16 @@ fn counts_of_a_geometry_scene_prints_per_layer_tables_and_csv_rows() {
     )
     .unwrap();
     let csv = d.path().join("c.csv");
-    let o = volcast(&["counts", scene.to_str().unwrap(), "--backend", "cpu", "--skip", "ert,nn-omni", "--csv", csv.to_str().unwrap()]);
+    let o = volcast(&[
+        "counts",
+        scene.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--skip",
+        "ert,nn-omni",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("g: rays processed in the main pass, per layer section"), "{text}");
@@ -243,7 +299,10 @@ fn counts_of_a_geometry_scene_prints_per_layer_tables_and_csv_rows() {
     let rows = std::fs::read_to_string(&csv).unwrap();
     for skip in ["ert", "nn-omni"] {
         let field = |pass: &str, col: usize| -> u64 {
-            let line = rows.lines().find(|l| l.starts_with(&format!("g,{skip},{pass},"))).unwrap_or_else(|| panic!("no {skip} {pass} row in\n{rows}"));
+            let line = rows
+                .lines()
+                .find(|l| l.starts_with(&format!("g,{skip},{pass},")))
+                .unwrap_or_else(|| panic!("no {skip} {pass} row in\n{rows}"));
             line.split(',').nth(col).unwrap().parse().unwrap()
         };
         let total = field("total", 3);

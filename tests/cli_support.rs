@@ -58,7 +58,12 @@ fn failed_write_keeps_the_existing_file() {
 fn panicking_writer_removes_its_temporary_file() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path().join("out.png");
-    let r = std::panic::catch_unwind(|| write_atomic(&p, |w| -> std::io::Result<()> { w.write_all(b"x")?; panic!("boom") }));
+    let r = std::panic::catch_unwind(|| {
+        write_atomic(&p, |w| -> std::io::Result<()> {
+            w.write_all(b"x")?;
+            panic!("boom")
+        })
+    });
     assert!(r.is_err());
     assert_eq!(entries(d.path()), Vec::<String>::new());
 }

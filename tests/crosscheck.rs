@@ -50,10 +50,8 @@ fn crosscheck_passes_on_the_geometry_scene_with_layer_depths() {
 
 #[test]
 fn crosscheck_rejects_unknown_backend_names() {
-    let o = Command::new(env!("CARGO_BIN_EXE_volcast"))
-        .args(["crosscheck", "x.toml", "--backends", "cpu,vulkan"])
-        .output()
-        .unwrap();
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_volcast")).args(["crosscheck", "x.toml", "--backends", "cpu,vulkan"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("vulkan"));
 }

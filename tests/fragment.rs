@@ -14,7 +14,6 @@ use volcast::scene::{Filter, Mode, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-
 fn sparse_scene(size: u32) -> Scene {
     let vol = volcast::volume::procedural::phantom("marschner-lobb", [33, 33, 33]).unwrap();
     let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), size);
@@ -70,7 +69,8 @@ fn fragment_matches_compute_on_shared_volumes() {
         let vol = volcast::volume::nrrd::load(&dir.join(file)).unwrap();
         let mut sc = scene(vol, look_from([1.2, 0.9, 1.4], 40.0), 48);
         sc.camera.up = glam::DVec3::Z;
-        sc.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
+        sc.transfer =
+            TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
         for skip in [SkipMode::Ert, SkipMode::Block, SkipMode::NnOctant] {
             for passes in [Passes::Single, Passes::Multi] {
                 (sc.skip, sc.passes) = (skip, passes);
@@ -125,7 +125,8 @@ fn occlusion_probe_stops_after_the_last_ray_and_loses_no_work() {
     sc.passes = Passes::Multi;
     sc.skip = SkipMode::Ert;
     // Opaque enough that most rays terminate early: many trailing passes are empty.
-    sc.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.3, 0.5, 0.5, 0.5, 0.5], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
+    sc.transfer =
+        TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.3, 0.5, 0.5, 0.5, 0.5], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap();
     let (c, f) = both(&mut b, &sc);
     let st = f.fragment.as_ref().unwrap();
     let total = sc.pass_count();

@@ -72,10 +72,13 @@ fn assert_within(what: &str, got: &Frame, want: &Frame, tol: Tolerance) {
 
 /// Pixels in row-major order with their rays.
 fn rays(cam: &Camera, w: u32, h: u32) -> Vec<(u32, u32, DVec3, DVec3)> {
-    (0..h).flat_map(|py| (0..w).map(move |px| (px, py))).map(|(px, py)| {
-        let (o, d) = cam.ray(px, py, w, h);
-        (px, py, o, d)
-    }).collect()
+    (0..h)
+        .flat_map(|py| (0..w).map(move |px| (px, py)))
+        .map(|(px, py)| {
+            let (o, d) = cam.ray(px, py, w, h);
+            (px, py, o, d)
+        })
+        .collect()
 }
 
 /// A uniform medium front to back, in closed form: over the kept length of each stretch
@@ -162,8 +165,8 @@ fn shared_meshes_load_with_the_manifest_triangle_counts() {
     assert!(entries.len() >= 5, "expected the shared meshes, found {}", entries.len());
     for e in entries {
         let file = e["file"].as_str().unwrap();
-        let m = geometry::load_obj(&dir.join(file), Some([1.0, 1.0, 1.0, 0.5]), None)
-            .unwrap_or_else(|err| panic!("{file}: {err}"));
+        let m =
+            geometry::load_obj(&dir.join(file), Some([1.0, 1.0, 1.0, 0.5]), None).unwrap_or_else(|err| panic!("{file}: {err}"));
         assert_eq!(m.triangles.len() as u64, e["triangles_after_fan"].as_u64().unwrap(), "{file}: triangles");
         // The manifest's `closed` matches edges by vertex index; `open_edges` by position, so a
         // mesh closed by index is closed here too (tube.obj, open by index at its texture
@@ -395,8 +398,20 @@ fn icosphere_layer_depths_lie_between_the_inscribed_and_circumscribed_spheres() 
             (Some(outer), Some(inside)) => {
                 inner += 1;
                 assert_eq!(t.len(), 2, "pixel ({px}, {py}): {t:?}");
-                assert!(outer.0 - DEPTH_EPS <= t[0] && t[0] <= inside.0 + DEPTH_EPS, "entry {} not in [{}, {}]", t[0], outer.0, inside.0);
-                assert!(inside.1 - DEPTH_EPS <= t[1] && t[1] <= outer.1 + DEPTH_EPS, "exit {} not in [{}, {}]", t[1], inside.1, outer.1);
+                assert!(
+                    outer.0 - DEPTH_EPS <= t[0] && t[0] <= inside.0 + DEPTH_EPS,
+                    "entry {} not in [{}, {}]",
+                    t[0],
+                    outer.0,
+                    inside.0
+                );
+                assert!(
+                    inside.1 - DEPTH_EPS <= t[1] && t[1] <= outer.1 + DEPTH_EPS,
+                    "exit {} not in [{}, {}]",
+                    t[1],
+                    inside.1,
+                    outer.1
+                );
             }
             (Some(_), None) => assert!(t.is_empty() || t.len() == 2, "pixel ({px}, {py}) grazes: {t:?}"),
         }
@@ -408,7 +423,12 @@ fn icosphere_layer_depths_lie_between_the_inscribed_and_circumscribed_spheres() 
 fn camera_inside_a_closed_mesh_sees_one_layer_per_pixel() {
     let m = shapes::icosphere(2, [0.9, 0.3, 0.1, 0.4]).unwrap();
     let h = inscribed_radius(&m);
-    let cam = Camera { eye: v3([0.1, -0.2, 0.05]), target: v3([0.3, 0.4, -0.2]), up: DVec3::Z, projection: Projection::Perspective { fov_deg: 100.0 } };
+    let cam = Camera {
+        eye: v3([0.1, -0.2, 0.05]),
+        target: v3([0.3, 0.4, -0.2]),
+        up: DVec3::Z,
+        projection: Projection::Perspective { fov_deg: 100.0 },
+    };
     let g = box_geometry(std::slice::from_ref(&m), &[]);
     for (px, py, o, d) in rays(&cam, 32, 32) {
         let p = g.pixel(o, d, 16);
@@ -517,7 +537,14 @@ fn ray_tangent_to_a_mesh_crosses_it_zero_or_two_times() {
 #[test]
 fn layers_beyond_the_limit_are_dropped_and_counted() {
     let mut sc = uniform_scene(0.0, 16);
-    let colors = [[1.0, 0.0, 0.0, 0.3], [0.0, 1.0, 0.0, 0.3], [0.0, 0.0, 1.0, 0.3], [1.0, 1.0, 0.0, 0.3], [0.0, 1.0, 1.0, 0.3], [1.0, 0.0, 1.0, 0.3]];
+    let colors = [
+        [1.0, 0.0, 0.0, 0.3],
+        [0.0, 1.0, 0.0, 0.3],
+        [0.0, 0.0, 1.0, 0.3],
+        [1.0, 1.0, 0.0, 0.3],
+        [0.0, 1.0, 1.0, 0.3],
+        [1.0, 0.0, 1.0, 0.3],
+    ];
     sc.meshes = colors.iter().enumerate().map(|(i, c)| plane_at(1.9 - 0.1 * i as f64, *c)).collect();
     sc.layers = 4;
     let li = layers_of(&sc);
@@ -575,7 +602,9 @@ fn transparent_layer_in_front_of_an_empty_volume_gives_exactly_bg_times_one_minu
     let mut sc = scene(hashed_u8([12, 10, 9]), ortho_from([0.4, 0.3, 2.0], 0.8), 24);
     sc.transfer = TransferFunction::constant([0.5, 0.5, 0.5, 0.0]);
     let (a, rgb) = (0.25, [0.9, 0.3, 0.6]);
-    sc.meshes = vec![shapes::rectangle(v3([-5.0, -5.0, 1.0]), v3([10.0, 0.0, 0.0]), v3([0.0, 10.0, 0.0]), [rgb[0], rgb[1], rgb[2], a]).unwrap()];
+    sc.meshes =
+        vec![shapes::rectangle(v3([-5.0, -5.0, 1.0]), v3([10.0, 0.0, 0.0]), v3([0.0, 10.0, 0.0]), [rgb[0], rgb[1], rgb[2], a])
+            .unwrap()];
     let f = cpu(&sc);
     let want: [f32; 3] = [0, 1, 2].map(|c| (a * rgb[c] + (1.0 - a) * BG[c]) as f32);
     assert!(f.rgb.iter().all(|p| *p == want), "every pixel must be exactly {want:?}: {:?}", f.rgb[0]);
@@ -647,7 +676,16 @@ fn layers_on_boundaries_and_sample_positions_match_the_closed_form() {
         sc.meshes = vec![plane_at(0.5 - k * DT, rgba)];
         let want: Vec<[f64; 3]> = rays(&sc.camera, 16, 16)
             .iter()
-            .map(|&(_, _, o, d)| analytic(setup_span(o, d, DVec3::splat(-0.5), DVec3::splat(0.5)), a, 1.0 / 16.0, &whole, &[(1.5 + k * DT, rgba)], None))
+            .map(|&(_, _, o, d)| {
+                analytic(
+                    setup_span(o, d, DVec3::splat(-0.5), DVec3::splat(0.5)),
+                    a,
+                    1.0 / 16.0,
+                    &whole,
+                    &[(1.5 + k * DT, rgba)],
+                    None,
+                )
+            })
             .collect();
         assert_within(&format!("layer at b_{k}"), &cpu(&sc), &frame_of(16, 16, want), CPU_ANALYTIC_TOL);
     }
@@ -818,7 +856,9 @@ fn opaque_quad_ends_the_ray() {
     let f = cpu(&sc);
     let want: Vec<[f64; 3]> = rays(&sc.camera, 16, 16)
         .iter()
-        .map(|&(_, _, o, d)| analytic(setup_span(o, d, DVec3::splat(-0.5), DVec3::splat(0.5)), a, 1.0 / 16.0, &whole, &[], Some((2.0, q))))
+        .map(|&(_, _, o, d)| {
+            analytic(setup_span(o, d, DVec3::splat(-0.5), DVec3::splat(0.5)), a, 1.0 / 16.0, &whole, &[], Some((2.0, q)))
+        })
         .collect();
     assert_within("opaque quad at z = 0", &f, &frame_of(16, 16, want), CPU_ANALYTIC_TOL);
     // The quad sits on b_16 of 32 segments: exactly the first 16 are sampled, and every ray
@@ -861,7 +901,12 @@ fn clip_plane_through_a_uniform_box_gives_one_minus_exp_sigma_chord() {
                     px.to_array()
                 })
                 .collect();
-            assert_within(&format!("plane clip, keep {keep:?}, {}", mode.name()), &cpu(&sc), &frame_of(32, 32, want), CPU_ANALYTIC_TOL);
+            assert_within(
+                &format!("plane clip, keep {keep:?}, {}", mode.name()),
+                &cpu(&sc),
+                &frame_of(32, 32, want),
+                CPU_ANALYTIC_TOL,
+            );
         }
     }
 }
@@ -889,7 +934,11 @@ fn clip_sphere_keeps_a_chord_between_the_inscribed_and_circumscribed_spheres() {
         let (lo, hi) = (pixel(chord(o, d, h)), pixel(chord(o, d, r)));
         for k in 0..3 {
             let (a, b) = (lo[k].min(hi[k]), lo[k].max(hi[k]));
-            assert!(got[k] >= a - BOUND_EPS && got[k] <= b + BOUND_EPS, "pixel ({px}, {py}) channel {k}: {} not in [{a}, {b}]", got[k]);
+            assert!(
+                got[k] >= a - BOUND_EPS && got[k] <= b + BOUND_EPS,
+                "pixel ({px}, {py}) channel {k}: {} not in [{a}, {b}]",
+                got[k]
+            );
         }
         // Exactly: the kept chord between the stored flips (-inf: not kept from the start).
         let flips = li.pixel(px, py).clip;
@@ -909,7 +958,8 @@ fn teapot_layers_cover_its_silhouette_and_report_their_time() {
     let Some(dir) = shared_meshes() else { return };
     // The teapot (x -3..3.43, y 0..3.15, z -2..2) scaled into the unit box.
     let place = Transform { scale: DVec3::splat(0.15), translate: v3([-0.03, -0.24, 0.0]), ..Transform::IDENTITY };
-    let teapot = geometry::load_obj(&dir.join("teapot.obj"), Some([0.8, 0.7, 0.2, 0.4]), None).unwrap().transformed(&place).unwrap();
+    let teapot =
+        geometry::load_obj(&dir.join("teapot.obj"), Some([0.8, 0.7, 0.2, 0.4]), None).unwrap().transformed(&place).unwrap();
     let g = box_geometry(&[teapot], &[]);
     let cam = look_from([1.1, 0.8, 1.3], 45.0);
     let start = std::time::Instant::now();
@@ -934,8 +984,10 @@ fn fragment_path_refuses_geometry_until_it_renders_it() {
     sc.clips = vec![Clip::plane([0.0, 0.0, 1.0, 0.0], Keep::Inside).unwrap()];
     for passes in [volcast::scene::Passes::Single, volcast::scene::Passes::Multi] {
         sc.passes = passes;
-        let e = backend(volcast::backend::BackendKind::Fragment).render(&sc).expect_err("geometry must not be dropped silently").to_string();
+        let e = backend(volcast::backend::BackendKind::Fragment)
+            .render(&sc)
+            .expect_err("geometry must not be dropped silently")
+            .to_string();
         assert!(e.contains("geometry") && e.contains("fragment"), "{passes:?}: {e}");
     }
 }
-

@@ -15,7 +15,6 @@ use volcast::scene::{Filter, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::Scene;
 
-
 macro_rules! for_each_geometry_backend {
     ($($name:ident => $body:ident;)*) => {
         mod cpu {
@@ -54,7 +53,13 @@ fn sparse_geometry_scene() -> Scene {
 
 /// Transparent below s = 0.55: the empty space every skip structure can skip.
 fn sparse_tf() -> TransferFunction {
-    TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.55, 0.0, 0.0, 0.0, 0.0], [0.7, 0.9, 0.6, 0.3, 0.3], [1.0, 1.0, 1.0, 1.0, 0.9]]).unwrap()
+    TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.55, 0.0, 0.0, 0.0, 0.0],
+        [0.7, 0.9, 0.6, 0.3, 0.3],
+        [1.0, 1.0, 1.0, 1.0, 0.9],
+    ])
+    .unwrap()
 }
 
 fn frame_of(kind: BackendKind, sc: &Scene, skip: SkipMode, passes: Passes) -> Frame {
@@ -100,8 +105,16 @@ fn geometry_frames_match_cpu(kind: BackendKind) {
             assert!(d.within(&GPU_CPU_EXACT_TOL), "{what}: image vs cpu {d:?}");
             assert_eq!(got.counters.rays, want.counters.rays, "{what}: rays");
             let bound = |x: u64| x / 50 + 4;
-            assert!(got.counters.samples.abs_diff(want.counters.samples) <= bound(want.counters.samples) * 2, "{what}: samples {} vs {}", got.counters.samples, want.counters.samples);
-            assert!(got.counters.terminated.abs_diff(want.counters.terminated) <= bound(want.counters.terminated), "{what}: terminated");
+            assert!(
+                got.counters.samples.abs_diff(want.counters.samples) <= bound(want.counters.samples) * 2,
+                "{what}: samples {} vs {}",
+                got.counters.samples,
+                want.counters.samples
+            );
+            assert!(
+                got.counters.terminated.abs_diff(want.counters.terminated) <= bound(want.counters.terminated),
+                "{what}: terminated"
+            );
             if let Err(m) = sections_within_bound(&got.layers, &want.layers) {
                 panic!("{what}: sections {:?} vs cpu {:?}: {m}", got.layers, want.layers);
             }
@@ -234,7 +247,15 @@ fn geometry_changes_between_frames_are_never_stale(kind: BackendKind) {
     let mut no_clips = base.clone();
     no_clips.clips.clear();
     let mut long_lived = backend(kind);
-    for (what, sc) in [("base", &base), ("camera", &moved_cam), ("mesh moved", &moved_mesh), ("recoloured", &recoloured), ("clip added", &more_clips), ("no clips", &no_clips), ("base again", &base)] {
+    for (what, sc) in [
+        ("base", &base),
+        ("camera", &moved_cam),
+        ("mesh moved", &moved_mesh),
+        ("recoloured", &recoloured),
+        ("clip added", &more_clips),
+        ("no clips", &no_clips),
+        ("base again", &base),
+    ] {
         let got = long_lived.render(sc).unwrap_or_else(|e| panic!("{what}: {e}"));
         let want = render(kind, sc);
         let differ = got.rgb.iter().zip(&want.rgb).filter(|(a, b)| a != b).count();

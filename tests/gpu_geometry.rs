@@ -53,7 +53,10 @@ fn clip_scenes() -> Vec<(String, Scene, usize)> {
     // Both clips, and a transparent mesh: flips and layers in the same arrays.
     let mut sc = volume_scene(40);
     sc.clips = vec![Clip::mesh(sphere, Keep::Inside).unwrap(), Clip::plane(plane, Keep::Outside).unwrap()];
-    sc.meshes = vec![shapes::icosphere(2, [0.3, 0.9, 0.4, 0.2]).unwrap().transformed(&Transform { scale: DVec3::splat(0.3), ..Transform::IDENTITY }).unwrap()];
+    sc.meshes = vec![shapes::icosphere(2, [0.3, 0.9, 0.4, 0.2])
+        .unwrap()
+        .transformed(&Transform { scale: DVec3::splat(0.3), ..Transform::IDENTITY })
+        .unwrap()];
     out.push(("sphere and plane clip with a mesh".to_string(), sc, 1000));
     out
 }
@@ -98,7 +101,8 @@ fn peel_counts_rays_tangent_to_a_cube_as_the_cpu(kind: BackendKind) {
     assert_eq!(d.count_mismatch, 0, "the same rules give the same counts: {d:?}");
     assert!(d.within(&PEEL_DEPTH_TOL, 0), "{d:?}");
     // The tangent rows do occur: pixels at y or z = +-5/8.
-    let tangent = (0..16u32).filter(|&p| (15.0 - 2.0 * p as f64) / 8.0 == 0.625 || (15.0 - 2.0 * p as f64) / 8.0 == -0.625).count();
+    let tangent =
+        (0..16u32).filter(|&p| (15.0 - 2.0 * p as f64) / 8.0 == 0.625 || (15.0 - 2.0 * p as f64) / 8.0 == -0.625).count();
     assert_eq!(tangent, 2);
 }
 
@@ -116,7 +120,12 @@ fn timed_frame(kind: BackendKind, sc: &Scene) -> (Frame, GpuLayers, String) {
     if kind == BackendKind::Opencl {
         let mut cl = OpenClBackend::new(None).unwrap_or_else(|e| panic!("these tests need an OpenCL device: {e}"));
         let (f, got) = frame_on(&mut cl, sc);
-        let note = format!("on {}: peel {:.1} ms, frame gpu {:.1} ms", volcast::Backend::device_name(&cl), cl.last_peel_ms.unwrap_or(f64::NAN), f.gpu_time_ms.unwrap_or(f64::NAN));
+        let note = format!(
+            "on {}: peel {:.1} ms, frame gpu {:.1} ms",
+            volcast::Backend::device_name(&cl),
+            cl.last_peel_ms.unwrap_or(f64::NAN),
+            f.gpu_time_ms.unwrap_or(f64::NAN)
+        );
         (f, got, note)
     } else {
         let mut b = backend(kind);
@@ -129,7 +138,8 @@ fn timed_frame(kind: BackendKind, sc: &Scene) -> (Frame, GpuLayers, String) {
 fn peel_depths_equal_cpu_on_the_teapot_and_report_the_time(kind: BackendKind) {
     let Some(dir) = shared_meshes() else { return };
     let place = Transform { scale: DVec3::splat(0.15), translate: v3([-0.03, -0.24, 0.0]), ..Transform::IDENTITY };
-    let teapot = geometry::load_obj(&dir.join("teapot.obj"), Some([0.8, 0.7, 0.2, 0.4]), None).unwrap().transformed(&place).unwrap();
+    let teapot =
+        geometry::load_obj(&dir.join("teapot.obj"), Some([0.8, 0.7, 0.2, 0.4]), None).unwrap().transformed(&place).unwrap();
     assert_eq!(teapot.triangles.len(), 6320);
     // 96x96 was wgpu's size and 128x128 OpenCL's: both run both.
     for size in [96u32, 128] {

@@ -92,7 +92,13 @@ fn scene_case(section: &str, key: &str, value: &str, backends: &'static [&'stati
     let text = scene_with(section, key, value);
     let mut exp = vec!["s.toml"];
     exp.extend_from_slice(expect);
-    case(&format!("scene [{section}] {key} = {value}"), vec![("s.toml", text.into_bytes())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], backends, &exp)
+    case(
+        &format!("scene [{section}] {key} = {value}"),
+        vec![("s.toml", text.into_bytes())],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        backends,
+        &exp,
+    )
 }
 
 fn scene_cases() -> Vec<Case> {
@@ -121,7 +127,15 @@ fn scene_cases() -> Vec<Case> {
     for val in ["0", "17", "1000"] {
         v.push(scene_case("render", "layers", val, CPU, &["layers"]));
     }
-    for (key, val) in [("mode", "\"volume\""), ("skip", "\"fast\""), ("passes", "\"triple\""), ("filter", "\"cubic\""), ("pixel_order", "\"spiral\""), ("peel", "\"magic\""), ("nn_build", "\"slow\"")] {
+    for (key, val) in [
+        ("mode", "\"volume\""),
+        ("skip", "\"fast\""),
+        ("passes", "\"triple\""),
+        ("filter", "\"cubic\""),
+        ("pixel_order", "\"spiral\""),
+        ("peel", "\"magic\""),
+        ("nn_build", "\"slow\""),
+    ] {
         v.push(scene_case("render", key, val, CPU, &[key]));
     }
     v.push(scene_case("render", "unknown_key", "1", CPU, &["unknown_key"]));
@@ -148,7 +162,9 @@ fn scene_cases() -> Vec<Case> {
         v.push(scene_case("camera", key, val, if e == "farther" { ALL } else { CPU }, &[e]));
     }
     // Transfer functions.
-    for val in ["[]", "[[0.5, 1, 1, 1, 2]]", "[[0, 0, 0]]", "[[nan, 0, 0, 0, 0]]", "[[1e300, 0, 0, 0, 0]]", "[[0.5, -1, 0, 0, 0.5]]"] {
+    for val in
+        ["[]", "[[0.5, 1, 1, 1, 2]]", "[[0, 0, 0]]", "[[nan, 0, 0, 0, 0]]", "[[1e300, 0, 0, 0, 0]]", "[[0.5, -1, 0, 0, 0.5]]"]
+    {
         v.push(scene_case("transfer", "points", val, CPU, &["points"]));
     }
     // Volumes: phantom sizes allocated before they were checked, spacings, windows.
@@ -165,12 +181,37 @@ fn scene_cases() -> Vec<Case> {
     for val in ["[5, 5]", "[1, 0]", "[nan, 1]", "[0, inf]", "[1]"] {
         v.push(scene_case("volume", "window", val, CPU, &["window"]));
     }
-    let missing = scene_with("volume", "path", "\"missing.nhdr\"").replace("phantom = \"sphere\"\n", "").replace("size = 16\n", "");
-    v.push(case("scene: volume file missing", vec![("s.toml", missing.into_bytes())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &["missing.nhdr"]));
+    let missing =
+        scene_with("volume", "path", "\"missing.nhdr\"").replace("phantom = \"sphere\"\n", "").replace("size = 16\n", "");
+    v.push(case(
+        "scene: volume file missing",
+        vec![("s.toml", missing.into_bytes())],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        CPU,
+        &["missing.nhdr"],
+    ));
     v.push(scene_case("volume", "path", "\"v.nhdr\"", CPU, &["path", "phantom"]));
-    v.push(case("scene: not TOML", vec![("s.toml", b"[volume\nphantom = ".to_vec())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &["s.toml"]));
-    v.push(case("scene: binary", vec![("s.toml", vec![0xff, 0xfe, 0, 1, 2])], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &["s.toml"]));
-    v.push(case("scene: empty", vec![("s.toml", Vec::new())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &["s.toml", "volume"]));
+    v.push(case(
+        "scene: not TOML",
+        vec![("s.toml", b"[volume\nphantom = ".to_vec())],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        CPU,
+        &["s.toml"],
+    ));
+    v.push(case(
+        "scene: binary",
+        vec![("s.toml", vec![0xff, 0xfe, 0, 1, 2])],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        CPU,
+        &["s.toml"],
+    ));
+    v.push(case(
+        "scene: empty",
+        vec![("s.toml", Vec::new())],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        CPU,
+        &["s.toml", "volume"],
+    ));
     v
 }
 
@@ -203,11 +244,36 @@ fn nrrd_cases() -> Vec<Case> {
         ("endian unknown", good("4 4 4", "endian: middle\n").replace("unsigned char", "short"), vec![0; 128], "endian"),
         ("byte skip past end", good("4 4 4", "byte skip: 1000\n"), vec![0; 64], "v.raw"),
         ("line skip past end", good("4 4 4", "line skip: 1000\n"), vec![0; 64], "v.raw"),
-        ("ascii bad value", good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"), b"1 2 3 x 5 6 7 8".to_vec(), "v.raw"),
-        ("ascii too few", good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"), b"1 2 3".to_vec(), "v.raw"),
-        ("ascii overflow f32", good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"), b"1 2 3 1e39 5 6 7 8".to_vec(), "finite"),
-        ("ascii inf", good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"), b"1 2 3 inf 5 6 7 8".to_vec(), "finite"),
-        ("ascii nan", good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"), b"1 2 nan 4 5 6 7 8".to_vec(), "nan"),
+        (
+            "ascii bad value",
+            good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"),
+            b"1 2 3 x 5 6 7 8".to_vec(),
+            "v.raw",
+        ),
+        (
+            "ascii too few",
+            good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"),
+            b"1 2 3".to_vec(),
+            "v.raw",
+        ),
+        (
+            "ascii overflow f32",
+            good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"),
+            b"1 2 3 1e39 5 6 7 8".to_vec(),
+            "finite",
+        ),
+        (
+            "ascii inf",
+            good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"),
+            b"1 2 3 inf 5 6 7 8".to_vec(),
+            "finite",
+        ),
+        (
+            "ascii nan",
+            good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"),
+            b"1 2 nan 4 5 6 7 8".to_vec(),
+            "nan",
+        ),
         ("no data file", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n".into(), vec![], "v.nhdr"),
         ("field without colon", good("4 4 4", "what is this\n"), vec![0; 64], "v.nhdr"),
         ("binary header", "NRRD0004\n\u{0}\u{1}\u{2}".into(), vec![], "v.nhdr"),
@@ -224,7 +290,13 @@ fn nrrd_cases() -> Vec<Case> {
     for (name, header, data, expect) in headers {
         let scene = scene_with("volume", "path", "\"v.nhdr\"").replace("phantom = \"sphere\"\n", "").replace("size = 16\n", "");
         let files = vec![("v.nhdr", header.into_bytes()), ("v.raw", data), ("s.toml", scene.into_bytes())];
-        v.push(case(&format!("nrrd: {name} (render)"), files.clone(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &[expect]));
+        v.push(case(
+            &format!("nrrd: {name} (render)"),
+            files.clone(),
+            &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+            CPU,
+            &[expect],
+        ));
         v.push(case(&format!("nrrd: {name} (info)"), files, &["info", "{dir}/v.nhdr"], CPU, &[expect]));
     }
     v
@@ -244,9 +316,24 @@ fn raw_cases() -> Vec<Case> {
         ("type unknown", "dims = [4, 4, 4]\ntype = \"u128\"", vec![0u8; 64], "type"),
         ("endian unknown", "dims = [4, 4, 4]\ntype = \"u16\"\nendian = \"middle\"", vec![0u8; 128], "endian"),
         ("header past end", "dims = [4, 4, 4]\ntype = \"u8\"\nheader_bytes = 100000", vec![0u8; 64], "v.raw"),
-        ("f32 inf voxel", "dims = [2, 2, 2]\ntype = \"f32\"", [1.0f32, 2.0, f32::INFINITY, 4.0, 5.0, 6.0, 7.0, 8.0].iter().flat_map(|f| f.to_le_bytes()).collect(), "finite"),
-        ("f32 nan voxel", "dims = [2, 2, 2]\ntype = \"f32\"", [1.0f32, f32::NAN, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0].iter().flat_map(|f| f.to_le_bytes()).collect(), "nan"),
-        ("nan replacement out of range", "dims = [2, 2, 2]\ntype = \"f32\"\nnan = 1e300", [1.0f32, f32::NAN, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0].iter().flat_map(|f| f.to_le_bytes()).collect(), "nan"),
+        (
+            "f32 inf voxel",
+            "dims = [2, 2, 2]\ntype = \"f32\"",
+            [1.0f32, 2.0, f32::INFINITY, 4.0, 5.0, 6.0, 7.0, 8.0].iter().flat_map(|f| f.to_le_bytes()).collect(),
+            "finite",
+        ),
+        (
+            "f32 nan voxel",
+            "dims = [2, 2, 2]\ntype = \"f32\"",
+            [1.0f32, f32::NAN, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0].iter().flat_map(|f| f.to_le_bytes()).collect(),
+            "nan",
+        ),
+        (
+            "nan replacement out of range",
+            "dims = [2, 2, 2]\ntype = \"f32\"\nnan = 1e300",
+            [1.0f32, f32::NAN, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0].iter().flat_map(|f| f.to_le_bytes()).collect(),
+            "nan",
+        ),
         ("missing file", "dims = [4, 4, 4]\ntype = \"u8\"", vec![], "v.raw"),
     ] {
         let mut files = vec![("s.toml", scene(extra))];
@@ -285,11 +372,35 @@ fn obj_cases() -> Vec<Case> {
         let transform = if extra.starts_with("transform") { format!("{extra}\n") } else { String::new() };
         let scene = format!("{BASE_SCENE}\n[[mesh]]\npath = \"m.obj\"\n{color}{transform}");
         let backends: &'static [&'static str] = if name.contains("scaled 1e14") || name.contains("far") { ALL } else { CPU };
-        v.push(case(&format!("obj: {name}"), vec![("m.obj", obj.into_bytes()), ("s.toml", scene.into_bytes())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], backends, &[expect]));
+        v.push(case(
+            &format!("obj: {name}"),
+            vec![("m.obj", obj.into_bytes()), ("s.toml", scene.into_bytes())],
+            &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+            backends,
+            &[expect],
+        ));
     }
-    v.push(case("obj: missing file", vec![("s.toml", format!("{BASE_SCENE}\n[[mesh]]\npath = \"gone.obj\"\n").into_bytes())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &["gone.obj"]));
-    v.push(case("clip: no keep", vec![("s.toml", format!("{BASE_SCENE}\n[[clip]]\nplane = [0, 0, 1, 0]\n").into_bytes())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &["keep"]));
-    v.push(case("clip: zero plane", vec![("s.toml", format!("{BASE_SCENE}\n[[clip]]\nplane = [0, 0, 0, 1]\nkeep = \"inside\"\n").into_bytes())], &["render", "{dir}/s.toml", "-o", "{dir}/out.png"], CPU, &["plane"]));
+    v.push(case(
+        "obj: missing file",
+        vec![("s.toml", format!("{BASE_SCENE}\n[[mesh]]\npath = \"gone.obj\"\n").into_bytes())],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        CPU,
+        &["gone.obj"],
+    ));
+    v.push(case(
+        "clip: no keep",
+        vec![("s.toml", format!("{BASE_SCENE}\n[[clip]]\nplane = [0, 0, 1, 0]\n").into_bytes())],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        CPU,
+        &["keep"],
+    ));
+    v.push(case(
+        "clip: zero plane",
+        vec![("s.toml", format!("{BASE_SCENE}\n[[clip]]\nplane = [0, 0, 0, 1]\nkeep = \"inside\"\n").into_bytes())],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png"],
+        CPU,
+        &["plane"],
+    ));
     v
 }
 
@@ -297,25 +408,73 @@ fn cli_cases() -> Vec<Case> {
     let s = || vec![("s.toml", BASE_SCENE.as_bytes().to_vec())];
     let mut v = Vec::new();
     for size in ["0x0", "0x16", "16385x1", "abc", "16x", "16x16x16", "4294967296x1"] {
-        v.push(case(&format!("cli: --size {size}"), s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--size", size], CPU, &["size"]));
+        v.push(case(
+            &format!("cli: --size {size}"),
+            s(),
+            &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--size", size],
+            CPU,
+            &["size"],
+        ));
     }
     v.push(case("cli: --size=-5x5", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--size=-5x5"], CPU, &["size"]));
-    v.push(case("cli: --size 100000x100000", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--size", "100000x100000"], ALL, &["size"]));
-    v.push(case("cli: unknown backend", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--backend", "vulkan"], CPU, &["vulkan"]));
+    v.push(case(
+        "cli: --size 100000x100000",
+        s(),
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--size", "100000x100000"],
+        ALL,
+        &["size"],
+    ));
+    v.push(case(
+        "cli: unknown backend",
+        s(),
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--backend", "vulkan"],
+        CPU,
+        &["vulkan"],
+    ));
     v.push(case("cli: missing scene", vec![], &["render", "{dir}/nothere.toml", "-o", "{dir}/out.png"], CPU, &["nothere.toml"]));
     v.push(case("cli: scene is a directory", vec![("d/x", vec![])], &["render", "{dir}/d", "-o", "{dir}/out.png"], CPU, &["d"]));
-    v.push(case("cli: output is a directory", vec![("s.toml", BASE_SCENE.into()), ("od/keep", vec![])], &["render", "{dir}/s.toml", "-o", "{dir}/od"], CPU, &["od", "directory"]));
+    v.push(case(
+        "cli: output is a directory",
+        vec![("s.toml", BASE_SCENE.into()), ("od/keep", vec![])],
+        &["render", "{dir}/s.toml", "-o", "{dir}/od"],
+        CPU,
+        &["od", "directory"],
+    ));
     v.push(case("cli: output dir missing", s(), &["render", "{dir}/s.toml", "-o", "{dir}/nodir/out.png"], CPU, &["nodir"]));
-    v.push(case("cli: stats same as output", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/out.png"], CPU, &["out.png", "same file"]));
-    v.push(case("cli: stats same via ./", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/./out.png"], CPU, &["same file"]));
-    v.push(case("cli: stats dir missing", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/nodir/s.json"], CPU, &["nodir"]));
+    v.push(case(
+        "cli: stats same as output",
+        s(),
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/out.png"],
+        CPU,
+        &["out.png", "same file"],
+    ));
+    v.push(case(
+        "cli: stats same via ./",
+        s(),
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/./out.png"],
+        CPU,
+        &["same file"],
+    ));
+    v.push(case(
+        "cli: stats dir missing",
+        s(),
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/nodir/s.json"],
+        CPU,
+        &["nodir"],
+    ));
     v.push(case("cli: unknown command", vec![], &["paint", "{dir}/s.toml"], CPU, &["paint"]));
     v.push(case("cli: unknown flag", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--colour"], CPU, &["--colour"]));
     v.push(case("cli: counts bad skip", s(), &["counts", "{dir}/s.toml", "--skip", "none,fast"], CPU, &["fast"]));
     v.push(case("cli: bench bad tile", s(), &["bench", "{dir}/s.toml", "--tile", "3x3", "--frames", "1"], CPU, &["tile"]));
     v.push(case("cli: counts csv dir missing", s(), &["counts", "{dir}/s.toml", "--csv", "{dir}/nodir/c.csv"], CPU, &["nodir"]));
     v.push(case("cli: info missing", vec![], &["info", "{dir}/nothere.nhdr"], CPU, &["nothere.nhdr"]));
-    v.push(case("cli: demo output dir missing", vec![], &["demo", "-o", "{dir}/nodir/demo.png", "--backend", "cpu"], CPU, &["nodir"]));
+    v.push(case(
+        "cli: demo output dir missing",
+        vec![],
+        &["demo", "-o", "{dir}/nodir/demo.png", "--backend", "cpu"],
+        CPU,
+        &["nodir"],
+    ));
     v
 }
 

@@ -161,9 +161,7 @@ fn opencl_follows_scene_changes_of_volume_and_tf() {
     for (i, sc) in [&a, &b, &c, &d, &a].into_iter().enumerate() {
         let f = render(&mut cl, sc);
         let r = render(&mut cpu, sc);
-        compare(&f, &r, tol(sc.filter), ("opencl", "cpu"))
-            .check(&format!("scene_change_{i}"))
-            .unwrap_or_else(|e| panic!("{e}"));
+        compare(&f, &r, tol(sc.filter), ("opencl", "cpu")).check(&format!("scene_change_{i}")).unwrap_or_else(|e| panic!("{e}"));
     }
     // Five frames, two feature keys (composite+exact, composite+hardware): programs are cached.
     assert_eq!(cl.program_count(), 2);
@@ -645,7 +643,11 @@ fn opencl_multipass_counts_follow_the_schedule() {
         let single = render(&mut cl, &with(&sc, Mode::Composite, skip, SCHEDULES[0]));
         let multi = render(&mut cl, &with(&sc, Mode::Composite, skip, SCHEDULES[1]));
         let name = skip.name();
-        assert!(!multi.passes.is_empty() && multi.passes.len() <= sc.pass_count() as usize, "{name}: {} passes", multi.passes.len());
+        assert!(
+            !multi.passes.is_empty() && multi.passes.len() <= sc.pass_count() as usize,
+            "{name}: {} passes",
+            multi.passes.len()
+        );
         assert_eq!(multi.passes[0].intermediate, multi.counters.hits, "{name}: pass 0 candidates");
         for (p, c) in multi.passes.iter().enumerate() {
             assert!(c.main <= c.intermediate, "{name} pass {p}: {c:?}");
@@ -668,7 +670,8 @@ fn opencl_skip_structures_are_cached_until_the_scene_changes_them() {
     let mut cl = opencl();
     let base = with(&sparse_scene(), Mode::Composite, SkipMode::NnOctant, SCHEDULES[0]);
     let mut tf = base.clone();
-    tf.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.4, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.8, 0.6, 0.5]]).unwrap();
+    tf.transfer =
+        TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.4, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.8, 0.6, 0.5]]).unwrap();
     let view = with(&tf, Mode::Composite, SkipMode::NnView, SCHEDULES[1]);
     let mut view_moved = view.clone();
     view_moved.camera.eye = DVec3::new(-1.3, -0.4, -0.9);
@@ -689,7 +692,10 @@ fn opencl_skip_structures_are_cached_until_the_scene_changes_them() {
         let f = render(&mut cl, sc);
         assert_eq!(f.skip_build_ms.is_some(), rebuilt, "{what}: skip_build_ms {:?}", f.skip_build_ms);
         let fresh = render(&mut opencl(), sc);
-        assert!(f.rgb == fresh.rgb && f.counters == fresh.counters && f.passes == fresh.passes, "{what}: differs from a fresh backend");
+        assert!(
+            f.rgb == fresh.rgb && f.counters == fresh.counters && f.passes == fresh.passes,
+            "{what}: differs from a fresh backend"
+        );
     }
 }
 
@@ -754,4 +760,3 @@ fn filter_paths_timing() {
         );
     }
 }
-

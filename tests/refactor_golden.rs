@@ -81,7 +81,11 @@ fn entry_of(f: &Frame) -> Entry {
         ))
     );
     let c = f.counters;
-    Entry { image_sha256, counts_sha256: hex(Sha256::digest(counts.as_bytes())), counters: [c.rays, c.hits, c.samples, c.terminated] }
+    Entry {
+        image_sha256,
+        counts_sha256: hex(Sha256::digest(counts.as_bytes())),
+        counters: [c.rays, c.hits, c.samples, c.terminated],
+    }
 }
 
 fn with(sc: &Scene, f: impl FnOnce(&mut Scene)) -> Scene {
@@ -140,7 +144,10 @@ fn test_scenes() -> Vec<(String, Scene)> {
         projection: Projection::Perspective { fov_deg: 90.0 },
     };
     for passes in [Passes::Single, Passes::Multi] {
-        out.push((format!("inside-{passes:?}"), with(&ml, |s| (s.camera, s.passes, s.skip) = (inside, passes, SkipMode::NnOmni))));
+        out.push((
+            format!("inside-{passes:?}"),
+            with(&ml, |s| (s.camera, s.passes, s.skip) = (inside, passes, SkipMode::NnOmni)),
+        ));
     }
     out.push(("ortho".into(), with(&head, |s| s.camera = ortho_from([0.3, 1.5, 0.4], 0.6))));
     // Geometry: a transparent sphere and cuboid through Marschner-Lobb, a clip plane.

@@ -131,7 +131,11 @@ fn multipass_layouts_match_wgsl() {
     check_layout(
         Stage::Intermediate,
         "SkipParams",
-        &[("cells", offset_of!(SkipParams, cells)), ("blocks", offset_of!(SkipParams, blocks)), ("misc", offset_of!(SkipParams, misc))],
+        &[
+            ("cells", offset_of!(SkipParams, cells)),
+            ("blocks", offset_of!(SkipParams, blocks)),
+            ("misc", offset_of!(SkipParams, misc)),
+        ],
         size_of::<SkipParams>(),
     );
     check_layout(
@@ -189,7 +193,8 @@ fn every_fragment_stage_permutation_validates_with_naga() {
         let main = module.entry_points.iter().find(|e| e.name == "fs_march").expect("fs_march");
         assert_eq!(main.early_depth_test.is_some(), early, "fs_march forces the early depth test exactly when asked");
         for stage in FragStage::ALL {
-            let entries = [(naga::ShaderStage::Vertex, Some(stage.vertex_entry())), (naga::ShaderStage::Fragment, stage.fragment_entry())];
+            let entries =
+                [(naga::ShaderStage::Vertex, Some(stage.vertex_entry())), (naga::ShaderStage::Fragment, stage.fragment_entry())];
             for key in FeatureKey::all() {
                 let mut constants = naga::back::PipelineConstants::default();
                 for (name, value) in fragment::constants(&key) {
@@ -197,8 +202,13 @@ fn every_fragment_stage_permutation_validates_with_naga() {
                 }
                 for (shader_stage, entry) in entries {
                     let Some(entry) = entry else { continue };
-                    let (m, i) = naga::back::pipeline_constants::process_overrides(&module, &info, Some((shader_stage, entry)), &constants)
-                        .unwrap_or_else(|e| panic!("{entry} {}: overrides: {e}", key.label()));
+                    let (m, i) = naga::back::pipeline_constants::process_overrides(
+                        &module,
+                        &info,
+                        Some((shader_stage, entry)),
+                        &constants,
+                    )
+                    .unwrap_or_else(|e| panic!("{entry} {}: overrides: {e}", key.label()));
                     let words = naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None)
                         .unwrap_or_else(|e| panic!("{entry} {}: SPIR-V: {e}", key.label()));
                     assert!(words.len() > 100);
@@ -263,7 +273,8 @@ fn composition_puts_every_import_in_front_of_its_user_once() {
         assert!(names.iter().filter(|n| n.starts_with("layers_")).count() <= 1, "{what}: one layer source at most");
     }
     // Every module is used by some composition.
-    let used: Vec<&str> = all_compositions().iter().flat_map(|(_, c)| c.modules.iter().map(|m| m.name).collect::<Vec<_>>()).collect();
+    let used: Vec<&str> =
+        all_compositions().iter().flat_map(|(_, c)| c.modules.iter().map(|m| m.name).collect::<Vec<_>>()).collect();
     for m in MODULES {
         assert!(used.contains(&m.name), "module {} is in the table but no stage uses it", m.name);
     }
@@ -279,7 +290,8 @@ fn only_the_marching_stages_of_a_geometry_frame_read_the_layers() {
             // A plain composition binds nothing in group 3 but the control stages' arguments.
             if !tex {
                 let (module, _) = parse_source(&stage.file(), &stage.source(geometry));
-                let in_group3 = module.global_variables.iter().filter(|(_, g)| g.binding.as_ref().is_some_and(|b| b.group == 3)).count();
+                let in_group3 =
+                    module.global_variables.iter().filter(|(_, g)| g.binding.as_ref().is_some_and(|b| b.group == 3)).count();
                 let control = matches!(stage, Stage::BeginPass | Stage::ListArgs | Stage::MainArgs);
                 assert_eq!(in_group3, usize::from(control), "{} geometry={geometry}", stage.entry_point());
             }

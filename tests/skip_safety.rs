@@ -15,7 +15,13 @@ fn sparse_scene() -> Scene {
     // Marschner-Lobb with its low half transparent: lots of empty space between ridges.
     let vol = volcast::volume::procedural::phantom("marschner-lobb", [33, 33, 33]).unwrap();
     let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), 48);
-    sc.transfer = TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.55, 0.0, 0.0, 0.0, 0.0], [0.7, 0.9, 0.6, 0.3, 0.3], [1.0, 1.0, 1.0, 1.0, 0.9]]).unwrap();
+    sc.transfer = TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.55, 0.0, 0.0, 0.0, 0.0],
+        [0.7, 0.9, 0.6, 0.3, 0.3],
+        [1.0, 1.0, 1.0, 1.0, 0.9],
+    ])
+    .unwrap();
     sc.filter = Filter::Exact;
     sc
 }
@@ -35,13 +41,19 @@ fn every_skip_mode_matches_none(kind: BackendKind) {
         for (passes, compaction) in [(Passes::Single, true), (Passes::Multi, true), (Passes::Multi, false)] {
             let f = frame_of(kind, &sc, skip, passes, compaction);
             let d = diff(&f, &reference, &SKIP_VS_NONE_TOL);
-            eprintln!("{} {:?} {passes:?} compaction={compaction}: {:?} samples {} passes {}", kind.name(), skip, d, f.counters.samples, f.passes.len());
+            eprintln!(
+                "{} {:?} {passes:?} compaction={compaction}: {:?} samples {} passes {}",
+                kind.name(),
+                skip,
+                d,
+                f.counters.samples,
+                f.passes.len()
+            );
             assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?} compaction={compaction}: {d:?}", kind.name(), skip.name());
             assert_eq!(f.counters.hits, reference.counters.hits);
         }
     }
 }
-
 
 /// CPU reference against the GPU backend, pass by pass. A float decision can flip between f32
 /// and f64: a sample count ceil(L / dt), a termination test, or a skip length floor(D / step)
@@ -59,9 +71,19 @@ fn multipass_counts_match_cpu(kind: BackendKind) {
         assert_eq!(a.counters.rays, b.counters.rays);
         assert_eq!(a.counters.hits, b.counters.hits);
         let bound = |x: u64| x / 50 + 4;
-        assert!(a.passes.len().abs_diff(b.passes.len()) <= 1, "{}: pass count {} vs {}", skip.name(), a.passes.len(), b.passes.len());
+        assert!(
+            a.passes.len().abs_diff(b.passes.len()) <= 1,
+            "{}: pass count {} vs {}",
+            skip.name(),
+            a.passes.len(),
+            b.passes.len()
+        );
         for (p, (x, y)) in a.passes.iter().zip(&b.passes).enumerate() {
-            assert!(x.intermediate.abs_diff(y.intermediate) <= bound(x.intermediate), "{} pass {p}: intermediate {x:?} vs {y:?}", skip.name());
+            assert!(
+                x.intermediate.abs_diff(y.intermediate) <= bound(x.intermediate),
+                "{} pass {p}: intermediate {x:?} vs {y:?}",
+                skip.name()
+            );
             assert!(x.main.abs_diff(y.main) <= bound(x.main), "{} pass {p}: main {x:?} vs {y:?}", skip.name());
             assert!(x.samples.abs_diff(y.samples) <= bound(x.samples) * 2, "{} pass {p}: samples {x:?} vs {y:?}", skip.name());
         }

@@ -73,8 +73,7 @@ fn blob_volume(dims: [u32; 3], seed: u64) -> Volume {
 
 /// Alpha 0 up to `t`, then a ramp to 1 at s = 1.
 fn threshold_tf(t: f64) -> TransferFunction {
-    TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [t, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]])
-        .unwrap()
+    TransferFunction::new(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [t, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]]).unwrap()
 }
 
 const U8_WINDOW: Window = Window { lo: 0.0, hi: 255.0 };
@@ -97,8 +96,7 @@ fn blob_case(seed: u64) -> Visibility {
 }
 
 fn cases() -> Vec<(String, Visibility)> {
-    let mut v: Vec<(String, Visibility)> =
-        (1..=3).map(|s| (format!("hash seed {s}"), sparse_case(s))).collect();
+    let mut v: Vec<(String, Visibility)> = (1..=3).map(|s| (format!("hash seed {s}"), sparse_case(s))).collect();
     v.extend((1..=3).map(|s| (format!("blobs seed {s}"), blob_case(s))));
     v
 }
@@ -136,9 +134,7 @@ fn floor_sqrt_u8(d2: Option<u64>) -> u8 {
 /// Brute-force floor(min box distance) over visible cells passing `keep(c, v)`.
 fn brute(vis: &Visibility, keep: impl Fn([u32; 3], [u32; 3]) -> bool) -> Vec<u8> {
     let visible: Vec<[u32; 3]> = coords(vis).filter(|&v| vis.is_visible(v)).collect();
-    coords(vis)
-        .map(|c| floor_sqrt_u8(visible.iter().filter(|&&v| keep(c, v)).map(|&v| box_d2(c, v)).min()))
-        .collect()
+    coords(vis).map(|c| floor_sqrt_u8(visible.iter().filter(|&&v| keep(c, v)).map(|&v| box_d2(c, v)).min())).collect()
 }
 
 fn in_octant(o: usize, c: [u32; 3], v: [u32; 3]) -> bool {
@@ -415,7 +411,8 @@ fn octant_maps_are_safe_for_rays_in_their_octant() {
         let exact = DistanceMap::octants_exact(&vis);
         for (o, map) in exact.iter().enumerate() {
             // The sweep's values are at most these, so checking these checks both.
-            let n = check_rays(&vis, map, Reach::Opaque, &mut rng, 2, |r| direction_in_octant(r, o), &format!("{name}: octant {o}"));
+            let n =
+                check_rays(&vis, map, Reach::Opaque, &mut rng, 2, |r| direction_in_octant(r, o), &format!("{name}: octant {o}"));
             assert!(n > 0);
         }
     }
@@ -553,11 +550,8 @@ fn classification_is_conservative_against_dense_sampling() {
             for c in coords(&vis) {
                 let i = vis.index(c);
                 for n in 0..72 {
-                    let f: [f64; 3] = if n < 8 {
-                        [0, 1, 2].map(|a| (n >> a & 1) as f64)
-                    } else {
-                        std::array::from_fn(|_| rng.f64())
-                    };
+                    let f: [f64; 3] =
+                        if n < 8 { [0, 1, 2].map(|a| (n >> a & 1) as f64) } else { std::array::from_fn(|_| rng.f64()) };
                     let s = window.normalize(trilinear(vol, c, f));
                     assert!(
                         vis.lo[i] as f64 <= s && s <= vis.hi[i] as f64,
@@ -587,8 +581,8 @@ fn spike_tf_narrower_than_a_table_bin_is_still_visible() {
     let step = (TF_TABLE_SIZE - 1) as f64;
     let c = 1234.5 / step;
     let w = 0.2 / step;
-    let tf = TransferFunction::new(vec![[c - w, 0.0, 0.0, 0.0, 0.0], [c, 1.0, 1.0, 1.0, 1.0], [c + w, 0.0, 0.0, 0.0, 0.0]])
-        .unwrap();
+    let tf =
+        TransferFunction::new(vec![[c - w, 0.0, 0.0, 0.0, 0.0], [c, 1.0, 1.0, 1.0, 1.0], [c + w, 0.0, 0.0, 0.0, 0.0]]).unwrap();
     // The table never sees it: both neighbouring entries are transparent.
     let table = tf.bake();
     assert!(table.iter().all(|e| e[3] == 0.0));

@@ -47,8 +47,13 @@ fn every_tile_shape_and_order_validates_with_naga() {
             for (name, value) in Stage::Raycast.constants(&key) {
                 constants.insert(name.to_string(), value);
             }
-            let (m, i) = naga::back::pipeline_constants::process_overrides(&module, &info, Some((naga::ShaderStage::Compute, "raycast")), &constants)
-                .unwrap_or_else(|e| panic!("{}: {e}", key.label()));
+            let (m, i) = naga::back::pipeline_constants::process_overrides(
+                &module,
+                &info,
+                Some((naga::ShaderStage::Compute, "raycast")),
+                &constants,
+            )
+            .unwrap_or_else(|e| panic!("{}: {e}", key.label()));
             let ep = m.entry_points.iter().find(|e| e.name == "raycast").unwrap();
             assert_eq!(ep.workgroup_size, [size[0], size[1], 1], "{}: @workgroup_size must follow the key", key.label());
             naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None).unwrap();

@@ -80,12 +80,8 @@ fn sample(ty: ScalarType, n: usize) -> VoxelData {
         ScalarType::I8 => VoxelData::I8(i.map(|k| (k * 37 % 256 - 128) as i8).collect()),
         ScalarType::U16 => VoxelData::U16(i.map(|k| (k * 4099 % 65536) as u16).collect()),
         ScalarType::I16 => VoxelData::I16(i.map(|k| (k * 4099 % 65536 - 32768) as i16).collect()),
-        ScalarType::U32 => {
-            VoxelData::U32(i.map(|k| (k as u32).wrapping_mul(2_654_435_761)).collect())
-        }
-        ScalarType::I32 => {
-            VoxelData::I32(i.map(|k| (k as u32).wrapping_mul(2_654_435_761) as i32).collect())
-        }
+        ScalarType::U32 => VoxelData::U32(i.map(|k| (k as u32).wrapping_mul(2_654_435_761)).collect()),
+        ScalarType::I32 => VoxelData::I32(i.map(|k| (k as u32).wrapping_mul(2_654_435_761) as i32).collect()),
         ScalarType::F32 => VoxelData::F32(i.map(|k| (k as f32 - 20.0) * 1.25e3).collect()),
         ScalarType::F64 => VoxelData::F64(i.map(|k| (k as f64 - 20.0) * -3.0e-7).collect()),
     }
@@ -110,10 +106,7 @@ fn shared_volumes_dir() -> Option<PathBuf> {
         return Some(dir);
     }
     if std::env::var_os("CI").is_some() {
-        panic!(
-            "../shared/data/volumes not found (looked at {}); CI must provide the shared data",
-            dir.display()
-        );
+        panic!("../shared/data/volumes not found (looked at {}); CI must provide the shared data", dir.display());
     }
     eprintln!("skipping: ../shared/data/volumes not found");
     None
@@ -145,11 +138,7 @@ fn nrrd_attached_raw_roundtrips_every_type() {
     for (ty, spelling) in ALL_TYPES {
         let want = sample(ty, 2 * 3 * 4);
         let p = dir.path().join(format!("{}.nrrd", ty.name()));
-        attached(
-            &p,
-            &format!("type: {spelling}\ndimension: 3\nsizes: 2 3 4\nendian: little\nencoding: raw"),
-            &le_bytes(&want),
-        );
+        attached(&p, &format!("type: {spelling}\ndimension: 3\nsizes: 2 3 4\nendian: little\nencoding: raw"), &le_bytes(&want));
         let v = nrrd::load(&p).unwrap_or_else(|e| panic!("{}: {e}", ty.name()));
         assert_eq!(v.spacing, [1.0; 3], "spacing defaults to 1");
         assert_eq!(v.data, want, "{}", ty.name());
@@ -161,20 +150,12 @@ fn nrrd_big_endian_int16_decodes() {
     let dir = tempfile::tempdir().unwrap();
     let want = VoxelData::I16(vec![-32768, -1, 0, 1, 258, 32767, -300, 12345]);
     let p = dir.path().join("be.nrrd");
-    attached(
-        &p,
-        "type: int16\ndimension: 3\nsizes: 2 2 2\nendian: big\nencoding: raw",
-        &be_bytes(&want),
-    );
+    attached(&p, "type: int16\ndimension: 3\nsizes: 2 2 2\nendian: big\nencoding: raw", &be_bytes(&want));
     assert_eq!(nrrd::load(&p).unwrap().data, want);
 
     // The same bytes read as little-endian must differ: the header's byte order is honoured.
     let q = dir.path().join("le.nrrd");
-    attached(
-        &q,
-        "type: int16\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw",
-        &be_bytes(&want),
-    );
+    attached(&q, "type: int16\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw", &be_bytes(&want));
     assert_ne!(nrrd::load(&q).unwrap().data, want);
 }
 
@@ -243,20 +224,14 @@ fn nrrd_every_magic_version_is_accepted_and_others_are_not() {
     let dir = tempfile::tempdir().unwrap();
     for version in 1..=5 {
         let p = dir.path().join(format!("v{version}.nrrd"));
-        let mut f =
-            format!("NRRD000{version}\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n")
-                .into_bytes();
+        let mut f = format!("NRRD000{version}\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n").into_bytes();
         f.push(9);
         write(&p, &f);
         assert_eq!(nrrd::load(&p).unwrap().data, VoxelData::U8(vec![9]), "NRRD000{version}");
     }
     for bad in ["NRRD0006", "NRRD0000", "NRRD00041", "nrrd0004", "P5"] {
         let p = dir.path().join("bad_magic.nrrd");
-        write(
-            &p,
-            format!("{bad}\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n\x09")
-                .as_bytes(),
-        );
+        write(&p, format!("{bad}\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n\x09").as_bytes());
         let (_, msg) = err_of(nrrd::load(&p));
         assert_has(&msg, &["bad_magic.nrrd", "missing NRRD magic"]);
     }
@@ -268,13 +243,8 @@ fn raw_loads_plain_and_gzipped_with_header_bytes() {
     let want = sample(ScalarType::U16, 4 * 3 * 2);
     let mut bytes = b"HEADER".to_vec();
     bytes.extend(be_bytes(&want));
-    let spec = RawSpec {
-        dims: [4, 3, 2],
-        scalar: ScalarType::U16,
-        endian: Endian::Big,
-        spacing: [1.0, 2.0, 3.0],
-        header_bytes: 6,
-    };
+    let spec =
+        RawSpec { dims: [4, 3, 2], scalar: ScalarType::U16, endian: Endian::Big, spacing: [1.0, 2.0, 3.0], header_bytes: 6 };
     let plain = dir.path().join("v.raw");
     write(&plain, &bytes);
     let v = raw::load(&plain, &spec).unwrap();
@@ -312,10 +282,7 @@ fn detached_header_resolves_data_file_relative_to_header() {
 
     // `datafile:` spelling, sitting beside the header.
     let h2 = hdr_dir.join("beside.nhdr");
-    write(
-        &h2,
-        b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 3\nendian: little\nencoding: raw\ndatafile: same_dir.raw\n",
-    );
+    write(&h2, b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 3\nendian: little\nencoding: raw\ndatafile: same_dir.raw\n");
     assert_eq!(nrrd::load(&h2).unwrap().data, want);
 
     // An absolute path is used as is.
@@ -323,8 +290,11 @@ fn detached_header_resolves_data_file_relative_to_header() {
     let abs = data_dir.join("vol.raw.gz");
     write(
         &h3,
-        format!("NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 3\nendian: little\nencoding: gzip\ndata file: {}\n", abs.display())
-            .as_bytes(),
+        format!(
+            "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 3\nendian: little\nencoding: gzip\ndata file: {}\n",
+            abs.display()
+        )
+        .as_bytes(),
     );
     assert_eq!(nrrd::load(&h3).unwrap().data, want);
 }
@@ -377,7 +347,10 @@ fn byte_skip_and_line_skip_position_the_data() {
     assert_eq!(nrrd::load(&h).unwrap().data, want);
 
     let h = dir.path().join("neg.nhdr");
-    write(&h, b"NRRD0004\ntype: int32\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\nbyte skip: -2\ndata file: skip.raw\n");
+    write(
+        &h,
+        b"NRRD0004\ntype: int32\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\nbyte skip: -2\ndata file: skip.raw\n",
+    );
     let (_, msg) = err_of(nrrd::load(&h));
     assert_has(&msg, &["neg.nhdr", "byte skip", "-2"]);
 
@@ -421,11 +394,7 @@ fn space_directions_give_spacing_when_spacings_is_absent() {
 fn ascii_encoding_decodes() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("text.nrrd");
-    attached(
-        &p,
-        "type: float\ndimension: 3\nsizes: 2 2 1\nencoding: ascii",
-        b"1.5 -2\n3e2\t0.25\n",
-    );
+    attached(&p, "type: float\ndimension: 3\nsizes: 2 2 1\nencoding: ascii", b"1.5 -2\n3e2\t0.25\n");
     assert_eq!(nrrd::load(&p).unwrap().data, VoxelData::F32(vec![1.5, -2.0, 300.0, 0.25]));
 
     let q = dir.path().join("short_text.nrrd");
@@ -439,13 +408,7 @@ fn ascii_encoding_decodes() {
 #[test]
 fn raw_size_mismatch_names_file_and_sizes() {
     let dir = tempfile::tempdir().unwrap();
-    let spec = RawSpec {
-        dims: [4, 4, 4],
-        scalar: ScalarType::U16,
-        endian: Endian::Little,
-        spacing: [1.0; 3],
-        header_bytes: 0,
-    };
+    let spec = RawSpec { dims: [4, 4, 4], scalar: ScalarType::U16, endian: Endian::Little, spacing: [1.0; 3], header_bytes: 0 };
     let short = dir.path().join("short.raw");
     write(&short, &[0u8; 100]);
     let (_, msg) = err_of(raw::load(&short, &spec));
@@ -462,15 +425,9 @@ fn nrrd_size_mismatch_names_data_file_and_sizes() {
     let dir = tempfile::tempdir().unwrap();
     write(&dir.path().join("small.raw"), &[0u8; 7]);
     let h = dir.path().join("small.nhdr");
-    write(
-        &h,
-        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: small.raw\n",
-    );
+    write(&h, b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: small.raw\n");
     let (_, msg) = err_of(nrrd::load(&h));
-    assert_has(
-        &msg,
-        &["small.raw", "small.nhdr", "expected 8 bytes", "2x2x2", "u8", "found 7 bytes"],
-    );
+    assert_has(&msg, &["small.raw", "small.nhdr", "expected 8 bytes", "2x2x2", "u8", "found 7 bytes"]);
 
     let p = dir.path().join("long.nrrd");
     attached(&p, "type: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw", &[0u8; 9]);
@@ -486,29 +443,23 @@ fn truncated_gzip_is_an_error_not_a_panic() {
         let data = dir.path().join("cut.raw.gz");
         write(&data, &full[..cut]);
         let h = dir.path().join("cut.nhdr");
-        write(&h, b"NRRD0004\ntype: double\ndimension: 3\nsizes: 10 10 10\nendian: little\nencoding: gzip\ndata file: cut.raw.gz\n");
+        write(
+            &h,
+            b"NRRD0004\ntype: double\ndimension: 3\nsizes: 10 10 10\nendian: little\nencoding: gzip\ndata file: cut.raw.gz\n",
+        );
         let (e, msg) = err_of(nrrd::load(&h));
         assert!(matches!(e, Error::Format { .. }), "{e:?}");
         assert_has(&msg, &["cut.raw.gz", "gzip stream is truncated or corrupt"]);
 
-        let spec = RawSpec {
-            dims: [10, 10, 10],
-            scalar: ScalarType::F64,
-            endian: Endian::Little,
-            spacing: [1.0; 3],
-            header_bytes: 0,
-        };
+        let spec =
+            RawSpec { dims: [10, 10, 10], scalar: ScalarType::F64, endian: Endian::Little, spacing: [1.0; 3], header_bytes: 0 };
         let (_, msg) = err_of(raw::load(&data, &spec));
         assert_has(&msg, &["cut.raw.gz", "gzip stream is truncated or corrupt"]);
     }
 
     // Not gzip at all behind a gzip encoding.
     let p = dir.path().join("notgz.nrrd");
-    attached(
-        &p,
-        "type: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: gzip",
-        &[1, 2, 3, 4, 5, 6, 7, 8],
-    );
+    attached(&p, "type: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: gzip", &[1, 2, 3, 4, 5, 6, 7, 8]);
     let (_, msg) = err_of(nrrd::load(&p));
     assert_has(&msg, &["notgz.nrrd", "gzip stream is truncated or corrupt"]);
 
@@ -517,16 +468,9 @@ fn truncated_gzip_is_an_error_not_a_panic() {
     let mid = flipped.len() / 2;
     flipped[mid] ^= 0xFF;
     let q = dir.path().join("flipped.nrrd");
-    attached(
-        &q,
-        "type: double\ndimension: 3\nsizes: 10 10 10\nendian: little\nencoding: gzip",
-        &flipped,
-    );
+    attached(&q, "type: double\ndimension: 3\nsizes: 10 10 10\nendian: little\nencoding: gzip", &flipped);
     let (_, msg) = err_of(nrrd::load(&q));
-    assert!(
-        msg.contains("gzip stream is truncated or corrupt") || msg.contains("data size mismatch"),
-        "{msg}"
-    );
+    assert!(msg.contains("gzip stream is truncated or corrupt") || msg.contains("data size mismatch"), "{msg}");
     assert_has(&msg, &["flipped.nrrd"]);
 }
 
@@ -536,11 +480,7 @@ fn nan_voxel_is_an_error_with_its_position() {
     let mut v = vec![0.5f32; 4 * 4 * 4];
     v[1 + 4 * (2 + 4 * 3)] = f32::NAN;
     let p = dir.path().join("nan.nrrd");
-    attached(
-        &p,
-        "type: float\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw",
-        &le_bytes(&VoxelData::F32(v)),
-    );
+    attached(&p, "type: float\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw", &le_bytes(&VoxelData::F32(v)));
     let (_, msg) = err_of(nrrd::load(&p));
     assert_has(&msg, &["nan.nrrd", "voxel (1, 2, 3) is NaN"]);
 
@@ -565,13 +505,7 @@ fn zero_dim_is_rejected() {
 
     let r = dir.path().join("zero.raw");
     write(&r, &[]);
-    let spec = RawSpec {
-        dims: [4, 0, 4],
-        scalar: ScalarType::U8,
-        endian: Endian::Little,
-        spacing: [1.0; 3],
-        header_bytes: 0,
-    };
+    let spec = RawSpec { dims: [4, 0, 4], scalar: ScalarType::U8, endian: Endian::Little, spacing: [1.0; 3], header_bytes: 0 };
     let (_, msg) = err_of(raw::load(&r, &spec));
     assert_has(&msg, &["zero.raw", "zero axis"]);
 }
@@ -586,25 +520,14 @@ fn negative_spacing_is_rejected() {
         ("inf_sp.nrrd", "1 inf 1", "inf"),
     ] {
         let p = dir.path().join(name);
-        attached(
-            &p,
-            &format!(
-                "type: uchar\ndimension: 3\nsizes: 1 1 1\nspacings: {spacings}\nencoding: raw"
-            ),
-            &[0],
-        );
+        attached(&p, &format!("type: uchar\ndimension: 3\nsizes: 1 1 1\nspacings: {spacings}\nencoding: raw"), &[0]);
         let (_, msg) = err_of(nrrd::load(&p));
         assert_has(&msg, &[name, "spacing", "must be finite and > 0", shown]);
     }
     let r = dir.path().join("neg.raw");
     write(&r, &[0]);
-    let spec = RawSpec {
-        dims: [1, 1, 1],
-        scalar: ScalarType::U8,
-        endian: Endian::Little,
-        spacing: [1.0, 1.0, -2.0],
-        header_bytes: 0,
-    };
+    let spec =
+        RawSpec { dims: [1, 1, 1], scalar: ScalarType::U8, endian: Endian::Little, spacing: [1.0, 1.0, -2.0], header_bytes: 0 };
     let (_, msg) = err_of(raw::load(&r, &spec));
     assert_has(&msg, &["neg.raw", "must be finite and > 0", "-2"]);
 }
@@ -612,9 +535,7 @@ fn negative_spacing_is_rejected() {
 #[test]
 fn unknown_encoding_is_named() {
     let dir = tempfile::tempdir().unwrap();
-    for (enc, problem) in
-        [("bzip2", "not supported"), ("hex", "not supported"), ("zstd-ish", "unknown encoding")]
-    {
+    for (enc, problem) in [("bzip2", "not supported"), ("hex", "not supported"), ("zstd-ish", "unknown encoding")] {
         let p = dir.path().join(format!("enc_{enc}.nrrd"));
         attached(&p, &format!("type: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: {enc}"), &[0]);
         let (_, msg) = err_of(nrrd::load(&p));
@@ -625,9 +546,7 @@ fn unknown_encoding_is_named() {
 #[test]
 fn unknown_type_is_named() {
     let dir = tempfile::tempdir().unwrap();
-    for (ty, problem) in
-        [("quaternion", "unknown type"), ("int64", "not supported"), ("block", "not supported")]
-    {
+    for (ty, problem) in [("quaternion", "unknown type"), ("int64", "not supported"), ("block", "not supported")] {
         let p = dir.path().join("type.nrrd");
         attached(&p, &format!("type: {ty}\ndimension: 3\nsizes: 1 1 1\nencoding: raw"), &[0; 8]);
         let (_, msg) = err_of(nrrd::load(&p));
@@ -641,15 +560,11 @@ fn missing_required_field_is_named() {
     let all = ["type: uchar", "dimension: 3", "sizes: 1 1 1", "encoding: raw"];
     for skip in 0..all.len() {
         let field = all[skip].split(':').next().unwrap();
-        let header: Vec<&str> =
-            all.iter().enumerate().filter(|(i, _)| *i != skip).map(|(_, l)| *l).collect();
+        let header: Vec<&str> = all.iter().enumerate().filter(|(i, _)| *i != skip).map(|(_, l)| *l).collect();
         let p = dir.path().join(format!("no_{field}.nrrd"));
         attached(&p, &header.join("\n"), &[0]);
         let (_, msg) = err_of(nrrd::load(&p));
-        assert_has(
-            &msg,
-            &[&format!("no_{field}.nrrd"), "missing required field", &format!("`{field}`")],
-        );
+        assert_has(&msg, &[&format!("no_{field}.nrrd"), "missing required field", &format!("`{field}`")]);
     }
 
     // Byte order matters only for multi-byte types.
@@ -687,11 +602,7 @@ fn bogus_sizes_do_not_allocate_or_overflow() {
 
     // ~1 TB claimed over 8 bytes: a size mismatch, found quickly.
     let p = dir.path().join("big.nrrd");
-    attached(
-        &p,
-        "type: uchar\ndimension: 3\nsizes: 10000 10000 10000\nencoding: gzip",
-        &gzip(&[0; 8]),
-    );
+    attached(&p, "type: uchar\ndimension: 3\nsizes: 10000 10000 10000\nencoding: gzip", &gzip(&[0; 8]));
     let (_, msg) = err_of(nrrd::load(&p));
     assert_has(&msg, &["big.nrrd", "expected 1000000000000 bytes", "found 8 bytes"]);
 
@@ -759,21 +670,17 @@ struct ManifestEntry {
 fn shared_volumes_match_manifest() {
     let Some(dir) = shared_volumes_dir() else { return };
     let manifest = dir.join("MANIFEST.json");
-    let text = std::fs::read_to_string(&manifest)
-        .unwrap_or_else(|e| panic!("{}: {e}", manifest.display()));
-    let entries: Vec<ManifestEntry> =
-        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", manifest.display()));
+    let text = std::fs::read_to_string(&manifest).unwrap_or_else(|e| panic!("{}: {e}", manifest.display()));
+    let entries: Vec<ManifestEntry> = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", manifest.display()));
     assert!(!entries.is_empty(), "{} lists no volumes", manifest.display());
     for m in &entries {
         let v = nrrd::load(&dir.join(&m.header)).unwrap_or_else(|e| panic!("{}: {e}", m.name));
         assert_eq!(v.dims, m.dims, "{}: dims", m.name);
         assert_eq!(v.spacing, m.spacing, "{}: spacing", m.name);
-        let ty =
-            ScalarType::parse(&m.dtype).unwrap_or_else(|| panic!("{}: dtype {}", m.name, m.dtype));
+        let ty = ScalarType::parse(&m.dtype).unwrap_or_else(|| panic!("{}: dtype {}", m.name, m.dtype));
         assert_eq!(v.data.scalar_type(), ty, "{}: type", m.name);
         assert_eq!(v.range, [m.min, m.max], "{}: min/max", m.name);
-        let digest: String =
-            Sha256::digest(le_bytes(&v.data)).iter().map(|b| format!("{b:02x}")).collect();
+        let digest: String = Sha256::digest(le_bytes(&v.data)).iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(digest, m.sha256, "{}: sha256 of the decoded little-endian bytes", m.name);
     }
 }

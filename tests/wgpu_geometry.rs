@@ -32,7 +32,8 @@ fn wgpu() -> WgpuBackend {
 fn geometry_stages_validate_with_naga_for_every_geometry_key() {
     for stage in Stage::GEOMETRY {
         let src = stage.source(true);
-        let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&src)));
+        let module =
+            naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&src)));
         let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
             .validate(&module)
             .unwrap_or_else(|e| panic!("{}: {}", stage.file(), e.emit_to_string(&src)));
@@ -41,8 +42,13 @@ fn geometry_stages_validate_with_naga_for_every_geometry_key() {
             for (name, value) in stage.constants(&key) {
                 constants.insert(name.to_string(), value);
             }
-            let (m, i) = naga::back::pipeline_constants::process_overrides(&module, &info, Some((naga::ShaderStage::Compute, stage.entry_point())), &constants)
-                .unwrap_or_else(|e| panic!("{} {}: overrides: {e}", stage.file(), key.label()));
+            let (m, i) = naga::back::pipeline_constants::process_overrides(
+                &module,
+                &info,
+                Some((naga::ShaderStage::Compute, stage.entry_point())),
+                &constants,
+            )
+            .unwrap_or_else(|e| panic!("{} {}: overrides: {e}", stage.file(), key.label()));
             let words = naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None)
                 .unwrap_or_else(|e| panic!("{} {}: SPIR-V: {e}", stage.file(), key.label()));
             assert!(words.len() > 100);
@@ -125,7 +131,11 @@ fn raster_wgpu() -> WgpuBackend {
 
 #[test]
 fn raster_peel_depths_equal_cpu_within_the_coverage_bound() {
-    for (what, sc) in [("icosphere around the volume", around_scene()), ("intersecting meshes", intersecting_scene()), ("inside a closed mesh", inside_scene())] {
+    for (what, sc) in [
+        ("icosphere around the volume", around_scene()),
+        ("intersecting meshes", intersecting_scene()),
+        ("inside a closed mesh", inside_scene()),
+    ] {
         let mut b = raster_wgpu();
         let (_, got) = frame_on(&mut b, &sc);
         let d = layer_diff(&got, &cpu_layers(&sc));
@@ -143,12 +153,18 @@ fn raster_peel_depths_equal_cpu_within_the_coverage_bound() {
 
 #[test]
 fn raster_peel_images_match_cpu_but_for_the_coverage_bound() {
-    for (what, mut sc) in [("icosphere around the volume", around_scene()), ("sphere and plane clip with a mesh", {
-        let mut sc = volume_scene(40);
-        sc.clips = vec![Clip::plane([0.3, 0.2, 1.0, -0.1], Keep::Outside).unwrap()];
-        sc.meshes = vec![shapes::icosphere(2, [0.3, 0.9, 0.4, 0.2]).unwrap().transformed(&Transform { scale: DVec3::splat(0.3), ..Transform::IDENTITY }).unwrap()];
-        sc
-    })] {
+    for (what, mut sc) in [
+        ("icosphere around the volume", around_scene()),
+        ("sphere and plane clip with a mesh", {
+            let mut sc = volume_scene(40);
+            sc.clips = vec![Clip::plane([0.3, 0.2, 1.0, -0.1], Keep::Outside).unwrap()];
+            sc.meshes = vec![shapes::icosphere(2, [0.3, 0.9, 0.4, 0.2])
+                .unwrap()
+                .transformed(&Transform { scale: DVec3::splat(0.3), ..Transform::IDENTITY })
+                .unwrap()];
+            sc
+        }),
+    ] {
         sc.filter = Filter::Exact;
         let want = cpu(&sc);
         let (got, _) = frame_on(&mut raster_wgpu(), &sc);
@@ -166,10 +182,15 @@ fn raster_peel_shader_validates_with_naga() {
     let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
         .validate(&module)
         .unwrap_or_else(|e| panic!("peel_raster.wgsl: {}", e.emit_to_string(&src)));
-    for (stage, entry) in [(naga::ShaderStage::Vertex, "vs_peel"), (naga::ShaderStage::Fragment, "fs_peel"), (naga::ShaderStage::Compute, "resolve")] {
+    for (stage, entry) in [
+        (naga::ShaderStage::Vertex, "vs_peel"),
+        (naga::ShaderStage::Fragment, "fs_peel"),
+        (naga::ShaderStage::Compute, "resolve"),
+    ] {
         let (m, i) = naga::back::pipeline_constants::process_overrides(&module, &info, Some((stage, entry)), &Default::default())
             .unwrap_or_else(|e| panic!("{entry}: overrides: {e}"));
-        let words = naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None).unwrap_or_else(|e| panic!("{entry}: SPIR-V: {e}"));
+        let words = naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None)
+            .unwrap_or_else(|e| panic!("{entry}: SPIR-V: {e}"));
         assert!(words.len() > 100);
     }
 }
@@ -195,7 +216,8 @@ fn raster_peel_of_rays_tangent_to_a_cube_stays_within_the_coverage_bound() {
 fn scene_file_peel_raster_selects_the_raster_peel_on_wgpu() {
     let d = tempfile::tempdir().unwrap();
     // A transparent quad through the middle of the box.
-    std::fs::write(d.path().join("quad.obj"), "v -0.7 -0.7 0.1\nv 0.7 -0.7 0.1\nv 0.7 0.7 0.1\nv -0.7 0.7 0.1\nf 1 2 3 4\n").unwrap();
+    std::fs::write(d.path().join("quad.obj"), "v -0.7 -0.7 0.1\nv 0.7 -0.7 0.1\nv 0.7 0.7 0.1\nv -0.7 0.7 0.1\nf 1 2 3 4\n")
+        .unwrap();
     let text = |peel: &str| {
         format!(
             "[volume]\nphantom = \"marschner-lobb\"\nsize = [12, 12, 12]\n[camera]\neye = [1.1, 0.8, 1.3]\n[image]\nsize = [24, 24]\n\

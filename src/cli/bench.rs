@@ -4,13 +4,13 @@
 //! time (timestamp queries) and wall time per frame, samples, structure builds; optionally the
 //! error of frame 0 against the CPU reference, and a spec for the pygfx peer (benches/peers).
 
+use super::compare::passes_name;
+use super::table::{Column, Table};
+use super::values::Size;
 use crate::backend::cpu::CpuBackend;
 use crate::backend::wgpu::{Readback, WgpuBackend};
 use crate::backend::{Backend, Frame};
 use crate::bench::{self, protocol_cameras, Path as GpuPath, Timing};
-use super::compare::passes_name;
-use super::table::{Column, Table};
-use super::values::Size;
 use crate::compare::{diff, DiffStats, CROSSCHECK_HARDWARE_TOL};
 use crate::scene::{Mode, Passes, Scene, SkipMode, Tile};
 use anyhow::{Context, Result};

@@ -4,11 +4,11 @@
 //! Both paths run on one `WgpuBackend`, so they share the device, the uploaded volume and the
 //! skip structures, and each frame differs only in the pipeline that casts the rays.
 
+use super::table::{Column, Table};
 use crate::backend::wgpu::{Readback, WgpuBackend};
 use crate::backend::Frame;
 use crate::bench::{self, Path as GpuPath, Timing};
 use crate::compare::{counters_within_bound, diff, DiffStats, CROSSCHECK_EXACT_TOL, CROSSCHECK_HARDWARE_TOL};
-use super::table::{Column, Table};
 use crate::scene::{Filter, Passes, Scene, SkipMode};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
@@ -81,11 +81,8 @@ pub fn run(args: &CompareArgs) -> Result<(Vec<Row>, bool)> {
             let hardware = sc.filter == Filter::Hardware;
             let tol = if hardware { CROSSCHECK_HARDWARE_TOL } else { CROSSCHECK_EXACT_TOL };
             let d = diff(&fragment, &compute, &tol);
-            let mut verdict = if args.no_fragment_counters {
-                Ok(())
-            } else {
-                counters_within_bound(&compute.counters, &fragment.counters)
-            };
+            let mut verdict =
+                if args.no_fragment_counters { Ok(()) } else { counters_within_bound(&compute.counters, &fragment.counters) };
             if verdict.is_ok() && !d.within(&tol) {
                 verdict = Err(format!("image over tolerance {:.0e}/{:.0e}/{:.0e}", tol.mean, tol.max, tol.p99));
             }

@@ -144,12 +144,8 @@ fn csv(cols: &[CountColumn], modes: &[SkipMode]) -> String {
 /// did any work, and their sum. A main count sums to more than the per-pass total where marches
 /// cross layers (such a ray counts in both sections of its pass).
 fn print_section_tables(c: &CountColumn, modes: &[SkipMode]) {
-    let used = c
-        .sections
-        .iter()
-        .map(|s| s.iter().rposition(|l| *l != LayerCounts::default()).map_or(1, |k| k + 1))
-        .max()
-        .unwrap_or(1);
+    let used =
+        c.sections.iter().map(|s| s.iter().rposition(|l| *l != LayerCounts::default()).map_or(1, |k| k + 1)).max().unwrap_or(1);
     let tables: [CountTable<LayerCounts>; 2] = [("main pass", |l| l.main), ("intermediate pass", |l| l.intermediate)];
     let table = grid((0..used).map(|k| format!("layer {k}")).chain(["sum".to_string()]), 12);
     for (what, get) in tables {

@@ -107,8 +107,8 @@ fn crosscheck(
             let hardware = |k: &BackendKind| *k != BackendKind::Cpu && sc.filter == Filter::Hardware;
             let tol = if hardware(ka) || hardware(kb) { CROSSCHECK_HARDWARE_TOL } else { CROSSCHECK_EXACT_TOL };
             let d = diff(fb, fa, &tol);
-            let counters = counters_within_bound(&fa.counters, &fb.counters)
-                .and_then(|()| sections_within_bound(&fa.layers, &fb.layers));
+            let counters =
+                counters_within_bound(&fa.counters, &fb.counters).and_then(|()| sections_within_bound(&fa.layers, &fb.layers));
             let pass = d.within(&tol) && counters.is_ok();
             all_ok &= pass;
             let result = match (&counters, d.within(&tol)) {
@@ -174,9 +174,8 @@ fn print_counters(frames: &[(BackendKind, Frame)]) {
 /// layers, opaque surfaces or clip flips differs. Returns whether every peel is within bounds.
 fn crosscheck_layers(sc: &Scene, backends: &[(BackendKind, Box<dyn backend::Backend>)]) -> Result<bool> {
     let tol = CROSSCHECK_LAYER_TOL;
-    let reference = crate::geometry::Geometry::from_scene(sc)
-        .layer_image(&sc.camera, sc.width, sc.height, sc.layers)
-        .to_gpu(&sc.camera);
+    let reference =
+        crate::geometry::Geometry::from_scene(sc).layer_image(&sc.camera, sc.width, sc.height, sc.layers).to_gpu(&sc.camera);
     let table = pair_table("layers (world)", "differ");
     let mut ok = true;
     let mut header = false;

@@ -217,8 +217,7 @@ impl Bvh {
                 if n.count == 0 {
                     // Nearer child first: along the split axis, the first child holds the
                     // smaller centroids.
-                    let (near, far) =
-                        if ray.d[n.axis as usize] < 0.0 { (n.start + 1, n.start) } else { (n.start, n.start + 1) };
+                    let (near, far) = if ray.d[n.axis as usize] < 0.0 { (n.start + 1, n.start) } else { (n.start, n.start + 1) };
                     stack[sp] = far;
                     sp += 1;
                     node = near;

@@ -96,7 +96,8 @@ impl FlatGeometry {
         }
         let (mut nodes, mut tris) = (Vec::new(), Vec::new());
         let info = &g.info;
-        let surface_root = g.surfaces.flatten_into(&mut nodes, &mut tris, &|id| u32::from(info[id as usize].1)).unwrap_or(u32::MAX);
+        let surface_root =
+            g.surfaces.flatten_into(&mut nodes, &mut tris, &|id| u32::from(info[id as usize].1)).unwrap_or(u32::MAX);
         let colors: Vec<[f32; 4]> = info.iter().map(|(c, _)| c.map(|v| v as f32)).collect();
         let any_opaque = info.iter().any(|i| i.1);
         let (mut clip_meta, mut clip_plane) = (Vec::new(), Vec::new());

@@ -250,8 +250,7 @@ impl LayerImage {
     pub fn to_gpu(&self, camera: &Camera) -> GpuLayers {
         let (w, h) = (self.width, self.height);
         let plane = self.plane();
-        let offsets: Vec<f64> =
-            (0..h).flat_map(|py| (0..w).map(move |px| gpu_origin_offset(camera, px, py, w, h))).collect();
+        let offsets: Vec<f64> = (0..h).flat_map(|py| (0..w).map(move |px| gpu_origin_offset(camera, px, py, w, h))).collect();
         let rel = |v: &[f64]| -> Vec<f32> {
             v.iter().enumerate().map(|(j, &t)| if t.is_finite() { (t - offsets[j % plane]) as f32 } else { t as f32 }).collect()
         };

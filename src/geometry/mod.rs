@@ -45,8 +45,7 @@ impl Default for Transform {
 }
 
 impl Transform {
-    pub const IDENTITY: Transform =
-        Transform { scale: DVec3::ONE, rotate_deg: DVec3::ZERO, translate: DVec3::ZERO };
+    pub const IDENTITY: Transform = Transform { scale: DVec3::ONE, rotate_deg: DVec3::ZERO, translate: DVec3::ZERO };
 
     /// Finite values and no zero scale (which would flatten the mesh).
     pub fn validate(&self) -> std::result::Result<(), String> {

@@ -17,14 +17,8 @@ pub fn load_obj(path: &Path, color: Option<[f64; 4]>, opaque: Option<bool>) -> R
     if !path.is_file() {
         return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "mesh file not found")));
     }
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ignore_points: true,
-        ignore_lines: true,
-    };
-    let (models, materials) =
-        tobj::load_obj(path, &opts).map_err(|e| Error::format(path, format!("cannot parse OBJ: {e}")))?;
+    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ignore_points: true, ignore_lines: true };
+    let (models, materials) = tobj::load_obj(path, &opts).map_err(|e| Error::format(path, format!("cannot parse OBJ: {e}")))?;
     let source = path.display().to_string();
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
@@ -85,8 +79,7 @@ pub fn load_obj(path: &Path, color: Option<[f64; 4]>, opaque: Option<bool>) -> R
 /// The `mtllib` names the OBJ gives, for messages (tobj's error does not name them).
 fn mtllibs(path: &Path) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
-    let names: Vec<&str> =
-        text.lines().filter_map(|l| l.trim_start().strip_prefix("mtllib ")).map(str::trim).collect();
+    let names: Vec<&str> = text.lines().filter_map(|l| l.trim_start().strip_prefix("mtllib ")).map(str::trim).collect();
     if names.is_empty() {
         "no mtllib line".into()
     } else {

@@ -85,8 +85,7 @@ impl OpacityBound {
             }
             zero_run_end[i] = end;
         }
-        let positive_points: Vec<f64> =
-            tf.points().iter().filter(|p| p[4] > 0.0).map(|p| p[0]).collect();
+        let positive_points: Vec<f64> = tf.points().iter().filter(|p| p[4] > 0.0).map(|p| p[0]).collect();
         let mut spike = vec![false; n - 1];
         for &s in &positive_points {
             let x = s * step;
@@ -172,12 +171,8 @@ fn classify_slice<T: Copy + Into<f64> + Send + Sync>(
     let mut visible = vec![false; layer * cz];
     let mut lo = vec![0f32; layer * cz];
     let mut hi = vec![0f32; layer * cz];
-    visible
-        .par_chunks_mut(layer)
-        .zip(lo.par_chunks_mut(layer))
-        .zip(hi.par_chunks_mut(layer))
-        .enumerate()
-        .for_each(|(k, ((vis, lo), hi))| {
+    visible.par_chunks_mut(layer).zip(lo.par_chunks_mut(layer)).zip(hi.par_chunks_mut(layer)).enumerate().for_each(
+        |(k, ((vis, lo), hi))| {
             let k1 = (k + 1).min(dz - 1);
             // Min/max over the 2x2 (y, z) corners per voxel column first, then pairs along x:
             // each voxel is read twice instead of eight times.
@@ -208,7 +203,8 @@ fn classify_slice<T: Copy + Into<f64> + Send + Sync>(
                     hi[c] = f32_up(s_hi);
                 }
             }
-        });
+        },
+    );
     Visibility { cells, visible, lo, hi }
 }
 
@@ -255,11 +251,7 @@ mod tests {
         let step = (TF_TABLE_SIZE - 1) as f64;
         let c = 200.5 / step;
         let w = 0.1 / step;
-        let b = OpacityBound::new(&tf(vec![
-            [c - w, 0.0, 0.0, 0.0, 0.0],
-            [c, 1.0, 1.0, 1.0, 1.0],
-            [c + w, 0.0, 0.0, 0.0, 0.0],
-        ]));
+        let b = OpacityBound::new(&tf(vec![[c - w, 0.0, 0.0, 0.0, 0.0], [c, 1.0, 1.0, 1.0, 1.0], [c + w, 0.0, 0.0, 0.0, 0.0]]));
         assert!(b.can_be_visible(200.45 / step, 200.46 / step));
         assert!(b.can_be_visible(150.0 / step, 250.0 / step));
         assert!(!b.can_be_visible(200.0 / step, 200.3 / step));

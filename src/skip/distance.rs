@@ -48,7 +48,6 @@ pub struct DistanceMap {
 
 type Tree = KdTree<f32, 3>;
 
-
 /// "No visible cell" in the squared-distance transforms.
 
 impl DistanceMap {
@@ -74,11 +73,7 @@ impl DistanceMap {
     pub fn omni_kd(vis: &Visibility) -> DistanceMap {
         let t0 = Instant::now();
         let n = vis.cells.map(|c| c as usize);
-        let dist = if !vis.visible.iter().any(|&v| v) {
-            vec![255u8; vis.visible.len()]
-        } else {
-            omni_kd_dist(&vis.visible, n)
-        };
+        let dist = if !vis.visible.iter().any(|&v| v) { vec![255u8; vis.visible.len()] } else { omni_kd_dist(&vis.visible, n) };
         DistanceMap { cells: vis.cells, dist, build_ms: ms(t0) }
     }
 
@@ -161,12 +156,7 @@ impl DistanceMap {
     /// It is not the exact minimum box distance over cells a cone ray can reach (that costs a
     /// cone search per cell): the march falls short of the first hit by about the cone's
     /// cross-section radius there, and more where the cone grazes a surface.
-    pub fn view_from(
-        omni: &DistanceMap,
-        octants: Option<&[DistanceMap; 8]>,
-        axis: [f64; 3],
-        half_angle: f64,
-    ) -> DistanceMap {
+    pub fn view_from(omni: &DistanceMap, octants: Option<&[DistanceMap; 8]>, axis: [f64; 3], half_angle: f64) -> DistanceMap {
         let t0 = Instant::now();
         let len = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
         assert!(len > 0.0 && len.is_finite(), "view axis {axis:?} must be a non-zero direction");
@@ -403,8 +393,7 @@ fn omni_kd_dist(visible: &[bool], n: [usize; 3]) -> Vec<u8> {
             (0..layer).filter_map(move |r| {
                 let a = [r % n[0], r / n[0], k];
                 let i = r + k * layer;
-                (w(i) && has_outside_neighbour(a, n, i, n, |j, _| w(j)))
-                    .then(|| (scramble(i), a.map(|x| x as u32)))
+                (w(i) && has_outside_neighbour(a, n, i, n, |j, _| w(j))).then(|| (scramble(i), a.map(|x| x as u32)))
             })
         })
         .collect();
@@ -539,7 +528,13 @@ fn cone_march(omni: &[u8], n: [usize; 3], c: [usize; 3], a: [f64; 3], kappa: f64
     let box_dist = |x: [f64; 3], b0: [f64; 3], b1: [f64; 3]| -> f64 {
         (0..3)
             .map(|i| {
-                let d = if x[i] < b0[i] { b0[i] - x[i] } else if x[i] > b1[i] { x[i] - b1[i] } else { 0.0 };
+                let d = if x[i] < b0[i] {
+                    b0[i] - x[i]
+                } else if x[i] > b1[i] {
+                    x[i] - b1[i]
+                } else {
+                    0.0
+                };
                 d * d
             })
             .sum::<f64>()

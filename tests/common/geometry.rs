@@ -111,7 +111,12 @@ pub fn intersecting_scene() -> Scene {
 }
 
 pub fn inside_scene() -> Scene {
-    let cam = Camera { eye: v3([0.1, -0.2, 0.05]), target: v3([0.3, 0.4, -0.2]), up: DVec3::Z, projection: Projection::Perspective { fov_deg: 100.0 } };
+    let cam = Camera {
+        eye: v3([0.1, -0.2, 0.05]),
+        target: v3([0.3, 0.4, -0.2]),
+        up: DVec3::Z,
+        projection: Projection::Perspective { fov_deg: 100.0 },
+    };
     let mut sc = scene(hashed_u8([8; 3]), cam, 32);
     sc.meshes = vec![shapes::icosphere(2, [0.9, 0.3, 0.1, 0.4]).unwrap()];
     sc

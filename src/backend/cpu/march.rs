@@ -191,7 +191,12 @@ impl<'a, 'c> GeoRay<'a, 'c> {
     /// stage). Layers at a segment's start pass before the probe, so a skip is read in the
     /// section the ray is in. Returns (the segment to go on from, samples taken).
     pub(super) fn march_window(
-        &mut self, mut i: u64, end: u64, in_loop_skip: bool, c: &mut Counters, mut entered: impl FnMut(usize),
+        &mut self,
+        mut i: u64,
+        end: u64,
+        in_loop_skip: bool,
+        c: &mut Counters,
+        mut entered: impl FnMut(usize),
     ) -> (u64, u64) {
         let mut probe = true;
         let mut taken = 0;

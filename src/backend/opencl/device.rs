@@ -118,7 +118,8 @@ fn select(entries: Vec<DeviceEntry>, spec: Option<&str>) -> Result<DeviceEntry> 
     let pos = match spec {
         None => entries.iter().position(|e| e.kind == "GPU").or((!entries.is_empty()).then_some(0)),
         Some(s) => {
-            let idx = s.split_once(':').and_then(|(p, d)| Some((p.trim().parse::<usize>().ok()?, d.trim().parse::<usize>().ok()?)));
+            let idx =
+                s.split_once(':').and_then(|(p, d)| Some((p.trim().parse::<usize>().ok()?, d.trim().parse::<usize>().ok()?)));
             match idx {
                 Some((p, d)) => entries.iter().position(|e| e.platform_idx == p && e.device_idx == d),
                 None => {
@@ -155,7 +156,9 @@ fn query_limits(device: &Device) -> Result<Limits> {
     let image_support = matches!(info(DeviceInfo::ImageSupport)?, DeviceInfoResult::ImageSupport(true));
     let dim = |k| -> Result<usize> {
         Ok(match info(k)? {
-            DeviceInfoResult::Image3dMaxWidth(v) | DeviceInfoResult::Image3dMaxHeight(v) | DeviceInfoResult::Image3dMaxDepth(v) => v,
+            DeviceInfoResult::Image3dMaxWidth(v)
+            | DeviceInfoResult::Image3dMaxHeight(v)
+            | DeviceInfoResult::Image3dMaxDepth(v) => v,
             _ => 0,
         })
     };
@@ -187,11 +190,8 @@ pub(super) struct OpenDevice {
 /// the first device of any type.
 pub(super) fn open(cl_device: Option<&str>) -> Result<OpenDevice> {
     let entry = select(enumerate()?, cl_device)?;
-    let context = Context::builder()
-        .platform(entry.platform)
-        .devices(entry.device)
-        .build()
-        .map_err(cl_err("context creation"))?;
+    let context =
+        Context::builder().platform(entry.platform).devices(entry.device).build().map_err(cl_err("context creation"))?;
     let queue = Queue::new(&context, entry.device, Some(CommandQueueProperties::new().profiling()))
         .map_err(cl_err("queue creation (with profiling)"))?;
     let limits = query_limits(&entry.device)?;
@@ -230,7 +230,13 @@ pub(super) fn kernel_time_ms(events: &[Event]) -> Option<f64> {
 
 /// Enqueues `kernel` over `gws` work-items in work-groups of `lws` and keeps its event for the
 /// frame's GPU time.
-pub(super) fn launch<D: Into<ocl::SpatialDims>>(kernel: &Kernel, gws: D, lws: D, events: &mut Vec<Event>, what: &str) -> Result<()> {
+pub(super) fn launch<D: Into<ocl::SpatialDims>>(
+    kernel: &Kernel,
+    gws: D,
+    lws: D,
+    events: &mut Vec<Event>,
+    what: &str,
+) -> Result<()> {
     let mut event = Event::empty();
     // SAFETY: every buffer a kernel writes is sized for the frame's rays (out, counters,
     // states: one element per ray; lists: two per ray; pass_counts: three per pass), and every

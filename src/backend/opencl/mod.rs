@@ -37,8 +37,8 @@ mod upload;
 
 pub use device::list_devices;
 pub use program::{
-    build_options, geometry_build_options, program_source, COMMON_H, MARCH_H, LAYOUT_PROBE, MULTIPASS_CL, MULTIPASS_H,
-    PEEL_CL, PROGRAM_FILES, RAYCAST_CL, SKIP_H,
+    build_options, geometry_build_options, program_source, COMMON_H, LAYOUT_PROBE, MARCH_H, MULTIPASS_CL, MULTIPASS_H, PEEL_CL,
+    PROGRAM_FILES, RAYCAST_CL, SKIP_H,
 };
 
 use super::{Backend, Counters, Frame};

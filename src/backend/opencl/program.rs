@@ -89,12 +89,7 @@ pub fn program_source() -> String {
 /// The compiler options that specialise the program on `key`: the same features, under the same
 /// names, as the WGSL override constants of `FeatureKey::constants`.
 pub fn build_options(key: &FeatureKey) -> String {
-    format!(
-        "-D MODE={} -D EXACT_FILTER={} -D SKIP_MODE={}",
-        key.mode_id(),
-        u32::from(key.filter == Filter::Exact),
-        key.skip.id()
-    )
+    format!("-D MODE={} -D EXACT_FILTER={} -D SKIP_MODE={}", key.mode_id(), u32::from(key.filter == Filter::Exact), key.skip.id())
 }
 
 /// The options of a program for a scene with meshes or clips: `build_options` plus
@@ -104,7 +99,6 @@ pub fn build_options(key: &FeatureKey) -> String {
 pub fn geometry_build_options(key: &FeatureKey) -> String {
     format!("{} -D GEOMETRY=1", build_options(key))
 }
-
 
 /// `RaycastParams` as a by-value kernel argument (`struct Params params`).
 #[repr(transparent)]

@@ -152,10 +152,7 @@ impl OpenClBackend {
             Filter::Exact if self.volume_buffer.is_none() => {
                 let bytes = voxels * 4;
                 self.check_alloc(bytes, || {
-                    format!(
-                        "volume {} is {nx}x{ny}x{nz} voxels, a {bytes}-byte f32 buffer for the exact filter",
-                        vol.name
-                    )
+                    format!("volume {} is {nx}x{ny}x{nz} voxels, a {bytes}-byte f32 buffer for the exact filter", vol.name)
                 })?;
                 let (texels, texel_affine) = texels_f32(vol);
                 let buf = self.read_only("volume buffer upload", &texels)?;

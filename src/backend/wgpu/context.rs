@@ -121,10 +121,7 @@ impl GpuContext {
         rx.recv()
             .map_err(|_| Error::Device("buffer map callback never ran".into()))?
             .map_err(|e| Error::Device(format!("buffer map failed: {e}")))?;
-        let bytes = buffer
-            .get_mapped_range(..)
-            .map_err(|e| Error::Device(format!("mapped range: {e}")))?
-            .to_vec();
+        let bytes = buffer.get_mapped_range(..).map_err(|e| Error::Device(format!("mapped range: {e}")))?.to_vec();
         buffer.unmap();
         Ok(bytes)
     }

@@ -9,8 +9,8 @@
 //! `wgsl/layers_tex.wgsl` as the layer source (`shaders.rs`; docs/GEOMETRY.md, "wgpu").
 
 pub mod context;
-mod frame;
 pub mod fragment;
+mod frame;
 pub mod multipass;
 pub mod peel;
 pub mod shaders;
@@ -21,10 +21,10 @@ use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
 use crate::layout::{FeatureKey, RaycastParams, WgCounters};
 use crate::scene::{Filter, Passes, Scene};
-use skip_res::SkipResources;
 use context::GpuContext;
 use frame::{encode_multi, encode_single, FramePlan, Spans};
 use shaders::{PipelineCache, Stage};
+use skip_res::SkipResources;
 use std::sync::Arc;
 use upload::{TfTexture, VolumeTexture};
 
@@ -296,15 +296,13 @@ impl WgpuBackend {
                 wgpu::BindGroupEntry { binding: 5, resource: frame.counters.as_entire_binding() },
             ],
         });
-        let skip_entries: Vec<wgpu::BindGroupEntry> = std::iter::once(wgpu::BindGroupEntry {
-            binding: 0,
-            resource: self.skip.params.as_entire_binding(),
-        })
-        .chain((1..10).map(|b| wgpu::BindGroupEntry {
-            binding: b,
-            resource: wgpu::BindingResource::TextureView(self.skip.view(b as usize)),
-        }))
-        .collect();
+        let skip_entries: Vec<wgpu::BindGroupEntry> =
+            std::iter::once(wgpu::BindGroupEntry { binding: 0, resource: self.skip.params.as_entire_binding() })
+                .chain((1..10).map(|b| wgpu::BindGroupEntry {
+                    binding: b,
+                    resource: wgpu::BindingResource::TextureView(self.skip.view(b as usize)),
+                }))
+                .collect();
         let bind1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raycast.bind.skip"),
             layout: gskip,
@@ -375,7 +373,8 @@ impl WgpuBackend {
             FramePlan::Multi { .. } => {
                 let rays = scene.width * scene.height;
                 if !matches!(&self.mp, Some(m) if m.fits(rays, passes)) {
-                    self.mp = Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
+                    self.mp =
+                        Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
                 }
                 let mp = self.mp.as_ref().expect("made above");
                 mp.reset(&self.ctx.queue, &mut enc);
@@ -398,7 +397,18 @@ impl WgpuBackend {
                     march: pipe(Stage::MarchPass),
                 };
                 let binds = [&bind0, &bind1];
-                enc = encode_multi(&self.ctx, mp, &stages, enc, &mut spans, binds, layers.as_ref(), rays, passes, scene.compaction)?;
+                enc = encode_multi(
+                    &self.ctx,
+                    mp,
+                    &stages,
+                    enc,
+                    &mut spans,
+                    binds,
+                    layers.as_ref(),
+                    rays,
+                    passes,
+                    scene.compaction,
+                )?;
             }
             FramePlan::SingleLayers => {
                 let pl = &self.peel.cast_layouts[filterable as usize];
@@ -448,11 +458,7 @@ impl WgpuBackend {
             Some(t) => Some(self.ctx.read_timestamp_spans(&t.read, spans.used)?),
             None => None,
         };
-        let rgb = if readback == Readback::Full {
-            self.ctx.read_rgb(&frame.out_read)?
-        } else {
-            Vec::new()
-        };
+        let rgb = if readback == Readback::Full { self.ctx.read_rgb(&frame.out_read)? } else { Vec::new() };
         Ok(Frame {
             width: scene.width,
             height: scene.height,
@@ -567,11 +573,7 @@ fn bind_group_layout(device: &wgpu::Device, filterable: bool, stages: wgpu::Shad
             ),
             entry(
                 2,
-                B::Sampler(if filterable {
-                    wgpu::SamplerBindingType::Filtering
-                } else {
-                    wgpu::SamplerBindingType::NonFiltering
-                }),
+                B::Sampler(if filterable { wgpu::SamplerBindingType::Filtering } else { wgpu::SamplerBindingType::NonFiltering }),
             ),
             entry(
                 3,

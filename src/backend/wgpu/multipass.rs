@@ -107,7 +107,9 @@ impl MultiPassBuffers {
             )));
         }
         use wgpu::BufferUsages as U;
-        let buf = |label, size, usage| d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
+        let buf = |label, size, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
         let states = buf("multipass.states", state_size, U::STORAGE);
         let lists = buf("multipass.lists", list_size, U::STORAGE);
         let frame = buf("multipass.frame", std::mem::size_of::<PassFrame>() as u64, U::STORAGE | U::COPY_DST | U::COPY_SRC);

@@ -97,7 +97,15 @@ impl Composition {
 /// source.
 pub fn compose(top: &str, geometry: bool) -> Composition {
     fn visit(name: &str, geometry: bool, out: &mut Vec<&'static Module>, path: &mut Vec<&'static str>) {
-        let name = if name == LAYERS { if geometry { "layers_tex" } else { "layers_none" } } else { name };
+        let name = if name == LAYERS {
+            if geometry {
+                "layers_tex"
+            } else {
+                "layers_none"
+            }
+        } else {
+            name
+        };
         let m = module(name);
         if out.iter().any(|o| o.name == m.name) {
             return;

@@ -6,9 +6,8 @@ use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::layout::SkipParams;
 use crate::scene::Scene;
-use crate::skip::{SkipData, BLOCK_SIZE};
 use crate::skip::SkipKey;
-
+use crate::skip::{SkipData, BLOCK_SIZE};
 
 pub struct SkipResources {
     key: Option<SkipKey>,
@@ -39,7 +38,12 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Re
         view_formats: &[],
     });
     ctx.queue.write_texture(
-        wgpu::TexelCopyTextureInfo { texture: &tex, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+        wgpu::TexelCopyTextureInfo {
+            texture: &tex,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
         bytes,
         wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(dims[0]), rows_per_image: Some(dims[1]) },
         wgpu::Extent3d { width: dims[0], height: dims[1], depth_or_array_layers: dims[2] },

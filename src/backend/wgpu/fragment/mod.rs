@@ -16,8 +16,8 @@ use crate::backend::{Backend, Counters, FragmentStats, Frame, PassCounts};
 use crate::error::Result;
 use crate::layout::{FeatureKey, FragPass};
 use crate::scene::Scene;
-use resources::{probe_every, read_counter_rows, read_timestamps};
 pub use resources::FragmentResources;
+use resources::{probe_every, read_counter_rows, read_timestamps};
 
 mod resources;
 
@@ -180,7 +180,11 @@ impl WgpuBackend {
                 },
                 wgpu::TexelCopyBufferInfo {
                     buffer: &bufs.color_read,
-                    layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(bufs.padded_row), rows_per_image: Some(h) },
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(bufs.padded_row),
+                        rows_per_image: Some(h),
+                    },
                 },
                 wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
             );
@@ -210,13 +214,10 @@ impl WgpuBackend {
             height: h,
             rgb,
             counters,
-            passes: Vec::new(), layers: Vec::new(),
+            passes: Vec::new(),
+            layers: Vec::new(),
             skip_build_ms: self.skip.last_build_ms,
-            fragment: Some(FragmentStats {
-                early_depth_test: fr.early_depth,
-                single_invocations: rows[4],
-                ..Default::default()
-            }),
+            fragment: Some(FragmentStats { early_depth_test: fr.early_depth, single_invocations: rows[4], ..Default::default() }),
             gpu_time_ms,
             wall_time_ms: 0.0,
         })
@@ -261,7 +262,8 @@ impl WgpuBackend {
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fragment.frame") });
         enc.clear_buffer(&bufs.counters, 0, None);
         {
-            let mut rp = render_pass(&mut enc, "fragment.setup", None, depth_att(wgpu::LoadOp::Clear(1.0)), ts(Some(0), None), None);
+            let mut rp =
+                render_pass(&mut enc, "fragment.setup", None, depth_att(wgpu::LoadOp::Clear(1.0)), ts(Some(0), None), None);
             draw(&mut rp, &setup, 0, 3);
         }
         let mut passes_run = 0;
@@ -288,7 +290,8 @@ impl WgpuBackend {
             let probe_query = bufs.main_queries + batch;
             {
                 let ts = ts(None, Some(2 * batch + 1));
-                let mut rp = render_pass(&mut enc, "fragment.probe", None, depth_att(wgpu::LoadOp::Load), ts, Some(&bufs.occlusion));
+                let mut rp =
+                    render_pass(&mut enc, "fragment.probe", None, depth_att(wgpu::LoadOp::Load), ts, Some(&bufs.occlusion));
                 rp.begin_occlusion_query(probe_query);
                 draw(&mut rp, &probe, passes, 36);
                 rp.end_occlusion_query();
@@ -357,7 +360,8 @@ impl WgpuBackend {
             height: scene.height,
             rgb,
             counters,
-            passes: pass_counts, layers: Vec::new(),
+            passes: pass_counts,
+            layers: Vec::new(),
             skip_build_ms: self.skip.last_build_ms,
             fragment: Some(FragmentStats {
                 passes_run,

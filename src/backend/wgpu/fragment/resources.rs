@@ -108,7 +108,16 @@ impl FragmentResources {
             label: Some("wgsl/fragment.wgsl"),
             source: wgpu::ShaderSource::Wgsl(source(early_depth).into()),
         });
-        Ok(FragmentResources { group0, group_skip, group_frag, layouts, module, early_depth, pipelines: HashMap::new(), bufs: None })
+        Ok(FragmentResources {
+            group0,
+            group_skip,
+            group_frag,
+            layouts,
+            module,
+            early_depth,
+            pipelines: HashMap::new(),
+            bufs: None,
+        })
     }
 
     pub(super) fn pipeline(
@@ -183,14 +192,7 @@ impl FragmentResources {
             .clone()
     }
 
-    pub(super) fn ensure_buffers(
-        &mut self,
-        ctx: &GpuContext,
-        w: u32,
-        h: u32,
-        passes: u32,
-        multi: bool,
-    ) -> Result<()> {
+    pub(super) fn ensure_buffers(&mut self, ctx: &GpuContext, w: u32, h: u32, passes: u32, multi: bool) -> Result<()> {
         if matches!(&self.bufs, Some(b) if b.width == w && b.height == h && b.passes == passes && b.multi == multi) {
             return Ok(());
         }
@@ -242,8 +244,7 @@ impl FragmentResources {
         let states = buf("fragment.states", state_size, U::STORAGE);
         let counters = buf("fragment.counters", counter_size, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let counters_read = buf("fragment.counters.read", counter_size, U::MAP_READ | U::COPY_DST);
-        let uniform_stride =
-            (std::mem::size_of::<FragPass>() as u32).next_multiple_of(lim.min_uniform_buffer_offset_alignment);
+        let uniform_stride = (std::mem::size_of::<FragPass>() as u32).next_multiple_of(lim.min_uniform_buffer_offset_alignment);
         let pass_uniform = buf("fragment.pass", uniform_stride as u64 * (passes as u64 + 1), U::UNIFORM | U::COPY_DST);
         let batches = passes.div_ceil(probe_every(passes)).max(1);
         let main_queries = if passes + batches <= wgpu::QUERY_SET_MAX_QUERIES { passes } else { 0 };
@@ -254,7 +255,11 @@ impl FragmentResources {
             count: occ_count,
         });
         let occ_size = occ_count as u64 * 8;
-        let occ_resolve = buf("fragment.occlusion.resolve", occ_size.next_multiple_of(256) + 256 * batches as u64, U::QUERY_RESOLVE | U::COPY_SRC);
+        let occ_resolve = buf(
+            "fragment.occlusion.resolve",
+            occ_size.next_multiple_of(256) + 256 * batches as u64,
+            U::QUERY_RESOLVE | U::COPY_SRC,
+        );
         let occ_read = buf("fragment.occlusion.read", occ_size, U::MAP_READ | U::COPY_DST);
         let probe_read = buf("fragment.probe.read", 8, U::MAP_READ | U::COPY_DST);
         let timestamps = ctx.timestamps.then(|| {
@@ -325,4 +330,3 @@ pub(super) fn read_counter_rows(ctx: &GpuContext, bufs: &FragBuffers) -> Result<
 pub(super) fn read_timestamps(ctx: &GpuContext, bufs: &FragBuffers, batches: u32) -> Result<Option<f64>> {
     bufs.timestamps.as_ref().map(|(_, _, read)| ctx.read_timestamp_spans(read, batches)).transpose()
 }
-

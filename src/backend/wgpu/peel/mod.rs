@@ -14,14 +14,13 @@
 use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::geometry::flat::FlatGeometry;
-use crate::layout::PeelParams;
 use crate::geometry::{Geometry, GpuLayers};
+use crate::layout::PeelParams;
 use crate::scene::Scene;
 use raster::Raster;
 
 mod raster;
 pub use raster::raster_source;
-
 
 /// Workgroup shape of `peel` (`@workgroup_size(8, 8, 1)` in wgsl/peel.wgsl).
 pub const PEEL_WORKGROUP: [u32; 2] = [8, 8];
@@ -167,16 +166,27 @@ impl PeelResources {
                 storage_entry(4, false),
             ],
         );
-        let bgl_cast = bgl("peel.bgl.cast", &[sampled_texture_entry(0), sampled_texture_entry(1), sampled_texture_entry(2), uniform_entry(3)]);
+        let bgl_cast = bgl(
+            "peel.bgl.cast",
+            &[sampled_texture_entry(0), sampled_texture_entry(1), sampled_texture_entry(2), uniform_entry(3)],
+        );
         let layout = |label, groups: &[&wgpu::BindGroupLayout]| {
             let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
-            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: &groups, immediate_size: 0 })
+            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(label),
+                bind_group_layouts: &groups,
+                immediate_size: 0,
+            })
         };
         let peel_layout = layout("peel.layout", &[&bgl_frame, &bgl_inputs, &bgl_layers]);
         // Group 2 stays empty: the layers are group 3 in every marching stage (layers_tex.wgsl).
         let cast_layout = |label, g0: &wgpu::BindGroupLayout| {
             let groups = [Some(g0), Some(group_skip), None, Some(&bgl_cast)];
-            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: &groups, immediate_size: 0 })
+            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(label),
+                bind_group_layouts: &groups,
+                immediate_size: 0,
+            })
         };
         let cast_layouts = [
             cast_layout("raycast.layers.layout.nonfiltering", &group0[0]),
@@ -230,7 +240,9 @@ impl PeelResources {
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
                 format,
-                usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+                usage: wgpu::TextureUsages::STORAGE_BINDING
+                    | wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::COPY_SRC,
                 view_formats: &[],
             });
             // An explicit array view: a one-slice texture would otherwise default to D2.
@@ -244,7 +256,11 @@ impl PeelResources {
         let plane = w as u64 * h as u64;
         let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
         if 4 * plane > max {
-            return Err(Error::DeviceLimit(format!("peel.opaque for {w}x{h} pixels needs {} bytes; {} allows {max}", 4 * plane, ctx.info.name)));
+            return Err(Error::DeviceLimit(format!(
+                "peel.opaque for {w}x{h} pixels needs {} bytes; {} allows {max}",
+                4 * plane,
+                ctx.info.name
+            )));
         }
         let (depth, rgba, clip) = (
             texture("peel.depth", DEPTH_FORMAT, n + 1, 4),
@@ -294,7 +310,11 @@ impl PeelResources {
         let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
         let upload = |label: &str, bytes: &[u8]| -> Result<wgpu::Buffer> {
             if bytes.len() as u64 > max {
-                return Err(Error::DeviceLimit(format!("{label}: {} bytes; {} allows {max} in one binding", bytes.len(), ctx.info.name)));
+                return Err(Error::DeviceLimit(format!(
+                    "{label}: {} bytes; {} allows {max} in one binding",
+                    bytes.len(),
+                    ctx.info.name
+                )));
             }
             let b = d.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -312,10 +332,23 @@ impl PeelResources {
             upload("peel.clip_meta", bytemuck::cast_slice(&flat.clip_meta))?,
             upload("peel.clip_planes", bytemuck::cast_slice(&flat.clip_plane))?,
         ];
-        let entries: Vec<wgpu::BindGroupEntry> =
-            inputs.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
-        let group = d.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("peel.bind.inputs"), layout: &self.bgl_inputs, entries: &entries });
-        Ok(UploadedGeometry { fingerprint, any_opaque: flat.any_opaque, surface_root: flat.surface_root, clip_count: flat.clip_count, group })
+        let entries: Vec<wgpu::BindGroupEntry> = inputs
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .collect();
+        let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("peel.bind.inputs"),
+            layout: &self.bgl_inputs,
+            entries: &entries,
+        });
+        Ok(UploadedGeometry {
+            fingerprint,
+            any_opaque: flat.any_opaque,
+            surface_root: flat.surface_root,
+            clip_count: flat.clip_count,
+            group,
+        })
     }
 
     /// Uploads the scene's geometry when it changed and records the peel into `enc`; returns
@@ -361,10 +394,14 @@ impl PeelResources {
         let groups = [w.div_ceil(PEEL_WORKGROUP[0]), h.div_ceil(PEEL_WORKGROUP[1])];
         let maxg = lim.max_compute_workgroups_per_dimension;
         if groups[0] > maxg || groups[1] > maxg {
-            return Err(Error::DeviceLimit(format!("the peel of {w}x{h} needs {}x{} workgroups; the device allows {maxg}", groups[0], groups[1])));
+            return Err(Error::DeviceLimit(format!(
+                "the peel of {w}x{h} needs {}x{} workgroups; the device allows {maxg}",
+                groups[0], groups[1]
+            )));
         }
         {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.pass"), timestamp_writes: timestamps });
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.pass"), timestamp_writes: timestamps });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bind_frame, &[]);
             pass.set_bind_group(1, &g.group, &[]);
@@ -382,7 +419,8 @@ impl PeelResources {
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("peel.readback") });
         let (w, h) = (out.width, out.height);
         // Texture-to-buffer copies want rows padded to 256 bytes; `floats` strips the padding.
-        let padded = |t: &LayerTexture| (w * t.texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded =
+            |t: &LayerTexture| (w * t.texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let staging = |label, t: &LayerTexture, enc: &mut wgpu::CommandEncoder| {
             let layers = t.texture.depth_or_array_layers();
             let b = d.create_buffer(&wgpu::BufferDescriptor {
@@ -409,7 +447,10 @@ impl PeelResources {
         let floats = |b: &wgpu::Buffer, t: &LayerTexture| -> Result<Vec<f32>> {
             let bytes = ctx.read_buffer(b)?;
             let row = (w * t.texel) as usize;
-            Ok(bytes.chunks_exact(padded(t) as usize).flat_map(|r| bytemuck::cast_slice::<u8, f32>(&r[..row]).iter().copied()).collect())
+            Ok(bytes
+                .chunks_exact(padded(t) as usize)
+                .flat_map(|r| bytemuck::cast_slice::<u8, f32>(&r[..row]).iter().copied())
+                .collect())
         };
         let depth = floats(&depth, &out.depth)?;
         let rgba_f = floats(&rgba, &out.rgba)?;

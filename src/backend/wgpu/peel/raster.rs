@@ -37,7 +37,8 @@ impl PeelResources {
             has_dynamic_offset: false,
             min_binding_size: None,
         };
-        let uniform = wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None };
+        let uniform =
+            wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None };
         let bgl_frame = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("peel.raster.bgl.frame"),
             entries: &[entry(0, S::VERTEX | S::FRAGMENT | S::COMPUTE, uniform)],
@@ -58,7 +59,11 @@ impl PeelResources {
         });
         let layout = |label, groups: &[&wgpu::BindGroupLayout]| {
             let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
-            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some(label), bind_group_layouts: &groups, immediate_size: 0 })
+            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(label),
+                bind_group_layouts: &groups,
+                immediate_size: 0,
+            })
         };
         let raster_layout = layout("peel.raster.layout", &[&bgl_frame, &bgl_raster]);
         let resolve_layout = layout("peel.resolve.layout", &[&bgl_frame, &bgl_raster, &self.bgl_layers]);
@@ -99,7 +104,9 @@ impl PeelResources {
             compilation_options: Default::default(),
             cache: None,
         });
-        let buf = |label, size, usage| d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false });
+        let buf = |label, size, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        };
         use wgpu::BufferUsages as U;
         Raster {
             bgl_frame,
@@ -107,7 +114,11 @@ impl PeelResources {
             pipeline,
             resolve,
             pass: buf("peel.raster.pass", std::mem::size_of::<RasterPass>() as u64, U::UNIFORM | U::COPY_DST),
-            query: d.create_query_set(&wgpu::QuerySetDescriptor { label: Some("peel.raster.occlusion"), ty: wgpu::QueryType::Occlusion, count: 1 }),
+            query: d.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("peel.raster.occlusion"),
+                ty: wgpu::QueryType::Occlusion,
+                count: 1,
+            }),
             query_resolve: buf("peel.raster.occlusion.resolve", 8, U::QUERY_RESOLVE | U::COPY_SRC),
             query_read: buf("peel.raster.occlusion.read", 8, U::MAP_READ | U::COPY_DST),
         }
@@ -145,17 +156,30 @@ impl PeelResources {
         let key_bytes = 8 * (n as u64 + 1) * plane;
         let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
         if key_bytes > max || (corners.len() as u64) * 16 > max {
-            return Err(Error::DeviceLimit(format!("the raster peel of {w}x{h} with {n} layers and {tris} triangles exceeds {} bytes a binding", max)));
+            return Err(Error::DeviceLimit(format!(
+                "the raster peel of {w}x{h} with {n} layers and {tris} triangles exceeds {} bytes a binding",
+                max
+            )));
         }
         let upload = |label, bytes: &[u8], usage| {
-            let b = d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes.len() as u64, usage, mapped_at_creation: false });
+            let b = d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.len() as u64,
+                usage,
+                mapped_at_creation: false,
+            });
             ctx.queue.write_buffer(&b, 0, bytes);
             b
         };
         use wgpu::BufferUsages as U;
         let corner_buf = upload("peel.vertices", bytemuck::cast_slice(&corners), U::STORAGE | U::COPY_DST);
         let color_buf = upload("peel.raster.colors", bytemuck::cast_slice(&colors), U::STORAGE | U::COPY_DST);
-        let keys = d.create_buffer(&wgpu::BufferDescriptor { label: Some("peel.layers.keys"), size: key_bytes, usage: U::STORAGE | U::COPY_DST, mapped_at_creation: false });
+        let keys = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("peel.layers.keys"),
+            size: key_bytes,
+            usage: U::STORAGE | U::COPY_DST,
+            mapped_at_creation: false,
+        });
         let depth_tex = d.create_texture(&wgpu::TextureDescriptor {
             label: Some("peel.raster.depth"),
             size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
@@ -245,7 +269,8 @@ impl PeelResources {
         let bind_layers = &out.write_group;
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("peel.resolve") });
         {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.resolve"), timestamp_writes: None });
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("peel.resolve"), timestamp_writes: None });
             pass.set_pipeline(&r.resolve);
             pass.set_bind_group(0, &bind_frame, &[]);
             pass.set_bind_group(1, &bind, &[]);
