@@ -60,7 +60,7 @@ impl Camera {
         }
         // Scale-free: an `up` of any finite, non-zero length only gives a direction.
         let up = self.up / self.up.abs().max_element();
-        if !(up.length() > 0.0) {
+        if up.length().is_nan() || up.length() == 0.0 {
             return Err(Error::Scene("[camera] up must not be zero".into()));
         }
         if f.normalize().cross(up.normalize()).length() < 1e-9 {

@@ -296,13 +296,14 @@ fn opencl_build_failure_returns_the_build_log() {
     let err = cl
         .build_source("__kernel void k(__global float* o) { o[0] = not_declared_anywhere; }", "", "broken")
         .err()
-        .expect("a kernel with an undeclared name built");
+        .unwrap_or_else(|| panic!("a kernel with an undeclared name built"));
     let msg = err.to_string();
     eprintln!("{msg}");
     assert!(matches!(err, Error::Device(_)), "{err:?}");
     assert!(msg.contains("broken") && msg.contains("build log") && msg.contains("not_declared_anywhere"), "{msg}");
     // The real program without its -D options stops at common.h's #error, which says what to pass.
-    let err = cl.build_source(&program_source(), "", "raycast.no-options").err().expect("built without -D MODE");
+    let err =
+        cl.build_source(&program_source(), "", "raycast.no-options").err().unwrap_or_else(|| panic!("built without -D MODE"));
     let msg = err.to_string();
     eprintln!("{msg}");
     // (program_source's #line marks make clang-based compilers such as PoCL name the file,
@@ -325,7 +326,7 @@ fn volume_over_image_limit_is_a_device_limit_error_naming_both() {
     sc.width = 8;
     sc.height = 8;
     let mut cl = opencl();
-    let err = cl.render(&sc).err().expect("a 65536-wide 3-D image was accepted");
+    let err = cl.render(&sc).err().unwrap_or_else(|| panic!("a 65536-wide 3-D image was accepted"));
     let msg = err.to_string();
     assert!(matches!(err, Error::DeviceLimit(_)), "{err:?}");
     assert!(msg.contains("65536x1x1") && msg.contains("CL_DEVICE_IMAGE3D_MAX_WIDTH"), "{msg}");

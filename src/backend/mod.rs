@@ -184,7 +184,8 @@ pub const LONG_RAY_SAMPLES_PER_PASS: u32 = 4096;
 /// backends render such a frame this way and report it as the single-pass frame it stands for
 /// (no per-pass counts).
 pub fn long_ray_schedule(scene: &Scene) -> Option<Scene> {
-    if scene.passes != crate::scene::Passes::Single || !(scene.longest_ray_segments() > SINGLE_PASS_MAX_SEGMENTS) {
+    let segments = scene.longest_ray_segments();
+    if scene.passes != crate::scene::Passes::Single || segments.is_nan() || segments <= SINGLE_PASS_MAX_SEGMENTS {
         return None;
     }
     let mut s = scene.clone();

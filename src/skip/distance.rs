@@ -48,8 +48,6 @@ pub struct DistanceMap {
 
 type Tree = KdTree<f32, 3>;
 
-/// "No visible cell" in the squared-distance transforms.
-
 impl DistanceMap {
     #[inline]
     pub fn at(&self, c: [u32; 3]) -> u8 {

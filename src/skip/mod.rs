@@ -88,7 +88,9 @@ impl SkipData {
     }
 
     /// CPU twin of `skip_to` in wgsl/skip.wgsl: the first sample index >= i that may be
-    /// visible, for a ray `o + t d` (world) whose sample i sits at world `p`.
+    /// visible, for a ray `o + t d` (world) whose sample i sits at world `p`. (The arguments
+    /// are the WGSL function's, one for one, so the twins read alike.)
+    #[allow(clippy::too_many_arguments)]
     pub fn skip_to(&self, scene: &Scene, bmin: DVec3, bmax: DVec3, d: DVec3, p: DVec3, i: u64, n: u64, dt: f64) -> u64 {
         if scene.mode == crate::scene::Mode::Mip {
             return i;

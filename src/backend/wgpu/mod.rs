@@ -220,7 +220,7 @@ impl WgpuBackend {
         }
         let out_size = w as u64 * h as u64 * 16;
         let lim = &self.ctx.limits;
-        let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        let max = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
         if out_size > max {
             return Err(Error::DeviceLimit(format!(
                 "image {w}x{h} needs a {out_size}-byte output buffer; {} allows {max}",
@@ -314,7 +314,7 @@ impl WgpuBackend {
     /// Grows the per-workgroup counter buffers to hold `slots` entries.
     fn ensure_counter_slots(&mut self, slots: u64) -> Result<()> {
         let need = slots.max(1) * std::mem::size_of::<WgCounters>() as u64;
-        let max = (self.ctx.limits.max_storage_buffer_binding_size as u64).min(self.ctx.limits.max_buffer_size);
+        let max = self.ctx.limits.max_storage_buffer_binding_size.min(self.ctx.limits.max_buffer_size);
         let frame = self.frame.as_mut().expect("ensure_frame ran");
         if need <= frame.counters.size() {
             return Ok(());

@@ -99,7 +99,7 @@ impl MultiPassBuffers {
         let d = &ctx.device;
         let state_size = rays as u64 * std::mem::size_of::<RayState>() as u64;
         let list_size = 2 * rays as u64 * 4;
-        let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
+        let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
         if state_size > max || list_size > max {
             return Err(Error::DeviceLimit(format!(
                 "multi-pass state for {rays} rays needs {state_size} bytes; {} allows {max} per buffer",

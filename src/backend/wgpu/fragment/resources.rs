@@ -204,7 +204,7 @@ impl FragmentResources {
                 ctx.info.name, lim.max_texture_dimension_2d
             )));
         }
-        let max_binding = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        let max_binding = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
         let rays = w as u64 * h as u64;
         let state_size = if multi { rays * std::mem::size_of::<RayState>() as u64 } else { 64 };
         let counter_size = counter_rows(passes) * FRAG_COUNTER_SLOTS as u64 * 4;

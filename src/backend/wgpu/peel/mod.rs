@@ -254,7 +254,7 @@ impl PeelResources {
             LayerTexture { texture, view, texel }
         };
         let plane = w as u64 * h as u64;
-        let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        let max = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
         if 4 * plane > max {
             return Err(Error::DeviceLimit(format!(
                 "peel.opaque for {w}x{h} pixels needs {} bytes; {} allows {max}",
@@ -307,7 +307,7 @@ impl PeelResources {
             .map_err(|m| Error::Scene(format!("[[mesh]] / [[clip]] geometry on wgpu: {}", m.replace("OpenCL", "GPU"))))?;
         let d = &ctx.device;
         let lim = &ctx.limits;
-        let max = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        let max = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
         let upload = |label: &str, bytes: &[u8]| -> Result<wgpu::Buffer> {
             if bytes.len() as u64 > max {
                 return Err(Error::DeviceLimit(format!(
@@ -353,6 +353,8 @@ impl PeelResources {
 
     /// Uploads the scene's geometry when it changed and records the peel into `enc`; returns
     /// the layers bind group the ray caster reads. `params`: the frame's `raycast.params`.
+    /// (What one frame's peel needs, from three owners: the context, the scene and the frame.)
+    #[allow(clippy::too_many_arguments)]
     pub fn encode(
         &mut self,
         ctx: &GpuContext,

@@ -154,7 +154,7 @@ impl PeelResources {
         colors.resize(colors.len().max(1), [0.0; 4]);
         let plane = w as u64 * h as u64;
         let key_bytes = 8 * (n as u64 + 1) * plane;
-        let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
+        let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
         if key_bytes > max || (corners.len() as u64) * 16 > max {
             return Err(Error::DeviceLimit(format!(
                 "the raster peel of {w}x{h} with {n} layers and {tris} triangles exceeds {} bytes a binding",

@@ -1,0 +1,335 @@
+//! The scene file's TOML sections (`SceneFile` and its parts, serde with unknown keys refused)
+//! and their resolution into a `Scene`: paths relative to the file, defaults, the volume loaded
+//! or made, meshes placed. Split from `scene/mod.rs`, which holds the resolved `Scene`.
+
+use super::*;
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::geometry::{self, Clip, Keep, Transform, DEFAULT_LAYERS};
+use crate::transfer::TransferFunction;
+use crate::volume::{self, procedural, raw, Endian, ScalarType, Volume, Window};
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+pub(super) fn default_camera() -> Camera {
+    Camera {
+        eye: DVec3::new(0.0, 0.0, 2.0),
+        target: DVec3::ZERO,
+        up: DVec3::Y,
+        projection: Projection::Perspective { fov_deg: 40.0 },
+    }
+}
+
+/// The scene file as written (README "Scene files").
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub volume: VolumeSection,
+    #[serde(default)]
+    pub transfer: Option<TransferSection>,
+    #[serde(default)]
+    pub camera: Option<CameraSection>,
+    #[serde(default)]
+    pub image: Option<ImageSection>,
+    #[serde(default)]
+    pub render: Option<RenderSection>,
+    /// `[[mesh]]` entries.
+    #[serde(default, rename = "mesh")]
+    pub meshes: Vec<MeshSection>,
+    /// `[[clip]]` entries.
+    #[serde(default, rename = "clip")]
+    pub clips: Vec<ClipSection>,
+}
+
+/// `[[mesh]]`: an OBJ placed in world space.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSection {
+    pub path: PathBuf,
+    /// `[r, g, b, a]` for every triangle, overriding the materials.
+    pub color: Option<[f64; 4]>,
+    /// Default: opaque iff the opacity is 1.
+    pub opaque: Option<bool>,
+    pub transform: Option<TransformSection>,
+}
+
+/// `[[clip]]`: a closed mesh (`path`) or a plane (`plane = [a, b, c, d]`), and the side kept.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClipSection {
+    pub path: Option<PathBuf>,
+    pub plane: Option<[f64; 4]>,
+    pub keep: Option<Keep>,
+    /// Mesh clips only.
+    pub transform: Option<TransformSection>,
+}
+
+/// `transform = { translate = [x, y, z], rotate = [rx, ry, rz], scale = s | [sx, sy, sz] }`:
+/// scale, then rotate (degrees about x, then y, then z), then translate.
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TransformSection {
+    pub translate: Option<[f64; 3]>,
+    pub rotate: Option<[f64; 3]>,
+    pub scale: Option<ScaleSpec>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum ScaleSpec {
+    Uniform(f64),
+    Axes([f64; 3]),
+}
+
+impl TransformSection {
+    fn resolve(&self, what: &str) -> Result<Transform> {
+        let t = Transform {
+            scale: match self.scale {
+                None => DVec3::ONE,
+                Some(ScaleSpec::Uniform(s)) => DVec3::splat(s),
+                Some(ScaleSpec::Axes(a)) => DVec3::from_array(a),
+            },
+            rotate_deg: DVec3::from_array(self.rotate.unwrap_or([0.0; 3])),
+            translate: DVec3::from_array(self.translate.unwrap_or([0.0; 3])),
+        };
+        t.validate().map_err(|m| Error::Scene(format!("{what}: {m}")))?;
+        Ok(t)
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct VolumeSection {
+    pub path: Option<PathBuf>,
+    pub phantom: Option<String>,
+    /// Phantom size: one number for a cube or [nx, ny, nz].
+    pub size: Option<SizeSpec>,
+    /// Raw files only.
+    pub dims: Option<[u32; 3]>,
+    #[serde(rename = "type")]
+    pub scalar: Option<String>,
+    pub endian: Option<Endian>,
+    pub header_bytes: Option<u64>,
+    pub spacing: Option<[f64; 3]>,
+    pub window: Option<[f64; 2]>,
+    /// Replace NaN voxels by this value instead of refusing the volume.
+    pub nan: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum SizeSpec {
+    Cube(u32),
+    Dims([u32; 3]),
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransferSection {
+    pub points: Vec<[f64; 5]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    pub eye: [f64; 3],
+    #[serde(default)]
+    pub target: Option<[f64; 3]>,
+    #[serde(default)]
+    pub up: Option<[f64; 3]>,
+    pub fov: Option<f64>,
+    pub projection: Option<String>,
+    pub half_height: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageSection {
+    pub size: Option<[u32; 2]>,
+    pub background: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSection {
+    pub mode: Option<Mode>,
+    pub step: Option<f64>,
+    pub termination: Option<f64>,
+    pub filter: Option<Filter>,
+    pub skip: Option<SkipMode>,
+    pub passes: Option<Passes>,
+    pub samples_per_pass: Option<u32>,
+    pub compaction: Option<bool>,
+    pub nn_build: Option<NnBuild>,
+    /// Workgroup shape [w, h] of the single-pass compute ray caster.
+    pub tile: Option<[u32; 2]>,
+    pub pixel_order: Option<PixelOrder>,
+    pub layers: Option<u32>,
+    pub peel: Option<Peel>,
+}
+
+impl SceneFile {
+    /// Loads the volume (relative to `dir`) and checks every value.
+    pub fn resolve(&self, dir: &Path) -> Result<Scene> {
+        let volume = self.volume.load(dir)?;
+        let window = match self.volume.window {
+            Some([lo, hi]) if lo.is_finite() && hi.is_finite() && hi > lo => Window { lo, hi },
+            Some(w) => return Err(Error::Scene(format!("[volume] window {w:?} needs finite lo < hi"))),
+            None => volume.natural_window,
+        };
+        let mut scene = Scene::new(volume);
+        scene.window = window;
+        if let Some(t) = &self.transfer {
+            scene.transfer = TransferFunction::new(t.points.clone())?;
+        }
+        if let Some(c) = &self.camera {
+            let projection = match c.projection.as_deref().unwrap_or("perspective") {
+                "perspective" => {
+                    if c.half_height.is_some() {
+                        return Err(Error::Scene("[camera] half_height is for projection = \"orthographic\"".into()));
+                    }
+                    Projection::Perspective { fov_deg: c.fov.unwrap_or(40.0) }
+                }
+                "orthographic" => Projection::Orthographic {
+                    half_height: c
+                        .half_height
+                        .ok_or_else(|| Error::Scene("[camera] projection = \"orthographic\" needs half_height".into()))?,
+                },
+                other => {
+                    return Err(Error::Scene(format!("[camera] projection {other:?}: use \"perspective\" or \"orthographic\"")))
+                }
+            };
+            scene.camera = Camera {
+                eye: DVec3::from_array(c.eye),
+                target: DVec3::from_array(c.target.unwrap_or([0.0; 3])),
+                up: DVec3::from_array(c.up.unwrap_or([0.0, 1.0, 0.0])),
+                projection,
+            };
+        }
+        if let Some(i) = &self.image {
+            if let Some([w, h]) = i.size {
+                scene.width = w;
+                scene.height = h;
+            }
+            if let Some(bg) = i.background {
+                scene.background = bg;
+            }
+        }
+        if let Some(r) = &self.render {
+            scene.mode = r.mode.unwrap_or_default();
+            scene.step = r.step.unwrap_or(DEFAULT_STEP);
+            scene.termination = r.termination.unwrap_or(DEFAULT_TERMINATION);
+            scene.filter = r.filter.unwrap_or_default();
+            scene.skip = r.skip.unwrap_or_default();
+            scene.passes = r.passes.unwrap_or_default();
+            scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
+            scene.compaction = r.compaction.unwrap_or(true);
+            scene.nn_build = r.nn_build.unwrap_or_default();
+            scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };
+            scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
+            scene.peel = r.peel.unwrap_or_default();
+        }
+        for (i, m) in self.meshes.iter().enumerate() {
+            let what = format!("[[mesh]] {}", i + 1);
+            let t = m.transform.clone().unwrap_or_default().resolve(&what)?;
+            let mesh = geometry::load_obj(&dir.join(&m.path), m.color, m.opaque)?;
+            scene.meshes.push(mesh.transformed(&t)?);
+        }
+        for (i, c) in self.clips.iter().enumerate() {
+            let what = format!("[[clip]] {}", i + 1);
+            let keep = c.keep.ok_or_else(|| Error::Scene(format!("{what} needs keep = \"inside\" or \"outside\"")))?;
+            let clip = match (&c.path, c.plane) {
+                (Some(p), None) => {
+                    let t = c.transform.clone().unwrap_or_default().resolve(&what)?;
+                    // Clip meshes need no colour: any will do.
+                    let mesh = geometry::load_obj(&dir.join(p), Some([1.0; 4]), None)?.transformed(&t)?;
+                    Clip::mesh(mesh, keep)?
+                }
+                (None, Some(plane)) => {
+                    if c.transform.is_some() {
+                        return Err(Error::Scene(format!(
+                            "{what}: transform is for mesh clips; a plane is given in world space"
+                        )));
+                    }
+                    Clip::plane(plane, keep).map_err(|e| match e {
+                        Error::Scene(m) => Error::Scene(format!("{what}: {m}")),
+                        other => other,
+                    })?
+                }
+                _ => {
+                    return Err(Error::Scene(format!(
+                        "{what} needs path = \"...\" (a closed mesh) or plane = [a, b, c, d], not both"
+                    )))
+                }
+            };
+            scene.clips.push(clip);
+        }
+        scene.validate()?;
+        Ok(scene)
+    }
+}
+
+impl VolumeSection {
+    fn load(&self, dir: &Path) -> Result<Volume> {
+        let mut vol = match (&self.path, &self.phantom) {
+            (Some(_), Some(_)) => return Err(Error::Scene("[volume] give either path or phantom, not both".into())),
+            (None, None) => return Err(Error::Scene("[volume] needs path = \"...\" or phantom = \"...\"".into())),
+            (None, Some(name)) => {
+                if self.dims.is_some() || self.scalar.is_some() {
+                    return Err(Error::Scene("[volume] dims/type are for raw files, not phantoms".into()));
+                }
+                let size = match self.size {
+                    Some(SizeSpec::Cube(n)) => [n; 3],
+                    Some(SizeSpec::Dims(d)) => d,
+                    None => [64; 3],
+                };
+                procedural::phantom(name, size)?
+            }
+            (Some(p), None) => {
+                let path = dir.join(p);
+                if !path.exists() {
+                    return Err(Error::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "volume file not found")));
+                }
+                let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+                let is_nrrd = matches!(ext.as_str(), "nrrd" | "nhdr");
+                if is_nrrd {
+                    if self.dims.is_some() || self.scalar.is_some() || self.header_bytes.is_some() {
+                        return Err(Error::Scene(
+                            "[volume] dims/type/header_bytes are for raw files; a NRRD header gives them".into(),
+                        ));
+                    }
+                    volume::nrrd::load_with(&path, self.nan)?
+                } else {
+                    let dims = self
+                        .dims
+                        .ok_or_else(|| Error::Scene(format!("[volume] raw file {} needs dims = [nx, ny, nz]", path.display())))?;
+                    let tname = self.scalar.as_deref().ok_or_else(|| {
+                        Error::Scene(format!(
+                            "[volume] raw file {} needs type = \"u8\" (or i8, u16, i16, u32, i32, f32, f64)",
+                            path.display()
+                        ))
+                    })?;
+                    let scalar = ScalarType::parse(tname).ok_or_else(|| {
+                        Error::Scene(format!("[volume] unknown type {tname:?}: use u8, i8, u16, i16, u32, i32, f32 or f64"))
+                    })?;
+                    let spec = raw::RawSpec {
+                        dims,
+                        scalar,
+                        endian: self.endian.unwrap_or_default(),
+                        spacing: self.spacing.unwrap_or([1.0; 3]),
+                        header_bytes: self.header_bytes.unwrap_or(0),
+                    };
+                    raw::load_with(&path, &spec, self.nan)?
+                }
+            }
+        };
+        if let Some(sp) = self.spacing {
+            if sp.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+                return Err(Error::Scene(format!("[volume] spacing {sp:?} must be finite and > 0")));
+            }
+            vol.spacing = sp;
+        }
+        Ok(vol)
+    }
+}
