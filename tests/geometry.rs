@@ -1,6 +1,9 @@
 //! Embedded and clip geometry (docs/GEOMETRY.md): OBJ loading and its errors, the scene format,
 //! transforms, layer depths against analytic surfaces, the edge and tangent rules, and the CPU
 //! reference's compositing through layers against closed forms.
+//!
+//! Over 700 lines: one test binary for every CPU-side geometry claim (each test is short and
+//! stands alone; splitting by topic would add a link of wgpu and friends per file to CI's build).
 
 mod common;
 use common::tolerance::{CPU_ANALYTIC_TOL, LAYER_CONTINUITY_TOL};

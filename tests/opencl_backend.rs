@@ -7,6 +7,9 @@
 //! adapter exists. Scenes are small (<= 64x64 pixels, volumes <= 48^3) so the suite stays fast
 //! on a 2-core CPU device. Images that fail a comparison are written under
 //! target/volcast-failures.
+//!
+//! Over 700 lines: what only OpenCL has (device choice, program builds and their errors,
+//! layouts against the compiler, limits), each test short; one binary keeps CI's link count down.
 
 mod common;
 use common::tolerance::{OPENCL_CPU_EXACT_TOL, OPENCL_CPU_HARDWARE_TOL};

@@ -4,6 +4,9 @@
 //! Limits: the volumes are small (a few thousand cells) so brute force stays quick in debug;
 //! safety of the view and octant maps is checked by fine ray marching, which samples rays and
 //! sample positions, not all of them.
+//!
+//! Over 700 lines: every map (blocks, omni, octants, view; fast and thesis builds) against its
+//! brute-force definition, with the brute-force references beside the tests that use them.
 
 use std::path::Path;
 use volcast::skip::block::BlockGrid;
