@@ -6,7 +6,7 @@
 
 use super::compare::passes_name;
 use super::table::{Column, Table};
-use super::values::Size;
+use super::values::{enum_arg, parse_tile, Size};
 use crate::backend::cpu::CpuBackend;
 use crate::backend::wgpu::{Readback, WgpuBackend};
 use crate::backend::{Backend, Frame};
@@ -36,21 +36,56 @@ impl Config {
     }
 }
 
+/// `volcast bench`'s options (clap parses them straight into this).
+#[derive(Debug, clap::Args)]
 pub struct BenchArgs {
+    /// Scene files.
+    #[arg(required = true)]
     pub scenes: Vec<PathBuf>,
+    /// Timed frames per configuration.
+    #[arg(long, default_value_t = 50)]
     pub frames: usize,
+    /// Untimed frames before them (on the same camera path).
+    #[arg(long, default_value_t = 5)]
     pub warmup: usize,
+    /// Skip modes, comma-separated (default: each scene's own).
+    #[arg(long, value_delimiter = ',', value_parser = enum_arg::<SkipMode>("skip mode"))]
     pub skip: Option<Vec<SkipMode>>,
+    /// Pass structures, comma-separated (default: each scene's own).
+    #[arg(long, value_delimiter = ',', value_parser = enum_arg::<Passes>("pass structure"))]
     pub passes: Option<Vec<Passes>>,
+    /// Pipelines, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "compute", value_parser = enum_arg::<GpuPath>("path"))]
     pub paths: Vec<GpuPath>,
+    /// Sweep the tile shapes (8x8 16x8 16x16 32x4 32x8 64x1 256x1) and pixel orders (linear,
+    /// tile, morton) of the single-pass compute ray caster, per skip mode.
+    #[arg(long)]
     pub tiles: bool,
+    /// Tile for every configuration, WxH or WxH-ORDER (linear, tile, morton), e.g. 16x8 or
+    /// 32x4-morton; both sides powers of two, at most 1024 invocations (default: each scene's own).
+    #[arg(long, value_parser = parse_tile)]
     pub tile: Option<Tile>,
+    /// Override the scenes' render mode.
+    #[arg(long, value_parser = enum_arg::<Mode>("mode"))]
     pub mode: Option<Mode>,
+    /// Override the scenes' image size, e.g. 1024x1024.
+    #[arg(long)]
     pub size: Option<Size>,
+    /// Also report frame 0's difference from the CPU reference (mean / max / p99, 0..1).
+    #[arg(long)]
     pub error: bool,
+    /// Write per-configuration results as CSV.
+    #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Write a bar chart (log scale) of the median GPU times.
+    #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Write, per scene, the pygfx peer's spec (NAME.peer.json: volume, TF, the same camera
+    /// path, image) and the CPU reference of frame 0 (NAME.reference.png) into this folder.
+    #[arg(long)]
     pub peer_spec: Option<PathBuf>,
+    /// Compile the fragment path's counters out (its sample counts then read 0).
+    #[arg(long)]
     pub no_fragment_counters: bool,
 }
 

@@ -16,13 +16,12 @@ pub mod table;
 pub mod values;
 
 use crate::backend::{self, BackendKind, BackendOptions};
-use crate::bench::Path as GpuPath;
-use crate::scene::{Mode, Passes, Scene, SkipMode, Tile};
+use crate::scene::{Passes, Scene, SkipMode};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use values::{enum_arg, parse_tile, Size};
+use values::{enum_arg, Size};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -189,56 +188,7 @@ pub enum Command {
     ///   volcast bench scenes/engine.toml --skip ert,nn-octant --passes single,multi --paths compute,fragment
     ///   volcast bench scenes/engine.toml --tiles --skip ert --size 1024x1024 --csv tiles.csv --plot tiles.png
     ///   volcast bench scenes/engine.toml --mode mip --error --peer-spec peer/   (then benches/peers/)
-    Bench {
-        /// Scene files.
-        #[arg(required = true)]
-        scenes: Vec<PathBuf>,
-        /// Timed frames per configuration.
-        #[arg(long, default_value_t = 50)]
-        frames: usize,
-        /// Untimed frames before them (on the same camera path).
-        #[arg(long, default_value_t = 5)]
-        warmup: usize,
-        /// Skip modes, comma-separated (default: each scene's own).
-        #[arg(long, value_delimiter = ',', value_parser = enum_arg::<SkipMode>("skip mode"))]
-        skip: Option<Vec<SkipMode>>,
-        /// Pass structures, comma-separated (default: each scene's own).
-        #[arg(long, value_delimiter = ',', value_parser = enum_arg::<Passes>("pass structure"))]
-        passes: Option<Vec<Passes>>,
-        /// Pipelines, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "compute", value_parser = enum_arg::<GpuPath>("path"))]
-        paths: Vec<GpuPath>,
-        /// Sweep the tile shapes (8x8 16x8 16x16 32x4 32x8 64x1 256x1) and pixel orders (linear,
-        /// tile, morton) of the single-pass compute ray caster, per skip mode.
-        #[arg(long)]
-        tiles: bool,
-        /// Tile for every configuration, WxH or WxH-ORDER (linear, tile, morton), e.g. 16x8 or
-        /// 32x4-morton; both sides powers of two, at most 1024 invocations (default: each scene's own).
-        #[arg(long, value_parser = parse_tile)]
-        tile: Option<Tile>,
-        /// Override the scenes' render mode.
-        #[arg(long, value_parser = enum_arg::<Mode>("mode"))]
-        mode: Option<Mode>,
-        /// Override the scenes' image size, e.g. 1024x1024.
-        #[arg(long)]
-        size: Option<Size>,
-        /// Also report frame 0's difference from the CPU reference (mean / max / p99, 0..1).
-        #[arg(long)]
-        error: bool,
-        /// Write per-configuration results as CSV.
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Write a bar chart (log scale) of the median GPU times.
-        #[arg(long)]
-        plot: Option<PathBuf>,
-        /// Write, per scene, the pygfx peer's spec (NAME.peer.json: volume, TF, the same camera
-        /// path, image) and the CPU reference of frame 0 (NAME.reference.png) into this folder.
-        #[arg(long)]
-        peer_spec: Option<PathBuf>,
-        /// Compile the fragment path's counters out (its sample counts then read 0).
-        #[arg(long)]
-        no_fragment_counters: bool,
-    },
+    Bench(bench::BenchArgs),
     /// Describe a volume: dims, type, spacing, value range and a histogram.
     Info {
         /// A NRRD file (.nrrd / .nhdr), or a scene file (.toml) whose volume to describe.
@@ -324,41 +274,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                 return Ok(ExitCode::from(2));
             }
         }
-        Command::Bench {
-            scenes,
-            frames,
-            warmup,
-            skip,
-            passes,
-            paths,
-            tiles,
-            tile,
-            mode,
-            size,
-            error,
-            csv,
-            plot,
-            peer_spec,
-            no_fragment_counters,
-        } => {
-            crate::output::check_outputs(&[csv.as_deref(), plot.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
-            let args = bench::BenchArgs {
-                scenes,
-                frames: frames.max(1),
-                warmup,
-                skip,
-                passes,
-                paths,
-                tiles,
-                tile,
-                mode,
-                size,
-                error,
-                csv,
-                plot,
-                peer_spec,
-                no_fragment_counters,
-            };
+        Command::Bench(mut args) => {
+            crate::output::check_outputs(&[args.csv.as_deref(), args.plot.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
+            args.frames = args.frames.max(1);
             bench::run(&args)?;
         }
         Command::Info { volume, bins } => info::run(&volume, bins)?,
