@@ -188,6 +188,7 @@ pub enum Command {
     ///   volcast bench scenes/engine.toml --skip ert,nn-octant --passes single,multi --paths compute,fragment
     ///   volcast bench scenes/engine.toml --tiles --skip ert --size 1024x1024 --csv tiles.csv --plot tiles.png
     ///   volcast bench scenes/engine.toml --mode mip --error --peer-spec peer/   (then benches/peers/)
+    #[command(verbatim_doc_comment)]
     Bench(bench::BenchArgs),
     /// Describe a volume: dims, type, spacing, value range and a histogram.
     Info {
