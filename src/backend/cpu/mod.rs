@@ -196,7 +196,17 @@ impl<'a> Context<'a> {
             f[a] = g - lo as f64;
         }
         let v = |x: u32, y: u32, z: u32| vol.at(x, y, z);
-        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        // `b - a` overflows only for values spanning more than f64's range (+-1e308 data); then
+        // the two-product form, which cannot, is used (the usual form everywhere else, so
+        // every other image is unchanged bit for bit).
+        let lerp = |a: f64, b: f64, t: f64| {
+            let d = b - a;
+            if d.is_finite() {
+                a + d * t
+            } else {
+                a * (1.0 - t) + b * t
+            }
+        };
         let x00 = lerp(v(i0[0], i0[1], i0[2]), v(i1[0], i0[1], i0[2]), f[0]);
         let x10 = lerp(v(i0[0], i1[1], i0[2]), v(i1[0], i1[1], i0[2]), f[0]);
         let x01 = lerp(v(i0[0], i0[1], i1[2]), v(i1[0], i0[1], i1[2]), f[0]);
