@@ -34,22 +34,29 @@ impl TransferFunction {
         Ok(TransferFunction { points })
     }
 
-    /// A TF with the same colour and opacity everywhere.
+    /// A TF with the same colour and opacity everywhere; each value is clamped to [0, 1] (NaN
+    /// to 0), as `new` would require of it.
     pub fn constant(rgba: [f64; 4]) -> Self {
-        TransferFunction { points: vec![[0.0, rgba[0], rgba[1], rgba[2], rgba[3]]] }
+        let [r, g, b, a] = rgba.map(unit);
+        TransferFunction { points: vec![[0.0, r, g, b, a]] }
     }
 
-    /// A grey ramp with opacity `a(s) = s * max_alpha`, the thesis's "linear TF".
+    /// A grey ramp with opacity `a(s) = s * max_alpha`, the thesis's "linear TF" (`max_alpha`
+    /// clamped to [0, 1], NaN to 0).
     pub fn linear_ramp(max_alpha: f64) -> Self {
-        TransferFunction { points: vec![[0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, max_alpha]] }
+        TransferFunction { points: vec![[0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, unit(max_alpha)]] }
     }
 
     pub fn points(&self) -> &[[f64; 5]] {
         &self.points
     }
 
-    /// `TF(s)`, constant beyond the first and last points.
+    /// `TF(s)`, constant beyond the first and last points. Defined for every f64: s is clamped
+    /// to [0, 1] first (+-inf and values past the ends give `TF(1)` and `TF(0)`), and NaN, a
+    /// sample no window could place, gives `TF(0)`. Every component is in [0, 1], since every
+    /// point's is.
     pub fn eval(&self, s: f64) -> [f64; 4] {
+        let s = if s.is_nan() { 0.0 } else { s.clamp(0.0, 1.0) };
         let p = &self.points;
         let first = p[0];
         let last = p[p.len() - 1];
@@ -83,6 +90,15 @@ impl TransferFunction {
     }
 }
 
+/// `v` clamped to [0, 1], NaN to 0.
+fn unit(v: f64) -> f64 {
+    if v.is_nan() {
+        0.0
+    } else {
+        v.clamp(0.0, 1.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,6 +117,15 @@ mod tests {
         let tf = TransferFunction::new(vec![[0.5, 0.0, 0.0, 0.0, 0.0], [0.5, 1.0, 1.0, 1.0, 1.0]]).unwrap();
         assert_eq!(tf.eval(0.5)[3], 1.0);
         assert_eq!(tf.eval(0.4999)[3], 0.0);
+    }
+
+    #[test]
+    fn eval_is_defined_for_every_f64() {
+        let tf = TransferFunction::new(vec![[0.25, 0.2, 0.0, 0.0, 0.1], [0.75, 1.0, 0.0, 0.0, 0.9]]).unwrap();
+        assert_eq!(tf.eval(f64::NAN), tf.eval(0.0));
+        assert_eq!(tf.eval(f64::INFINITY), tf.eval(1.0));
+        assert_eq!(tf.eval(f64::NEG_INFINITY), tf.eval(0.0));
+        assert_eq!(tf.eval(-1e308), [0.2, 0.0, 0.0, 0.1]);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! format-string multi-file forms); no hex or bzip2; `space directions` give only spacing (their
 //! norms), orientation and origin are ignored. Every malformed input is an `Error`, never a panic.
 
-use super::raw::{check_dims_and_spacing, decode, dims_str, expected_bytes, read_payload_from};
+use super::raw::{check_dims_and_spacing, decode, dims_str, expected_bytes, read_payload_from, MAX_SKIP_BYTES};
 use super::{Endian, ScalarType, Volume, VoxelData};
 use crate::error::{Error, Result};
 use std::fs::File;
@@ -19,8 +19,9 @@ const MAX_HEADER: usize = 16 << 20;
 /// ASCII values longer than this are not numbers.
 const MAX_TOKEN: usize = 256;
 
+/// How the samples are stored.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Encoding {
+pub enum Encoding {
     Raw,
     Gzip,
     Ascii,
@@ -33,25 +34,34 @@ enum DataSource {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum ByteSkip {
+pub enum ByteSkip {
     Bytes(u64),
     /// `byte skip: -1`: the data are the last bytes of the file (raw encoding only).
     FromEnd,
 }
 
-#[derive(Default)]
-struct Fields {
-    scalar: Option<ScalarType>,
-    dimension: Option<usize>,
-    sizes: Option<Vec<i64>>,
-    encoding: Option<Encoding>,
-    endian: Option<Endian>,
-    spacings: Option<Vec<f64>>,
+/// The header fields that decide how the samples are read and placed, as given (each checked
+/// for its own syntax; `load` checks them against each other). Other fields are ignored.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Header {
+    pub scalar: Option<ScalarType>,
+    pub dimension: Option<usize>,
+    pub sizes: Option<Vec<i64>>,
+    pub encoding: Option<Encoding>,
+    pub endian: Option<Endian>,
+    pub spacings: Option<Vec<f64>>,
     /// Norms of the `space directions` vectors; `None` entries are non-spatial axes.
-    direction_norms: Option<Vec<Option<f64>>>,
-    byte_skip: Option<ByteSkip>,
-    line_skip: Option<u64>,
-    data_file: Option<String>,
+    pub direction_norms: Option<Vec<Option<f64>>>,
+    pub byte_skip: Option<ByteSkip>,
+    pub line_skip: Option<u64>,
+    pub data_file: Option<String>,
+}
+
+/// Reads a header from `reader` (magic line through the blank line or the end) without touching
+/// any data; `path` names it in errors. Returns the fields and whether a blank line ended the
+/// header (the data follow it). Every malformed header is an `Error`, never a panic.
+pub fn parse_header<R: BufRead>(path: &Path, reader: &mut R) -> Result<(Header, bool)> {
+    read_header(path, reader)
 }
 
 /// Loads a `.nrrd` (attached) or `.nhdr` (detached) volume.
@@ -94,6 +104,8 @@ pub fn load_with(path: &Path, nan: Option<f64>) -> Result<Volume> {
     }
     let spacing = spacing(path, &fields, dimension)?;
     check_dims_and_spacing(path, dims, spacing)?;
+    // The size limit, before the data file is opened or a byte of data read.
+    expected_bytes(path, dims, scalar)?;
     let endian = match (fields.endian, scalar.size(), encoding) {
         (Some(e), _, _) => e,
         // Byte order is moot for single bytes and for text.
@@ -151,7 +163,7 @@ pub fn load_with(path: &Path, nan: Option<f64>) -> Result<Volume> {
 
 /// Reads header lines up to the blank line (or the end of a detached header). Returns the fields
 /// and whether a blank line ended the header, leaving `reader` at the first data byte.
-fn read_header<R: BufRead>(path: &Path, reader: &mut R) -> Result<(Fields, bool)> {
+fn read_header<R: BufRead>(path: &Path, reader: &mut R) -> Result<(Header, bool)> {
     let fmt = |msg: String| Error::format(path, msg);
     let mut line = Vec::new();
     let mut total = 0usize;
@@ -169,7 +181,7 @@ fn read_header<R: BufRead>(path: &Path, reader: &mut R) -> Result<(Fields, bool)
         )));
     }
 
-    let mut fields = Fields::default();
+    let mut fields = Header::default();
     let mut line_no = 1usize;
     loop {
         line.clear();
@@ -196,7 +208,7 @@ fn read_header<R: BufRead>(path: &Path, reader: &mut R) -> Result<(Fields, bool)
     }
 }
 
-fn parse_line(path: &Path, f: &mut Fields, text: &str, line_no: usize) -> Result<()> {
+fn parse_line(path: &Path, f: &mut Header, text: &str, line_no: usize) -> Result<()> {
     let fmt = |msg: String| Error::format(path, msg);
     let Some(colon) = text.find(':') else {
         return Err(fmt(format!(
@@ -372,7 +384,7 @@ fn parse_directions(value: &str) -> std::result::Result<Vec<Option<f64>>, String
 }
 
 /// `spacings`, else the norms of `space directions`, else 1 on every axis.
-fn spacing(path: &Path, f: &Fields, dimension: usize) -> Result<[f64; 3]> {
+fn spacing(path: &Path, f: &Header, dimension: usize) -> Result<[f64; 3]> {
     let fmt = |msg: String| Error::format(path, msg);
     let mut out = [1.0f64; 3];
     if let Some(s) = &f.spacings {
@@ -440,6 +452,14 @@ fn read_samples<R: BufRead + Seek>(
     what: &str,
 ) -> Result<VoxelData> {
     let expected = expected_bytes(data_path, dims, scalar)?;
+    if let ByteSkip::Bytes(n) = byte_skip {
+        if n > MAX_SKIP_BYTES {
+            return Err(Error::format(
+                data_path,
+                format!("byte skip: {n} is over the limit of {MAX_SKIP_BYTES} (2^32) bytes"),
+            ));
+        }
+    }
     skip_lines(data_path, &mut reader, line_skip)?;
     let skip = match byte_skip {
         ByteSkip::Bytes(n) => n,
@@ -472,10 +492,19 @@ fn read_samples<R: BufRead + Seek>(
     }
 }
 
+/// Skips `lines` lines, at most `MAX_HEADER` bytes in all: line skip passes a text header before
+/// the data, and an endless source without newlines must not keep it reading.
 fn skip_lines<R: BufRead>(path: &Path, reader: &mut R, lines: u64) -> Result<()> {
+    let mut total = 0usize;
     for done in 0..lines {
         // Line content is not kept: a binary "line" may be arbitrarily long.
         loop {
+            if total > MAX_HEADER {
+                return Err(Error::format(
+                    path,
+                    format!("line skip of {lines}: {done} lines pass over {MAX_HEADER} bytes; not a text header"),
+                ));
+            }
             let buf = reader.fill_buf().map_err(|e| Error::io(path, e))?;
             if buf.is_empty() {
                 return Err(Error::format(
@@ -486,11 +515,13 @@ fn skip_lines<R: BufRead>(path: &Path, reader: &mut R, lines: u64) -> Result<()>
             match buf.iter().position(|&b| b == b'\n') {
                 Some(i) => {
                     reader.consume(i + 1);
+                    total += i + 1;
                     break;
                 }
                 None => {
                     let n = buf.len();
                     reader.consume(n);
+                    total += n;
                 }
             }
         }
@@ -526,6 +557,11 @@ fn read_ascii<R: BufRead>(
             )));
         }
         let s = std::str::from_utf8(token).unwrap_or("");
+        // The header's count may be bogus: grow as values arrive, and report a failed allocation.
+        let grown = if is_float { grow(&mut floats) } else { grow(&mut ints) };
+        if !grown {
+            return Err(fmt(format!("cannot allocate memory for {count} values for {what} ({} read)", *n)));
+        }
         if is_float {
             let v: f64 = s
                 .parse()
@@ -598,6 +634,11 @@ fn read_ascii<R: BufRead>(
         ScalarType::U32 => VoxelData::U32(ints.iter().map(|&v| v as u32).collect()),
         _ => VoxelData::I32(ints.iter().map(|&v| v as i32).collect()),
     })
+}
+
+/// Makes room for one more element, doubling fallibly; false when the allocation fails.
+fn grow<T>(v: &mut Vec<T>) -> bool {
+    v.len() < v.capacity() || v.try_reserve(v.len().max(1024)).is_ok()
 }
 
 /// Reads through the next `\n`, at most `limit` bytes.

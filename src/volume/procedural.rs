@@ -3,12 +3,18 @@
 //! Each is sampled at voxel centres over the cube [-1, 1]^3, stored as f32 in [0, 1], and carries
 //! the natural window [0, 1] so that its normalisation does not depend on the sampled extremes.
 
-use super::{Volume, VoxelData, Window};
+use super::{Volume, VoxelData, Window, MAX_VOXELS};
 use crate::error::{Error, Result};
 use std::path::Path;
 
 /// The phantoms a scene may name in `[volume] phantom = "..."`.
 pub const PHANTOMS: &[&str] = &["sphere", "marschner-lobb", "shepp-logan"];
+
+/// Largest phantom, in voxels: 2^30 (1024^3). A phantom is sampled on one core (about a minute
+/// at this size) and held as f32 (4 GiB), so a larger size is a typo, not a test volume; the
+/// general `MAX_VOXELS` bounds the arithmetic too. Checked before anything is allocated.
+pub const MAX_PHANTOM_VOXELS: u64 = 1 << 30;
+const _: () = assert!(MAX_PHANTOM_VOXELS <= MAX_VOXELS);
 
 /// Builds phantom `name` with `size^3` voxels.
 pub fn phantom(name: &str, size: [u32; 3]) -> Result<Volume> {
@@ -31,7 +37,20 @@ pub fn from_fn(name: &str, size: [u32; 3], f: impl Fn([f64; 3]) -> f64) -> Resul
     if size.contains(&0) {
         return Err(Error::Scene(format!("phantom {name:?}: size {size:?} has a zero axis")));
     }
-    let mut data = Vec::with_capacity(size.iter().map(|&d| d as usize).product());
+    let n = size.iter().try_fold(1u64, |acc, &d| acc.checked_mul(d as u64));
+    let n = match n {
+        Some(n) if n <= MAX_PHANTOM_VOXELS => n as usize,
+        _ => {
+            let count = n.map_or("over 2^64".to_string(), |n| n.to_string());
+            return Err(Error::Scene(format!(
+                "phantom {name:?}: size {size:?} is too large: {count} voxels, over the limit of {MAX_PHANTOM_VOXELS} (1024^3)"
+            )));
+        }
+    };
+    let mut data = Vec::new();
+    data.try_reserve_exact(n).map_err(|_| {
+        Error::Scene(format!("phantom {name:?}: cannot allocate {} bytes for size {size:?}", n * 4))
+    })?;
     let c = |i: u32, n: u32| (i as f64 + 0.5) / n as f64 * 2.0 - 1.0;
     for k in 0..size[2] {
         for j in 0..size[1] {

@@ -4,6 +4,7 @@
 //! `header_bytes` / NRRD `byte skip` count decompressed bytes, as teem does for gzip.
 
 use super::{Endian, ScalarType, Volume, VoxelData};
+pub(crate) use super::check_dims_and_spacing;
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, IsTerminal, Read};
@@ -28,9 +29,15 @@ const PROGRESS_MIN_BYTES: usize = 32 << 20;
 /// buffer grows only as real bytes arrive.
 const INITIAL_CAPACITY_CAP: usize = 256 << 20;
 
-/// After a payload turns out too long, this many further bytes are counted (not stored) so the
-/// message can say how long it is; past it a gzip bomb would just burn time.
-const OVERRUN_COUNT_CAP: u64 = 256 << 20;
+/// After a payload turns out too long (reading stops one byte past the expected size), at most
+/// this many further bytes are counted, not stored, so that the message can say how long a
+/// slightly long file is; a gzip bomb costs at most this much inflating past the expected size.
+const OVERRUN_COUNT_CAP: u64 = 1 << 20;
+
+/// Most bytes skipped before the data (`header_bytes`, NRRD `byte skip`): 2^32, past any header
+/// a format puts before its voxels, and a few seconds of reading or inflating, so that an endless
+/// source (a device, a gzip bomb) cannot keep a skip running for hours.
+pub const MAX_SKIP_BYTES: u64 = 1 << 32;
 
 /// Loads a headerless volume: `.gz` names are gunzipped on the fly.
 pub fn load(path: &Path, spec: &RawSpec) -> Result<Volume> {
@@ -68,22 +75,37 @@ pub(crate) fn read_payload_from<R: BufRead>(
     expected_bytes: usize,
     what: &str,
 ) -> Result<Vec<u8>> {
-    let read_err = |e: io::Error| -> Error {
-        if gzip {
-            Error::format(path, format!("gzip stream is truncated or corrupt: {e}"))
+    if skip > MAX_SKIP_BYTES {
+        return Err(Error::format(
+            path,
+            format!("{skip} bytes to skip before the data is over the limit of {MAX_SKIP_BYTES} (2^32)"),
+        ));
+    }
+    let gz = if gzip { " (decompressed)" } else { "" };
+    let read_err = |e: io::Error, done: usize| -> Error {
+        if e.kind() == io::ErrorKind::OutOfMemory {
+            Error::format(path, format!("cannot allocate memory for the {expected_bytes} bytes of data ({done} read)"))
+        } else if gzip {
+            Error::format(
+                path,
+                format!(
+                    "gzip stream is truncated or corrupt after {done} of the {expected_bytes} expected bytes (decompressed): {e}"
+                ),
+            )
         } else {
             Error::io(path, e)
         }
     };
+    // Multi-member: `cat a.gz b.gz` is one valid gzip file (RFC 1952), and NRRD allows it.
     let mut stream: Box<dyn Read + '_> =
-        if gzip { Box::new(flate2::bufread::GzDecoder::new(reader)) } else { Box::new(reader) };
+        if gzip { Box::new(flate2::bufread::MultiGzDecoder::new(reader)) } else { Box::new(reader) };
 
     if skip > 0 {
-        let skipped = io::copy(&mut (&mut stream).take(skip), &mut io::sink()).map_err(read_err)?;
+        let skipped = io::copy(&mut (&mut stream).take(skip), &mut io::sink()).map_err(|e| read_err(e, 0))?;
         if skipped < skip {
             return Err(Error::format(
                 path,
-                format!("file ends after {skipped} bytes, inside the {skip} bytes to skip before the data"),
+                format!("file ends after {skipped} bytes{gz}, inside the {skip} bytes to skip before the data"),
             ));
         }
     }
@@ -106,17 +128,18 @@ pub(crate) fn read_payload_from<R: BufRead>(
         stream = Box::new(bar.wrap_read(stream));
     }
 
-    let cap = expected_bytes.saturating_add(1);
+    let cap = (expected_bytes as u64).saturating_add(1);
     let mut buf = Vec::new();
     buf.try_reserve_exact(expected_bytes.min(INITIAL_CAPACITY_CAP)).map_err(|_| {
         Error::format(path, format!("cannot allocate {expected_bytes} bytes for the data"))
     })?;
-    // +1 so that a payload longer than expected is seen without reading all of it.
-    let read = (&mut stream).take(cap as u64).read_to_end(&mut buf);
+    // +1 so that a payload longer than expected is seen without reading all of it. The buffer
+    // grows only as bytes arrive, and fallibly: `read_to_end` reports a failed allocation.
+    let read = (&mut stream).take(cap).read_to_end(&mut buf);
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
-    read.map_err(read_err)?;
+    read.map_err(|e| read_err(e, buf.len()))?;
 
     if buf.len() != expected_bytes {
         let found = if buf.len() > expected_bytes {
@@ -134,7 +157,6 @@ pub(crate) fn read_payload_from<R: BufRead>(
         };
         let skipped = if skip > 0 { format!(" after skipping {skip}") } else { String::new() };
         let what = if what.is_empty() { String::new() } else { format!(" for {what}") };
-        let gz = if gzip { " (decompressed)" } else { "" };
         return Err(Error::format(
             path,
             format!("data size mismatch: expected {expected_bytes} bytes{what}, found {found}{gz}{skipped}"),
@@ -143,28 +165,10 @@ pub(crate) fn read_payload_from<R: BufRead>(
     Ok(buf)
 }
 
-/// `dims * size` in bytes, refusing products that overflow (only a bogus header gets there).
+/// `dims * size` in bytes, refusing sizes over `MAX_VOXELS` or that overflow (only a bogus
+/// header or a typo gets there), before anything is allocated or read.
 pub(crate) fn expected_bytes(path: &Path, dims: [u32; 3], ty: ScalarType) -> Result<usize> {
-    dims.iter().try_fold(ty.size(), |acc, &d| acc.checked_mul(d as usize)).ok_or_else(|| {
-        Error::format(
-            path,
-            format!("dims {} of {} is too large to address", dims_str(dims), ty.name()),
-        )
-    })
-}
-
-/// The same checks as `Volume::new`, done before reading the data.
-pub(crate) fn check_dims_and_spacing(path: &Path, dims: [u32; 3], spacing: [f64; 3]) -> Result<()> {
-    if dims.contains(&0) {
-        return Err(Error::format(path, format!("dims {:?} has a zero axis", dims)));
-    }
-    if let Some(bad) = spacing.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
-        return Err(Error::format(
-            path,
-            format!("spacing {:?} must be finite and > 0 (found {bad})", spacing),
-        ));
-    }
-    Ok(())
+    super::volume_bytes(path, dims, ty)
 }
 
 /// `VoxelData::from_bytes`, but u8 takes the buffer as is: no second copy of the largest volumes.

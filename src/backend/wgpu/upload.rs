@@ -1,15 +1,19 @@
 //! Volume and TF textures: format choice, device-limit checks, upload.
 //!
 //! u8 volumes go up as R8Unorm and u16 as R16Unorm (where the adapter has it), so the texture
-//! unit can filter them; every other type goes up as R32Float holding `(v - min) / (max - min)`
-//! of the data range, which keeps f32 precision for large-offset integers. The shader undoes
-//! the upload map and applies the window after interpolation (clamping does not commute with
-//! interpolation, so windowing before upload would change the image).
+//! unit can filter them; every other type goes up as R32Float holding `(v - lo) / (hi - lo)` of
+//! an upload window (`Volume::upload_window`): the data range, which keeps f32 precision for
+//! large-offset integers, or the window in force where the data range is far wider than it (an
+//! outlier would otherwise squeeze the window's values into a few f32 steps). The map's
+//! arithmetic cannot overflow (`TexelMap`: a +-1e308 range included) and texels are clamped
+//! finite. The shader undoes the upload map and applies the window after interpolation
+//! (clamping does not commute with interpolation, so windowing before upload would change the
+//! image).
 
 use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::transfer::TransferFunction;
-use crate::volume::{Volume, VoxelData};
+use crate::volume::{TexelMap, Volume, VoxelData, Window};
 use std::sync::Arc;
 
 pub struct VolumeTexture {
@@ -20,8 +24,20 @@ pub struct VolumeTexture {
     pub format: wgpu::TextureFormat,
     /// `raw = texel * a + b`.
     pub texel_affine: (f64, f64),
+    /// The window the f32 texels were normalised by (`Volume::upload_window`; the natural window
+    /// for unorm formats, whose texels depend on no window).
+    pub window: Window,
     /// Whether the format can be sampled with a filtering sampler on this device.
     pub filterable: bool,
+}
+
+impl VolumeTexture {
+    /// Whether this upload can render `vol` with `window` in force: the same volume and, for f32
+    /// texels, the same upload window (a window change within the data range's reach reuses it).
+    pub fn serves(&self, vol: &Arc<Volume>, window: Window) -> bool {
+        Arc::ptr_eq(&self.source, vol)
+            && (self.format != wgpu::TextureFormat::R32Float || self.window == vol.upload_window(window))
+    }
 }
 
 /// Checks the volume against the device's limits before anything is allocated.
@@ -37,19 +53,24 @@ pub fn check_volume_limits(ctx: &GpuContext, vol: &Volume) -> Result<()> {
     Ok(())
 }
 
+/// `upload_volume_for` with the volume's natural window in force.
 pub fn upload_volume(ctx: &GpuContext, vol: &Arc<Volume>) -> Result<VolumeTexture> {
+    upload_volume_for(ctx, vol, vol.natural_window)
+}
+
+/// Uploads `vol` for a scene whose window in force is `window` (it picks the upload window).
+pub fn upload_volume_for(ctx: &GpuContext, vol: &Arc<Volume>, window: Window) -> Result<VolumeTexture> {
     check_volume_limits(ctx, vol)?;
-    let (format, bytes, affine): (wgpu::TextureFormat, Vec<u8>, (f64, f64)) = match &vol.data {
-        VoxelData::U8(v) => (wgpu::TextureFormat::R8Unorm, v.clone(), (255.0, 0.0)),
+    let (format, bytes, affine, upload_window): (wgpu::TextureFormat, Vec<u8>, (f64, f64), Window) = match &vol.data {
+        VoxelData::U8(v) => (wgpu::TextureFormat::R8Unorm, v.clone(), (255.0, 0.0), vol.natural_window),
         VoxelData::U16(v) if ctx.unorm16 => {
-            (wgpu::TextureFormat::R16Unorm, bytemuck::cast_slice(v).to_vec(), (65535.0, 0.0))
+            (wgpu::TextureFormat::R16Unorm, bytemuck::cast_slice(v).to_vec(), (65535.0, 0.0), vol.natural_window)
         }
-        data => {
-            let [lo, hi] = vol.range;
-            let span = hi - lo;
-            let inv = if span > 0.0 { 1.0 / span } else { 0.0 };
-            let texels: Vec<f32> = (0..data.len()).map(|i| ((data.get(i) - lo) * inv) as f32).collect();
-            (wgpu::TextureFormat::R32Float, bytemuck::cast_slice(&texels).to_vec(), (span, lo))
+        _ => {
+            let w = vol.upload_window(window);
+            let map = TexelMap::of(w);
+            let texels = vol.texels(&map);
+            (wgpu::TextureFormat::R32Float, bytemuck::cast_slice(&texels).to_vec(), map.affine(), w)
         }
     };
     let bpp = format.block_copy_size(None).unwrap_or(1) as u64;
@@ -96,7 +117,7 @@ pub fn upload_volume(ctx: &GpuContext, vol: &Arc<Volume>) -> Result<VolumeTextur
         z += depth;
     }
     let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("raycast.volume.view"), ..Default::default() });
-    Ok(VolumeTexture { source: vol.clone(), texture, view, format, texel_affine: affine, filterable })
+    Ok(VolumeTexture { source: vol.clone(), texture, view, format, texel_affine: affine, window: upload_window, filterable })
 }
 
 pub struct TfTexture {
