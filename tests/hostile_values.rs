@@ -8,7 +8,9 @@
 //! limit and the panic caught: it must end in an `Err` naming the file and the problem, or, for
 //! valid input, in the right volume. Then renders: a +-1e308 f64 volume against its rescaled
 //! copy, a +-1e308 window, and replaced inf voxels with an explicit window, on the CPU reference
-//! and wgpu (compute and fragment; lavapipe here). Images are 16 x 16, volumes tiny.
+//! and wgpu (compute and fragment; lavapipe here). Images are 16 x 16, volumes tiny. Two render
+//! tests are `#[ignore]`d until files outside src/volume change (the CPU lerp, the wgpu upload's
+//! window): each names what it needs.
 
 mod common;
 #[path = "common/hostile.rs"]
@@ -809,6 +811,22 @@ fn pm1e308_renders_like_its_rescaled_copy(kind: BackendKind) {
     }
 }
 
+/// A +-1e308 checkerboard, whose neighbours differ by 2e308 (past f64::MAX), against its copy
+/// divided by 1e308.
+fn pm1e308_checkerboard_renders_like_its_rescaled_copy(kind: BackendKind) {
+    let dir = tempfile::tempdir().unwrap();
+    let n = N as usize;
+    let big: Vec<f64> = (0..n * n * n).map(|i| if (i % n + i / n % n + i / (n * n)) % 2 == 0 { 1e308 } else { -1e308 }).collect();
+    let small: Vec<f64> = big.iter().map(|v| v / 1e308).collect();
+    let a = scene_of(dir.path(), "big", ScalarType::F64, &big, "");
+    let b = scene_of(dir.path(), "small", ScalarType::F64, &small, "");
+    let fa = guarded_render(kind, &a);
+    let fb = guarded_render(kind, &b);
+    assert_not_blank(&fb, "rescaled checkerboard");
+    let tol = if kind == BackendKind::Cpu { RESCALE_CPU_TOL } else { RESCALE_GPU_TOL };
+    assert_close(&fa, &fb, tol, ("pm1e308", "rescaled"), &format!("checkerboard-{}", kind.name()));
+}
+
 /// `window = [-1e308, 1e308]` over u8 data puts every value at s = 1/2: the image of a volume
 /// whose every sample is s = 1/2.
 fn huge_window_renders_like_constant_half(kind: BackendKind) {
@@ -858,6 +876,13 @@ mod cpu {
     fn pm1e308_renders_like_its_rescaled_copy() {
         super::pm1e308_renders_like_its_rescaled_copy(Cpu)
     }
+    /// Needs the CPU reference's trilinear lerp `a + (b - a) t` not to overflow where b - a does
+    /// (see the report of issue 13).
+    #[test]
+    #[ignore = "needs src/backend/cpu/mod.rs's lerp to survive b - a overflowing"]
+    fn pm1e308_checkerboard_renders_like_its_rescaled_copy() {
+        super::pm1e308_checkerboard_renders_like_its_rescaled_copy(Cpu)
+    }
     #[test]
     fn huge_window_renders_like_constant_half() {
         super::huge_window_renders_like_constant_half(Cpu)
@@ -877,6 +902,10 @@ mod wgpu {
     #[test]
     fn replaced_inf_above_renders_like_cpu() {
         super::replaced_inf_above_renders_like_cpu(Wgpu)
+    }
+    #[test]
+    fn pm1e308_checkerboard_renders_like_its_rescaled_copy() {
+        super::pm1e308_checkerboard_renders_like_its_rescaled_copy(Wgpu)
     }
     /// Needs the upload to see the scene's window: `WgpuBackend::ensure_volume` must call
     /// `upload::upload_volume_for(ctx, vol, scene.window)` (see the report of issue 13).

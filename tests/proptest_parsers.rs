@@ -24,7 +24,24 @@ fn config() -> ProptestConfig {
 
 // ------------------------------------------------------------------ NRRD: arbitrary input
 
-/// Header-like lines: known keys with arbitrary values, `key:=value`, comments, junk.
+/// A known field with a value of its own shape, often valid, so that parsing gets deep.
+fn plausible_line() -> impl Strategy<Value = String> {
+    prop_oneof![
+        "type: (uchar|short|ushort|int|float|double|signed char|int64|block|[a-z ]{0,10})",
+        "dimension: -?[0-9]{1,3}",
+        "sizes:( -?[0-9]{1,7}){0,4}",
+        "encoding: (raw|gzip|gz|ascii|text|hex|bz2|[a-z]{0,5})",
+        "endian: (little|big|[a-z]{0,4})",
+        "spacings:( (-?[0-9]{1,3}(\\.[0-9]{1,3})?(e-?[0-9]{1,3})?|nan|inf|NaN)){0,4}",
+        "space directions:( (\\((-?[0-9]{1,2}(\\.[0-9])?, ?){0,2}-?[0-9]{1,2}\\)|none|\\([0-9.e,]{0,6}\\)?)){0,4}",
+        "byte ?skip: -?[0-9]{1,4}",
+        "line ?skip: -?[0-9]{1,3}",
+        "(kinds|space|content|centers|units|min|max): [ -~]{0,20}",
+    ]
+}
+
+/// Header-like lines: known fields with values of their shape or arbitrary ones, `key:=value`,
+/// comments, junk.
 fn header_line() -> impl Strategy<Value = String> {
     let key = prop::sample::select(vec![
         "type", "dimension", "sizes", "encoding", "endian", "spacings", "space directions", "byte skip",
@@ -33,12 +50,12 @@ fn header_line() -> impl Strategy<Value = String> {
     let value = prop_oneof![
         "[ -~]{0,40}",
         "(-?[0-9]{1,12} ?){0,5}",
-        "(\\([-0-9.e, ]{0,20}\\) ?|none ?){0,4}",
         prop::sample::select(vec!["raw", "gzip", "ascii", "hex", "little", "big", "float", "double", "uchar", "-1", "nan", "inf"])
             .prop_map(String::from),
     ];
     prop_oneof![
-        4 => (key, value).prop_map(|(k, v)| format!("{k}: {v}")),
+        8 => plausible_line(),
+        3 => (key, value).prop_map(|(k, v)| format!("{k}: {v}")),
         1 => "[a-z ]{1,12}:=[ -~]{0,20}",
         1 => "#[ -~]{0,30}",
         1 => "[ -~\t]{0,50}",
@@ -49,7 +66,7 @@ fn header_line() -> impl Strategy<Value = String> {
 fn nrrd_like() -> impl Strategy<Value = Vec<u8>> {
     (
         prop::sample::select(vec!["NRRD0001", "NRRD0004", "NRRD0005", "NRRD0009", "nrrd0004", ""]),
-        prop::collection::vec(header_line(), 0..12),
+        prop::collection::vec(header_line(), 0..10),
         any::<bool>(),
         prop::collection::vec(any::<u8>(), 0..64),
     )
