@@ -391,9 +391,17 @@ fn huge_header_cases(out: &mut Vec<Case>) {
             "type: uchar\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw".into(),
             err(&["v.nhdr", limit[0], limit[1]]),
         ),
-        ("nhdr-4^3-endless", format!("{U8_4}: raw"), Expect::ErrStopsEarly(vec!["/dev/zero".into(), "expected 64 bytes".into(), "found at least".into()], 64)),
+        (
+            "nhdr-4^3-endless",
+            format!("{U8_4}: raw"),
+            Expect::ErrStopsEarly(vec!["/dev/zero".into(), "expected 64 bytes".into(), "found at least".into()], 64),
+        ),
         ("nhdr-line-skip-endless", format!("{U8_4}: raw\nline skip: 1"), err(&["/dev/zero", "line skip of 1"])),
-        ("nhdr-byte-skip-2^40-endless", format!("{U8_4}: raw\nbyte skip: 1099511627776"), err(&["/dev/zero", "byte skip", "limit"])),
+        (
+            "nhdr-byte-skip-2^40-endless",
+            format!("{U8_4}: raw\nbyte skip: 1099511627776"),
+            err(&["/dev/zero", "byte skip", "limit"]),
+        ),
         ("nhdr-ascii-endless", format!("{U8_4}: ascii"), err(&["/dev/zero", "longer than"])),
         ("nhdr-gzip-endless", format!("{U8_4}: gzip"), err(&["/dev/zero", "gzip"])),
     ];
@@ -543,8 +551,12 @@ fn two_member_cases(out: &mut Vec<Case>) {
                 )
             }
         };
-        let one_name = if how == "raw-gz" { "one.raw.gz" } else if how == "nhdr-gzip" { "one.nhdr" } else { "one.nrrd" };
-        let one_scene = scene.replace(if how == "raw-gz" { "v.raw.gz" } else if how == "nhdr-gzip" { "v.nhdr" } else { "v.nrrd" }, one_name);
+        let (main, one_name) = match how {
+            "raw-gz" => ("v.raw.gz", "one.raw.gz"),
+            "nhdr-gzip" => ("v.nhdr", "one.nhdr"),
+            _ => ("v.nrrd", "one.nrrd"),
+        };
+        let one_scene = scene.replace(main, one_name);
         let want = values.clone();
         out.push(Case {
             class: Class::TwoMember,
