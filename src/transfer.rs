@@ -25,9 +25,7 @@ impl TransferFunction {
         }
         for p in &points {
             if p.iter().any(|v| !v.is_finite() || *v < 0.0 || *v > 1.0) {
-                return Err(Error::Scene(format!(
-                    "[transfer] point {p:?}: s, r, g, b, a must all lie in [0, 1]"
-                )));
+                return Err(Error::Scene(format!("[transfer] point {p:?}: s, r, g, b, a must all lie in [0, 1]")));
             }
         }
         points.sort_by(|a, b| a[0].total_cmp(&b[0]));

@@ -165,7 +165,7 @@ fn scene_cases() -> Vec<Case> {
     for val in
         ["[]", "[[0.5, 1, 1, 1, 2]]", "[[0, 0, 0]]", "[[nan, 0, 0, 0, 0]]", "[[1e300, 0, 0, 0, 0]]", "[[0.5, -1, 0, 0, 0.5]]"]
     {
-        v.push(scene_case("transfer", "points", val, CPU, &["points"]));
+        v.push(scene_case("transfer", "points", val, CPU, &["point"]));
     }
     // Volumes: phantom sizes allocated before they were checked, spacings, windows.
     for val in ["100000", "[4000000000, 4000000000, 4000000000]", "0", "[0, 16, 16]", "-4"] {
@@ -260,13 +260,13 @@ fn nrrd_cases() -> Vec<Case> {
             "ascii overflow f32",
             good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"),
             b"1 2 3 1e39 5 6 7 8".to_vec(),
-            "finite",
+            "inf",
         ),
         (
             "ascii inf",
             good("2 2 2", "").replace("encoding: raw", "encoding: ascii").replace("unsigned char", "float"),
             b"1 2 3 inf 5 6 7 8".to_vec(),
-            "finite",
+            "inf",
         ),
         (
             "ascii nan",
@@ -320,7 +320,7 @@ fn raw_cases() -> Vec<Case> {
             "f32 inf voxel",
             "dims = [2, 2, 2]\ntype = \"f32\"",
             [1.0f32, 2.0, f32::INFINITY, 4.0, 5.0, 6.0, 7.0, 8.0].iter().flat_map(|f| f.to_le_bytes()).collect(),
-            "finite",
+            "inf",
         ),
         (
             "f32 nan voxel",
@@ -461,6 +461,13 @@ fn cli_cases() -> Vec<Case> {
         &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/nodir/s.json"],
         CPU,
         &["nodir"],
+    ));
+    v.push(case(
+        "cli: stats is a directory",
+        vec![("s.toml", BASE_SCENE.into()), ("sd/keep", vec![])],
+        &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/sd"],
+        CPU,
+        &["sd", "directory"],
     ));
     v.push(case("cli: unknown command", vec![], &["paint", "{dir}/s.toml"], CPU, &["paint"]));
     v.push(case("cli: unknown flag", s(), &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--colour"], CPU, &["--colour"]));

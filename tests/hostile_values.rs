@@ -8,9 +8,10 @@
 //! limit and the panic caught: it must end in an `Err` naming the file and the problem, or, for
 //! valid input, in the right volume. Then renders: a +-1e308 f64 volume against its rescaled
 //! copy, a +-1e308 window, and replaced inf voxels with an explicit window, on the CPU reference
-//! and wgpu (compute and fragment; lavapipe here). Images are 16 x 16, volumes tiny. Two render
-//! tests are `#[ignore]`d until files outside src/volume change (the CPU lerp, the wgpu upload's
-//! window): each names what it needs.
+//! and wgpu (compute and fragment; lavapipe here). Images are 16 x 16, volumes tiny.
+//!
+//! Over 700 lines: the corpus rules of every value class and the render checks they lead to,
+//! in one binary (one more link of wgpu per test file on CI's two cores otherwise).
 
 mod common;
 #[path = "common/hostile.rs"]
@@ -117,20 +118,17 @@ fn volume_input(
     let tname = nrrd_type(ty);
     let sizes = format!("sizes: {} {} {}", dims[0], dims[1], dims[2]);
     let fields = |enc: &str| format!("type: {tname}\ndimension: 3\n{sizes}\nendian: little\nencoding: {enc}");
-    let raw_lines = |file: &str| {
-        format!("path = \"{file}\"\ndims = [{}, {}, {}]\ntype = \"{}\"\n", dims[0], dims[1], dims[2], ty.name())
-    };
+    let raw_lines =
+        |file: &str| format!("path = \"{file}\"\ndims = [{}, {}, {}]\ntype = \"{}\"\n", dims[0], dims[1], dims[2], ty.name());
     match c {
         Container::Raw => (vec![("v.raw".into(), bytes)], raw_lines("v.raw"), "v.raw".into()),
         Container::RawGz => (vec![("v.raw.gz".into(), gz(&bytes))], raw_lines("v.raw.gz"), "v.raw.gz".into()),
         Container::NrrdRaw => {
             (vec![("v.nrrd".into(), nrrd_attached(&fields("raw"), &bytes))], "path = \"v.nrrd\"\n".into(), "v.nrrd".into())
         }
-        Container::NrrdGzip => (
-            vec![("v.nrrd".into(), nrrd_attached(&fields("gzip"), &gz(&bytes)))],
-            "path = \"v.nrrd\"\n".into(),
-            "v.nrrd".into(),
-        ),
+        Container::NrrdGzip => {
+            (vec![("v.nrrd".into(), nrrd_attached(&fields("gzip"), &gz(&bytes)))], "path = \"v.nrrd\"\n".into(), "v.nrrd".into())
+        }
         Container::NrrdAscii => {
             let tokens: Vec<String> = match text {
                 Some(t) => t.to_vec(),
@@ -151,11 +149,8 @@ fn non_finite_cases(out: &mut Vec<Case>) {
     let mut inputs: Vec<(ScalarType, Container, f64, String, &str)> = Vec::new();
     for ty in [ScalarType::F32, ScalarType::F64] {
         for c in CONTAINERS {
-            for (v, tok, shown) in [
-                (f64::INFINITY, "inf", "+inf"),
-                (f64::NEG_INFINITY, "-inf", "-inf"),
-                (f64::NAN, "nan", "NaN"),
-            ] {
+            for (v, tok, shown) in [(f64::INFINITY, "inf", "+inf"), (f64::NEG_INFINITY, "-inf", "-inf"), (f64::NAN, "nan", "NaN")]
+            {
                 inputs.push((ty, c, v, tok.to_string(), shown));
             }
         }
@@ -195,13 +190,7 @@ fn non_finite_cases(out: &mut Vec<Case>) {
                     }))
                 }
             };
-            out.push(Case {
-                class: Class::NonFinite,
-                name,
-                files,
-                scene: format!("[volume]\n{lines}{nan_line}"),
-                expect,
-            });
+            out.push(Case { class: Class::NonFinite, name, files, scene: format!("[volume]\n{lines}{nan_line}"), expect });
         }
     }
 }
@@ -223,11 +212,8 @@ fn replacement_cases(out: &mut Vec<Case>) {
         (ScalarType::U32, Container::Raw, "-1", Some("outside the range of u32")),
     ];
     for &(ty, c, nan, bad) in cases {
-        let vals: Vec<f64> = if matches!(ty, ScalarType::F32 | ScalarType::F64) {
-            values.clone()
-        } else {
-            (1..=8).map(|i| i as f64).collect()
-        };
+        let vals: Vec<f64> =
+            if matches!(ty, ScalarType::F32 | ScalarType::F64) { values.clone() } else { (1..=8).map(|i| i as f64).collect() };
         let (files, lines, file) = volume_input(c, ty, &vals, None, [2, 2, 2]);
         let expect = match bad {
             Some(part) => err(&[&file, "nan replacement", part]),
@@ -338,7 +324,10 @@ fn huge_header_cases(out: &mut Vec<Case>) {
     out.push(Case {
         class: Class::HugeHeader,
         name: "nrrd-100000^3-short".into(),
-        files: vec![("v.nrrd".into(), nrrd_attached("type: uchar\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw", &[0; 8]))],
+        files: vec![(
+            "v.nrrd".into(),
+            nrrd_attached("type: uchar\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw", &[0; 8]),
+        )],
         scene: "[volume]\npath = \"v.nrrd\"\n".into(),
         expect: err(&["v.nrrd", limit[0], limit[1], "1000000000000000 voxels"]),
     });
@@ -347,7 +336,10 @@ fn huge_header_cases(out: &mut Vec<Case>) {
         name: "nrrd-u32max^3-f64".into(),
         files: vec![(
             "v.nrrd".into(),
-            nrrd_attached("type: double\ndimension: 3\nsizes: 4294967295 4294967295 4294967295\nendian: little\nencoding: gzip", &gz(&[0; 8])),
+            nrrd_attached(
+                "type: double\ndimension: 3\nsizes: 4294967295 4294967295 4294967295\nendian: little\nencoding: gzip",
+                &gz(&[0; 8]),
+            ),
         )],
         scene: "[volume]\npath = \"v.nrrd\"\n".into(),
         expect: err(&["v.nrrd", "too large", "over 2^64"]),
@@ -370,7 +362,10 @@ fn huge_header_cases(out: &mut Vec<Case>) {
     out.push(Case {
         class: Class::HugeHeader,
         name: "nrrd-10000^3-gzip-short".into(),
-        files: vec![("v.nrrd".into(), nrrd_attached("type: uchar\ndimension: 3\nsizes: 10000 10000 10000\nencoding: gzip", &gz(&[0; 8])))],
+        files: vec![(
+            "v.nrrd".into(),
+            nrrd_attached("type: uchar\ndimension: 3\nsizes: 10000 10000 10000\nencoding: gzip", &gz(&[0; 8])),
+        )],
         scene: "[volume]\npath = \"v.nrrd\"\n".into(),
         expect: err(&["v.nrrd", "expected 1000000000000 bytes", "found 8 bytes (decompressed)"]),
     });
@@ -628,13 +623,13 @@ fn run_class(class: Class) {
             (Outcome::Returned(Err(m)), Expect::Ok(_)) => Err(format!("refused: {m}")),
             (Outcome::Returned(Ok(s)), Expect::Ok(check)) => check(&s),
             (Outcome::Returned(Err(m)), Expect::Err(parts)) => missing(&m, parts),
-            (Outcome::Returned(Err(m)), Expect::ErrStopsEarly(parts, expected)) => missing(&m, parts).and_then(|_| {
-                match number_after(&m, "found at least") {
+            (Outcome::Returned(Err(m)), Expect::ErrStopsEarly(parts, expected)) => {
+                missing(&m, parts).and_then(|_| match number_after(&m, "found at least") {
                     Some(n) if n <= expected + OVERRUN_BOUND => Ok(()),
                     Some(n) => Err(format!("read {n} bytes past a {expected}-byte payload: {m}")),
                     None => Err(format!("no \"found at least\" count: {m}")),
-                }
-            }),
+                })
+            }
         };
         if let Err(why) = verdict {
             failures.push(format!("{}: {why}", case.name));
@@ -828,7 +823,8 @@ fn pm1e308_renders_like_its_rescaled_copy(kind: BackendKind) {
 fn pm1e308_checkerboard_renders_like_its_rescaled_copy(kind: BackendKind) {
     let dir = tempfile::tempdir().unwrap();
     let n = N as usize;
-    let big: Vec<f64> = (0..n * n * n).map(|i| if (i % n + i / n % n + i / (n * n)) % 2 == 0 { 1e308 } else { -1e308 }).collect();
+    let big: Vec<f64> =
+        (0..n * n * n).map(|i| if (i % n + i / n % n + i / (n * n)).is_multiple_of(2) { 1e308 } else { -1e308 }).collect();
     let small: Vec<f64> = big.iter().map(|v| v / 1e308).collect();
     let a = scene_of(dir.path(), "big", ScalarType::F64, &big, "");
     let b = scene_of(dir.path(), "small", ScalarType::F64, &small, "");
@@ -888,10 +884,7 @@ mod cpu {
     fn pm1e308_renders_like_its_rescaled_copy() {
         super::pm1e308_renders_like_its_rescaled_copy(Cpu)
     }
-    /// Needs the CPU reference's trilinear lerp `a + (b - a) t` not to overflow where b - a does
-    /// (see the report of issue 13).
     #[test]
-    #[ignore = "needs src/backend/cpu/mod.rs's lerp to survive b - a overflowing"]
     fn pm1e308_checkerboard_renders_like_its_rescaled_copy() {
         super::pm1e308_checkerboard_renders_like_its_rescaled_copy(Cpu)
     }
@@ -901,47 +894,13 @@ mod cpu {
     }
 }
 
-mod wgpu {
-    use volcast::backend::BackendKind::Wgpu;
-    #[test]
-    fn pm1e308_renders_like_its_rescaled_copy() {
-        super::pm1e308_renders_like_its_rescaled_copy(Wgpu)
-    }
-    #[test]
-    fn huge_window_renders_like_constant_half() {
-        super::huge_window_renders_like_constant_half(Wgpu)
-    }
-    #[test]
-    fn replaced_inf_above_renders_like_cpu() {
-        super::replaced_inf_above_renders_like_cpu(Wgpu)
-    }
-    #[test]
-    fn pm1e308_checkerboard_renders_like_its_rescaled_copy() {
-        super::pm1e308_checkerboard_renders_like_its_rescaled_copy(Wgpu)
-    }
-    /// Needs the upload to see the scene's window: `WgpuBackend::ensure_volume` must call
-    /// `upload::upload_volume_for(ctx, vol, scene.window)` (see the report of issue 13).
-    #[test]
-    #[ignore = "needs src/backend/wgpu/mod.rs to upload for the scene's window (upload_volume_for)"]
-    fn replaced_inf_below_renders_like_cpu() {
-        super::replaced_inf_below_renders_like_cpu(Wgpu)
-    }
-}
-
-mod fragment {
-    use volcast::backend::BackendKind::Fragment;
-    #[test]
-    fn pm1e308_renders_like_its_rescaled_copy() {
-        super::pm1e308_renders_like_its_rescaled_copy(Fragment)
-    }
-    #[test]
-    fn huge_window_renders_like_constant_half() {
-        super::huge_window_renders_like_constant_half(Fragment)
-    }
-    #[test]
-    fn replaced_inf_above_renders_like_cpu() {
-        super::replaced_inf_above_renders_like_cpu(Fragment)
-    }
+// Every GPU backend: wgpu compute, fragment and OpenCL, each against its own check.
+for_each_gpu_backend! {
+    pm1e308_renders_like_its_rescaled_copy => pm1e308_renders_like_its_rescaled_copy;
+    huge_window_renders_like_constant_half => huge_window_renders_like_constant_half;
+    replaced_inf_above_renders_like_cpu => replaced_inf_above_renders_like_cpu;
+    pm1e308_checkerboard_renders_like_its_rescaled_copy => pm1e308_checkerboard_renders_like_its_rescaled_copy;
+    replaced_inf_below_renders_like_cpu => replaced_inf_below_renders_like_cpu;
 }
 
 #[test]

@@ -44,14 +44,29 @@ fn plausible_line() -> impl Strategy<Value = String> {
 /// comments, junk.
 fn header_line() -> impl Strategy<Value = String> {
     let key = prop::sample::select(vec![
-        "type", "dimension", "sizes", "encoding", "endian", "spacings", "space directions", "byte skip",
-        "line skip", "kinds", "space", "content", "min", "max", "centers",
+        "type",
+        "dimension",
+        "sizes",
+        "encoding",
+        "endian",
+        "spacings",
+        "space directions",
+        "byte skip",
+        "line skip",
+        "kinds",
+        "space",
+        "content",
+        "min",
+        "max",
+        "centers",
     ]);
     let value = prop_oneof![
         "[ -~]{0,40}",
         "(-?[0-9]{1,12} ?){0,5}",
-        prop::sample::select(vec!["raw", "gzip", "ascii", "hex", "little", "big", "float", "double", "uchar", "-1", "nan", "inf"])
-            .prop_map(String::from),
+        prop::sample::select(vec![
+            "raw", "gzip", "ascii", "hex", "little", "big", "float", "double", "uchar", "-1", "nan", "inf"
+        ])
+        .prop_map(String::from),
     ];
     prop_oneof![
         8 => plausible_line(),

@@ -328,6 +328,8 @@ impl VolumeSection {
             if sp.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
                 return Err(Error::Scene(format!("[volume] spacing {sp:?} must be finite and > 0")));
             }
+            // The extent check of every loader, for the spacing that replaces the file's.
+            volume::check_dims_and_spacing(Path::new(&vol.name), vol.dims, sp)?;
             vol.spacing = sp;
         }
         Ok(vol)

@@ -250,7 +250,7 @@ impl Window {
         if !(lo.is_finite() && hi.is_finite()) {
             return (0.0, 0.0);
         }
-        if !(hi > lo) {
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
             return (0.0, 1.0);
         }
         let span = hi - lo;
@@ -302,7 +302,7 @@ impl TexelMap {
     /// The map for upload window `w` (finite bounds; a degenerate one maps everything to 0).
     pub fn of(w: Window) -> TexelMap {
         let span = w.hi - w.lo;
-        if !(w.hi > w.lo) || !w.lo.is_finite() || !w.hi.is_finite() {
+        if w.hi.partial_cmp(&w.lo) != Some(std::cmp::Ordering::Greater) || !w.lo.is_finite() || !w.hi.is_finite() {
             let lo = if w.lo.is_finite() { w.lo } else { 0.0 };
             return TexelMap { lo, inv: 0.0, halves: false, scale: 0.0 };
         }
@@ -374,14 +374,7 @@ impl Volume {
         if n != data.len() as u64 {
             return Err(Error::format(
                 origin,
-                format!(
-                    "dims {}x{}x{} need {} voxels but the data holds {}",
-                    dims[0],
-                    dims[1],
-                    dims[2],
-                    n,
-                    data.len()
-                ),
+                format!("dims {}x{}x{} need {} voxels but the data holds {}", dims[0], dims[1], dims[2], n, data.len()),
             ));
         }
         if let Some(i) = data.first_non_finite() {
@@ -448,11 +441,7 @@ impl Volume {
 
     /// Physical extent `e = dims * spacing`.
     pub fn extent(&self) -> [f64; 3] {
-        [
-            self.dims[0] as f64 * self.spacing[0],
-            self.dims[1] as f64 * self.spacing[1],
-            self.dims[2] as f64 * self.spacing[2],
-        ]
+        [self.dims[0] as f64 * self.spacing[0], self.dims[1] as f64 * self.spacing[1], self.dims[2] as f64 * self.spacing[2]]
     }
 
     /// `scale = 1 / max(e)`: the world box has its longest side 1.
@@ -505,17 +494,11 @@ pub fn voxel_count(origin: &Path, dims: [u32; 3], ty: ScalarType) -> Result<u64>
         }
         Some(n) => Err(Error::format(
             origin,
-            format!(
-                "dims {dims_s} of {} is too large: {n} voxels, over the limit of {MAX_VOXELS} (2^40)",
-                ty.name()
-            ),
+            format!("dims {dims_s} of {} is too large: {n} voxels, over the limit of {MAX_VOXELS} (2^40)", ty.name()),
         )),
         None => Err(Error::format(
             origin,
-            format!(
-                "dims {dims_s} of {} is too large: over 2^64 voxels (the limit is {MAX_VOXELS}, 2^40)",
-                ty.name()
-            ),
+            format!("dims {dims_s} of {} is too large: over 2^64 voxels (the limit is {MAX_VOXELS}, 2^40)", ty.name()),
         )),
     }
 }
@@ -533,19 +516,14 @@ pub fn check_dims_and_spacing(origin: &Path, dims: [u32; 3], spacing: [f64; 3]) 
         return Err(Error::format(origin, format!("dims {:?} has a zero axis", dims)));
     }
     if let Some(bad) = spacing.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
-        return Err(Error::format(
-            origin,
-            format!("spacing {:?} must be finite and > 0 (found {bad})", spacing),
-        ));
+        return Err(Error::format(origin, format!("spacing {:?} must be finite and > 0 (found {bad})", spacing)));
     }
     let e = [dims[0] as f64 * spacing[0], dims[1] as f64 * spacing[1], dims[2] as f64 * spacing[2]];
     let longest = e[0].max(e[1]).max(e[2]);
     if !longest.is_finite() || !(1.0 / longest).is_normal() {
         return Err(Error::format(
             origin,
-            format!(
-                "spacing {spacing:?} with dims {dims:?} gives an extent of {e:?}, which f64 cannot scale to the unit box"
-            ),
+            format!("spacing {spacing:?} with dims {dims:?} gives an extent of {e:?}, which f64 cannot scale to the unit box"),
         ));
     }
     Ok(())
@@ -562,10 +540,7 @@ fn check_replacement(origin: &Path, v: f64, ty: ScalarType) -> Result<()> {
             ScalarType::F32 | ScalarType::F64 => format!("+-{hi:e}"),
             _ => format!("{lo} ..= {hi}"),
         };
-        return Err(Error::format(
-            origin,
-            format!("nan replacement {v} is outside the range of {} ({range})", ty.name()),
-        ));
+        return Err(Error::format(origin, format!("nan replacement {v} is outside the range of {} ({range})", ty.name())));
     }
     Ok(())
 }

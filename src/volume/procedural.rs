@@ -22,12 +22,7 @@ pub fn phantom(name: &str, size: [u32; 3]) -> Result<Volume> {
         "sphere" => sphere_field,
         "marschner-lobb" => marschner_lobb_field,
         "shepp-logan" => shepp_logan_field,
-        _ => {
-            return Err(Error::Scene(format!(
-                "unknown phantom {name:?}; known phantoms: {}",
-                PHANTOMS.join(", ")
-            )))
-        }
+        _ => return Err(Error::Scene(format!("unknown phantom {name:?}; known phantoms: {}", PHANTOMS.join(", ")))),
     };
     from_fn(name, size, f)
 }
@@ -48,9 +43,8 @@ pub fn from_fn(name: &str, size: [u32; 3], f: impl Fn([f64; 3]) -> f64) -> Resul
         }
     };
     let mut data = Vec::new();
-    data.try_reserve_exact(n).map_err(|_| {
-        Error::Scene(format!("phantom {name:?}: cannot allocate {} bytes for size {size:?}", n * 4))
-    })?;
+    data.try_reserve_exact(n)
+        .map_err(|_| Error::Scene(format!("phantom {name:?}: cannot allocate {} bytes for size {size:?}", n * 4)))?;
     let c = |i: u32, n: u32| (i as f64 + 0.5) / n as f64 * 2.0 - 1.0;
     for k in 0..size[2] {
         for j in 0..size[1] {

@@ -3,8 +3,8 @@
 //! Limits: one file per volume, 3-D only; the byte count must match dims * type size exactly.
 //! `header_bytes` / NRRD `byte skip` count decompressed bytes, as teem does for gzip.
 
-use super::{Endian, ScalarType, Volume, VoxelData};
 pub(crate) use super::check_dims_and_spacing;
+use super::{Endian, ScalarType, Volume, VoxelData};
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, IsTerminal, Read};
@@ -52,8 +52,7 @@ pub fn load_with(path: &Path, spec: &RawSpec, nan: Option<f64>) -> Result<Volume
     let gzip = has_gz_extension(path);
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     let what = format!("dims {} of {}", dims_str(spec.dims), spec.scalar.name());
-    let bytes =
-        read_payload_from(path, BufReader::new(file), gzip, spec.header_bytes, expected, &what)?;
+    let bytes = read_payload_from(path, BufReader::new(file), gzip, spec.header_bytes, expected, &what)?;
     let data = decode(spec.scalar, spec.endian, bytes);
     Volume::new_with_nan(path, spec.dims, spec.spacing, data, nan)
 }
@@ -111,13 +110,8 @@ pub(crate) fn read_payload_from<R: BufRead>(
     }
 
     let bar = (expected_bytes > PROGRESS_MIN_BYTES && io::stderr().is_terminal()).then(|| {
-        let bar = indicatif::ProgressBar::with_draw_target(
-            Some(expected_bytes as u64),
-            indicatif::ProgressDrawTarget::stderr(),
-        );
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{msg} [{bar:40}] {bytes}/{total_bytes} ({eta})",
-        ) {
+        let bar = indicatif::ProgressBar::with_draw_target(Some(expected_bytes as u64), indicatif::ProgressDrawTarget::stderr());
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {bytes}/{total_bytes} ({eta})") {
             bar.set_style(style.progress_chars("=> "));
         }
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -130,9 +124,8 @@ pub(crate) fn read_payload_from<R: BufRead>(
 
     let cap = (expected_bytes as u64).saturating_add(1);
     let mut buf = Vec::new();
-    buf.try_reserve_exact(expected_bytes.min(INITIAL_CAPACITY_CAP)).map_err(|_| {
-        Error::format(path, format!("cannot allocate {expected_bytes} bytes for the data"))
-    })?;
+    buf.try_reserve_exact(expected_bytes.min(INITIAL_CAPACITY_CAP))
+        .map_err(|_| Error::format(path, format!("cannot allocate {expected_bytes} bytes for the data")))?;
     // +1 so that a payload longer than expected is seen without reading all of it. The buffer
     // grows only as bytes arrive, and fallibly: `read_to_end` reports a failed allocation.
     let read = (&mut stream).take(cap).read_to_end(&mut buf);
@@ -144,8 +137,7 @@ pub(crate) fn read_payload_from<R: BufRead>(
     if buf.len() != expected_bytes {
         let found = if buf.len() > expected_bytes {
             // Errors past the expected length are ignored: the size is what is wrong.
-            let more =
-                io::copy(&mut (&mut stream).take(OVERRUN_COUNT_CAP), &mut io::sink()).unwrap_or(0);
+            let more = io::copy(&mut (&mut stream).take(OVERRUN_COUNT_CAP), &mut io::sink()).unwrap_or(0);
             let total = buf.len() as u64 + more;
             if more >= OVERRUN_COUNT_CAP {
                 format!("at least {total} bytes")
@@ -208,9 +200,7 @@ mod tests {
     #[test]
     fn payload_too_long_reports_true_length() {
         let data = [7u8; 100];
-        let e = read_payload_from(Path::new("x.raw"), &data[..], false, 10, 50, "dims 5x5x2 of u8")
-            .unwrap_err()
-            .to_string();
+        let e = read_payload_from(Path::new("x.raw"), &data[..], false, 10, 50, "dims 5x5x2 of u8").unwrap_err().to_string();
         assert!(e.contains("expected 50 bytes for dims 5x5x2 of u8, found 90 bytes"), "{e}");
     }
 
@@ -224,9 +214,7 @@ mod tests {
 
     #[test]
     fn skip_past_end_is_an_error() {
-        let e = read_payload_from(Path::new("x.raw"), &[1u8, 2][..], false, 9, 1, "")
-            .unwrap_err()
-            .to_string();
+        let e = read_payload_from(Path::new("x.raw"), &[1u8, 2][..], false, 9, 1, "").unwrap_err().to_string();
         assert!(e.contains("inside the 9 bytes to skip"), "{e}");
     }
 
@@ -249,9 +237,7 @@ mod tests {
     #[test]
     fn huge_expected_size_does_not_allocate_it() {
         // A header claiming ~1 TB over a 3-byte payload must fail on size, not on allocation.
-        let e = read_payload_from(Path::new("x"), &[1u8, 2, 3][..], false, 0, 1 << 40, "")
-            .unwrap_err()
-            .to_string();
+        let e = read_payload_from(Path::new("x"), &[1u8, 2, 3][..], false, 0, 1 << 40, "").unwrap_err().to_string();
         assert!(e.contains("found 3 bytes"), "{e}");
     }
 }

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::scene::{Filter, Scene};
 use crate::skip::{SkipData, SkipKey, BLOCK_SIZE};
 use crate::transfer::TransferFunction;
-use crate::volume::{Volume, VoxelData};
+use crate::volume::{TexelMap, Volume, VoxelData, Window};
 use ocl::enums::{ImageChannelDataType, ImageChannelOrder, MemObjectType};
 use ocl::flags::MemFlags;
 use ocl::{Buffer, Image};
@@ -28,6 +28,8 @@ pub(super) enum VolumeMem {
 pub(super) struct VolumeUpload {
     /// Held so that `Arc::ptr_eq` identifies the uploaded volume safely.
     source: Arc<Volume>,
+    /// The upload window f32 texels were normalised by (`Volume::upload_window`).
+    window: Window,
     pub(super) mem: VolumeMem,
     /// `raw = texel * a + b`, as in the wgpu upload.
     pub(super) texel_affine: (f64, f64),
@@ -63,16 +65,15 @@ pub(super) struct SkipUpload {
 }
 
 /// `(texels, affine)` exactly as `backend::wgpu::upload` stores them, as f32: u8 / 255,
-/// u16 / 65535, anything else `(v - min) / (max - min)` of the data range.
-fn texels_f32(vol: &Volume) -> (Vec<f32>, (f64, f64)) {
+/// u16 / 65535, anything else through the `TexelMap` of the upload window
+/// (`Volume::upload_window` of the window in force), which cannot overflow.
+fn texels_f32(vol: &Volume, window: Window) -> (Vec<f32>, (f64, f64)) {
     match &vol.data {
         VoxelData::U8(v) => (v.iter().map(|&x| (x as f64 / 255.0) as f32).collect(), (255.0, 0.0)),
         VoxelData::U16(v) => (v.iter().map(|&x| (x as f64 / 65535.0) as f32).collect(), (65535.0, 0.0)),
-        data => {
-            let [lo, hi] = vol.range;
-            let span = hi - lo;
-            let inv = if span > 0.0 { 1.0 / span } else { 0.0 };
-            ((0..data.len()).map(|i| ((data.get(i) - lo) * inv) as f32).collect(), (span, lo))
+        _ => {
+            let map = TexelMap::of(vol.upload_window(window));
+            (vol.texels(&map), map.affine())
         }
     }
 }
@@ -139,7 +140,10 @@ impl OpenClBackend {
     }
 
     pub(super) fn ensure_volume(&mut self, scene: &Scene, filter: Filter) -> Result<()> {
-        let stale = |u: &Option<VolumeUpload>| matches!(u, Some(v) if !Arc::ptr_eq(&v.source, &scene.volume));
+        // A new volume, or f32 texels normalised by another upload window than this scene's.
+        let up_window = scene.volume.upload_window(scene.window);
+        let float = !matches!(scene.volume.data, VoxelData::U8(_) | VoxelData::U16(_));
+        let stale = |u: &Option<VolumeUpload>| matches!(u, Some(v) if !Arc::ptr_eq(&v.source, &scene.volume) || (float && v.window != up_window));
         if stale(&self.volume_buffer) || stale(&self.volume_image) {
             // A new volume: free the old one's device memory before allocating.
             self.volume_buffer = None;
@@ -154,9 +158,10 @@ impl OpenClBackend {
                 self.check_alloc(bytes, || {
                     format!("volume {} is {nx}x{ny}x{nz} voxels, a {bytes}-byte f32 buffer for the exact filter", vol.name)
                 })?;
-                let (texels, texel_affine) = texels_f32(vol);
+                let (texels, texel_affine) = texels_f32(vol, scene.window);
                 let buf = self.read_only("volume buffer upload", &texels)?;
-                self.volume_buffer = Some(VolumeUpload { source: vol.clone(), mem: VolumeMem::Buffer(buf), texel_affine });
+                self.volume_buffer =
+                    Some(VolumeUpload { source: vol.clone(), mem: VolumeMem::Buffer(buf), texel_affine, window: up_window });
             }
             Filter::Hardware if self.volume_image.is_none() => {
                 let m = self.limits.image3d_max;
@@ -181,11 +186,11 @@ impl OpenClBackend {
                     VoxelData::U8(v) => (VolumeMem::Unorm8(self.image(dims, ty, v)?), (255.0, 0.0)),
                     VoxelData::U16(v) => (VolumeMem::Unorm16(self.image(dims, ty, v)?), (65535.0, 0.0)),
                     _ => {
-                        let (texels, affine) = texels_f32(vol);
+                        let (texels, affine) = texels_f32(vol, scene.window);
                         (VolumeMem::Float(self.image(dims, ty, &texels)?), affine)
                     }
                 };
-                self.volume_image = Some(VolumeUpload { source: vol.clone(), mem, texel_affine });
+                self.volume_image = Some(VolumeUpload { source: vol.clone(), mem, texel_affine, window: up_window });
             }
             _ => {}
         }

@@ -203,10 +203,11 @@ impl WgpuBackend {
     }
 
     fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {
-        let fresh = !matches!(&self.volume, Some(v) if Arc::ptr_eq(&v.source, &scene.volume));
+        // The same volume with an upload window that serves the window in force is kept.
+        let fresh = !matches!(&self.volume, Some(v) if v.serves(&scene.volume, scene.window));
         if fresh {
             self.volume = None;
-            self.volume = Some(upload::upload_volume(&self.ctx, &scene.volume)?);
+            self.volume = Some(upload::upload_volume_for(&self.ctx, &scene.volume, scene.window)?);
         }
         if !matches!(&self.tf, Some(t) if t.source == scene.transfer) {
             self.tf = Some(upload::upload_transfer(&self.ctx, &scene.transfer));

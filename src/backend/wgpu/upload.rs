@@ -107,11 +107,7 @@ pub fn upload_volume_for(ctx: &GpuContext, vol: &Arc<Volume>, window: Window) ->
                 aspect: wgpu::TextureAspect::All,
             },
             &bytes[start..end],
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(bpp as u32 * nx),
-                rows_per_image: Some(ny),
-            },
+            wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(bpp as u32 * nx), rows_per_image: Some(ny) },
             wgpu::Extent3d { width: nx, height: ny, depth_or_array_layers: depth },
         );
         z += depth;

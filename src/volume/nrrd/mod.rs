@@ -4,9 +4,11 @@
 //! format-string multi-file forms); no hex or bzip2; `space directions` give only spacing (their
 //! norms), orientation and origin are ignored. Every malformed input is an `Error`, never a panic.
 
+mod data;
 use super::raw::{check_dims_and_spacing, decode, dims_str, expected_bytes, read_payload_from, MAX_SKIP_BYTES};
 use super::{Endian, ScalarType, Volume, VoxelData};
 use crate::error::{Error, Result};
+use data::*;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -81,24 +83,16 @@ pub fn load_with(path: &Path, nan: Option<f64>) -> Result<Volume> {
     let sizes = fields.sizes.take().ok_or_else(|| fmt(missing("sizes")))?;
     let encoding = fields.encoding.ok_or_else(|| fmt(missing("encoding")))?;
     if dimension != 3 {
-        return Err(fmt(format!(
-            "dimension {dimension} is not supported: volumes need dimension 3"
-        )));
+        return Err(fmt(format!("dimension {dimension} is not supported: volumes need dimension 3")));
     }
     if sizes.len() != dimension {
-        return Err(fmt(format!(
-            "sizes has {} values ({}) but dimension is {dimension}",
-            sizes.len(),
-            join(&sizes)
-        )));
+        return Err(fmt(format!("sizes has {} values ({}) but dimension is {dimension}", sizes.len(), join(&sizes))));
     }
     let mut dims = [0u32; 3];
     for (d, &s) in dims.iter_mut().zip(&sizes) {
         *d = match u32::try_from(s) {
             Ok(v) if v > 0 => v,
-            _ if s <= 0 => {
-                return Err(fmt(format!("sizes {} has a zero or negative size {s}", join(&sizes))))
-            }
+            _ if s <= 0 => return Err(fmt(format!("sizes {} has a zero or negative size {s}", join(&sizes)))),
             _ => return Err(fmt(format!("sizes {}: size {s} is too large", join(&sizes)))),
         };
     }
@@ -130,32 +124,17 @@ pub fn load_with(path: &Path, nan: Option<f64>) -> Result<Volume> {
     let source = match &fields.data_file {
         Some(name) => DataSource::Detached(data_file_path(path, name)),
         None if ended_by_blank_line => DataSource::Attached,
-        None => return Err(fmt(
-            "no `data file` field and no blank line before attached data: the header has no data"
-                .into(),
-        )),
+        None => return Err(fmt("no `data file` field and no blank line before attached data: the header has no data".into())),
     };
     let what = format!("dims {} of {}", dims_str(dims), scalar.name());
     let data = match source {
-        DataSource::Attached => {
-            read_samples(path, reader, scalar, endian, encoding, dims, byte_skip, line_skip, &what)?
-        }
+        DataSource::Attached => read_samples(path, reader, scalar, endian, encoding, dims, byte_skip, line_skip, &what)?,
         DataSource::Detached(data_path) => {
             // The header's reader is no longer needed; close it before opening the data.
             drop(reader);
             let file = File::open(&data_path).map_err(|e| Error::io(&data_path, e))?;
             let what = format!("{what} (data file of {})", path.display());
-            read_samples(
-                &data_path,
-                BufReader::new(file),
-                scalar,
-                endian,
-                encoding,
-                dims,
-                byte_skip,
-                line_skip,
-                &what,
-            )?
+            read_samples(&data_path, BufReader::new(file), scalar, endian, encoding, dims, byte_skip, line_skip, &what)?
         }
     };
     Volume::new_with_nan(path, dims, spacing, data, nan)
@@ -176,9 +155,7 @@ fn read_header<R: BufRead>(path: &Path, reader: &mut R) -> Result<(Header, bool)
     let version = magic.strip_prefix("NRRD000").and_then(|v| v.parse::<u8>().ok());
     if !matches!(version, Some(1..=5)) || magic.len() != 8 {
         let shown: String = magic.chars().take(40).collect();
-        return Err(fmt(format!(
-            "missing NRRD magic: the first line must be NRRD0001..NRRD0005, found {shown:?}"
-        )));
+        return Err(fmt(format!("missing NRRD magic: the first line must be NRRD0001..NRRD0005, found {shown:?}")));
     }
 
     let mut fields = Header::default();
@@ -211,10 +188,7 @@ fn read_header<R: BufRead>(path: &Path, reader: &mut R) -> Result<(Header, bool)
 fn parse_line(path: &Path, f: &mut Header, text: &str, line_no: usize) -> Result<()> {
     let fmt = |msg: String| Error::format(path, msg);
     let Some(colon) = text.find(':') else {
-        return Err(fmt(format!(
-            "header line {line_no} ({}) is not `field: value`",
-            shorten(text)
-        )));
+        return Err(fmt(format!("header line {line_no} ({}) is not `field: value`", shorten(text))));
     };
     let (key, rest) = text.split_at(colon);
     let rest = &rest[1..]; // `:` is one byte, so this cannot split a character.
@@ -247,8 +221,7 @@ fn parse_line(path: &Path, f: &mut Header, text: &str, line_no: usize) -> Result
         }
         "sizes" => {
             once(f.sizes.is_some())?;
-            let v: std::result::Result<Vec<i64>, _> =
-                value.split_whitespace().map(str::parse).collect();
+            let v: std::result::Result<Vec<i64>, _> = value.split_whitespace().map(str::parse).collect();
             f.sizes = Some(v.map_err(|_| bad("expected integers"))?);
         }
         "encoding" => {
@@ -258,16 +231,9 @@ fn parse_line(path: &Path, f: &mut Header, text: &str, line_no: usize) -> Result
                 "gzip" | "gz" => Encoding::Gzip,
                 "ascii" | "text" | "txt" => Encoding::Ascii,
                 "hex" | "bzip2" | "bz2" | "zrl" => {
-                    return Err(fmt(format!(
-                        "encoding {value:?} is not supported (supported: raw, gzip, ascii)"
-                    )))
+                    return Err(fmt(format!("encoding {value:?} is not supported (supported: raw, gzip, ascii)")))
                 }
-                _ => {
-                    return Err(fmt(format!(
-                        "unknown encoding {:?} (supported: raw, gzip, ascii)",
-                        shorten(value)
-                    )))
-                }
+                _ => return Err(fmt(format!("unknown encoding {:?} (supported: raw, gzip, ascii)", shorten(value)))),
             });
         }
         "endian" => {
@@ -281,8 +247,7 @@ fn parse_line(path: &Path, f: &mut Header, text: &str, line_no: usize) -> Result
         "spacings" => {
             once(f.spacings.is_some())?;
             // `nan` (unknown spacing) parses and is refused later with the other bad spacings.
-            let v: std::result::Result<Vec<f64>, _> =
-                value.split_whitespace().map(str::parse).collect();
+            let v: std::result::Result<Vec<f64>, _> = value.split_whitespace().map(str::parse).collect();
             f.spacings = Some(v.map_err(|_| bad("expected numbers"))?);
         }
         "space directions" => {
@@ -326,12 +291,8 @@ fn parse_type(value: &str) -> std::result::Result<ScalarType, String> {
     Ok(match norm.as_str() {
         "uchar" | "unsigned char" | "uint8" | "uint8_t" => ScalarType::U8,
         "signed char" | "int8" | "int8_t" => ScalarType::I8,
-        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
-            ScalarType::I16
-        }
-        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
-            ScalarType::U16
-        }
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => ScalarType::I16,
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => ScalarType::U16,
         "int" | "signed int" | "int32" | "int32_t" => ScalarType::I32,
         "uint" | "unsigned int" | "uint32" | "uint32_t" => ScalarType::U32,
         "float" => ScalarType::F32,
@@ -348,11 +309,7 @@ fn parse_type(value: &str) -> std::result::Result<ScalarType, String> {
         | "unsigned long long int"
         | "uint64"
         | "uint64_t"
-        | "block" => {
-            return Err(format!(
-                "type {value:?} is not supported (8- to 32-bit integers, float, double)"
-            ))
-        }
+        | "block" => return Err(format!("type {value:?} is not supported (8- to 32-bit integers, float, double)")),
         _ => return Err(format!("unknown type {:?}", shorten(value))),
     })
 }
@@ -365,8 +322,7 @@ fn parse_directions(value: &str) -> std::result::Result<Vec<Option<f64>>, String
         if let Some(inner) = rest.strip_prefix('(') {
             let close = inner.find(')').ok_or("a vector has no closing `)`")?;
             let (vec, after) = inner.split_at(close);
-            let comps: std::result::Result<Vec<f64>, _> =
-                vec.split(',').map(|c| c.trim().parse::<f64>()).collect();
+            let comps: std::result::Result<Vec<f64>, _> = vec.split(',').map(|c| c.trim().parse::<f64>()).collect();
             let comps = comps.map_err(|_| "vector components must be numbers".to_string())?;
             out.push(Some(comps.iter().map(|c| c * c).sum::<f64>().sqrt()));
             rest = after[1..].trim_start(); // skips the one-byte `)`
@@ -389,18 +345,12 @@ fn spacing(path: &Path, f: &Header, dimension: usize) -> Result<[f64; 3]> {
     let mut out = [1.0f64; 3];
     if let Some(s) = &f.spacings {
         if s.len() != dimension {
-            return Err(fmt(format!(
-                "spacings has {} values but dimension is {dimension}",
-                s.len()
-            )));
+            return Err(fmt(format!("spacings has {} values but dimension is {dimension}", s.len())));
         }
         out.copy_from_slice(s);
     } else if let Some(n) = &f.direction_norms {
         if n.len() != dimension {
-            return Err(fmt(format!(
-                "space directions has {} entries but dimension is {dimension}",
-                n.len()
-            )));
+            return Err(fmt(format!("space directions has {} entries but dimension is {dimension}", n.len())));
         }
         for (o, v) in out.iter_mut().zip(n) {
             // A non-spatial axis has no physical step; one voxel is one unit.
@@ -436,219 +386,6 @@ fn check_single_data_file(header: &Path, value: &str) -> Result<()> {
 fn data_file_path(header: &Path, value: &str) -> PathBuf {
     let dir = header.parent().unwrap_or_else(|| Path::new(""));
     dir.join(value)
-}
-
-/// Positions `reader` past `line skip` lines and the byte skip, then decodes the samples.
-#[allow(clippy::too_many_arguments)]
-fn read_samples<R: BufRead + Seek>(
-    data_path: &Path,
-    mut reader: R,
-    scalar: ScalarType,
-    endian: Endian,
-    encoding: Encoding,
-    dims: [u32; 3],
-    byte_skip: ByteSkip,
-    line_skip: u64,
-    what: &str,
-) -> Result<VoxelData> {
-    let expected = expected_bytes(data_path, dims, scalar)?;
-    if let ByteSkip::Bytes(n) = byte_skip {
-        if n > MAX_SKIP_BYTES {
-            return Err(Error::format(
-                data_path,
-                format!("byte skip: {n} is over the limit of {MAX_SKIP_BYTES} (2^32) bytes"),
-            ));
-        }
-    }
-    skip_lines(data_path, &mut reader, line_skip)?;
-    let skip = match byte_skip {
-        ByteSkip::Bytes(n) => n,
-        ByteSkip::FromEnd => {
-            let here = reader.stream_position().map_err(|e| Error::io(data_path, e))?;
-            let end = reader.seek(SeekFrom::End(0)).map_err(|e| Error::io(data_path, e))?;
-            let available = end.saturating_sub(here);
-            if available < expected as u64 {
-                return Err(Error::format(
-                    data_path,
-                    format!("data size mismatch: expected {expected} bytes for {what}, found {available} bytes"),
-                ));
-            }
-            reader.seek(SeekFrom::End(-(expected as i64))).map_err(|e| Error::io(data_path, e))?;
-            0
-        }
-    };
-    match encoding {
-        Encoding::Raw | Encoding::Gzip => {
-            let gzip = encoding == Encoding::Gzip;
-            let bytes = read_payload_from(data_path, reader, gzip, skip, expected, what)?;
-            Ok(decode(scalar, endian, bytes))
-        }
-        Encoding::Ascii => {
-            io::copy(&mut (&mut reader).take(skip), &mut io::sink())
-                .map_err(|e| Error::io(data_path, e))?;
-            let count = expected / scalar.size();
-            read_ascii(data_path, reader, scalar, count, what)
-        }
-    }
-}
-
-/// Skips `lines` lines, at most `MAX_HEADER` bytes in all: line skip passes a text header before
-/// the data, and an endless source without newlines must not keep it reading.
-fn skip_lines<R: BufRead>(path: &Path, reader: &mut R, lines: u64) -> Result<()> {
-    let mut total = 0usize;
-    for done in 0..lines {
-        // Line content is not kept: a binary "line" may be arbitrarily long.
-        loop {
-            if total > MAX_HEADER {
-                return Err(Error::format(
-                    path,
-                    format!("line skip of {lines}: {done} lines pass over {MAX_HEADER} bytes; not a text header"),
-                ));
-            }
-            let buf = reader.fill_buf().map_err(|e| Error::io(path, e))?;
-            if buf.is_empty() {
-                return Err(Error::format(
-                    path,
-                    format!("file ends after {done} lines, inside the line skip of {lines}"),
-                ));
-            }
-            match buf.iter().position(|&b| b == b'\n') {
-                Some(i) => {
-                    reader.consume(i + 1);
-                    total += i + 1;
-                    break;
-                }
-                None => {
-                    let n = buf.len();
-                    reader.consume(n);
-                    total += n;
-                }
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Whitespace- (or comma-) separated text samples; exactly `count` of them.
-fn read_ascii<R: BufRead>(
-    path: &Path,
-    mut reader: R,
-    ty: ScalarType,
-    count: usize,
-    what: &str,
-) -> Result<VoxelData> {
-    let fmt = |msg: String| Error::format(path, msg);
-    let mut ints: Vec<i64> = Vec::new();
-    let mut floats: Vec<f64> = Vec::new();
-    let is_float = matches!(ty, ScalarType::F32 | ScalarType::F64);
-    // Capped like the binary reader: the header's sizes may be bogus.
-    let reserve = count.min(1 << 24);
-    if is_float {
-        floats.reserve(reserve)
-    } else {
-        ints.reserve(reserve)
-    }
-    let mut token = Vec::with_capacity(32);
-    let mut n = 0usize;
-    let mut push = |token: &[u8], n: &mut usize| -> Result<()> {
-        if *n >= count {
-            return Err(fmt(format!(
-                "data size mismatch: expected {count} values for {what}, found more"
-            )));
-        }
-        let s = std::str::from_utf8(token).unwrap_or("");
-        // The header's count may be bogus: grow as values arrive, and report a failed allocation.
-        let grown = if is_float { grow(&mut floats) } else { grow(&mut ints) };
-        if !grown {
-            return Err(fmt(format!("cannot allocate memory for {count} values for {what} ({} read)", *n)));
-        }
-        if is_float {
-            let v: f64 = s
-                .parse()
-                .map_err(|_| fmt(format!("value {} is not a number (value {})", shorten(s), *n)))?;
-            floats.push(v);
-        } else {
-            let v: i64 = s.parse().map_err(|_| {
-                fmt(format!("value {} is not an integer (value {})", shorten(s), *n))
-            })?;
-            ints.push(v);
-        }
-        *n += 1;
-        Ok(())
-    };
-    loop {
-        let buf = reader.fill_buf().map_err(|e| Error::io(path, e))?;
-        if buf.is_empty() {
-            break;
-        }
-        let len = buf.len();
-        for &b in buf {
-            if b.is_ascii_whitespace() || b == b',' {
-                if !token.is_empty() {
-                    push(&token, &mut n)?;
-                    token.clear();
-                }
-            } else if token.len() >= MAX_TOKEN {
-                return Err(fmt(format!("value {} is longer than {MAX_TOKEN} characters", n)));
-            } else {
-                token.push(b);
-            }
-        }
-        reader.consume(len);
-    }
-    if !token.is_empty() {
-        push(&token, &mut n)?;
-    }
-    if n != count {
-        return Err(fmt(format!(
-            "data size mismatch: expected {count} values for {what}, found {n}"
-        )));
-    }
-    if is_float {
-        return Ok(match ty {
-            ScalarType::F32 => VoxelData::F32(floats.into_iter().map(|v| v as f32).collect()),
-            _ => VoxelData::F64(floats),
-        });
-    }
-    let (lo, hi) = match ty {
-        ScalarType::U8 => (u8::MIN as i64, u8::MAX as i64),
-        ScalarType::I8 => (i8::MIN as i64, i8::MAX as i64),
-        ScalarType::U16 => (u16::MIN as i64, u16::MAX as i64),
-        ScalarType::I16 => (i16::MIN as i64, i16::MAX as i64),
-        ScalarType::U32 => (u32::MIN as i64, u32::MAX as i64),
-        _ => (i32::MIN as i64, i32::MAX as i64),
-    };
-    if let Some(i) = ints.iter().position(|v| !(lo..=hi).contains(v)) {
-        return Err(fmt(format!(
-            "value {} (value {i}) is out of range for type {}",
-            ints[i],
-            ty.name()
-        )));
-    }
-    // In range by the check above, so the `as` casts are exact.
-    Ok(match ty {
-        ScalarType::U8 => VoxelData::U8(ints.iter().map(|&v| v as u8).collect()),
-        ScalarType::I8 => VoxelData::I8(ints.iter().map(|&v| v as i8).collect()),
-        ScalarType::U16 => VoxelData::U16(ints.iter().map(|&v| v as u16).collect()),
-        ScalarType::I16 => VoxelData::I16(ints.iter().map(|&v| v as i16).collect()),
-        ScalarType::U32 => VoxelData::U32(ints.iter().map(|&v| v as u32).collect()),
-        _ => VoxelData::I32(ints.iter().map(|&v| v as i32).collect()),
-    })
-}
-
-/// Makes room for one more element, doubling fallibly; false when the allocation fails.
-fn grow<T>(v: &mut Vec<T>) -> bool {
-    v.len() < v.capacity() || v.try_reserve(v.len().max(1024)).is_ok()
-}
-
-/// Reads through the next `\n`, at most `limit` bytes.
-fn read_line<R: BufRead>(reader: &mut R, buf: &mut Vec<u8>, limit: usize) -> io::Result<usize> {
-    reader.by_ref().take(limit as u64).read_until(b'\n', buf)
-}
-
-fn trim_eol(line: &[u8]) -> &[u8] {
-    let line = line.strip_suffix(b"\n").unwrap_or(line);
-    line.strip_suffix(b"\r").unwrap_or(line)
 }
 
 fn missing(field: &str) -> String {
@@ -719,8 +456,7 @@ mod tests {
         let mut rest = String::new();
         r.read_to_string(&mut rest).unwrap();
         assert_eq!(rest, "rest");
-        let e = skip_lines(Path::new("x"), &mut std::io::Cursor::new(b"one\n".to_vec()), 3)
-            .unwrap_err();
+        let e = skip_lines(Path::new("x"), &mut std::io::Cursor::new(b"one\n".to_vec()), 3).unwrap_err();
         assert!(e.to_string().contains("ends after 1 lines"), "{e}");
     }
 
