@@ -107,7 +107,7 @@ fn scene_cases() -> Vec<Case> {
     v.push(image("[0, 16]", ALL, &["zero"]));
     v.push(image("[4294967295, 1]", ALL, &["size"]));
     v.push(image("[100000, 100000]", ALL, &["size"]));
-    v.push(image("[16385, 1]", ALL, &["16384"]));
+    v.push(image("[32769, 1]", ALL, &["32768"]));
     v.push(image("[8193, 8193]", CPU, &["pixels"]));
     v.push(image("[-1, 16]", CPU, &["size"]));
     v.push(image("\"big\"", CPU, &["size"]));
@@ -407,7 +407,7 @@ fn obj_cases() -> Vec<Case> {
 fn cli_cases() -> Vec<Case> {
     let s = || vec![("s.toml", BASE_SCENE.as_bytes().to_vec())];
     let mut v = Vec::new();
-    for size in ["0x0", "0x16", "16385x1", "abc", "16x", "16x16x16", "4294967296x1"] {
+    for size in ["0x0", "0x16", "32769x1", "abc", "16x", "16x16x16", "4294967296x1"] {
         v.push(case(
             &format!("cli: --size {size}"),
             s(),
@@ -633,4 +633,24 @@ fn outputs_through_links_and_devices_are_written_without_replacing_them() {
         let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name()).collect();
         assert_eq!(names.len(), 3, "{names:?}");
     }
+}
+
+/// A wgpu run with XDG_RUNTIME_DIR unset (as under cron, sudo or CI) prints no WSI warning:
+/// Mesa's Vulkan WSI layer said `error: XDG_RUNTIME_DIR is invalid or not set` on every run,
+/// successful ones too, and users read it as a failure.
+#[test]
+fn wgpu_runs_print_no_wsi_warning_without_xdg_runtime_dir() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo.png");
+    let o = Command::new(env!("CARGO_BIN_EXE_volcast"))
+        .args(["demo", "--backend", "wgpu", "--size", "16x16", "-o"])
+        .arg(&out)
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "demo failed: {err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "stderr carries the WSI warning: {err}");
+    assert!(!err.to_lowercase().contains("error"), "stderr reads as a failure: {err}");
+    assert!(out.exists());
 }

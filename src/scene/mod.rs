@@ -227,9 +227,10 @@ pub const DEFAULT_STEP: f64 = 0.5;
 pub const DEFAULT_TERMINATION: f64 = 0.99;
 /// Smallest step a scene may ask for: below it a 256^3 volume needs > 10^5 samples a ray.
 pub const MIN_STEP: f64 = 1e-3;
-/// Largest image side: 16384, the 2-D texture limit of most GPUs (the fragment path renders
-/// into one texture); the devices' own limits are checked again up front.
-pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Largest image side: 32768, twice the 2-D texture limit of today's GPUs, so for the paths
+/// that render into a texture (fragment) the device's own limit, checked up front, is the one
+/// that speaks; MAX_IMAGE_PIXELS bounds the memory.
+pub const MAX_IMAGE_SIDE: u32 = 32768;
 /// Largest image in pixels, 2^26 (8192 x 8192, or 16384 x 4096): a frame holds 12 bytes a pixel
 /// on the host (f32 RGB) and the GPU backends 16 a pixel in one storage buffer, 1 GiB here,
 /// within what most devices allow in one binding; the pixel index stays far inside u32.
