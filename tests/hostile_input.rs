@@ -34,8 +34,9 @@ size = [16, 16]
 step = 0.5
 "#;
 
-/// One input: files to write into a fresh directory, the arguments (`{dir}` stands for that
-/// directory), the backends it runs on, and what stderr must say (each, case-insensitively).
+/// One input: files to write into a fresh directory (a name ending in '/' is a directory to
+/// make), the arguments (`{dir}` stands for that directory), the backends it runs on, and what
+/// stderr must say (each, case-insensitively).
 struct Case {
     name: String,
     files: Vec<(String, Vec<u8>)>,
@@ -432,10 +433,10 @@ fn cli_cases() -> Vec<Case> {
         &["vulkan"],
     ));
     v.push(case("cli: missing scene", vec![], &["render", "{dir}/nothere.toml", "-o", "{dir}/out.png"], CPU, &["nothere.toml"]));
-    v.push(case("cli: scene is a directory", vec![("d/x", vec![])], &["render", "{dir}/d", "-o", "{dir}/out.png"], CPU, &["d"]));
+    v.push(case("cli: scene is a directory", vec![("d/", vec![])], &["render", "{dir}/d", "-o", "{dir}/out.png"], CPU, &["d"]));
     v.push(case(
         "cli: output is a directory",
-        vec![("s.toml", BASE_SCENE.into()), ("od/keep", vec![])],
+        vec![("s.toml", BASE_SCENE.into()), ("od/", vec![])],
         &["render", "{dir}/s.toml", "-o", "{dir}/od"],
         CPU,
         &["od", "directory"],
@@ -464,7 +465,7 @@ fn cli_cases() -> Vec<Case> {
     ));
     v.push(case(
         "cli: stats is a directory",
-        vec![("s.toml", BASE_SCENE.into()), ("sd/keep", vec![])],
+        vec![("s.toml", BASE_SCENE.into()), ("sd/", vec![])],
         &["render", "{dir}/s.toml", "-o", "{dir}/out.png", "--stats", "{dir}/sd"],
         CPU,
         &["sd", "directory"],
@@ -541,9 +542,12 @@ fn check(cases: &[Case]) -> Vec<String> {
         for &backend in c.backends {
             let dir = tempfile::tempdir().unwrap();
             for (name, bytes) in &c.files {
+                // A name ending in '/' is a directory to make, anything else a file to write.
                 let p = dir.path().join(name);
-                std::fs::create_dir_all(p.parent().unwrap()).unwrap();
-                if !name.ends_with("/x") && !name.ends_with("/keep") {
+                if name.ends_with('/') {
+                    std::fs::create_dir_all(&p).unwrap();
+                } else {
+                    std::fs::create_dir_all(p.parent().unwrap()).unwrap();
                     std::fs::write(&p, bytes).unwrap();
                 }
             }

@@ -376,16 +376,19 @@ impl Scene {
     /// Segments of the longest ray: the box's diagonal over the step (no ray through the box
     /// is longer), NaN where the volume's extent is not representable.
     pub fn longest_ray_segments(&self) -> f64 {
+        (self.box_diagonal() / self.world_step()).ceil()
+    }
+
+    /// The world box's diagonal: the longest chord any ray has through it.
+    fn box_diagonal(&self) -> f64 {
         let (lo, hi) = self.volume.world_box();
-        let diag = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
-        (diag / self.world_step()).ceil()
+        (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt()
     }
 
     /// The longest chord through the box (its diagonal) over the step must stay within
     /// MAX_SAMPLES_PER_RAY; the message gives both numbers and what to change.
     fn check_samples_per_ray(&self) -> Result<()> {
-        let (lo, hi) = self.volume.world_box();
-        let diag = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
+        let diag = self.box_diagonal();
         let dt = self.world_step();
         let samples = self.longest_ray_segments();
         // NaN (an extent that is not representable) is refused too.

@@ -224,7 +224,8 @@ impl Stage {
 /// Compute pipelines built on demand and kept for the backend's lifetime.
 #[derive(Default)]
 pub struct PipelineCache {
-    modules: HashMap<String, wgpu::ShaderModule>,
+    /// By top module and whether the layer source is `layers_tex`.
+    modules: HashMap<(&'static str, bool), wgpu::ShaderModule>,
     pipelines: HashMap<(Stage, FeatureKey, bool), wgpu::ComputePipeline>,
 }
 
@@ -240,18 +241,21 @@ impl PipelineCache {
         filterable: bool,
         layout: &wgpu::PipelineLayout,
     ) -> &wgpu::ComputePipeline {
-        let comp = stage.composition(key.geometry);
-        let name = comp.name();
-        let module = self.modules.entry(name.clone()).or_insert_with(|| {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(&name),
-                source: wgpu::ShaderSource::Wgsl(comp.source.clone().into()),
-            })
-        });
-        self.pipelines.entry((stage, key, filterable)).or_insert_with(|| {
+        // Called every frame for every stage: a cached pipeline costs one lookup; the WGSL is
+        // composed and compiled only on a miss.
+        let pipeline_key = (stage, key, filterable);
+        if !self.pipelines.contains_key(&pipeline_key) {
+            let layers = key.geometry && stage.marches();
+            let comp = compose(stage.top(), layers);
+            let module = self.modules.entry((stage.top(), layers)).or_insert_with(|| {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(&comp.name()),
+                    source: wgpu::ShaderSource::Wgsl(comp.source.clone().into()),
+                })
+            });
             let constants = comp.constants(&key);
             let label = format!("{}.{}", stage.entry_point(), key.label());
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&label),
                 layout: Some(layout),
                 module,
@@ -261,8 +265,10 @@ impl PipelineCache {
                     zero_initialize_workgroup_memory: true,
                 },
                 cache: None,
-            })
-        })
+            });
+            self.pipelines.insert(pipeline_key, pipeline);
+        }
+        &self.pipelines[&pipeline_key]
     }
 
     pub fn len(&self) -> usize {

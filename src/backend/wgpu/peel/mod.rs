@@ -141,6 +141,16 @@ fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
+/// A pipeline layout of these bind groups (None: an empty slot), for the peel's and the
+/// geometry ray casters' pipelines and the raster peel's.
+pub(super) fn pipeline_layout(d: &wgpu::Device, label: &str, groups: &[Option<&wgpu::BindGroupLayout>]) -> wgpu::PipelineLayout {
+    d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: groups,
+        immediate_size: 0,
+    })
+}
+
 impl PeelResources {
     /// `group0` and `group_skip`: the compute ray caster's own group 0 (non-filtering,
     /// filtering) and skip layouts, which the layers ray caster shares.
@@ -170,32 +180,15 @@ impl PeelResources {
             "peel.bgl.cast",
             &[sampled_texture_entry(0), sampled_texture_entry(1), sampled_texture_entry(2), uniform_entry(3)],
         );
-        let layout = |label, groups: &[&wgpu::BindGroupLayout]| {
-            let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
-            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(label),
-                bind_group_layouts: &groups,
-                immediate_size: 0,
-            })
-        };
-        let peel_layout = layout("peel.layout", &[&bgl_frame, &bgl_inputs, &bgl_layers]);
-        // Group 2 stays empty: the layers are group 3 in every marching stage (layers_tex.wgsl).
-        let cast_layout = |label, g0: &wgpu::BindGroupLayout| {
-            let groups = [Some(g0), Some(group_skip), None, Some(&bgl_cast)];
-            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(label),
-                bind_group_layouts: &groups,
-                immediate_size: 0,
-            })
-        };
-        let cast_layouts = [
-            cast_layout("raycast.layers.layout.nonfiltering", &group0[0]),
-            cast_layout("raycast.layers.layout.filtering", &group0[1]),
-        ];
-        let multi_layouts = [
-            layout("multipass.layers.layout.nonfiltering", &[&group0[0], group_skip, group_state, &bgl_cast]),
-            layout("multipass.layers.layout.filtering", &[&group0[1], group_skip, group_state, &bgl_cast]),
-        ];
+        let peel_layout = pipeline_layout(d, "peel.layout", &[Some(&bgl_frame), Some(&bgl_inputs), Some(&bgl_layers)]);
+        // Group 2 of the single-pass caster stays empty: the layers are group 3 in every marching
+        // stage (layers_tex.wgsl), whose multi-pass layouts have the ray state in group 2.
+        const CAST: [&str; 2] = ["raycast.layers.layout.nonfiltering", "raycast.layers.layout.filtering"];
+        const MULTI: [&str; 2] = ["multipass.layers.layout.nonfiltering", "multipass.layers.layout.filtering"];
+        let cast_layouts =
+            [0, 1].map(|f| pipeline_layout(d, CAST[f], &[Some(&group0[f]), Some(group_skip), None, Some(&bgl_cast)]));
+        let multi_layouts = [0, 1]
+            .map(|f| pipeline_layout(d, MULTI[f], &[Some(&group0[f]), Some(group_skip), Some(group_state), Some(&bgl_cast)]));
         let params = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("peel.params"),
             size: std::mem::size_of::<PeelParams>() as u64,

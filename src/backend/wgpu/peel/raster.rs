@@ -4,7 +4,7 @@
 //! query per transparent pass for the early stop; the compute peel then adds only the clip
 //! flips. Split from `peel/mod.rs`, whose resources (layouts, outputs) it draws into.
 
-use super::{PeelResources, PEEL_WORKGROUP};
+use super::{pipeline_layout, PeelResources, PEEL_WORKGROUP};
 use crate::backend::wgpu::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::layout::{PeelParams, RasterPass};
@@ -57,16 +57,9 @@ impl PeelResources {
             label: Some("wgsl/peel_raster.wgsl"),
             source: wgpu::ShaderSource::Wgsl(raster_source().into()),
         });
-        let layout = |label, groups: &[&wgpu::BindGroupLayout]| {
-            let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
-            d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(label),
-                bind_group_layouts: &groups,
-                immediate_size: 0,
-            })
-        };
-        let raster_layout = layout("peel.raster.layout", &[&bgl_frame, &bgl_raster]);
-        let resolve_layout = layout("peel.resolve.layout", &[&bgl_frame, &bgl_raster, &self.bgl_layers]);
+        let raster_layout = pipeline_layout(d, "peel.raster.layout", &[Some(&bgl_frame), Some(&bgl_raster)]);
+        let resolve_layout =
+            pipeline_layout(d, "peel.resolve.layout", &[Some(&bgl_frame), Some(&bgl_raster), Some(&self.bgl_layers)]);
         let pipeline = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("peel.raster"),
             layout: Some(&raster_layout),
