@@ -303,6 +303,7 @@ mod tests {
             layers: Vec::new(),
             skip_build_ms: None,
             fragment: None,
+            iso: None,
             gpu_time_ms: None,
             wall_time_ms: 0.0,
         }

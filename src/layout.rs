@@ -6,11 +6,12 @@
 //! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
 //! `SkipParams` is twinned in `wgsl/skip.wgsl` and `opencl/skip.h`, `RayState` and `PassFrame`
 //! in `wgsl/multipass.wgsl` and `opencl/multipass.h`, `DispatchArgs` in `wgsl/pass_control.wgsl`,
-//! `FragPass` in `wgsl/fragment.wgsl`, `PeelParams` in `wgsl/peel_params.wgsl`, `RasterPass` in `wgsl/peel_raster.wgsl`.
+//! `FragPass` in `wgsl/fragment.wgsl`, `PeelParams` in `wgsl/peel_params.wgsl`, `RasterPass` in `wgsl/peel_raster.wgsl`,
+//! `ShadeParams` (with `GpuLight`, `GpuIso`) in `wgsl/shade.wgsl` and `opencl/shade.h`.
 //! Members are 16-byte vectors or 4-byte scalars in groups of four, so std430, std140 and
 //! OpenCL agree without padding (RayState keeps rgb as three floats: an OpenCL float3 is 16).
 
-use crate::scene::{Filter, Mode, Scene, SkipMode, Tile};
+use crate::scene::{Filter, Gradient, Mode, Scene, SkipMode, Tile, WorldLight, MAX_ISO, MAX_LIGHTS};
 use bytemuck::{Pod, Zeroable};
 
 /// Work-group shape of the OpenCL single-pass kernel.
@@ -50,6 +51,75 @@ pub struct RaycastParams {
     pub dims: [u32; 4],
     /// x, y: image width, height; z, w: unused.
     pub image: [u32; 4],
+}
+
+/// One light of `ShadeParams`, in world space.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
+pub struct GpuLight {
+    /// xyz: unit direction towards the light (w = 0) or the light's position (w = 1).
+    pub vector: [f32; 4],
+    /// rgb: colour `c`; w: specular weight `w`.
+    pub color: [f32; 4],
+}
+
+/// One iso-surface of `ShadeParams`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
+pub struct GpuIso {
+    /// rgb: colour; w: opacity `a_k`.
+    pub color: [f32; 4],
+    /// x: the value `v_k` (normalised s); yzw unused.
+    pub value: [f32; 4],
+}
+
+/// Lighting and iso-surface uniform of a frame (model sections 8 and 9): bound to every stage
+/// that samples the volume; an unlit composite frame fills it but compiles no code reading it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
+pub struct ShadeParams {
+    /// x: ambient ka, y: diffuse kd, z: specular ks, w: shininess.
+    pub material: [f32; 4],
+    /// xyz: the central differences' half-widths `h = scale * spacing` per axis (world units);
+    /// w: `eps = 1e-3 / dref` of the normal's view bias.
+    pub grad_step: [f32; 4],
+    /// x: lights, y: iso-surfaces, z: bisection steps of an iso bracket, w: unused.
+    pub counts: [u32; 4],
+    pub lights: [GpuLight; MAX_LIGHTS],
+    pub iso: [GpuIso; MAX_ISO],
+}
+
+impl ShadeParams {
+    pub fn new(scene: &Scene) -> ShadeParams {
+        let sh = scene.shading_in_force().unwrap_or_default();
+        let vol = &scene.volume;
+        let scale = vol.world_scale();
+        let dref = vol.reference_length();
+        let mut lights = [GpuLight::default(); MAX_LIGHTS];
+        let world = scene.world_lights();
+        for (g, l) in lights.iter_mut().zip(&world) {
+            let f = |v: glam::DVec3, w: f64| [v.x as f32, v.y as f32, v.z as f32, w as f32];
+            *g = match *l {
+                WorldLight::Directional { l, color, specular } => GpuLight { vector: f(l, 0.0), color: f(color, specular) },
+                WorldLight::Point { position, color, specular } => {
+                    GpuLight { vector: f(position, 1.0), color: f(color, specular) }
+                }
+            };
+        }
+        let mut iso = [GpuIso::default(); MAX_ISO];
+        for (g, s) in iso.iter_mut().zip(&scene.iso) {
+            g.color = [s.color[0] as f32, s.color[1] as f32, s.color[2] as f32, s.opacity as f32];
+            g.value = [s.value as f32, 0.0, 0.0, 0.0];
+        }
+        let sp = vol.spacing;
+        ShadeParams {
+            material: [sh.ambient as f32, sh.diffuse as f32, sh.specular as f32, sh.shininess as f32],
+            grad_step: [(scale * sp[0]) as f32, (scale * sp[1]) as f32, (scale * sp[2]) as f32, (1e-3 / dref) as f32],
+            counts: [world.len() as u32, scene.iso.len() as u32, crate::scene::lighting::GPU_ISO_REFINE_STEPS, 0],
+            lights,
+            iso,
+        }
+    }
 }
 
 /// Per-workgroup counters, summed on the host in u64 so no global atomic can overflow.
@@ -171,6 +241,11 @@ pub struct FeatureKey {
     /// The scene has clips (override `CLIPS` of wgsl/layers_tex.wgsl; false compiles the flip
     /// test out). Only meaningful with `geometry`.
     pub clip: bool,
+    /// Lights of a lit frame (override `LIGHTS`), 0 for an unlit one: 0 compiles no gradient
+    /// or lighting code. Iso frames are always lit (>= 1).
+    pub lights: u32,
+    /// How a lit frame evaluates gradients (override `GRADIENT`; central for unlit frames).
+    pub gradient: Gradient,
 }
 
 impl FeatureKey {
@@ -182,21 +257,50 @@ impl FeatureKey {
             tile: scene.tile,
             geometry: scene.has_geometry(),
             clip: !scene.clips.is_empty(),
+            lights: scene.world_lights().len() as u32,
+            gradient: scene.shading_in_force().map(|s| s.gradient).unwrap_or_default(),
         }
     }
 
-    /// A key without geometry (the pipelines every scene without meshes or clips runs).
+    /// A key without geometry (the pipelines every scene without meshes or clips runs), unlit
+    /// except in iso mode (one light).
     pub fn plain(mode: Mode, filter: Filter, skip: SkipMode) -> FeatureKey {
-        FeatureKey { mode, filter, skip, tile: Tile::default(), geometry: false, clip: false }
+        let lights = if mode == Mode::Iso { 1 } else { 0 };
+        FeatureKey {
+            mode,
+            filter,
+            skip,
+            tile: Tile::default(),
+            geometry: false,
+            clip: false,
+            lights,
+            gradient: Gradient::Central,
+        }
     }
 
-    /// Every key, for validating all shader permutations.
+    /// The key lit by `lights` lights with `gradient`.
+    pub fn lit(self, lights: u32, gradient: Gradient) -> FeatureKey {
+        FeatureKey { lights, gradient, ..self }
+    }
+
+    /// Every key, for validating all shader permutations: every mode (unlit, and composite and
+    /// iso lit by 1 and MAX_LIGHTS lights with both gradients) x filter x skip mode.
     pub fn all() -> Vec<FeatureKey> {
         let mut v = Vec::new();
-        for mode in [Mode::Composite, Mode::Mip, Mode::Xray] {
+        for mode in Mode::ALL {
             for filter in [Filter::Hardware, Filter::Exact] {
                 for skip in SkipMode::ALL {
-                    v.push(FeatureKey::plain(mode, filter, skip));
+                    let k = FeatureKey::plain(mode, filter, skip);
+                    if mode != Mode::Iso {
+                        v.push(k);
+                    }
+                    if mode.can_be_lit() {
+                        for lights in [1, MAX_LIGHTS as u32] {
+                            for g in [Gradient::Central, Gradient::Precomputed] {
+                                v.push(k.lit(lights, g));
+                            }
+                        }
+                    }
                 }
             }
         }
@@ -211,7 +315,13 @@ impl FeatureKey {
             for filter in [Filter::Hardware, Filter::Exact] {
                 for skip in SkipMode::ALL {
                     for clip in [false, true] {
-                        v.push(FeatureKey { geometry: true, clip, ..FeatureKey::plain(mode, filter, skip) });
+                        let k = FeatureKey { geometry: true, clip, ..FeatureKey::plain(mode, filter, skip) };
+                        v.push(k);
+                        // Lit composite through geometry: volume samples are lit, layers are not.
+                        if mode == Mode::Composite {
+                            v.push(k.lit(1, Gradient::Central));
+                            v.push(k.lit(2, Gradient::Precomputed));
+                        }
                     }
                 }
             }
@@ -230,6 +340,8 @@ impl FeatureKey {
             ("WG_Y", self.tile.size[1] as f64),
             ("PIXEL_ORDER", self.tile.order.id() as f64),
             ("CLIPS", if self.clip { 1.0 } else { 0.0 }),
+            ("LIGHTS", self.lights as f64),
+            ("GRADIENT", self.gradient.id() as f64),
         ]
     }
 
@@ -238,6 +350,7 @@ impl FeatureKey {
             Mode::Composite => 0,
             Mode::Mip => 1,
             Mode::Xray => 2,
+            Mode::Iso => 3,
         }
     }
 
@@ -256,8 +369,9 @@ impl FeatureKey {
             (true, false) => "+geometry",
             (true, true) => "+geometry+clip",
         };
+        let lit = if self.lights == 0 { String::new() } else { format!("+lit{}-{}", self.lights, self.gradient.name()) };
         format!(
-            "{}+{}+{}{tile}{geometry}",
+            "{}+{}+{}{tile}{geometry}{lit}",
             self.mode.name(),
             if self.filter == Filter::Exact { "exact" } else { "hardware" },
             self.skip.name()

@@ -68,6 +68,23 @@ impl LayerCounts {
     }
 }
 
+/// What an iso frame's surfaces cost (model section 9): counted apart from `Counters` so that
+/// every other frame's counts stay as they were.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct IsoCounts {
+    /// Surfaces found, refined and composited (every ray, every surface).
+    pub surfaces: u64,
+    /// Pixels whose ray ended on a surface: the GPUs' deferred shading pass shades these.
+    pub shaded: u64,
+}
+
+impl IsoCounts {
+    pub fn add(&mut self, o: &IsoCounts) {
+        self.surfaces += o.surfaces;
+        self.shaded += o.shaded;
+    }
+}
+
 /// What only the raster (fragment) path counts: fragment-shader invocations of each stage, as
 /// the thesis counted fragments with occlusion queries, and how many passes ran before the
 /// occlusion query found no ray left.
@@ -106,6 +123,8 @@ pub struct Frame {
     pub skip_build_ms: Option<f64>,
     /// Raster-path counts (the fragment backend only).
     pub fragment: Option<FragmentStats>,
+    /// Iso frames: surfaces found and pixels shaded (None in every other mode).
+    pub iso: Option<IsoCounts>,
     /// GPU time of the frame's dispatches: timestamp queries on wgpu (when the adapter has
     /// them), kernel event profiling on OpenCL; None on the CPU.
     pub gpu_time_ms: Option<f64>,

@@ -40,6 +40,15 @@ pub struct SceneFile {
     /// `[[clip]]` entries.
     #[serde(default, rename = "clip")]
     pub clips: Vec<ClipSection>,
+    /// `[shading]`: lights a composite scene; an iso scene's defaults.
+    #[serde(default)]
+    pub shading: Option<lighting::ShadingSection>,
+    /// `[[light]]` entries.
+    #[serde(default, rename = "light")]
+    pub lights: Vec<lighting::LightSection>,
+    /// `[[iso]]` entries (iso mode).
+    #[serde(default, rename = "iso")]
+    pub iso: Vec<lighting::IsoSection>,
 }
 
 /// `[[mesh]]`: an OBJ placed in world space.
@@ -230,6 +239,7 @@ impl SceneFile {
             scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
             scene.peel = r.peel.unwrap_or_default();
         }
+        self.resolve_lighting(&mut scene)?;
         for (i, m) in self.meshes.iter().enumerate() {
             let what = format!("[[mesh]] {}", i + 1);
             let t = m.transform.clone().unwrap_or_default().resolve(&what)?;
@@ -267,6 +277,49 @@ impl SceneFile {
         }
         scene.validate()?;
         Ok(scene)
+    }
+}
+
+impl SceneFile {
+    /// `[shading]`, `[[light]]` and `[[iso]]` against the mode: errors name the key.
+    fn resolve_lighting(&self, scene: &mut Scene) -> Result<()> {
+        let mode = scene.mode;
+        if !mode.can_be_lit() && (self.shading.is_some() || !self.lights.is_empty()) {
+            let key = if self.shading.is_some() { "[shading]" } else { "[[light]]" };
+            return Err(Error::Scene(format!(
+                "{key} with [render] mode = {:?}: {} is unlit (it shows values, not lit surfaces); remove {key} or use mode = \"composite\" or \"iso\"",
+                mode.name(),
+                mode.name()
+            )));
+        }
+        if mode != Mode::Iso && !self.iso.is_empty() {
+            return Err(Error::Scene(format!("[[iso]] needs [render] mode = \"iso\" (mode is {:?})", mode.name())));
+        }
+        if mode == Mode::Composite && self.shading.is_none() && !self.lights.is_empty() {
+            return Err(Error::Scene(
+                "[[light]] in a composite scene needs a [shading] section: its presence turns per-sample lighting on".into(),
+            ));
+        }
+        if self.lights.len() > MAX_LIGHTS {
+            return Err(Error::Scene(format!("[[light]]: {} entries, at most {MAX_LIGHTS}", self.lights.len())));
+        }
+        if self.iso.len() > MAX_ISO {
+            return Err(Error::Scene(format!("[[iso]]: {} entries, at most {MAX_ISO}", self.iso.len())));
+        }
+        scene.shading = match &self.shading {
+            Some(s) => Some(s.resolve()?),
+            None if mode == Mode::Iso => Some(Shading::default()),
+            None => None,
+        };
+        scene.lights =
+            self.lights.iter().enumerate().map(|(i, l)| l.resolve(&format!("[[light]] {}", i + 1))).collect::<Result<_>>()?;
+        scene.iso = self.iso.iter().enumerate().map(|(i, s)| s.resolve(&format!("[[iso]] {}", i + 1))).collect::<Result<_>>()?;
+        if mode == Mode::Iso && scene.iso.is_empty() {
+            return Err(Error::Scene(
+                "[render] mode = \"iso\" needs at least one [[iso]] section with value = s (normalised, in [0, 1])".into(),
+            ));
+        }
+        Ok(())
     }
 }
 

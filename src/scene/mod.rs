@@ -13,7 +13,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 mod file;
+pub mod lighting;
 pub use file::*;
+pub use lighting::{Gradient, IsoSurface, Light, LightFrame, LightKind, Shading, WorldLight, MAX_ISO, MAX_LIGHTS};
 
 /// How samples along a ray become a pixel (README "Render modes" gives the formulas).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
@@ -23,15 +25,23 @@ pub enum Mode {
     Composite,
     Mip,
     Xray,
+    /// Opaque or transparent iso-surfaces, lit (model section 9, docs/LIGHTING.md).
+    Iso,
 }
 
 impl Mode {
+    pub const ALL: [Mode; 4] = [Mode::Composite, Mode::Mip, Mode::Xray, Mode::Iso];
     pub fn name(self) -> &'static str {
         match self {
             Mode::Composite => "composite",
             Mode::Mip => "mip",
             Mode::Xray => "xray",
+            Mode::Iso => "iso",
         }
+    }
+    /// Whether the mode may be lit (composite with `[shading]`; iso always is).
+    pub fn can_be_lit(self) -> bool {
+        matches!(self, Mode::Composite | Mode::Iso)
     }
 }
 
@@ -275,6 +285,12 @@ pub struct Scene {
     pub layers: u32,
     /// How wgpu peels the surfaces (`[render] peel`, wgpu only).
     pub peel: Peel,
+    /// Blinn-Phong terms: Some lights the scene (composite: per sample; iso: always Some).
+    pub shading: Option<Shading>,
+    /// The lights; a lit scene with none has the white headlight (`Scene::world_lights`).
+    pub lights: Vec<Light>,
+    /// Iso mode's surfaces (empty in every other mode).
+    pub iso: Vec<IsoSurface>,
 }
 
 impl Scene {
@@ -303,7 +319,35 @@ impl Scene {
             clips: Vec::new(),
             layers: DEFAULT_LAYERS,
             peel: Peel::Compute,
+            shading: None,
+            lights: Vec::new(),
+            iso: Vec::new(),
         }
+    }
+
+    /// Whether samples (composite) or surfaces (iso) are lit.
+    pub fn is_lit(&self) -> bool {
+        self.shading.is_some() && self.mode.can_be_lit()
+    }
+
+    /// The shading terms in force: the scene's, or (iso mode without `[shading]`) the defaults.
+    pub fn shading_in_force(&self) -> Option<Shading> {
+        match self.mode {
+            Mode::Iso => Some(self.shading.unwrap_or_default()),
+            Mode::Composite => self.shading,
+            _ => None,
+        }
+    }
+
+    /// The lights in world space for this scene's camera (the headlight when none is given);
+    /// empty for an unlit scene.
+    pub fn world_lights(&self) -> Vec<WorldLight> {
+        if self.shading_in_force().is_none() {
+            return Vec::new();
+        }
+        let head = [Light::headlight()];
+        let lights = if self.lights.is_empty() { &head[..] } else { &self.lights[..] };
+        lighting::world_lights(lights, &self.camera)
     }
 
     /// Whether the scene has meshes or clips (then rays composite through layers).
@@ -360,6 +404,7 @@ impl Scene {
                 self.mode.name()
             )));
         }
+        self.validate_lighting()?;
         for m in &self.meshes {
             m.validate()?;
             check_placed(m)?;
@@ -369,6 +414,54 @@ impl Scene {
             if let crate::geometry::ClipShape::Mesh(m) = &c.shape {
                 check_placed(m)?;
             }
+        }
+        Ok(())
+    }
+
+    /// Lighting and iso-surfaces against the mode (docs/LIGHTING.md).
+    fn validate_lighting(&self) -> Result<()> {
+        if (self.shading.is_some() || !self.lights.is_empty()) && !self.mode.can_be_lit() {
+            return Err(Error::Scene(format!(
+                "[shading] / [[light]] with [render] mode = {:?}: {} is unlit (it shows values, not surfaces); light composite or iso scenes",
+                self.mode.name(),
+                self.mode.name()
+            )));
+        }
+        if self.lights.len() > MAX_LIGHTS {
+            return Err(Error::Scene(format!("{} [[light]] entries: at most {MAX_LIGHTS}", self.lights.len())));
+        }
+        if self.mode == Mode::Composite && !self.lights.is_empty() && self.shading.is_none() {
+            return Err(Error::Scene(
+                "[[light]] in a composite scene needs [shading] (its presence turns per-sample lighting on)".into(),
+            ));
+        }
+        match (self.mode, self.iso.len()) {
+            (Mode::Iso, 0) => {
+                return Err(Error::Scene(
+                    "[render] mode = \"iso\" needs at least one [[iso]] with value = s (normalised, in [0, 1])".into(),
+                ))
+            }
+            (Mode::Iso, n) if n > MAX_ISO => return Err(Error::Scene(format!("{n} [[iso]] entries: at most {MAX_ISO}"))),
+            (Mode::Iso, _) => {}
+            (_, 0) => {}
+            (m, _) => return Err(Error::Scene(format!("[[iso]] needs [render] mode = \"iso\" (mode is {:?})", m.name()))),
+        }
+        for (k, s) in self.iso.iter().enumerate() {
+            if !(0.0..=1.0).contains(&s.value) || !(s.opacity > 0.0 && s.opacity <= 1.0) {
+                return Err(Error::Scene(format!(
+                    "[[iso]] {}: value {} must lie in [0, 1], opacity {} in (0, 1]",
+                    k + 1,
+                    s.value,
+                    s.opacity
+                )));
+            }
+        }
+        if self.mode == Mode::Iso && !self.clips.is_empty() {
+            return Err(Error::Scene(
+                "[[clip]] with [render] mode = \"iso\": clipped iso-surfaces are not rendered yet (the model's iso rules have no clip \
+                 state); clip a composite scene instead"
+                    .into(),
+            ));
         }
         Ok(())
     }

@@ -136,14 +136,49 @@ impl OpacityBound {
     }
 }
 
+/// What makes a cell visible: a sample in it can be opaque (composite, X-ray), or (iso mode,
+/// model section 9) its range holds an iso value, so a surface can cross it.
+#[derive(Debug, Clone)]
+pub enum VisibleRule {
+    Opacity(OpacityBound),
+    /// The iso values `v_k`.
+    Iso(Vec<f64>),
+}
+
+impl VisibleRule {
+    /// The rule of a scene's mode.
+    pub fn of(scene: &crate::scene::Scene) -> VisibleRule {
+        match scene.mode {
+            crate::scene::Mode::Iso => VisibleRule::Iso(scene.iso.iter().map(|s| s.value).collect()),
+            _ => VisibleRule::Opacity(OpacityBound::new(&scene.transfer)),
+        }
+    }
+
+    /// Whether a cell whose normalised values span [lo, hi] is visible; both rules widen the
+    /// range by [`S_MARGIN`] (the GPUs' f32 window map).
+    pub fn can_be_visible(&self, lo: f64, hi: f64) -> bool {
+        match self {
+            VisibleRule::Opacity(b) => b.can_be_visible(lo, hi),
+            VisibleRule::Iso(values) => {
+                let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+                values.iter().any(|&v| v >= lo - S_MARGIN && v <= hi + S_MARGIN)
+            }
+        }
+    }
+}
+
 /// Classifies every cell of `vol`: the min and max of its corner voxels (clamped to the grid,
 /// so a one-voxel axis has one cell using voxel 0) through the window, then [`OpacityBound`].
 pub fn classify(vol: &Volume, window: Window, tf: &TransferFunction) -> Visibility {
-    let bound = OpacityBound::new(tf);
+    classify_with(vol, window, &VisibleRule::Opacity(OpacityBound::new(tf)))
+}
+
+/// Classifies every cell of `vol` under `rule` (the cell ranges as in [`classify`]).
+pub fn classify_with(vol: &Volume, window: Window, bound: &VisibleRule) -> Visibility {
     let cells = cell_dims(vol.dims);
     macro_rules! go {
         ($v:expr) => {
-            classify_slice($v, vol.dims, cells, window, &bound)
+            classify_slice($v, vol.dims, cells, window, bound)
         };
     }
     match &vol.data {
@@ -163,7 +198,7 @@ fn classify_slice<T: Copy + Into<f64> + Send + Sync>(
     dims: [u32; 3],
     cells: [u32; 3],
     window: Window,
-    bound: &OpacityBound,
+    bound: &VisibleRule,
 ) -> Visibility {
     let [dx, dy, dz] = dims.map(|d| d as usize);
     let [cx, cy, cz] = cells.map(|c| c as usize);

@@ -60,7 +60,7 @@ impl SkipData {
         let mut data = SkipData { mode: scene.skip, cells, block: None, maps: Vec::new(), build_ms: 0.0 };
         let needs = matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView);
         if needs {
-            let vis = classify::classify(&scene.volume, scene.window, &scene.transfer);
+            let vis = classify::classify_with(&scene.volume, scene.window, &classify::VisibleRule::of(scene));
             match scene.skip {
                 SkipMode::Block => data.block = Some(BlockGrid::build(&vis)),
                 SkipMode::NnOmni => data.maps.push(match scene.nn_build {

@@ -6,9 +6,9 @@
 //! function by function and in the same order of events (docs/GEOMETRY.md sections 5 and 7).
 
 use super::{Accum, Context};
-use crate::backend::{Counters, LayerCounts, PassCounts};
+use crate::backend::{Counters, IsoCounts, LayerCounts, PassCounts};
 use crate::geometry::PixelLayers;
-use crate::scene::SkipMode;
+use crate::scene::{Mode, SkipMode};
 use glam::DVec3;
 
 /// Boundary `i` of a ray's segments: `t0 + i dt` (the start of segment `i`).
@@ -75,6 +75,10 @@ pub(super) struct GeoRay<'a, 'c> {
     layer: usize,
     flip: usize,
     kept: bool,
+    /// Iso mode: s of the last sample taken (the left end of the next bracket: after a skip its
+    /// side is that of every skipped sample), and what the surfaces cost.
+    iso_prev: f64,
+    pub(super) iso: IsoCounts,
 }
 
 impl<'a, 'c> GeoRay<'a, 'c> {
@@ -88,7 +92,66 @@ impl<'a, 'c> GeoRay<'a, 'c> {
         let n = n.min(first_at_or_after(t0, ctx.dt, n, t_end));
         let geometry = ctx.layers.is_some();
         let acc = Accum::new(ctx.scene.mode);
-        GeoRay { ctx, pl, geometry, o, d, t0, t1, t_end, n, acc, done: false, layer: 0, flip: 0, kept: true }
+        GeoRay {
+            ctx,
+            pl,
+            geometry,
+            o,
+            d,
+            t0,
+            t1,
+            t_end,
+            n,
+            acc,
+            done: false,
+            layer: 0,
+            flip: 0,
+            kept: true,
+            iso_prev: 0.0,
+            iso: IsoCounts::default(),
+        }
+    }
+
+    /// Iso mode: the sample at t0 that opens the first bracket (model section 9), taken by
+    /// setup; nothing in other modes.
+    pub(super) fn iso_begin(&mut self, c: &mut Counters) {
+        if self.ctx.scene.mode == Mode::Iso {
+            self.iso_prev = self.ctx.march_sample(self.o + self.d * self.t0);
+            c.samples += 1;
+        }
+    }
+
+    /// Iso mode, segment i sampled at `t` (value `s`): the bracket from the previous sample
+    /// (t0 for segment 0) to it holds a surface for every `v_k` whose sides differ. Each is
+    /// refined, and they are composited in order of t (then k), lit at their points, until one
+    /// ends the ray.
+    fn iso_bracket(&mut self, i: u64, t: f64, s: f64, c: &mut Counters) {
+        let ctx = self.ctx;
+        let left = if i == 0 { self.t0 } else { ctx.sample_t(self.t0, self.t1, i - 1) };
+        let prev = self.iso_prev;
+        self.iso_prev = s;
+        let mut hits: Vec<(f64, usize)> = Vec::new();
+        for (k, iso) in ctx.scene.iso.iter().enumerate() {
+            let side_lo = prev >= iso.value;
+            if side_lo != (s >= iso.value) {
+                hits.push((ctx.iso_refine(self.o, self.d, left, t, side_lo, iso.value), k));
+            }
+        }
+        hits.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let Some(lit) = &ctx.lit else { return };
+        for (th, k) in hits {
+            let iso = &ctx.scene.iso[k];
+            let x = self.o + self.d * th;
+            let rgb = ctx.shade(lit, glam::DVec3::from_array(iso.color), x, self.d);
+            self.iso.surfaces += 1;
+            if self.acc.surface(ctx.scene, rgb, iso.opacity) {
+                // The GPUs shade this last surface in their deferred pass.
+                self.iso.shaded += 1;
+                self.done = true;
+                c.terminated += 1;
+                return;
+            }
+        }
     }
 
     /// Depth of transparent layer `k`, +inf past the end.
@@ -131,6 +194,15 @@ impl<'a, 'c> GeoRay<'a, 'c> {
         if self.done {
             return i;
         }
+        if self.ctx.scene.mode == Mode::Iso {
+            // Asked at the last sample taken (i - 1): the samples it lets the ray jump over lie,
+            // with it, in cells holding no iso value, so on its side of every v_k, and the
+            // bracket that ends at segment j starts on that side, as without skipping.
+            if i == 0 {
+                return 0;
+            }
+            return self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i - 1, self.n).max(i);
+        }
         let j = self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i, self.n);
         // A layer behind the span's end is passed after the march, whatever the skip.
         let l = self.layer_at(self.layer);
@@ -165,11 +237,18 @@ impl<'a, 'c> GeoRay<'a, 'c> {
                 taken += 1;
                 c.samples += 1;
                 if !self.done {
-                    let (term, invisible) = self.acc.composite(self.ctx.scene, v, (pb - pa) / self.ctx.dref);
-                    probe = invisible;
-                    if term {
-                        self.done = true;
-                        c.terminated += 1;
+                    let x = self.o + self.d * (0.5 * (pa + pb));
+                    if self.ctx.scene.mode == Mode::Iso {
+                        // Every sample may be followed by empty cells: probe after each.
+                        self.iso_bracket(i, 0.5 * (pa + pb), v, c);
+                        probe = true;
+                    } else {
+                        let (term, invisible) = self.acc.composite(self.ctx, v, (pb - pa) / self.ctx.dref, x, self.d);
+                        probe = invisible;
+                        if term {
+                            self.done = true;
+                            c.terminated += 1;
+                        }
                     }
                 }
                 if self.stops() {

@@ -9,10 +9,12 @@
 //! over no layers.
 
 mod march;
+mod shade;
 
 pub use march::{first_at_or_after, segment_of};
+pub use shade::{blinn_phong, shade_normal};
 
-use super::{Backend, Counters, Frame, LayerCounts, PassCounts};
+use super::{Backend, Counters, Frame, IsoCounts, LayerCounts, PassCounts};
 use crate::error::Result;
 use crate::geometry::{Geometry, LayerImage, PixelLayers};
 use crate::scene::{Mode, Passes, Scene, SkipMode};
@@ -58,21 +60,22 @@ impl Backend for CpuBackend {
         let multi = scene.passes == Passes::Multi;
         let npasses = if multi { scene.pass_count() as usize } else { 0 };
         let nsections = if multi && scene.has_geometry() { scene.layers as usize + 1 } else { 0 };
-        type Row = (Vec<[f32; 3]>, Counters, Vec<PassCounts>, Vec<LayerCounts>);
+        type Row = (Vec<[f32; 3]>, Counters, Vec<PassCounts>, Vec<LayerCounts>, IsoCounts);
         let rows: Vec<Row> = (0..h)
             .into_par_iter()
             .map(|py| {
                 let mut c = Counters::default();
                 let mut pc = vec![PassCounts::default(); npasses];
                 let mut lc = vec![LayerCounts::default(); nsections];
+                let mut ic = IsoCounts::default();
                 let row = (0..w)
                     .map(|px| {
-                        let rgb = ctx.trace(px, py, &mut c, &mut pc, &mut lc);
+                        let rgb = ctx.trace(px, py, &mut c, &mut pc, &mut lc, &mut ic);
                         [rgb.x as f32, rgb.y as f32, rgb.z as f32]
                     })
                     .collect();
                 bar.inc(1);
-                (row, c, pc, lc)
+                (row, c, pc, lc, ic)
             })
             .collect();
         bar.finish_and_clear();
@@ -80,9 +83,11 @@ impl Backend for CpuBackend {
         let mut passes = vec![PassCounts::default(); npasses];
         let mut layers = vec![LayerCounts::default(); nsections];
         let mut rgb = Vec::with_capacity((w * h) as usize);
-        for (row, c, pc, lc) in rows {
+        let mut iso = IsoCounts::default();
+        for (row, c, pc, lc, ic) in rows {
             rgb.extend(row);
             counters.add(&c);
+            iso.add(&ic);
             for (a, b) in passes.iter_mut().zip(&pc) {
                 a.intermediate += b.intermediate;
                 a.main += b.main;
@@ -104,6 +109,7 @@ impl Backend for CpuBackend {
             layers,
             skip_build_ms: ctx.skip.as_ref().and_then(|s| s.structure_build_ms()),
             fragment: None,
+            iso: (scene.mode == Mode::Iso).then_some(iso),
             gpu_time_ms: None,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })
@@ -120,6 +126,8 @@ struct Context<'a> {
     skip: Option<SkipData>,
     /// The scene's geometry layers, when it has meshes or clips.
     layers: Option<LayerImage>,
+    /// Lit frames (composite with `[shading]`, iso).
+    lit: Option<shade::Lighting>,
 }
 
 impl<'a> Context<'a> {
@@ -134,6 +142,7 @@ impl<'a> Context<'a> {
             dref: scene.volume.reference_length(),
             skip: needs_skip.then(|| SkipData::build(scene)),
             layers: None,
+            lit: shade::Lighting::of(scene),
         }
     }
 
@@ -159,7 +168,15 @@ impl<'a> Context<'a> {
     /// outside the kept clip set are left out, the opaque surface ends the ray. Skips never
     /// cross a layer (the skip counter restarts there, thesis 6.2.3), so every skip mode gives
     /// `none`'s image. A plain ray is a ray with no layers, marched by the same code.
-    fn trace(&self, px: u32, py: u32, c: &mut Counters, passes: &mut [PassCounts], sections: &mut [LayerCounts]) -> DVec3 {
+    fn trace(
+        &self,
+        px: u32,
+        py: u32,
+        c: &mut Counters,
+        passes: &mut [PassCounts],
+        sections: &mut [LayerCounts],
+        iso: &mut IsoCounts,
+    ) -> DVec3 {
         let s = self.scene;
         c.rays += 1;
         // setup
@@ -169,6 +186,8 @@ impl<'a> Context<'a> {
         let mut ray = GeoRay::new(self, &pl, o, d, span);
         if span.is_some() {
             c.hits += 1;
+            // Iso: the sample at t0 that opens the first bracket (model section 9).
+            ray.iso_begin(c);
             if s.passes == Passes::Single {
                 ray.march_window(0, ray.n, true, c, |_| {});
             } else {
@@ -176,6 +195,7 @@ impl<'a> Context<'a> {
             }
         }
         // A ray that misses the box is finished by setup: its layers and surface, no pass.
+        iso.add(&ray.iso);
         ray.finish_layers(c)
     }
 
@@ -183,18 +203,7 @@ impl<'a> Context<'a> {
     /// then the window.
     fn march_sample(&self, p: DVec3) -> f64 {
         let vol = &self.scene.volume;
-        let n = vol.dims;
-        let rel = (p - self.bmin) / (self.bmax - self.bmin);
-        let mut i0 = [0u32; 3];
-        let mut i1 = [0u32; 3];
-        let mut f = [0f64; 3];
-        for a in 0..3 {
-            let g = (rel[a] * n[a] as f64 - 0.5).clamp(0.0, (n[a] - 1) as f64);
-            let lo = (g.floor() as u32).min(n[a].saturating_sub(2));
-            i0[a] = lo;
-            i1[a] = (lo + 1).min(n[a] - 1);
-            f[a] = g - lo as f64;
-        }
+        let (i0, i1, f) = self.cell_of(p);
         let v = |x: u32, y: u32, z: u32| vol.at(x, y, z);
         // `b - a` overflows only for values spanning more than f64's range (+-1e308 data); then
         // the two-product form, which cannot, is used (the usual form everywhere else, so
@@ -213,6 +222,24 @@ impl<'a> Context<'a> {
         let x11 = lerp(v(i0[0], i1[1], i1[2]), v(i1[0], i1[1], i1[2]), f[0]);
         let raw = lerp(lerp(x00, x10, f[1]), lerp(x01, x11, f[1]), f[2]);
         self.scene.window.normalize(raw)
+    }
+
+    /// The trilinear cell of world point p: the lower and upper voxel of each axis and the
+    /// weights, with coordinates clamped to the outermost centres (clamp to edge).
+    fn cell_of(&self, p: DVec3) -> ([u32; 3], [u32; 3], [f64; 3]) {
+        let n = self.scene.volume.dims;
+        let rel = (p - self.bmin) / (self.bmax - self.bmin);
+        let mut i0 = [0u32; 3];
+        let mut i1 = [0u32; 3];
+        let mut f = [0f64; 3];
+        for a in 0..3 {
+            let g = (rel[a] * n[a] as f64 - 0.5).clamp(0.0, (n[a] - 1) as f64);
+            let lo = (g.floor() as u32).min(n[a].saturating_sub(2));
+            i0[a] = lo;
+            i1[a] = (lo + 1).min(n[a] - 1);
+            f[a] = g - lo as f64;
+        }
+        (i0, i1, f)
     }
 }
 
@@ -250,7 +277,8 @@ impl Accum {
 
     /// composite: folds sample `s` over a segment `rel_len` reference lengths long; returns
     /// (the ray reached the termination threshold, the sample was invisible).
-    fn composite(&mut self, scene: &Scene, s: f64, rel_len: f64) -> (bool, bool) {
+    fn composite(&mut self, ctx: &Context, s: f64, rel_len: f64, x: DVec3, d: DVec3) -> (bool, bool) {
+        let scene = ctx.scene;
         match scene.mode {
             Mode::Mip => {
                 self.max_s = Some(self.max_s.map_or(s, |m| m.max(s)));
@@ -266,11 +294,28 @@ impl Accum {
             Mode::Composite => {
                 let c = scene.transfer.eval(s);
                 let alpha = if c[3] >= 1.0 { 1.0 } else { 1.0 - (1.0 - c[3]).powf(rel_len) };
-                self.rgb += self.trans * alpha * DVec3::new(c[0], c[1], c[2]);
+                let mut rgb = DVec3::new(c[0], c[1], c[2]);
+                // Lit: rgb_i' at the sample's own position (model section 8). A sample of zero
+                // opacity adds nothing, lit or not, so it is not lit.
+                if let (Some(lit), true) = (&ctx.lit, alpha > 0.0) {
+                    rgb = ctx.shade(lit, rgb, x, d);
+                }
+                self.rgb += self.trans * alpha * rgb;
                 self.trans *= 1.0 - alpha;
                 (1.0 - self.trans >= scene.termination, c[3] == 0.0)
             }
+            // Iso samples are not composited: GeoRay::iso_bracket tests them.
+            Mode::Iso => (false, false),
         }
+    }
+
+    /// An iso-surface of colour `rgb` (already lit) and opacity `a` (model section 9):
+    /// `C += T a rgb`, `T *= 1 - a`; returns whether it ends the ray (opaque, or the
+    /// termination threshold reached).
+    fn surface(&mut self, scene: &Scene, rgb: DVec3, a: f64) -> bool {
+        self.rgb += self.trans * a * rgb;
+        self.trans *= 1.0 - a;
+        a >= 1.0 || 1.0 - self.trans >= scene.termination
     }
 
     /// A geometry layer (composite mode only): `C += T a rgb`, `T *= 1 - a`; returns whether
@@ -297,7 +342,7 @@ impl Accum {
                 let mean = if self.trans > 0.0 { self.rgb / self.trans } else { DVec3::ZERO };
                 tr * bg + (1.0 - tr) * mean
             }
-            Mode::Composite => self.rgb + self.trans * bg,
+            Mode::Composite | Mode::Iso => self.rgb + self.trans * bg,
         }
     }
 }

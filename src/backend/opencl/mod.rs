@@ -252,6 +252,7 @@ impl Backend for OpenClBackend {
             layers: layer_counts,
             skip_build_ms: self.skip_build_ms,
             fragment: None,
+            iso: None,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

@@ -469,6 +469,7 @@ impl WgpuBackend {
             layers: sections,
             skip_build_ms: self.skip.last_build_ms,
             fragment: None,
+            iso: None,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

@@ -218,6 +218,7 @@ impl WgpuBackend {
             layers: Vec::new(),
             skip_build_ms: self.skip.last_build_ms,
             fragment: Some(FragmentStats { early_depth_test: fr.early_depth, single_invocations: rows[4], ..Default::default() }),
+            iso: None,
             gpu_time_ms,
             wall_time_ms: 0.0,
         })
@@ -371,6 +372,7 @@ impl WgpuBackend {
                 early_depth_test: fr.early_depth,
                 single_invocations: 0,
             }),
+            iso: None,
             gpu_time_ms,
             wall_time_ms: 0.0,
         })
