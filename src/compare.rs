@@ -304,6 +304,7 @@ mod tests {
             skip_build_ms: None,
             fragment: None,
             iso: None,
+            depth: None,
             gpu_time_ms: None,
             wall_time_ms: 0.0,
         }
@@ -336,4 +337,85 @@ mod tests {
         c.rays += 1;
         assert!(counters_within_bound(&a, &c).is_err());
     }
+}
+
+/// `volcast crosscheck`'s bound on two iso frames' hit depths, in **world units** of |depth
+/// difference| over the pixels where both rays ended on a surface: an f32 march and f32
+/// bisection (20 steps) against the f64 reference's (to 1e-9), i.e. f32 rounding of the O(1) t
+/// and the reconstruction's rounding divided by the field's slope along the ray, which grows at
+/// grazing incidence. A surface found in the wrong bracket is off by a step (~2e-3 at 256^3).
+pub const CROSSCHECK_ISO_DEPTH_TOL: Tolerance = Tolerance { mean: 1e-5, max: 1e-2, p99: 2e-4 };
+
+/// Two iso frames' hit depths compared (`depth_diff`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct DepthDiff {
+    /// Mean, max and 99th percentile of |depth difference| (world units) over the pixels where
+    /// both rays ended on a surface.
+    pub mean: f64,
+    pub max: f64,
+    pub p99: f64,
+    pub compared: usize,
+    /// Pixels where one ray ended on a surface and the other did not: rays within rounding of a
+    /// silhouette (tangent to a surface) or of an iso value's plateau.
+    pub hit_mismatch: usize,
+    pub pixels: usize,
+}
+
+impl DepthDiff {
+    /// Within `tol` and at most `max_mismatch` pixels hit in one frame only.
+    pub fn within(&self, tol: &Tolerance, max_mismatch: usize) -> bool {
+        self.mean <= tol.mean && self.max <= tol.max && self.p99 <= tol.p99 && self.hit_mismatch <= max_mismatch
+    }
+}
+
+/// Pixels of an iso frame that may hit in one backend and not in another: 1 % of the image
+/// plus two (rays tangent to a surface decide in f32 and f64 differently, and so does the
+/// texture unit's fixed-point filter).
+pub fn hit_mismatch_bound(pixels: usize) -> usize {
+    pixels / 100 + 2
+}
+
+/// Compares the depths of two iso frames; None when either has none.
+pub fn depth_diff(a: &Frame, b: &Frame) -> Option<DepthDiff> {
+    let (da, db) = (a.depth.as_ref()?, b.depth.as_ref()?);
+    if da.len() != db.len() {
+        return None;
+    }
+    let mut d = Vec::new();
+    let mut hit_mismatch = 0;
+    for (x, y) in da.iter().zip(db) {
+        match (x.is_finite(), y.is_finite()) {
+            (true, true) => d.push((*x as f64 - *y as f64).abs()),
+            (false, false) => {}
+            _ => hit_mismatch += 1,
+        }
+    }
+    let compared = d.len();
+    if compared == 0 {
+        return Some(DepthDiff { hit_mismatch, pixels: da.len(), ..Default::default() });
+    }
+    d.sort_by(f64::total_cmp);
+    let mean = d.iter().sum::<f64>() / compared as f64;
+    let p99 = d[((compared as f64 * 0.99) as usize).min(compared - 1)];
+    Some(DepthDiff { mean, max: d[compared - 1], p99, compared, hit_mismatch, pixels: da.len() })
+}
+
+/// How far two backends' iso counts may differ: each ray that flips (see
+/// `counters_within_bound`) or hits in one backend only moves `shaded` by one and `surfaces` by
+/// the surfaces of a ray (at most 2 per iso value and bracket, bounded here by 4 per value).
+pub fn iso_counts_within_bound(
+    a: &crate::backend::IsoCounts,
+    b: &crate::backend::IsoCounts,
+    rays: u64,
+    values: usize,
+) -> Result<(), String> {
+    let flips = rays / 100 + 2;
+    for (name, x, y, bound) in
+        [("shaded", a.shaded, b.shaded, flips), ("surfaces", a.surfaces, b.surfaces, flips * 4 * values.max(1) as u64)]
+    {
+        if x.abs_diff(y) > bound {
+            return Err(format!("iso {name} differ by {} (bound {bound}): {x} vs {y}", x.abs_diff(y)));
+        }
+    }
+    Ok(())
 }

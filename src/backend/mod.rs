@@ -125,6 +125,10 @@ pub struct Frame {
     pub fragment: Option<FragmentStats>,
     /// Iso frames: surfaces found and pixels shaded (None in every other mode).
     pub iso: Option<IsoCounts>,
+    /// Iso frames: per pixel (row-major), the depth of the surface that ended the ray, as t along
+    /// the unit ray from its origin (the eye, or the orthographic ray's origin on the image
+    /// plane through the eye), +inf where no surface ended it; None in other modes.
+    pub depth: Option<Vec<f32>>,
     /// GPU time of the frame's dispatches: timestamp queries on wgpu (when the adapter has
     /// them), kernel event profiling on OpenCL; None on the CPU.
     pub gpu_time_ms: Option<f64>,

@@ -107,3 +107,44 @@ pub const LAYER_CONTINUITY_TOL: Tolerance = Tolerance { mean: 1e-8, max: 1e-6, p
 /// the f32 twin of opencl/peel.cl, and wgpu's raster peel (wgpu_geometry.rs) takes the exact t
 /// of each fragment's own triangle plane in f32, not the interpolated depth.
 pub const PEEL_DEPTH_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p99: 1e-5 };
+
+// ------------------------------------------------------------ lighting and iso-surfaces
+
+/// A GPU backend's lit composite against the CPU, exact filter (lighting.rs): as
+/// `GPU_CPU_EXACT_TOL`, plus the gradient's f32 rounding: six f32 samples differenced over one
+/// voxel divide the samples' rounding (~1e-7) by 2h (~1/30 world units at 33^3), ~1e-5 in g
+/// whose size is O(10), so ~1e-6 in the normal, and the precomputed variant's f16 texture
+/// (rgba16float: 11 bits, ~5e-4 relative in g) on wgpu. `max`: a pixel at a TF kink.
+pub const LIT_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 2e-4, max: 5e-3, p99: 2e-3 };
+
+/// The same, hardware filter: the fixed-point filter moves each of the six gradient samples by
+/// up to 1/512 voxel, which changes a difference over one voxel by up to ~1/256 of the local
+/// slope change: the normal moves by a few degrees where the field curves.
+pub const LIT_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 5e-3, max: 2e-1, p99: 5e-2 };
+
+/// An iso frame of a GPU backend against the CPU, exact filter (iso.rs): colours. Away from
+/// silhouettes the hit moves by the f32 bisection's rounding (~1e-7) and the normal by the
+/// gradient's f32 rounding (as `LIT_GPU_CPU_EXACT_TOL`); a ray tangent to a surface may find
+/// it in one backend only, so `max` is a whole colour (the hits that differ are bounded
+/// separately by `compare::hit_mismatch_bound`); `mean` and `p99` hold the rest.
+pub const ISO_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 2e-3, max: 1.0, p99: 2e-2 };
+
+/// The same, hardware filter: the fixed-point filter moves the field by up to 1/512 voxel of
+/// its local change, the hit by as much over the field's slope along the ray, and the normal by
+/// a few degrees where the field curves.
+pub const ISO_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-2, max: 1.0, p99: 1.5e-1 };
+
+/// Iso hit depth against the sphere phantom's analytic chord, world units (iso.rs), at 64^3,
+/// within 0.8 R of the centre: trilinear interpolation of the cone field 1 - r / 0.9
+/// under-estimates it by up to h^2 / (8 r) per transverse axis (h = 1/32 of the cube, r = 0.45:
+/// ~2.7e-4 of the cube for two axes, ~1.4e-4 world in radius), which the ray's incidence
+/// stretches along t by up to 1 / cos = 1.67; plus refinement (1e-9 on the CPU, f32 on the
+/// GPUs: ~2e-7 at t ~ 2). Measured 4.2e-4 on the CPU; a hit one bracket off is off by 4e-3.
+pub const ISO_DEPTH_ANALYTIC: f64 = 1e-3;
+
+/// An iso pixel against a closed form of its lit colour (iso.rs): the normal of the
+/// reconstructed sphere (interpolation and central differences over one voxel) against the
+/// radial one with the model's view bias, ~1e-3 of the cosine at 64^3 (measured 1.3e-3 on the
+/// CPU at the edge of the checked disc), plus f32 output. Without the bias (a wrong `eps`) the
+/// error is 1.7e-2.
+pub const ISO_SHADING_ANALYTIC: f64 = 5e-3;

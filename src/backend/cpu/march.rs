@@ -79,6 +79,8 @@ pub(super) struct GeoRay<'a, 'c> {
     /// side is that of every skipped sample), and what the surfaces cost.
     iso_prev: f64,
     pub(super) iso: IsoCounts,
+    /// Iso mode: t of the surface that ended the ray (+inf: none did).
+    pub(super) hit_t: f64,
 }
 
 impl<'a, 'c> GeoRay<'a, 'c> {
@@ -109,6 +111,7 @@ impl<'a, 'c> GeoRay<'a, 'c> {
             kept: true,
             iso_prev: 0.0,
             iso: IsoCounts::default(),
+            hit_t: f64::INFINITY,
         }
     }
 
@@ -147,6 +150,7 @@ impl<'a, 'c> GeoRay<'a, 'c> {
             if self.acc.surface(ctx.scene, rgb, iso.opacity) {
                 // The GPUs shade this last surface in their deferred pass.
                 self.iso.shaded += 1;
+                self.hit_t = th;
                 self.done = true;
                 c.terminated += 1;
                 return;

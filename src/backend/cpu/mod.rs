@@ -60,7 +60,7 @@ impl Backend for CpuBackend {
         let multi = scene.passes == Passes::Multi;
         let npasses = if multi { scene.pass_count() as usize } else { 0 };
         let nsections = if multi && scene.has_geometry() { scene.layers as usize + 1 } else { 0 };
-        type Row = (Vec<[f32; 3]>, Counters, Vec<PassCounts>, Vec<LayerCounts>, IsoCounts);
+        type Row = (Vec<([f32; 3], f32)>, Counters, Vec<PassCounts>, Vec<LayerCounts>, IsoCounts);
         let rows: Vec<Row> = (0..h)
             .into_par_iter()
             .map(|py| {
@@ -70,8 +70,8 @@ impl Backend for CpuBackend {
                 let mut ic = IsoCounts::default();
                 let row = (0..w)
                     .map(|px| {
-                        let rgb = ctx.trace(px, py, &mut c, &mut pc, &mut lc, &mut ic);
-                        [rgb.x as f32, rgb.y as f32, rgb.z as f32]
+                        let (rgb, t) = ctx.trace(px, py, &mut c, &mut pc, &mut lc, &mut ic);
+                        ([rgb.x as f32, rgb.y as f32, rgb.z as f32], t as f32)
                     })
                     .collect();
                 bar.inc(1);
@@ -84,8 +84,10 @@ impl Backend for CpuBackend {
         let mut layers = vec![LayerCounts::default(); nsections];
         let mut rgb = Vec::with_capacity((w * h) as usize);
         let mut iso = IsoCounts::default();
+        let mut depth = Vec::new();
         for (row, c, pc, lc, ic) in rows {
-            rgb.extend(row);
+            rgb.extend(row.iter().map(|p| p.0));
+            depth.extend(row.iter().map(|p| p.1));
             counters.add(&c);
             iso.add(&ic);
             for (a, b) in passes.iter_mut().zip(&pc) {
@@ -110,6 +112,7 @@ impl Backend for CpuBackend {
             skip_build_ms: ctx.skip.as_ref().and_then(|s| s.structure_build_ms()),
             fragment: None,
             iso: (scene.mode == Mode::Iso).then_some(iso),
+            depth: (scene.mode == Mode::Iso).then_some(depth),
             gpu_time_ms: None,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })
@@ -176,7 +179,7 @@ impl<'a> Context<'a> {
         passes: &mut [PassCounts],
         sections: &mut [LayerCounts],
         iso: &mut IsoCounts,
-    ) -> DVec3 {
+    ) -> (DVec3, f64) {
         let s = self.scene;
         c.rays += 1;
         // setup
@@ -196,7 +199,8 @@ impl<'a> Context<'a> {
         }
         // A ray that misses the box is finished by setup: its layers and surface, no pass.
         iso.add(&ray.iso);
-        ray.finish_layers(c)
+        let t = ray.hit_t;
+        (ray.finish_layers(c), t)
     }
 
     /// s at world point p: trilinear between voxel centres, clamped to the outermost centres,
@@ -348,11 +352,48 @@ impl Accum {
 }
 
 /// What `audit_skips` found: how many samples the skip structure let rays jump over, and how
-/// many of those had a non-zero opacity (under the exact TF or the GPUs' baked table).
+/// many of those had a non-zero opacity (under the exact TF or the GPUs' baked table); in iso
+/// mode, how many lay on another side of some iso value than the sample the skip was asked at
+/// (so a skipped bracket would have held a sign change).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SkipAudit {
     pub skipped: u64,
     pub visible_skipped: u64,
+}
+
+impl SkipAudit {
+    fn add(&mut self, o: &SkipAudit) {
+        self.skipped += o.skipped;
+        self.visible_skipped += o.visible_skipped;
+    }
+}
+
+impl Context<'_> {
+    /// Iso mode's audit of one ray: at every sample i, the skip asked there (as the march asks
+    /// it: at the last sample taken) may jump over samples i + 1 .. j - 1; each must lie on
+    /// sample i's side of every iso value, and so must the points halfway between consecutive
+    /// skipped samples (a crossing and its return inside one skipped bracket).
+    fn audit_iso_ray(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, n: u64) -> SkipAudit {
+        let mut a = SkipAudit::default();
+        let values: Vec<f64> = self.scene.iso.iter().map(|s| s.value).collect();
+        let sides = |s: f64| values.iter().map(|&v| s >= v).collect::<Vec<_>>();
+        for i in 0..n {
+            let j = self.skip_to(o, d, t0, t1, i, n);
+            if j <= i + 1 {
+                continue;
+            }
+            let here = sides(self.march_sample(o + d * self.sample_t(t0, t1, i)));
+            for k in i + 1..j {
+                let tk = self.sample_t(t0, t1, k);
+                let mid = 0.5 * (self.sample_t(t0, t1, k - 1) + tk);
+                a.skipped += 1;
+                if sides(self.march_sample(o + d * tk)) != here || sides(self.march_sample(o + d * mid)) != here {
+                    a.visible_skipped += 1;
+                }
+            }
+        }
+        a
+    }
 }
 
 /// Brute-force safety check of a scene's skip structure: marches every pixel's ray, asks the
@@ -375,6 +416,10 @@ pub fn audit_skips(scene: &Scene) -> SkipAudit {
                 let (o, d) = scene.camera.ray(px, py, scene.width, scene.height);
                 let Some((t0, t1)) = setup_span(o, d, ctx.bmin, ctx.bmax) else { continue };
                 let n = ((t1 - t0) / ctx.dt).ceil() as u64;
+                if scene.mode == Mode::Iso {
+                    a.add(&ctx.audit_iso_ray(o, d, t0, t1, n));
+                    continue;
+                }
                 for i in 0..n {
                     let j = ctx.skip_to(o, d, t0, t1, i, n);
                     for k in i..j {
@@ -388,8 +433,29 @@ pub fn audit_skips(scene: &Scene) -> SkipAudit {
             }
             a
         })
-        .reduce(SkipAudit::default, |x, y| SkipAudit {
-            skipped: x.skipped + y.skipped,
-            visible_skipped: x.visible_skipped + y.visible_skipped,
+        .reduce(SkipAudit::default, |mut x, y| {
+            x.add(&y);
+            x
         })
+}
+
+/// The reference's gradient of normalised s at world point `x` (model section 8), by
+/// `variant`, in world units: for tests and studies of gradient error.
+pub fn gradient_at(scene: &Scene, x: DVec3, variant: crate::scene::Gradient) -> DVec3 {
+    let mut s = scene.clone();
+    s.skip = SkipMode::Ert;
+    let ctx = Context::new(&s);
+    let h = DVec3::from_array(s.volume.spacing) * s.volume.world_scale();
+    match variant {
+        crate::scene::Gradient::Central => ctx.gradient_central(h, x),
+        crate::scene::Gradient::Precomputed => ctx.gradient_precomputed(h, x),
+    }
+}
+
+/// The precomputed variant's per-voxel value at voxel `c`, in s per index step (what the GPUs
+/// store in their gradient textures).
+pub fn voxel_gradient(scene: &Scene, c: [u32; 3]) -> DVec3 {
+    let mut s = scene.clone();
+    s.skip = SkipMode::Ert;
+    Context::new(&s).voxel_gradient_index(c)
 }

@@ -75,7 +75,7 @@ impl Context<'_> {
 
     /// The precomputed variant at x: the per-voxel gradients interpolated trilinearly like the
     /// values (section 2, clamp to edge), then divided by the world size of an index step.
-    fn gradient_precomputed(&self, h: DVec3, x: DVec3) -> DVec3 {
+    pub(super) fn gradient_precomputed(&self, h: DVec3, x: DVec3) -> DVec3 {
         let (i0, i1, f) = self.cell_of(x);
         let g = |a: usize, b: usize, c: usize| {
             let pick = |s: usize, ax: usize| if s == 0 { i0[ax] } else { i1[ax] };

@@ -470,6 +470,7 @@ impl WgpuBackend {
             skip_build_ms: self.skip.last_build_ms,
             fragment: None,
             iso: None,
+            depth: None,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

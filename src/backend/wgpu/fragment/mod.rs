@@ -219,6 +219,7 @@ impl WgpuBackend {
             skip_build_ms: self.skip.last_build_ms,
             fragment: Some(FragmentStats { early_depth_test: fr.early_depth, single_invocations: rows[4], ..Default::default() }),
             iso: None,
+            depth: None,
             gpu_time_ms,
             wall_time_ms: 0.0,
         })
@@ -373,6 +374,7 @@ impl WgpuBackend {
                 single_invocations: 0,
             }),
             iso: None,
+            depth: None,
             gpu_time_ms,
             wall_time_ms: 0.0,
         })
