@@ -28,6 +28,8 @@ struct CountColumn {
     /// Per mode: per-layer-section counts (scenes with meshes or clips; empty otherwise).
     sections: Vec<Vec<LayerCounts>>,
     build_ms: Vec<Option<f64>>,
+    /// Per mode: iso scenes' pixels shaded by the deferred shading pass (None otherwise).
+    shaded: Vec<Option<u64>>,
 }
 
 /// One table of counts: its title and the count it shows.
@@ -49,7 +51,7 @@ pub fn run(args: &CountsArgs, b: &mut dyn Backend) -> Result<()> {
         sc.passes = Passes::Multi;
         sc.samples_per_pass = samples_per_pass;
         let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
-        let mut col = CountColumn { name, rows: Vec::new(), sections: Vec::new(), build_ms: Vec::new() };
+        let mut col = CountColumn { name, rows: Vec::new(), sections: Vec::new(), build_ms: Vec::new(), shaded: Vec::new() };
         for &m in modes {
             sc.skip = m;
             bar.set_message(format!("{} {}", col.name, m.name()));
@@ -57,6 +59,7 @@ pub fn run(args: &CountsArgs, b: &mut dyn Backend) -> Result<()> {
             col.rows.push(f.passes.clone());
             col.sections.push(f.layers.clone());
             col.build_ms.push(f.skip_build_ms);
+            col.shaded.push(f.iso.map(|c| c.shaded));
             bar.inc(1);
         }
         cols.push(col);
@@ -92,6 +95,20 @@ pub fn run(args: &CountsArgs, b: &mut dyn Backend) -> Result<()> {
             .collect();
         table.print(&rows);
     }
+    if cols.iter().any(|c| c.shaded.iter().any(Option::is_some)) {
+        // Iso scenes: the thesis's final pass, which lights only the pixels whose ray hit.
+        println!("\nTable 4: pixels shaded by the deferred shading pass (iso scenes)");
+        let rows: Vec<Vec<String>> = modes
+            .iter()
+            .enumerate()
+            .map(|(mi, m)| {
+                let mut row = vec![m.name().to_string()];
+                row.extend(cols.iter().map(|c| c.shaded[mi].map_or_else(|| "-".into(), group_digits)));
+                row
+            })
+            .collect();
+        table.print(&rows);
+    }
     for c in cols.iter().filter(|c| c.sections.iter().any(|s| !s.is_empty())) {
         print_section_tables(c, modes);
     }
@@ -118,21 +135,22 @@ pub fn run(args: &CountsArgs, b: &mut dyn Backend) -> Result<()> {
 
 /// Every count per pass and in total, and per layer section for geometry scenes.
 fn csv(cols: &[CountColumn], modes: &[SkipMode]) -> String {
-    let mut out = String::from("scene,skip,pass,intermediate,main,samples\n");
+    let mut out = String::from("scene,skip,pass,intermediate,main,samples,shaded\n");
     for c in cols {
         for (mi, m) in modes.iter().enumerate() {
             let mut total = PassCounts::default();
             for (pi, pc) in c.rows[mi].iter().enumerate() {
-                let _ = writeln!(out, "{},{},{pi},{},{},{}", c.name, m.name(), pc.intermediate, pc.main, pc.samples);
+                let _ = writeln!(out, "{},{},{pi},{},{},{},", c.name, m.name(), pc.intermediate, pc.main, pc.samples);
                 total.intermediate += pc.intermediate;
                 total.main += pc.main;
                 total.samples += pc.samples;
             }
-            let _ = writeln!(out, "{},{},total,{},{},{}", c.name, m.name(), total.intermediate, total.main, total.samples);
+            let shaded = c.shaded[mi].map_or_else(String::new, |v| v.to_string());
+            let _ = writeln!(out, "{},{},total,{},{},{},{shaded}", c.name, m.name(), total.intermediate, total.main, total.samples);
             // Geometry: one row per layer section (no samples column: a section's samples
             // are not counted apart).
             for (k, l) in c.sections[mi].iter().enumerate() {
-                let _ = writeln!(out, "{},{},layer{k},{},{},", c.name, m.name(), l.intermediate, l.main);
+                let _ = writeln!(out, "{},{},layer{k},{},{},,", c.name, m.name(), l.intermediate, l.main);
             }
         }
     }

@@ -7,6 +7,7 @@ use super::values::Size;
 use crate::backend::{self, BackendKind, BackendOptions, Frame};
 use crate::compare::{counters_within_bound, diff, heat_map, sections_within_bound, CROSSCHECK_EXACT_TOL};
 use crate::compare::{layer_count_bound, layer_diff, CROSSCHECK_HARDWARE_TOL, CROSSCHECK_LAYER_TOL};
+use crate::compare::{depth_diff, hit_mismatch_bound, iso_counts_within_bound, CROSSCHECK_ISO_DEPTH_TOL};
 use crate::error::Error;
 use crate::scene::{Filter, Scene};
 use anyhow::{Context, Result};
@@ -107,8 +108,12 @@ fn crosscheck(
             let hardware = |k: &BackendKind| *k != BackendKind::Cpu && sc.filter == Filter::Hardware;
             let tol = if hardware(ka) || hardware(kb) { CROSSCHECK_HARDWARE_TOL } else { CROSSCHECK_EXACT_TOL };
             let d = diff(fb, fa, &tol);
-            let counters =
-                counters_within_bound(&fa.counters, &fb.counters).and_then(|()| sections_within_bound(&fa.layers, &fb.layers));
+            let counters = counters_within_bound(&fa.counters, &fb.counters)
+                .and_then(|()| sections_within_bound(&fa.layers, &fb.layers))
+                .and_then(|()| match (&fa.iso, &fb.iso) {
+                    (Some(a), Some(b)) => iso_counts_within_bound(a, b, fa.counters.rays, sc.iso.len()),
+                    _ => Ok(()),
+                });
             let pass = d.within(&tol) && counters.is_ok();
             all_ok &= pass;
             let result = match (&counters, d.within(&tol)) {
@@ -134,6 +139,9 @@ fn crosscheck(
     if sc.has_geometry() {
         all_ok &= crosscheck_layers(sc, backends)?;
     }
+    if sc.mode == crate::scene::Mode::Iso {
+        all_ok &= crosscheck_depths(&frames);
+    }
     print_counters(&frames);
     if let Some(dir) = save {
         for (k, f) in &frames {
@@ -142,6 +150,34 @@ fn crosscheck(
         println!("  images written to {}", dir.display());
     }
     Ok(all_ok)
+}
+
+/// Iso hit depths of every pair, per pixel (world units), and whether each pair is within
+/// `CROSSCHECK_ISO_DEPTH_TOL` with at most `hit_mismatch_bound` pixels hit by one only.
+fn crosscheck_depths(frames: &[(BackendKind, Frame)]) -> bool {
+    let table = pair_table("iso depths", "one-hit");
+    println!("  iso hit depths (world units, pixels where both rays ended on a surface):");
+    table.print_header();
+    let mut ok = true;
+    for i in 0..frames.len() {
+        for j in (i + 1)..frames.len() {
+            let ((ka, fa), (kb, fb)) = (&frames[i], &frames[j]);
+            let Some(d) = depth_diff(fb, fa) else { continue };
+            let pass = d.within(&CROSSCHECK_ISO_DEPTH_TOL, hit_mismatch_bound(d.pixels));
+            ok &= pass;
+            let t = CROSSCHECK_ISO_DEPTH_TOL;
+            table.print_row(&[
+                format!("{}-{}", kb.name(), ka.name()),
+                format!("{:.3e}", d.mean),
+                format!("{:.3e}", d.max),
+                format!("{:.3e}", d.p99),
+                d.hit_mismatch.to_string(),
+                tol_cell(t.mean, t.max, t.p99),
+                if pass { "ok".into() } else { "DEPTHS OVER TOLERANCE".into() },
+            ]);
+        }
+    }
+    ok
 }
 
 /// Every counter of every backend, then each backend's difference from the first.
@@ -166,6 +202,20 @@ fn print_counters(frames: &[(BackendKind, Frame)]) {
         })
         .collect();
     table.print(&rows);
+    // Iso frames: the deferred pass's pixels and the surfaces composited.
+    if frames.iter().all(|(_, f)| f.iso.is_some()) {
+        let iso: Vec<_> = frames.iter().map(|(_, f)| f.iso.unwrap_or_default()).collect();
+        let rows: Vec<Vec<String>> = [("shaded", iso.iter().map(|c| c.shaded).collect::<Vec<_>>()), ("surfaces", iso.iter().map(|c| c.surfaces).collect())]
+            .into_iter()
+            .map(|(name, vals)| {
+                let mut row = vec![name.to_string()];
+                row.extend(vals.iter().map(u64::to_string));
+                row.extend(vals[1..].iter().map(|v| format!("{:+}", *v as i64 - vals[0] as i64)));
+                row
+            })
+            .collect();
+        table.print(&rows);
+    }
 }
 
 /// Layer depths of every backend that peels its own layers (OpenCL, wgpu) against the CPU's exact

@@ -101,6 +101,11 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()
         "layers": f.layers,
         // The fragment backend only: invocations per stage and passes run (README).
         "fragment": f.fragment,
+        // Iso mode: surfaces composited and pixels the deferred shading pass shaded.
+        "iso": f.iso,
+        "lit": sc.is_lit(),
+        "lights": sc.world_lights().len(),
+        "gradient": sc.shading_in_force().map(|s| s.gradient.name()),
     });
     let text = serde_json::to_string_pretty(&v)?;
     crate::output::write_text(path, &(text + "\n"))?;
