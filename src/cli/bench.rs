@@ -24,6 +24,7 @@ pub struct Config {
     pub passes: Passes,
     pub skip: SkipMode,
     pub tile: Tile,
+    pub lighting: Lighting,
 }
 
 impl Config {
@@ -32,7 +33,56 @@ impl Config {
         if self.path == GpuPath::Compute && self.passes == Passes::Single {
             let _ = write!(s, " {}", self.tile.label());
         }
+        if self.lighting != Lighting::Scene {
+            let _ = write!(s, " {}", self.lighting.name());
+        }
         s
+    }
+}
+
+/// `--lighting`: what a configuration lights (docs/LIGHTING.md), to time what lighting costs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Lighting {
+    /// As the scene file says.
+    Scene,
+    /// No lighting (composite scenes only: iso is always lit).
+    Unlit,
+    /// Lit with the model's central differences (the scene's [shading], else the defaults).
+    Central,
+    /// Lit with the precomputed gradient texture.
+    Precomputed,
+}
+
+impl Lighting {
+    pub fn name(self) -> &'static str {
+        match self {
+            Lighting::Scene => "scene-lighting",
+            Lighting::Unlit => "unlit",
+            Lighting::Central => "lit-central",
+            Lighting::Precomputed => "lit-precomputed",
+        }
+    }
+
+    /// `sc` lit as this choice says; an error for an unlit iso scene.
+    pub fn apply(self, sc: &mut Scene) -> Result<()> {
+        let gradient = match self {
+            Lighting::Scene => return Ok(()),
+            Lighting::Unlit if sc.mode == Mode::Iso => anyhow::bail!("--lighting unlit: iso scenes are always lit"),
+            Lighting::Unlit => {
+                sc.shading = None;
+                sc.lights.clear();
+                return Ok(());
+            }
+            Lighting::Central => crate::scene::Gradient::Central,
+            Lighting::Precomputed => crate::scene::Gradient::Precomputed,
+        };
+        if !sc.mode.can_be_lit() {
+            anyhow::bail!("--lighting {}: mode {} is unlit", self.name(), sc.mode.name());
+        }
+        let mut sh = sc.shading_in_force().unwrap_or_default();
+        sh.gradient = gradient;
+        sc.shading = Some(sh);
+        Ok(())
     }
 }
 
@@ -87,6 +137,11 @@ pub struct BenchArgs {
     /// Compile the fragment path's counters out (its sample counts then read 0).
     #[arg(long)]
     pub no_fragment_counters: bool,
+    /// Lighting variants, comma-separated, to time what lighting costs: scene (as written),
+    /// unlit, central (the model's gradients: six extra fetches a lit sample), precomputed (the
+    /// gradient texture).
+    #[arg(long, value_delimiter = ',', default_value = "scene", value_parser = enum_arg::<Lighting>("lighting"))]
+    pub lighting: Vec<Lighting>,
 }
 
 pub struct Result1 {
@@ -106,7 +161,15 @@ pub fn configs(args: &BenchArgs, sc: &Scene) -> Vec<Config> {
         for &skip in &skips {
             for size in Tile::SHAPES {
                 for order in crate::scene::PixelOrder::ALL {
-                    out.push(Config { path: GpuPath::Compute, passes: Passes::Single, skip, tile: Tile { size, order } });
+                    for &lighting in &args.lighting {
+                        out.push(Config {
+                            path: GpuPath::Compute,
+                            passes: Passes::Single,
+                            skip,
+                            tile: Tile { size, order },
+                            lighting,
+                        });
+                    }
                 }
             }
         }
@@ -116,7 +179,9 @@ pub fn configs(args: &BenchArgs, sc: &Scene) -> Vec<Config> {
     for &p in &passes {
         for &skip in &skips {
             for &path in &args.paths {
-                out.push(Config { path, passes: p, skip, tile: args.tile.unwrap_or(sc.tile) });
+                for &lighting in &args.lighting {
+                    out.push(Config { path, passes: p, skip, tile: args.tile.unwrap_or(sc.tile), lighting });
+                }
             }
         }
     }
@@ -160,6 +225,7 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
             s.skip = config.skip;
             s.passes = config.passes;
             s.tile = config.tile;
+            config.lighting.apply(&mut s).with_context(|| path.display().to_string())?;
             bar.set_message(format!("{stem}: {}", config.label()));
             let error = match &reference {
                 Some(r) if args.error => {
@@ -231,7 +297,7 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
 
 fn csv(rs: &[Result1], device: &str) -> String {
     let mut s = String::from(
-        "scene,path,passes,skip,tile,gpu_ms_median,gpu_ms_p90,wall_ms_median,wall_ms_p90,frames,samples_per_frame,\
+        "scene,path,passes,skip,tile,lighting,gpu_ms_median,gpu_ms_p90,wall_ms_median,wall_ms_p90,frames,samples_per_frame,\
 build_ms_median,width,height,error_mean,error_max,error_p99,device\n",
     );
     let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
@@ -239,12 +305,13 @@ build_ms_median,width,height,error_mean,error_max,error_p99,device\n",
         let e = |f: fn(&DiffStats) -> f64| r.error.as_ref().map(|d| format!("{:.3e}", f(d))).unwrap_or_default();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},\"{}\"",
             r.scene,
             r.config.path.name(),
             passes_name(r.config.passes),
             r.config.skip.name(),
             r.config.tile.label(),
+            r.config.lighting.name(),
             opt(r.timing.gpu_median()),
             opt(r.timing.gpu_p90()),
             opt(r.timing.wall_median()),

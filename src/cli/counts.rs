@@ -146,7 +146,8 @@ fn csv(cols: &[CountColumn], modes: &[SkipMode]) -> String {
                 total.samples += pc.samples;
             }
             let shaded = c.shaded[mi].map_or_else(String::new, |v| v.to_string());
-            let _ = writeln!(out, "{},{},total,{},{},{},{shaded}", c.name, m.name(), total.intermediate, total.main, total.samples);
+            let _ =
+                writeln!(out, "{},{},total,{},{},{},{shaded}", c.name, m.name(), total.intermediate, total.main, total.samples);
             // Geometry: one row per layer section (no samples column: a section's samples
             // are not counted apart).
             for (k, l) in c.sections[mi].iter().enumerate() {

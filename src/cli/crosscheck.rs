@@ -6,8 +6,8 @@ use super::table::{Column, Table};
 use super::values::Size;
 use crate::backend::{self, BackendKind, BackendOptions, Frame};
 use crate::compare::{counters_within_bound, diff, heat_map, sections_within_bound, CROSSCHECK_EXACT_TOL};
-use crate::compare::{layer_count_bound, layer_diff, CROSSCHECK_HARDWARE_TOL, CROSSCHECK_LAYER_TOL};
 use crate::compare::{depth_diff, hit_mismatch_bound, iso_counts_within_bound, CROSSCHECK_ISO_DEPTH_TOL};
+use crate::compare::{layer_count_bound, layer_diff, CROSSCHECK_HARDWARE_TOL, CROSSCHECK_LAYER_TOL};
 use crate::error::Error;
 use crate::scene::{Filter, Scene};
 use anyhow::{Context, Result};
@@ -205,15 +205,18 @@ fn print_counters(frames: &[(BackendKind, Frame)]) {
     // Iso frames: the deferred pass's pixels and the surfaces composited.
     if frames.iter().all(|(_, f)| f.iso.is_some()) {
         let iso: Vec<_> = frames.iter().map(|(_, f)| f.iso.unwrap_or_default()).collect();
-        let rows: Vec<Vec<String>> = [("shaded", iso.iter().map(|c| c.shaded).collect::<Vec<_>>()), ("surfaces", iso.iter().map(|c| c.surfaces).collect())]
-            .into_iter()
-            .map(|(name, vals)| {
-                let mut row = vec![name.to_string()];
-                row.extend(vals.iter().map(u64::to_string));
-                row.extend(vals[1..].iter().map(|v| format!("{:+}", *v as i64 - vals[0] as i64)));
-                row
-            })
-            .collect();
+        let rows: Vec<Vec<String>> = [
+            ("shaded", iso.iter().map(|c| c.shaded).collect::<Vec<_>>()),
+            ("surfaces", iso.iter().map(|c| c.surfaces).collect()),
+        ]
+        .into_iter()
+        .map(|(name, vals)| {
+            let mut row = vec![name.to_string()];
+            row.extend(vals.iter().map(u64::to_string));
+            row.extend(vals[1..].iter().map(|v| format!("{:+}", *v as i64 - vals[0] as i64)));
+            row
+        })
+        .collect();
         table.print(&rows);
     }
 }
