@@ -17,6 +17,9 @@ emission-absorption compositing, so:
   m = max of the samples, (r, g, b, a) = TF(m), pixel = a rgb + (1 - a) background. Differences:
   pygfx marches its own step (below), samples from the box face (volcast: segment midpoints)
   and refines the maximum with 4 bisection steps (8 more samples) around the best sample.
+* spec mode "iso": pygfx's lit isosurface (``VolumeIsoMaterial``) at the spec's first surface
+  value, in its colour: the same first crossing, refined and lit by pygfx's own rules (its own
+  light and Phong terms), so the hit silhouette matches and the shading does not.
 * spec mode "composite" (or "xray"): pygfx cannot render it. The bench renders pygfx's closest
   mode instead, MIP by default (``--composite-as mip``): the same TF-coloured ray cast blended
   over the background, marching every ray through the whole box (no early termination); or
@@ -439,8 +442,12 @@ def main(argv=None) -> int:
     scene.add(gfx.Background(None, gfx.BackgroundMaterial(gfx.Color.from_physical(*bg))))
 
     requested = spec.get("mode", "composite")
-    used = "mip" if requested == "mip" else args.composite_as
+    used = requested if requested in ("mip", "iso") else args.composite_as
     table = tf_table(spec["transfer"])
+    spec_iso = spec.get("iso") or []
+    if requested == "iso" and spec_iso:
+        # volcast iso mode: the first surface's value and colour (pygfx has one threshold).
+        table[:, :3] = np.array(spec_iso[0]["color"], dtype=table.dtype)
     if used == "iso":
         table[:, 3] = 1.0  # an opaque surface coloured by the TF's rgb
     cmap = gfx.TextureMap(gfx.Texture(table, dim=1, colorspace="physical"),
@@ -450,8 +457,12 @@ def main(argv=None) -> int:
     if used == "mip":
         material = gfx.VolumeMipMaterial(alpha_mode="blend", **common)
     else:
-        iso_threshold_s = (args.iso_threshold if args.iso_threshold is not None
-                           else first_visible_s(spec["transfer"]))
+        if args.iso_threshold is not None:
+            iso_threshold_s = args.iso_threshold
+        elif requested == "iso" and spec_iso:
+            iso_threshold_s = float(spec_iso[0]["value"])
+        else:
+            iso_threshold_s = first_visible_s(spec["transfer"])
         thr_raw = lo + iso_threshold_s * (hi - lo)
         # The iso shader compares the raw texture sample (v / 255 for r8unorm) to the threshold.
         material = gfx.VolumeIsoMaterial(threshold=thr_raw / tex_units, alpha_mode="solid", **common)
@@ -562,6 +573,10 @@ def main(argv=None) -> int:
         "mode_note": (
             "pygfx VolumeMipMaterial: pixel = a rgb + (1-a) bg with (rgb, a) = TF(max sample), as volcast's mip"
             if requested == "mip" else
+            (f"pygfx VolumeIsoMaterial at volcast's first surface s = {iso_threshold_s:.4f}: the same first "
+             "crossing, refined by pygfx's own search and lit by pygfx's own light and Phong terms (not "
+             "volcast's [shading] / [[light]]), so colours differ by construction; compare the silhouette")
+            if requested == "iso" else
             f"pygfx has no front-to-back composite; rendered its '{used}' mode instead "
             + ("(TF(max sample) over the background, full-length rays, no early termination)"
                if used == "mip" else

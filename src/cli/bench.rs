@@ -408,6 +408,11 @@ fn write_peer_spec(
         },
         "transfer": sc.transfer.points(),
         "mode": sc.mode.name(),
+        // Iso mode: the surfaces (normalised value, rgb, opacity) and the shading terms.
+        "iso": sc.iso.iter().map(|s| serde_json::json!({"value": s.value, "color": s.color, "opacity": s.opacity})).collect::<Vec<_>>(),
+        "shading": sc.shading_in_force().map(|s| serde_json::json!({
+            "ambient": s.ambient, "diffuse": s.diffuse, "specular": s.specular, "shininess": s.shininess, "gradient": s.gradient.name()
+        })),
         "step_voxels": sc.step,
         "reference_length": sc.volume.reference_length(),
         "termination": sc.termination,
