@@ -25,6 +25,8 @@ pub struct Config {
     pub skip: SkipMode,
     pub tile: Tile,
     pub lighting: Lighting,
+    /// `[render] compaction`: None keeps the scene's.
+    pub compaction: Option<bool>,
 }
 
 impl Config {
@@ -35,6 +37,11 @@ impl Config {
         }
         if self.lighting != Lighting::Scene {
             let _ = write!(s, " {}", self.lighting.name());
+        }
+        match self.compaction {
+            Some(true) => s.push_str(" compacted"),
+            Some(false) => s.push_str(" naive"),
+            None => {}
         }
         s
     }
@@ -142,6 +149,11 @@ pub struct BenchArgs {
     /// gradient texture).
     #[arg(long, value_delimiter = ',', default_value = "scene", value_parser = enum_arg::<Lighting>("lighting"))]
     pub lighting: Vec<Lighting>,
+    /// Compaction, comma-separated true / false (default: each scene's own): multi-pass stages
+    /// over compacted ray lists or every ray, and iso mode's deferred shading over the list of
+    /// pixels that hit or every pixel.
+    #[arg(long, value_delimiter = ',')]
+    pub compaction: Option<Vec<bool>>,
 }
 
 pub struct Result1 {
@@ -168,6 +180,7 @@ pub fn configs(args: &BenchArgs, sc: &Scene) -> Vec<Config> {
                             skip,
                             tile: Tile { size, order },
                             lighting,
+                            compaction: None,
                         });
                     }
                 }
@@ -180,12 +193,22 @@ pub fn configs(args: &BenchArgs, sc: &Scene) -> Vec<Config> {
         for &skip in &skips {
             for &path in &args.paths {
                 for &lighting in &args.lighting {
-                    out.push(Config { path, passes: p, skip, tile: args.tile.unwrap_or(sc.tile), lighting });
+                    for compaction in compactions(args) {
+                        out.push(Config { path, passes: p, skip, tile: args.tile.unwrap_or(sc.tile), lighting, compaction });
+                    }
                 }
             }
         }
     }
     out
+}
+
+/// The compaction settings to sweep (one None: the scene's own).
+fn compactions(args: &BenchArgs) -> Vec<Option<bool>> {
+    match &args.compaction {
+        Some(v) => v.iter().map(|&c| Some(c)).collect(),
+        None => vec![None],
+    }
 }
 
 pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
@@ -220,14 +243,28 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
         if let (Some(dir), Some(r)) = (&args.peer_spec, &reference) {
             write_peer_spec(dir, path, stem, sc, &cameras, args.warmup, r)?;
         }
+        // --error against the reference of the lighting in force (frame 0 of each variant).
+        let mut lit_refs: Vec<(Lighting, Frame)> = Vec::new();
         for config in configs(args, sc) {
             let mut s = sc.clone();
             s.skip = config.skip;
             s.passes = config.passes;
             s.tile = config.tile;
             config.lighting.apply(&mut s).with_context(|| path.display().to_string())?;
+            if let Some(c) = config.compaction {
+                s.compaction = c;
+            }
             bar.set_message(format!("{stem}: {}", config.label()));
-            let error = match &reference {
+            if args.error && config.lighting != Lighting::Scene && !lit_refs.iter().any(|(l, _)| *l == config.lighting) {
+                bar.set_message(format!("{stem}: CPU reference of frame 0, {}", config.lighting.name()));
+                let f = CpuBackend::new().render(&s).with_context(|| format!("CPU reference of {}", path.display()))?;
+                lit_refs.push((config.lighting, f));
+            }
+            let reference = match lit_refs.iter().find(|(l, _)| *l == config.lighting) {
+                Some((_, f)) => Some(f),
+                None => reference.as_ref(),
+            };
+            let error = match reference {
                 Some(r) if args.error => {
                     let f = bench::render(&mut b, config.path, &s, Readback::Full)
                         .with_context(|| format!("{} {}", path.display(), config.label()))?;
