@@ -334,7 +334,7 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
 
 fn csv(rs: &[Result1], device: &str) -> String {
     let mut s = String::from(
-        "scene,path,passes,skip,tile,lighting,gpu_ms_median,gpu_ms_p90,wall_ms_median,wall_ms_p90,frames,samples_per_frame,\
+        "scene,path,passes,skip,tile,lighting,compaction,gpu_ms_median,gpu_ms_p90,wall_ms_median,wall_ms_p90,frames,samples_per_frame,\
 build_ms_median,width,height,error_mean,error_max,error_p99,device\n",
     );
     let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
@@ -342,13 +342,14 @@ build_ms_median,width,height,error_mean,error_max,error_p99,device\n",
         let e = |f: fn(&DiffStats) -> f64| r.error.as_ref().map(|d| format!("{:.3e}", f(d))).unwrap_or_default();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},\"{}\"",
             r.scene,
             r.config.path.name(),
             passes_name(r.config.passes),
             r.config.skip.name(),
             r.config.tile.label(),
             r.config.lighting.name(),
+            r.config.compaction.map_or("scene", |c| if c { "true" } else { "false" }),
             opt(r.timing.gpu_median()),
             opt(r.timing.gpu_p90()),
             opt(r.timing.wall_median()),
