@@ -94,7 +94,16 @@ struct GeoRay {
     float2 span;
     // Segments to march: the span's, cut at the opaque surface.
     uint n;
+    // Iso mode keeps s of the last sample taken in acc.max_s (unused there): the left end of
+    // the next bracket, whose side after a skip is that of every skipped sample.
     struct Accum acc;
+#if MODE == 3
+    // The surface that ends the ray (hit_k = NO_HIT: none yet), lit by iso_shade, and the
+    // surfaces this march composited (that one included).
+    float hit_t;
+    uint hit_k;
+    uint surfaces;
+#endif
 #if GEOMETRY
     // The opaque surface's depth (+inf without one): the march ends there.
     float t_end;
@@ -145,6 +154,11 @@ struct GeoRay geo_begin(const struct Params* params, struct Ray ray, float2 span
     g.span = span;
     g.n = n;
     g.acc = composite_init();
+#if MODE == 3
+    g.hit_t = 0.0f;
+    g.hit_k = NO_HIT;
+    g.surfaces = 0u;
+#endif
 #if GEOMETRY
     g.layer = 0u;
     g.flip = 0u;
@@ -219,6 +233,16 @@ uint skip_from(
         return i;
     }
 #endif
+#if MODE == 3
+    // Asked at the last sample taken (i - 1; docs/LIGHTING.md section 3): the samples it lets
+    // the ray jump over lie, with it, in cells holding no iso value, so on its side of every
+    // v_k, and the bracket ending at the segment it lands on starts on that side. Segment 0 is
+    // never skipped to.
+    if (i == 0u) {
+        return 0u;
+    }
+    return max(skip_to(params, skip, block_empty, dist, g->ray, g->span, i - 1u, g->n), i);
+#endif
     uint j = skip_to(params, skip, block_empty, dist, g->ray, g->span, i, g->n);
 #if GEOMETRY
     // Most probes find no skip: leave before the cap's segment search.
@@ -234,6 +258,77 @@ uint skip_from(
 #endif
 }
 
+#if MODE == 3
+
+// Iso mode: the sample at t0 that opens the first bracket (model section 9), taken by setup
+// for a ray that hits the box; it counts as a sample.
+void iso_begin(const struct Params* params, VOLUME_T volume, struct GeoRay* g, uint* taken) {
+    g->acc.max_s = march_sample(params, volume, g->ray.origin + g->span.x * g->ray.dir);
+    *taken += 1u;
+}
+
+// Iso mode, segment i sampled at t (value s): the bracket from the previous sample (t0 for
+// segment 0) to it holds a surface for every v_k whose sides (s >= v_k) differ. Each is
+// refined; they are composited in order of t (ties in the order of k), transparent ones lit
+// here, until one ends the ray (opaque, or T reaching the threshold): that one is not lit
+// here but deferred to iso_shade (hit_t, hit_k), with (C, T) as they stand before it.
+void iso_bracket(const struct Params* params, VOLUME_T volume SHADE_FN_PARAMS, struct GeoRay* g, uint i, float t, float s) {
+    float left = i == 0u ? g->span.x : sample_t(params, g->span, i - 1u);
+    float prev = g->acc.max_s;
+    g->acc.max_s = s;
+    float ht[8];
+    uint hk[8];
+    uint nh = 0u;
+    uint count = min(shp->counts.y, 8u);
+    for (uint k = 0u; k < count; k += 1u) {
+        float v = shp->iso[k].value.x;
+        bool side_lo = prev >= v;
+        if (side_lo != (s >= v)) {
+            float th = iso_refine(params, shp, volume, g->ray, left, t, side_lo, v);
+            // Insertion behind every hit at t <= th: ties keep the order of k.
+            uint j = nh;
+            while (j > 0u && ht[j - 1u] > th) {
+                ht[j] = ht[j - 1u];
+                hk[j] = hk[j - 1u];
+                j -= 1u;
+            }
+            ht[j] = th;
+            hk[j] = k;
+            nh += 1u;
+        }
+    }
+    for (uint j = 0u; j < nh; j += 1u) {
+        float4 c = shp->iso[hk[j]].color;
+        g->surfaces += 1u;
+        float trans = g->acc.trans * (1.0f - c.w);
+        if (c.w >= 1.0f || 1.0f - trans >= params->background.w) {
+            g->hit_t = ht[j];
+            g->hit_k = hk[j];
+            g->acc.done = true;
+            return;
+        }
+        float3 x = g->ray.origin + ht[j] * g->ray.dir;
+        float3 rgb = shade(params, volume SHADE_FN_ARGS, c.xyz, x, g->ray.dir);
+        g->acc.rgb += g->acc.trans * c.w * rgb;
+        g->acc.trans = trans;
+    }
+}
+
+// What a march of ray idx found for iso_shade: its deferred hit, if it found one, as (C, T)
+// and (t, k) with the pixel appended to the compacted list; and its surfaces composited.
+void iso_record(const struct GeoRay* g, size_t idx ISO_PARAMS) {
+    if (g->hit_k != NO_HIT) {
+        iso_hits[2u * idx] = (float4)(g->acc.rgb, g->acc.trans);
+        iso_hits[2u * idx + 1u] = (float4)(g->hit_t, (float)g->hit_k, 0.0f, 0.0f);
+        iso_list[atomic_inc(&iso_counts[0])] = (uint)idx;
+    }
+    if (g->surfaces > 0u) {
+        atomic_add(&iso_counts[1], g->surfaces);
+    }
+}
+
+#endif
+
 // One sample at the midpoint of [pa, pb] over its length, into the accumulator; returns
 // whether to probe the skip structure next (the sample's invisibility, or `probe` as it came
 // for a saturated ray). Mode none keeps marching a saturated ray (the cost ERT saves) but
@@ -241,8 +336,9 @@ uint skip_from(
 bool march_piece(
     const struct Params* params,
     VOLUME_T volume,
-    __global const float4* tf,
+    __global const float4* tf SHADE_FN_PARAMS,
     struct GeoRay* g,
+    uint i,
     float pa,
     float pb,
     bool probe,
@@ -251,7 +347,16 @@ bool march_piece(
     float s = march_sample(params, volume, g->ray.origin + (0.5f * (pa + pb)) * g->ray.dir);
     *taken += 1u;
     if (!g->acc.done) {
+#if MODE == 3
+        // Every sample may be followed by empty cells: probe after each.
+        iso_bracket(params, volume SHADE_FN_ARGS, g, i, 0.5f * (pa + pb), s);
+        probe = true;
+#elif LIT
+        float3 x = g->ray.origin + (0.5f * (pa + pb)) * g->ray.dir;
+        probe = composite_lit(params, volume, tf SHADE_FN_ARGS, &g->acc, s, pb - pa, x, g->ray.dir);
+#else
         probe = composite_sample(params, tf, &g->acc, s, pb - pa);
+#endif
     }
     return probe;
 }
@@ -265,7 +370,7 @@ bool march_piece(
 bool march_segment(
     const struct Params* params,
     VOLUME_T volume,
-    __global const float4* tf,
+    __global const float4* tf SHADE_FN_PARAMS,
     struct GeoRay* g,
     uint i,
     bool probe,
@@ -285,7 +390,7 @@ bool march_segment(
         }
         float pb = fmin(tb, fmin(g->next_l, g->next_f));
         if (pb > pa && g->kept) {
-            probe = march_piece(params, volume, tf, g, pa, pb, probe, taken);
+            probe = march_piece(params, volume, tf SHADE_FN_ARGS, g, i, pa, pb, probe, taken);
             if (stops(g)) {
                 break;
             }
@@ -297,7 +402,7 @@ bool march_segment(
     }
     return probe;
 #else
-    return march_piece(params, volume, tf, g, ta, tb, probe, taken);
+    return march_piece(params, volume, tf SHADE_FN_ARGS, g, i, ta, tb, probe, taken);
 #endif
 }
 
@@ -322,7 +427,7 @@ uint march_window(
     VOLUME_T volume,
     __global const float4* tf,
     __global const uchar* block_empty,
-    __global const uchar* dist,
+    __global const uchar* dist SHADE_FN_PARAMS,
     struct GeoRay* g,
     uint i,
     uint end,
@@ -352,7 +457,7 @@ uint march_window(
             }
         }
 #endif
-        probe = march_segment(params, volume, tf, g, i, probe, taken, sections);
+        probe = march_segment(params, volume, tf SHADE_FN_ARGS, g, i, probe, taken, sections);
         i += 1u;
         if (stops(g)) {
             break;

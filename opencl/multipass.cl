@@ -40,12 +40,13 @@
         __global struct PassFrame* frame, __global uint* pass_counts
 #define MULTIPASS_BASE_NAMES                                                                    \
     params, skip, volume, tf, block_empty, dist, out_rgba, counters, states, lists, frame, pass_counts
+// Lit and iso frames add shade.h's arguments last (SHADE_PARAMS; empty for an unlit one).
 #if GEOMETRY
-#define MULTIPASS_ARGS MULTIPASS_BASE_ARGS LAYER_PARAMS, __global uint* section_counts
-#define MULTIPASS_NAMES MULTIPASS_BASE_NAMES LAYER_ARGS, section_counts
+#define MULTIPASS_ARGS MULTIPASS_BASE_ARGS LAYER_PARAMS, __global uint* section_counts SHADE_PARAMS
+#define MULTIPASS_NAMES MULTIPASS_BASE_NAMES LAYER_ARGS, section_counts SHADE_ARGS
 #else
-#define MULTIPASS_ARGS MULTIPASS_BASE_ARGS
-#define MULTIPASS_NAMES MULTIPASS_BASE_NAMES
+#define MULTIPASS_ARGS MULTIPASS_BASE_ARGS SHADE_PARAMS
+#define MULTIPASS_NAMES MULTIPASS_BASE_NAMES SHADE_ARGS
 #endif
 
 // ---- a ray's state between kernels ---------------------------------------------------------
@@ -130,14 +131,19 @@ void stage_setup(uint id, MULTIPASS_ARGS) {
     st.count = g.n;
     st.resume = 0u;
     st.main_pass = NO_RAY;
+    // Iso: the sample at t0 (it counts in the frame's samples, not in a pass's).
+    uint taken = 0u;
     if (n > 0u) {
+#if MODE == 3
+        iso_begin(p, volume, &g, &taken);
+#endif
         st.flags = FLAG_HIT;
         geo_store(&g, &st, frame);
     } else {
         finish_ray(p, tf, out_rgba, frame, id, &g, &st);
     }
     states[id] = st;
-    counters[id] = (uint4)(1u, n > 0u ? 1u : 0u, 0u, 0u);
+    counters[id] = (uint4)(1u, n > 0u ? 1u : 0u, taken, 0u);
 }
 
 // The thesis's intermediate stage: read the skip structure at the ray's position and compute
@@ -195,7 +201,12 @@ void stage_march(uint id, uint pass_index, MULTIPASS_ARGS) {
 #endif
     uint end = min((pass_index + 1u) * skip.blocks.w, g.n);
     uint taken = 0u;
-    uint i = march_window(p, &skip, volume, tf, block_empty, dist, &g, st.next, end, false, &taken, &sections);
+    uint i = march_window(p, &skip, volume, tf, block_empty, dist SHADE_FN_ARGS, &g, st.next, end, false, &taken, &sections);
+#if MODE == 3
+    // A surface that ended the ray in this window (found once: a saturated ray composites no
+    // more), and the surfaces composited; iso_shade runs after the last pass.
+    iso_record(&g, (size_t)id ISO_ARGS);
+#endif
     st.next = i;
     st.resume = pass_index + 1u;
     if (stops(&g) || i >= g.n) {

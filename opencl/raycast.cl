@@ -44,6 +44,7 @@ __kernel void raycast(
     __global float4* out_rgba,
     __global uint4* counters
     LAYER_PARAMS
+    SHADE_PARAMS
 ) {
     uint gx = (uint)get_global_id(0);
     uint gy = (uint)get_global_id(1);
@@ -60,13 +61,55 @@ __kernel void raycast(
     uint n = march_count(p, span);
     struct GeoRay g = geo_begin(p, ray, span, n, idx LAYER_ARGS);
     uint taken = 0u;
+#if MODE == 3
+    if (n > 0u) {
+        iso_begin(p, volume, &g, &taken);
+    }
+#endif
     // Single pass counts no sections.
     uint sections = 0u;
-    march_window(p, &skip, volume, tf, block_empty, dist, &g, 0u, g.n, true, &taken, &sections);
+    march_window(p, &skip, volume, tf, block_empty, dist SHADE_FN_ARGS, &g, 0u, g.n, true, &taken, &sections);
     finish_layers(p, &g);
+    // Iso: a pixel whose ray ended on a surface is written again by iso_shade.
     out_rgba[idx] = (float4)(finish(p, tf, g.acc), 1.0f);
+#if MODE == 3
+    iso_record(&g, idx ISO_ARGS);
+#endif
     counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, g.acc.done ? 1u : 0u);
 }
+
+#if MODE == 3
+// The deferred shading dispatch of iso mode (docs/LIGHTING.md section 4; twin of the wgpu
+// `iso_shade` stage): over the pixels the march listed (iso_counts[0] of them; the launch is
+// rounded up to whole work-groups), lights the surface that ended the ray at its hit and
+// writes C + T a rgb' + T (1 - a) background. Takes raycast's arguments (those of a frame
+// without geometry), so the host sets them with the same helper, single and multi-pass.
+__kernel void iso_shade(
+    struct Params params,
+    struct SkipParams skip,
+    VOLUME_T volume,
+    __global const float4* tf,
+    __global const uchar* block_empty,
+    __global const uchar* dist,
+    __global float4* out_rgba,
+    __global uint4* counters
+    SHADE_PARAMS
+) {
+    uint k = (uint)get_global_id(0);
+    if (k >= iso_counts[0]) {
+        return;
+    }
+    const struct Params* p = &params;
+    uint idx = iso_list[k];
+    float4 ct = iso_hits[2u * idx];
+    float4 hit = iso_hits[2u * idx + 1u];
+    float4 c = shp->iso[(uint)hit.y].color;
+    struct Ray ray = setup_ray(p, idx % p->image.x, idx / p->image.x);
+    float3 x = ray.origin + hit.x * ray.dir;
+    float3 rgb = shade(p, volume SHADE_FN_ARGS, c.xyz, x, ray.dir);
+    out_rgba[idx] = (float4)(ct.xyz + ct.w * c.w * rgb + ct.w * (1.0f - c.w) * p->background.xyz, 1.0f);
+}
+#endif
 
 // Writes sizeof and member offsets of the structs shared with Rust, in the order of
 // backend::opencl::LAYOUT_PROBE (one line a struct, as there); tests/opencl_backend.rs compares
@@ -82,6 +125,7 @@ __kernel void layout_probe(__global uint* out) {
     struct SkipParams sk;
     struct RayState rs;
     struct PassFrame pf;
+    struct ShadeParams sh;
     uint k = 0u;
     PROBE_SIZE(struct Params) PROBE_OFFSET(q, focus) PROBE_OFFSET(q, right) PROBE_OFFSET(q, up)
     PROBE_OFFSET(q, forward) PROBE_OFFSET(q, box_min) PROBE_OFFSET(q, box_max)
@@ -95,4 +139,7 @@ __kernel void layout_probe(__global uint* out) {
     PROBE_OFFSET(rs, resume) PROBE_OFFSET(rs, main_pass)
     PROBE_SIZE(struct PassFrame) PROBE_OFFSET(pf, pass_index) PROBE_OFFSET(pf, list_len)
     PROBE_OFFSET(pf, main_len) PROBE_OFFSET(pf, terminated)
+    PROBE_SIZE(struct ShadeParams) PROBE_OFFSET(sh, material) PROBE_OFFSET(sh, grad_step) PROBE_OFFSET(sh, counts)
+    PROBE_OFFSET(sh, lights) PROBE_OFFSET(sh, iso) PROBE_SIZE(struct GpuLight) PROBE_OFFSET(sh, lights[0].color)
+    PROBE_SIZE(struct GpuIso) PROBE_OFFSET(sh, iso[0].value)
 }

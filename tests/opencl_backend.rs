@@ -21,7 +21,7 @@ use volcast::backend::{Backend, Frame, PassCounts};
 use volcast::camera::{Camera, Projection};
 use volcast::compare::{compare, Tolerance};
 use volcast::error::Error;
-use volcast::layout::{FeatureKey, PassFrame, RayState, RaycastParams, SkipParams, WgCounters};
+use volcast::layout::{FeatureKey, GpuIso, GpuLight, PassFrame, RayState, RaycastParams, ShadeParams, SkipParams, WgCounters};
 use volcast::scene::{Filter, Mode, Passes, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::volume::{procedural, Volume, VoxelData};
@@ -241,7 +241,7 @@ fn opencl_counts_equal_cpu_within_bound() {
 #[test]
 fn opencl_layout_matches_rust() {
     use std::mem::{offset_of, size_of};
-    let expected: [usize; 36] = [
+    let expected: [usize; 46] = [
         size_of::<RaycastParams>(),
         offset_of!(RaycastParams, focus),
         offset_of!(RaycastParams, right),
@@ -279,6 +279,16 @@ fn opencl_layout_matches_rust() {
         offset_of!(PassFrame, list_len),
         offset_of!(PassFrame, main_len),
         offset_of!(PassFrame, terminated),
+        size_of::<ShadeParams>(),
+        offset_of!(ShadeParams, material),
+        offset_of!(ShadeParams, grad_step),
+        offset_of!(ShadeParams, counts),
+        offset_of!(ShadeParams, lights),
+        offset_of!(ShadeParams, iso),
+        size_of::<GpuLight>(),
+        offset_of!(ShadeParams, lights) + offset_of!(GpuLight, color),
+        size_of::<GpuIso>(),
+        offset_of!(ShadeParams, iso) + offset_of!(GpuIso, value),
     ];
     let got = opencl().layout_probe().unwrap();
     assert_eq!(got.len(), LAYOUT_PROBE.len());

@@ -184,6 +184,8 @@ pub(super) struct OpenDevice {
     pub(super) limits: Limits,
     /// CL_R image channel types this device can read as a 3-D image.
     pub(super) image_types: Vec<ImageChannelDataType>,
+    /// CL_RGBA ones (the precomputed gradient's image).
+    pub(super) rgba_types: Vec<ImageChannelDataType>,
 }
 
 /// Opens the device `cl_device` names (`"P:D"` or a name substring), else the first GPU, else
@@ -195,17 +197,19 @@ pub(super) fn open(cl_device: Option<&str>) -> Result<OpenDevice> {
     let queue = Queue::new(&context, entry.device, Some(CommandQueueProperties::new().profiling()))
         .map_err(cl_err("queue creation (with profiling)"))?;
     let limits = query_limits(&entry.device)?;
-    let image_types = if limits.image_support {
+    let formats = if limits.image_support {
         Image::<u8>::supported_formats(&context, MemFlags::new().read_only(), MemObjectType::Image3d)
             .map_err(cl_err("image format list"))?
             .into_iter()
             .filter_map(|f| f.ok())
-            .filter(|f| f.channel_order == ImageChannelOrder::R)
-            .map(|f| f.channel_data_type)
             .collect()
     } else {
         Vec::new()
     };
+    let types =
+        |order: ImageChannelOrder| formats.iter().filter(|f| f.channel_order == order).map(|f| f.channel_data_type).collect();
+    let image_types = types(ImageChannelOrder::R);
+    let rgba_types = types(ImageChannelOrder::Rgba);
     Ok(OpenDevice {
         device: entry.device,
         context,
@@ -213,6 +217,7 @@ pub(super) fn open(cl_device: Option<&str>) -> Result<OpenDevice> {
         label: format!("{} ({})", entry.device_name, entry.platform_name),
         limits,
         image_types,
+        rgba_types,
     })
 }
 

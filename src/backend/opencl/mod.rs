@@ -33,6 +33,7 @@ mod device;
 mod multipass;
 mod peel;
 mod program;
+mod shade;
 mod upload;
 
 pub use device::list_devices;
@@ -45,7 +46,7 @@ use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
 use crate::geometry::GpuLayers;
 use crate::layout::{FeatureKey, RaycastParams, SkipParams, WgCounters, WORKGROUP};
-use crate::scene::{Filter, Passes, Scene};
+use crate::scene::{Filter, Gradient, Mode, Passes, Scene};
 use crate::skip::BLOCK_SIZE;
 use device::{cl_err, kernel_time_ms, launch, Limits};
 use multipass::{render_multipass, MultiPassBuffers};
@@ -53,6 +54,7 @@ use ocl::enums::ImageChannelDataType;
 use ocl::{Context, Device, Program, Queue};
 use peel::{run_peel, GeometryUpload, PeelBuffers};
 use program::{ClParams, ClSkipParams, FrameArgs};
+use shade::{run_iso_shade, GradientUpload, IsoBuffers};
 use std::collections::HashMap;
 use std::sync::Arc;
 use upload::{image_type, FrameBuffers, SkipUpload, TfUpload, VolumeUpload};
@@ -67,6 +69,13 @@ pub struct OpenClBackend {
     limits: Limits,
     /// CL_R image channel types this device can read as a 3-D image.
     image_types: Vec<ImageChannelDataType>,
+    /// CL_RGBA ones (the precomputed gradient's storage).
+    rgba_types: Vec<ImageChannelDataType>,
+    /// Lit and iso frames: the `ShadeParams` buffer, iso mode's hit buffers, the precomputed
+    /// gradient.
+    shade: Option<ocl::Buffer<u32>>,
+    iso: Option<IsoBuffers>,
+    gradient: Option<GradientUpload>,
     /// Keyed by the feature key and whether it has geometry (`-D GEOMETRY=1`).
     programs: HashMap<(FeatureKey, bool), Program>,
     volume_buffer: Option<VolumeUpload>,
@@ -100,6 +109,10 @@ impl OpenClBackend {
             label: d.label,
             limits: d.limits,
             image_types: d.image_types,
+            rgba_types: d.rgba_types,
+            shade: None,
+            iso: None,
+            gradient: None,
             programs: HashMap::new(),
             volume_buffer: None,
             volume_image: None,
@@ -155,6 +168,12 @@ impl Backend for OpenClBackend {
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         scene.validate()?;
         let geometry = scene.has_geometry();
+        let iso_mode = scene.mode == Mode::Iso;
+        if iso_mode && geometry {
+            return Err(Error::Scene(
+                "[[mesh]] with [render] mode = \"iso\": the OpenCL backend renders iso-surfaces without meshes only".into(),
+            ));
+        }
         if !geometry {
             self.peel = None;
             self.last_peel_ms = None;
@@ -172,6 +191,18 @@ impl Backend for OpenClBackend {
             self.ensure_multipass(rays, passes)?;
         }
         let program = self.program(key, geometry)?.clone();
+        let lit = key.lights > 0;
+        if lit {
+            self.ensure_shade(scene)?;
+        }
+        if lit && key.gradient == Gradient::Precomputed {
+            self.ensure_gradient(scene, &key)?;
+        } else {
+            self.gradient = None;
+        }
+        if iso_mode {
+            self.ensure_iso(rays as usize)?;
+        }
         let flat = if geometry {
             self.ensure_peel(w, h, scene.layers)?;
             Some(self.ensure_geometry(scene)?)
@@ -202,6 +233,9 @@ impl Backend for OpenClBackend {
             out: &frame.out,
             counters: &frame.counters,
             layers: self.peel.as_ref().filter(|_| geometry),
+            shade: self.shade.as_ref().filter(|_| lit),
+            gradient: self.gradient.as_ref().map(|g| &g.mem),
+            iso: self.iso.as_ref().filter(|_| iso_mode),
         };
 
         let start = std::time::Instant::now();
@@ -220,6 +254,11 @@ impl Backend for OpenClBackend {
             let kernel = args.kernel("raycast", None)?;
             launch(&kernel, gws, lws, &mut events, "raycast")?;
         }
+        // Iso: the deferred shading dispatch over the pixels whose ray ended on a surface.
+        let iso = match args.iso {
+            Some(ib) => Some(run_iso_shade(&args, ib, &mut events)?),
+            None => None,
+        };
         // Blocking reads on the in-order queue: every kernel has finished when they return.
         frame.out.read(&mut frame.host_out).queue(&self.queue).enq().map_err(cl_err("image readback"))?;
         frame.counters.read(&mut frame.host_counters).queue(&self.queue).enq().map_err(cl_err("counter readback"))?;
@@ -236,8 +275,9 @@ impl Backend for OpenClBackend {
         let mut pass_counts = Vec::new();
         let mut layer_counts = Vec::new();
         if let Some((pc, terminated, sections)) = multi_result {
-            // ray_setup counts rays and hits; samples and terminations come from the passes.
-            counters.samples = pc.iter().map(|p| p.samples).sum();
+            // ray_setup counts rays, hits and (iso) the samples at t0; the other samples and
+            // terminations come from the passes.
+            counters.samples += pc.iter().map(|p| p.samples).sum::<u64>();
             counters.terminated = terminated;
             pass_counts = pc;
             layer_counts = sections;
@@ -252,7 +292,7 @@ impl Backend for OpenClBackend {
             layers: layer_counts,
             skip_build_ms: self.skip_build_ms,
             fragment: None,
-            iso: None,
+            iso,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })

@@ -6,6 +6,7 @@
 use super::device::{cl_core_err, cl_err, describe};
 use super::multipass::MultiPassBuffers;
 use super::peel::PeelBuffers;
+use super::shade::{GradientMem, IsoBuffers};
 use super::upload::{SkipUpload, VolumeMem};
 use super::OpenClBackend;
 use crate::error::{Error, Result};
@@ -28,21 +29,28 @@ pub const MULTIPASS_CL: &str = include_str!("../../../opencl/multipass.cl");
 pub const PEEL_CL: &str = include_str!("../../../opencl/peel.cl");
 /// A ray through the peel's layers (`-D GEOMETRY=1` only; twin of the CPU's `GeoRay`).
 pub const MARCH_H: &str = include_str!("../../../opencl/march.h");
+/// Lighting and iso-surfaces (`-D LIGHTS=n`, `-D MODE=3`; twin of `wgsl/shade.wgsl` and of
+/// `backend/cpu/shade.rs`).
+pub const SHADE_H: &str = include_str!("../../../opencl/shade.h");
+/// The precomputed-gradient kernel (`gradient`, built at upload for `gradient = "precomputed"`).
+pub const GRADIENT_CL: &str = include_str!("../../../opencl/gradient.cl");
 
 /// The program's files in concatenation order (each needs the ones before it).
-pub const PROGRAM_FILES: [(&str, &str); 7] = [
+pub const PROGRAM_FILES: [(&str, &str); 9] = [
     ("opencl/common.h", COMMON_H),
+    ("opencl/shade.h", SHADE_H),
     ("opencl/skip.h", SKIP_H),
     ("opencl/multipass.h", MULTIPASS_H),
     ("opencl/march.h", MARCH_H),
     ("opencl/raycast.cl", RAYCAST_CL),
     ("opencl/multipass.cl", MULTIPASS_CL),
     ("opencl/peel.cl", PEEL_CL),
+    ("opencl/gradient.cl", GRADIENT_CL),
 ];
 
 /// What `OpenClBackend::layout_probe` returns, in order: sizes and member offsets in bytes of
 /// the structs shared with Rust, as the OpenCL compiler lays them out.
-pub const LAYOUT_PROBE: [&str; 36] = [
+pub const LAYOUT_PROBE: [&str; 46] = [
     "sizeof(Params)",
     "Params.focus",
     "Params.right",
@@ -79,6 +87,16 @@ pub const LAYOUT_PROBE: [&str; 36] = [
     "PassFrame.list_len",
     "PassFrame.main_len",
     "PassFrame.terminated",
+    "sizeof(ShadeParams)",
+    "ShadeParams.material",
+    "ShadeParams.grad_step",
+    "ShadeParams.counts",
+    "ShadeParams.lights",
+    "ShadeParams.iso",
+    "sizeof(GpuLight)",
+    "ShadeParams.lights[0].color",
+    "sizeof(GpuIso)",
+    "ShadeParams.iso[0].value",
 ];
 
 /// The program text: `PROGRAM_FILES` in order, with `#line` marks so build logs name the file.
@@ -89,7 +107,14 @@ pub fn program_source() -> String {
 /// The compiler options that specialise the program on `key`: the same features, under the same
 /// names, as the WGSL override constants of `FeatureKey::constants`.
 pub fn build_options(key: &FeatureKey) -> String {
-    format!("-D MODE={} -D EXACT_FILTER={} -D SKIP_MODE={}", key.mode_id(), u32::from(key.filter == Filter::Exact), key.skip.id())
+    format!(
+        "-D MODE={} -D EXACT_FILTER={} -D SKIP_MODE={} -D LIGHTS={} -D GRADIENT={}",
+        key.mode_id(),
+        u32::from(key.filter == Filter::Exact),
+        key.skip.id(),
+        key.lights,
+        key.gradient.id()
+    )
 }
 
 /// The options of a program for a scene with meshes or clips: `build_options` plus
@@ -134,6 +159,7 @@ impl OpenClBackend {
             } else {
                 (build_options(&key), format!("raycast.{}", key.label()))
             };
+            let options = format!("{options}{}", self.device_options(&key));
             let program = self.build_source(&program_source(), &options, &label)?;
             self.programs.insert((key, geometry), program);
         }
@@ -215,6 +241,11 @@ pub(super) struct FrameArgs<'a> {
     /// The peel's output, which the single-pass kernel and (with the section counts) the
     /// multi-pass kernels of a geometry program read after their other arguments.
     pub(super) layers: Option<&'a PeelBuffers>,
+    /// Lit and iso frames: the `ShadeParams` buffer, the precomputed gradient (with
+    /// `gradient = "precomputed"`), iso mode's hit buffers; after every other argument.
+    pub(super) shade: Option<&'a Buffer<u32>>,
+    pub(super) gradient: Option<&'a GradientMem>,
+    pub(super) iso: Option<&'a IsoBuffers>,
 }
 
 impl FrameArgs<'_> {
@@ -239,6 +270,20 @@ impl FrameArgs<'_> {
             if mp.is_some() {
                 kb.arg(&l.sections);
             }
+        }
+        // shade.h's SHADE_PARAMS, in its order.
+        if let Some(s) = self.shade {
+            kb.arg(s);
+        }
+        match self.gradient {
+            Some(GradientMem::Buffer(b)) => kb.arg(b),
+            Some(GradientMem::BufferF32(b)) => kb.arg(b),
+            Some(GradientMem::Half(i)) => kb.arg(i),
+            Some(GradientMem::Float(i)) => kb.arg(i),
+            None => &mut kb,
+        };
+        if let Some(i) = self.iso {
+            kb.arg(&i.hits).arg(&i.list).arg(&i.counts);
         }
         // SAFETY: argument types are fixed by raycast.cl / MULTIPASS_ARGS and set here in their
         // order; ocl's check cannot parse a by-value struct argument.

@@ -54,6 +54,9 @@ pub(super) struct FrameBuffers {
 /// The skip structures on the device, as opencl/skip.h reads them.
 pub(super) struct SkipUpload {
     key: SkipKey,
+    /// Iso mode's values (their bits), which decide visibility there and which `SkipKey` does
+    /// not hold: a structure built for composite, or for other values, is not reused.
+    iso: Option<Vec<u64>>,
     pub(super) cells: [u32; 3],
     pub(super) blocks: [u32; 3],
     /// 1 per empty 8^3 block, x fastest; one 0 byte when the mode has no block grid (OpenCL
@@ -240,7 +243,9 @@ impl OpenClBackend {
     /// when this call rebuilt them, else None (as on the wgpu path).
     pub(super) fn ensure_skip(&mut self, scene: &Scene) -> Result<()> {
         let key = SkipKey::of(scene);
-        if self.skip.as_ref().is_some_and(|s| s.key.same(&key)) {
+        let iso =
+            (scene.mode == crate::scene::Mode::Iso).then(|| scene.iso.iter().map(|s| s.value.to_bits()).collect::<Vec<_>>());
+        if self.skip.as_ref().is_some_and(|s| s.key.same(&key) && s.iso == iso) {
             self.skip_build_ms = None;
             return Ok(());
         }
@@ -270,7 +275,7 @@ impl OpenClBackend {
         }
         let block_empty = self.byte_buffer("skip block grid upload", &block_bytes)?;
         let dist = self.byte_buffer(&format!("skip distance maps upload ({} maps)", data.maps.len()), &dist_bytes)?;
-        self.skip = Some(SkipUpload { key, cells: data.cells, blocks, block_empty, dist });
+        self.skip = Some(SkipUpload { key, iso, cells: data.cells, blocks, block_empty, dist });
         self.skip_build_ms = data.structure_build_ms();
         Ok(())
     }
