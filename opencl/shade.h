@@ -51,18 +51,18 @@ struct ShadeParams {
 
 #if GRADIENT == 1
 // The precomputed gradient (s per index step, per voxel; built by gradient.cl's `gradient`
-// kernel). Stored as halves (GRAD_HALF=1, where the device has CL_RGBA / CL_HALF_FLOAT 3-D
-// images) or floats (CL_FLOAT), the buffer in the image's element format: the exact filter
-// reads the buffer (eight loads), the hardware one an image copied from it.
+// kernel). The exact filter reads a float4 buffer (eight loads); the hardware one a CL_RGBA
+// image copied from the build's buffer: CL_HALF_FLOAT where the device supports that format
+// (GRAD_HALF=1, the build writing halves), else CL_FLOAT (backend::opencl::shade says why the
+// exact filter keeps floats).
 #ifndef GRAD_HALF
 #define GRAD_HALF 0
 #endif
 #if EXACT_FILTER
 #if GRAD_HALF
-#define GRADIENT_T __global const half*
-#else
-#define GRADIENT_T __global const float4*
+#error "the exact filter's gradient buffer holds floats: GRAD_HALF=1 is for the hardware filter's image"
 #endif
+#define GRADIENT_T __global const float4*
 #else
 #define GRADIENT_T __read_only image3d_t
 #endif
@@ -117,11 +117,7 @@ float3 gradient_central(const struct Params* params, VOLUME_T volume, float3 h, 
 #if EXACT_FILTER
 // Per-voxel gradient i of the buffer (x fastest).
 float3 grad_texel(GRADIENT_T grad, size_t i) {
-#if GRAD_HALF
-    return vload_half4(i, grad).xyz;
-#else
     return grad[i].xyz;
-#endif
 }
 #endif
 

@@ -22,7 +22,7 @@ use volcast::camera::{Camera, Projection};
 use volcast::compare::{compare, Tolerance};
 use volcast::error::Error;
 use volcast::layout::{FeatureKey, GpuIso, GpuLight, PassFrame, RayState, RaycastParams, ShadeParams, SkipParams, WgCounters};
-use volcast::scene::{Filter, Mode, Passes, SkipMode};
+use volcast::scene::{Filter, Gradient, IsoSurface, Light, LightKind, Mode, Passes, Shading, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::volume::{procedural, Volume, VoxelData};
 use volcast::Scene;
@@ -773,4 +773,100 @@ fn filter_paths_timing() {
             t.len()
         );
     }
+}
+
+// ---------------------------------------------------------------- lighting and iso-surfaces
+
+/// The sparse scene lit (composite) or as two iso-surfaces (iso: a transparent one at 0.6 in
+/// front of an opaque one at 0.75), with a directional and a point light.
+fn lit_scene(mode: Mode, gradient: Gradient) -> Scene {
+    let mut sc = sparse_scene();
+    sc.mode = mode;
+    sc.shading = Some(Shading { gradient, ..Shading::default() });
+    sc.lights = vec![
+        Light { kind: LightKind::Directional(DVec3::new(-1.0, 1.0, 1.0).normalize()), ..Light::headlight() },
+        Light { kind: LightKind::Point(DVec3::new(0.2, 0.3, 0.4)), color: [0.5, 0.4, 0.3], specular: 0.5, ..Light::headlight() },
+    ];
+    if mode == Mode::Iso {
+        sc.iso = vec![
+            IsoSurface { value: 0.6, color: [0.9, 0.6, 0.4], opacity: 0.4 },
+            IsoSurface { value: 0.75, color: [0.8, 0.8, 1.0], opacity: 1.0 },
+        ];
+    }
+    sc
+}
+
+/// The hardware filter's precomputed gradient is a CL_HALF_FLOAT image where the device has
+/// one (PoCL does): halves move a normal where the field is nearly flat (|g| near the normal's
+/// view bias), so a few pixels differ by more than the filter does. Measured on PoCL 3.1:
+/// mean 1.8e-5, p99 9.9e-5, max 1.2e-2 (one pixel of 2304); with floats max 5.8e-5.
+fn lit_tol(filter: Filter, gradient: Gradient) -> Tolerance {
+    match (filter, gradient) {
+        (Filter::Hardware, Gradient::Precomputed) => Tolerance { max: 3e-2, ..tol(filter) },
+        _ => tol(filter),
+    }
+}
+
+#[test]
+fn opencl_lit_frames_match_cpu_with_both_gradients_and_filters() {
+    let mut cl = opencl();
+    eprintln!(
+        "precomputed gradient stored as {} (exact), {} (hardware)",
+        cl.gradient_format(Filter::Exact),
+        cl.gradient_format(Filter::Hardware)
+    );
+    for mode in [Mode::Composite, Mode::Iso] {
+        for gradient in [Gradient::Central, Gradient::Precomputed] {
+            let sc = lit_scene(mode, gradient);
+            let cpu = render(&mut CpuBackend::new(), &sc);
+            for filter in [Filter::Exact, Filter::Hardware] {
+                let sc = Scene { filter, ..sc.clone() };
+                let f = render(&mut cl, &sc);
+                let label = format!("lit_{mode:?}_{gradient:?}_{filter:?}").to_lowercase();
+                let c = compare(&f, &cpu, lit_tol(filter, gradient), ("opencl", "cpu"));
+                eprintln!("{label}: mean {:.2e} max {:.2e} p99 {:.2e}", c.stats.mean, c.stats.max, c.stats.p99);
+                c.check(&label).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(f.iso, cpu.iso, "{label}: iso counts");
+            }
+        }
+    }
+}
+
+// Iso mode: only sides decide a refinement, so every skip mode and schedule renders the `none`
+// image (docs/LIGHTING.md section 3); measured bit-identical on PoCL 3.1.
+#[test]
+fn opencl_iso_skip_modes_match_none_image_and_cpu_counts() {
+    let mut cl = opencl();
+    let sc = lit_scene(Mode::Iso, Gradient::Central);
+    let cpu = render(&mut CpuBackend::new(), &sc);
+    let none = render(&mut cl, &with(&sc, Mode::Iso, SkipMode::None, SCHEDULES[0]));
+    let iso = none.iso.expect("an iso frame has iso counts");
+    assert!(iso.shaded > 0 && iso.surfaces > iso.shaded, "both surfaces are met: {iso:?}");
+    assert_eq!(none.iso, cpu.iso, "iso counts against the CPU");
+    for skip in SkipMode::ALL {
+        for sched in SCHEDULES {
+            let f = render(&mut cl, &with(&sc, Mode::Iso, skip, sched));
+            let label = format!("iso {} {:?} compaction={}", skip.name(), sched.0, sched.1);
+            let st = compare(&f, &none, tol(Filter::Exact), ("", "")).stats;
+            eprintln!("{label}: max {:.1e}, samples {} (none {})", st.max, f.counters.samples, none.counters.samples);
+            assert!(st.max <= SKIP_IMAGE_MAX && st.non_finite == 0, "{label}: image differs from none: {st:?}");
+            assert_eq!(f.iso, none.iso, "{label}: iso counts");
+            if !matches!(skip, SkipMode::None | SkipMode::Ert) {
+                assert!(f.counters.samples < none.counters.samples, "{label}: skipped nothing");
+            }
+        }
+    }
+}
+
+#[test]
+fn opencl_precomputed_gradient_is_rebuilt_when_the_window_changes() {
+    let mut cl = opencl();
+    let sc = lit_scene(Mode::Composite, Gradient::Precomputed);
+    render(&mut cl, &sc);
+    let mut moved = sc.clone();
+    let (lo, hi) = (sc.window.lo, sc.window.hi);
+    moved.window = volcast::volume::Window { lo, hi: lo + 0.8 * (hi - lo) };
+    let again = render(&mut cl, &moved);
+    let fresh = render(&mut opencl(), &moved);
+    assert_eq!(again.rgb, fresh.rgb, "a cached gradient of the old window was used");
 }

@@ -128,6 +128,16 @@ impl OpenClBackend {
         })
     }
 
+    /// How this device stores the precomputed gradient for `filter`: `"half"` (the hardware
+    /// filter's image, where CL_RGBA / CL_HALF_FLOAT 3-D images are supported) or `"float"`.
+    pub fn gradient_format(&self, filter: Filter) -> &'static str {
+        if self.gradient_half(filter) {
+            "half"
+        } else {
+            "float"
+        }
+    }
+
     /// Number of programs built so far (each feature key compiles once).
     pub fn program_count(&self) -> usize {
         self.programs.len()

@@ -277,7 +277,6 @@ impl FrameArgs<'_> {
         }
         match self.gradient {
             Some(GradientMem::Buffer(b)) => kb.arg(b),
-            Some(GradientMem::BufferF32(b)) => kb.arg(b),
             Some(GradientMem::Half(i)) => kb.arg(i),
             Some(GradientMem::Float(i)) => kb.arg(i),
             None => &mut kb,

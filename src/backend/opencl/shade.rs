@@ -28,9 +28,8 @@ pub(super) struct IsoBuffers {
 
 /// The precomputed gradient as the kernels read it (shade.h's GRADIENT_T).
 pub(super) enum GradientMem {
-    /// EXACT_FILTER=1: the build kernel's buffer itself (halves or floats, four a voxel).
-    Buffer(Buffer<u16>),
-    BufferF32(Buffer<f32>),
+    /// EXACT_FILTER=1: the build kernel's buffer itself (four floats a voxel).
+    Buffer(Buffer<f32>),
     /// EXACT_FILTER=0: a CL_RGBA image copied from it, read through the linear sampler.
     Half(Image<u16>),
     Float(Image<f32>),
@@ -45,17 +44,19 @@ pub(super) struct GradientUpload {
 }
 
 impl OpenClBackend {
-    /// Whether the precomputed gradient is stored as halves: where this device has CL_RGBA /
-    /// CL_HALF_FLOAT 3-D images (half the memory and bandwidth of floats; the gradient is an
-    /// approximation already), else CL_FLOAT. PoCL 3.1 lists CL_HALF_FLOAT RGBA images.
-    pub(super) fn gradient_half(&self) -> bool {
-        self.rgba_types.contains(&ImageChannelDataType::HalfFloat)
+    /// Whether the hardware filter's precomputed gradient image is CL_RGBA / CL_HALF_FLOAT:
+    /// where this device supports that 3-D image format (half the memory and bandwidth of
+    /// floats; PoCL 3.1 does), else CL_FLOAT. The exact filter reads a float buffer always:
+    /// halves cost it its f32 agreement with the CPU (measured on PoCL, the sparse scene of
+    /// tests/opencl_backend.rs: max |diff| 1.2e-2 with halves, 5.8e-5 with floats).
+    pub(super) fn gradient_half(&self, filter: Filter) -> bool {
+        filter == Filter::Hardware && self.rgba_types.contains(&ImageChannelDataType::HalfFloat)
     }
 
     /// The `-D` options of `key`'s program beyond `build_options`: the gradient's storage.
     pub(super) fn device_options(&self, key: &FeatureKey) -> String {
         if key.lights > 0 && key.gradient == crate::scene::Gradient::Precomputed {
-            format!(" -D GRAD_HALF={}", u32::from(self.gradient_half()))
+            format!(" -D GRAD_HALF={}", u32::from(self.gradient_half(key.filter)))
         } else {
             String::new()
         }
@@ -98,7 +99,7 @@ impl OpenClBackend {
             return Ok(());
         }
         self.gradient = None;
-        let half = self.gradient_half();
+        let half = self.gradient_half(key.filter);
         let [nx, ny, nz] = scene.volume.dims;
         let voxels = nx as usize * ny as usize * nz as usize;
         let bytes = voxels as u64 * if half { 8 } else { 16 };
@@ -150,8 +151,7 @@ impl OpenClBackend {
         unsafe { kernel.enq() }.map_err(cl_err("kernel launch (gradient)"))?;
         let dims = [nx as usize, ny as usize, nz as usize];
         let mem = match (key.filter, out16, out32) {
-            (Filter::Exact, Some(b), _) => GradientMem::Buffer(b),
-            (Filter::Exact, _, Some(b)) => GradientMem::BufferF32(b),
+            (Filter::Exact, _, Some(b)) => GradientMem::Buffer(b),
             (Filter::Hardware, Some(b), _) => {
                 let img = rgba_image::<u16>(&self.context, ImageChannelDataType::HalfFloat, dims)?;
                 b.cmd()
