@@ -3,17 +3,19 @@
 //!
 //! Limits: OpenCL C 1.2 (no generic address space, no images in structs), so every phase takes
 //! the frame's `params` and, where it reads them, the volume and the TF table as arguments.
-//! Features are `-D MODE=<0|1|2>`, `-D EXACT_FILTER=<0|1>` and `-D SKIP_MODE=<0..5>` from
-//! `layout::FeatureKey` (`backend::opencl::build_options`), so a program compiles in only what
-//! its scene uses. `backend::opencl::program` concatenates this file, skip.h, multipass.h,
-//! march.h, raycast.cl, multipass.cl and peel.cl (`PROGRAM_FILES`, include_str!, one program
-//! string), so the binary needs no kernel files at run time; these files are the source.
+//! Features are `-D MODE=<0..3>`, `-D EXACT_FILTER=<0|1>`, `-D SKIP_MODE=<0..5>`, `-D LIGHTS=n`
+//! and `-D GRADIENT=<0|1>` from `layout::FeatureKey` (`backend::opencl::build_options`), so a
+//! program compiles in only what its scene uses (MODE 3, iso, composites in shade.h and march.h,
+//! not here). `backend::opencl::program` concatenates this file, shade.h, skip.h, multipass.h,
+//! march.h, raycast.cl, multipass.cl, peel.cl and gradient.cl (`PROGRAM_FILES`, include_str!,
+//! one program string), so the binary needs no kernel files at run time; these files are the
+//! source.
 
 // Contraction to fma would round differently from the WGSL path and the CPU reference.
 #pragma OPENCL FP_CONTRACT OFF
 
 #ifndef MODE
-#error "MODE must be given: -D MODE=<0|1|2> (0 composite, 1 mip, 2 xray; FeatureKey::mode_id)"
+#error "MODE must be given: -D MODE=<0..3> (0 composite, 1 mip, 2 xray, 3 iso; FeatureKey::mode_id)"
 #endif
 #ifndef EXACT_FILTER
 #error "EXACT_FILTER must be given: -D EXACT_FILTER=<0|1> (FeatureKey::filter)"

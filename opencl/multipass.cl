@@ -27,6 +27,11 @@
 //! main stage marches the window's segments piece by piece (march.h's march_segment). Each
 //! stage also counts per layer section (`section_counts`, two words a section: intermediate,
 //! main), and every termination, wherever it happens, counts in frame->terminated.
+//!
+//! Lit and iso frames (shade.h) take its arguments last. Iso: setup takes the sample at t0
+//! (kept in RayState.max_s, the last sample's s), the intermediate stage asks the skip
+//! structure at the ray's last sample (march.h's skip_from), and the main stage records the
+//! hit of a surface that ended the ray for iso_shade, which the host runs after the last pass.
 
 // Every multi-pass kernel takes raycast's eight arguments, in raycast's order, then these four
 // (with GEOMETRY, then raycast's layer arguments and the per-section counts);

@@ -17,12 +17,15 @@
 //! layers from the device's own ray/triangle crossings) then the single-pass kernel or the
 //! multi-pass kernels through those layers (`opencl/march.h`, twin of the CPU's `GeoRay`;
 //! docs/GEOMETRY.md section 9), in every skip mode; multi-pass frames also count per layer
-//! section (`Frame::layers`).
+//! section (`Frame::layers`). Lit frames (`-D LIGHTS=n`, `opencl/shade.h`) read the frame's
+//! `ShadeParams` buffer and, with `gradient = "precomputed"`, a gradient built at upload
+//! (`opencl/gradient.cl`); iso frames (`-D MODE=3`, no meshes or clips) defer the surface that
+//! ends a ray to `iso_shade` over a compacted list (docs/LIGHTING.md section 4; `shade`).
 //!
 //! The parts, as in `backend::wgpu`: `device` (device and context selection, errors, launches),
 //! `upload` (volume, TF, skip structures, frame buffers), `program` (source, `-D` options,
-//! program cache, kernel arguments), `multipass` (the pass schedule) and `peel` (the device
-//! peel and its layers).
+//! program cache, kernel arguments), `multipass` (the pass schedule), `peel` (the device
+//! peel and its layers) and `shade` (lighting and iso buffers, the gradient, `iso_shade`).
 //!
 //! Limits: `Filter::Hardware` needs image support and a `CL_R` 3-D image format for the volume's
 //! texel type; without them the frame runs with the exact filter instead (`last_key` says
@@ -179,9 +182,12 @@ impl Backend for OpenClBackend {
         scene.validate()?;
         let geometry = scene.has_geometry();
         let iso_mode = scene.mode == Mode::Iso;
+        // Scene::validate refuses these today; the check keeps an iso program from ever being
+        // built with -D GEOMETRY=1 (shade.h stops it with #error) should that change.
         if iso_mode && geometry {
             return Err(Error::Scene(
-                "[[mesh]] with [render] mode = \"iso\": the OpenCL backend renders iso-surfaces without meshes only".into(),
+                "[[mesh]] / [[clip]] with [render] mode = \"iso\": the OpenCL backend renders iso-surfaces without geometry only"
+                    .into(),
             ));
         }
         if !geometry {
