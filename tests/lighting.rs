@@ -331,3 +331,47 @@ mod versus_cpu {
         lit_shared_volumes_agree_with_cpu => lit_shared_volumes_agree_with_cpu;
     }
 }
+
+/// Every misuse of `[shading]`, `[[light]]` and `[[iso]]` is an error that names the key (and
+/// the file), never a silent default or a panic.
+#[test]
+fn lighting_and_iso_errors_name_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let head = "[volume]\nphantom = \"sphere\"\nsize = 8\n";
+    let cases: &[(&str, &str)] = &[
+        ("[render]\nmode = \"mip\"\n[shading]\n", "[shading] with [render] mode = \"mip\""),
+        ("[render]\nmode = \"xray\"\n[[light]]\ndirection = [0, 0, 1]\n", "[[light]] with [render] mode = \"xray\""),
+        ("[[light]]\ndirection = [0, 0, 1]\n", "needs a [shading] section"),
+        ("[[iso]]\nvalue = 0.5\n", "[[iso]] needs [render] mode = \"iso\""),
+        ("[render]\nmode = \"iso\"\n", "needs at least one [[iso]]"),
+        ("[render]\nmode = \"iso\"\n[[iso]]\nvalue = 1.5\n", "[[iso]] 1 value = 1.5"),
+        ("[render]\nmode = \"iso\"\n[[iso]]\nvalue = nan\n", "[[iso]] 1 value = NaN"),
+        ("[render]\nmode = \"iso\"\n[[iso]]\ncolor = [1, 1, 1]\n", "[[iso]] 1 needs value"),
+        ("[render]\nmode = \"iso\"\n[[iso]]\nvalue = 0.5\nopacity = 0\n", "[[iso]] 1 opacity = 0"),
+        ("[shading]\nshininess = 0\n", "[shading] shininess = 0"),
+        ("[shading]\nambient = -1\n", "[shading] ambient = -1"),
+        ("[shading]\ngradient = \"sobel\"\n", "gradient"),
+        ("[shading]\n[[light]]\ndirection = [0, 0, 0]\n", "[[light]] 1 direction must not be zero"),
+        ("[shading]\n[[light]]\ndirection = [0, 0, 1]\nposition = [0, 0, 1]\n", "[[light]] 1 needs direction"),
+        ("[shading]\n[[light]]\n", "[[light]] 1 needs direction"),
+        ("[shading]\n[[light]]\nposition = [0, inf, 1]\n", "[[light]] 1 position"),
+        ("[shading]\n[[light]]\ndirection = [0, 0, 1]\ncolor = [1, -1, 1]\n", "[[light]] 1 color component = -1"),
+        ("[shading]\n[[light]]\ndirection = [0, 0, 1]\nfrmae = \"world\"\n", "unknown field `frmae`"),
+        ("[render]\nmode = \"iso\"\n[[iso]]\nvalue = 0.5\n[[clip]]\nplane = [0, 0, 1, 0]\nkeep = \"inside\"\n", "[[clip]] with [render] mode = \"iso\""),
+    ];
+    for (i, (body, expect)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("case{i}.toml"));
+        std::fs::write(&path, format!("{head}{body}")).unwrap();
+        let msg = match volcast::Scene::from_file(&path) {
+            Ok(_) => panic!("case {i} ({body:?}) was accepted"),
+            Err(e) => format!("{e:#}"),
+        };
+        assert!(msg.contains(expect), "case {i}: {msg:?} should contain {expect:?}");
+        assert!(msg.contains(&format!("case{i}.toml")), "case {i}: {msg:?} should name the file");
+    }
+    let lights: String = (0..9).map(|_| "[[light]]\ndirection = [0, 0, 1]\n").collect();
+    let path = dir.path().join("nine.toml");
+    std::fs::write(&path, format!("{head}[shading]\n{lights}")).unwrap();
+    let msg = format!("{:#}", volcast::Scene::from_file(&path).unwrap_err());
+    assert!(msg.contains("at most 8"), "{msg}");
+}

@@ -255,3 +255,28 @@ pub fn create(kind: BackendKind, opts: &BackendOptions) -> Result<Box<dyn Backen
         BackendKind::Opencl => Box::new(opencl::OpenClBackend::new(opts.cl_device.as_deref())?),
     })
 }
+
+/// An iso frame's `Frame::depth` from a GPU backend's deferred hits: `hits` gives, for each
+/// pixel whose ray ended on a surface, its index and the hit's `t` on the GPU ray (whose origin
+/// lies near the volume: `setup_ray` in wgsl/common.wgsl and opencl/common.h); the depth is
+/// `t - t_eye`, the distance from the CPU's ray origin, with `t_eye` evaluated here in f64 as
+/// the shaders do in f32 (`-D |f + x r + y u|`, `-D` for orthographic). +inf elsewhere.
+pub fn gpu_hit_depths(scene: &Scene, hits: impl IntoIterator<Item = (usize, f32)>) -> Vec<f32> {
+    let (w, h) = (scene.width as usize, scene.height as usize);
+    let mut depth = vec![f32::INFINITY; w * h];
+    let b = scene.camera.basis();
+    let (tx, ty) = scene.camera.half_extents(scene.width, scene.height);
+    let (_, d) = scene.camera.gpu_frame(glam::DVec3::ZERO);
+    let ortho = matches!(scene.camera.projection, crate::camera::Projection::Orthographic { .. });
+    for (i, t) in hits {
+        if i >= depth.len() {
+            continue;
+        }
+        let (px, py) = ((i % w) as f64, (i / w) as f64);
+        let x = (2.0 * (px + 0.5) / w as f64 - 1.0) * tx;
+        let y = (1.0 - 2.0 * (py + 0.5) / h as f64) * ty;
+        let len = if ortho { 1.0 } else { (b.f + x * b.r + y * b.u).length() };
+        depth[i] = (t as f64 + d * len) as f32;
+    }
+    depth
+}

@@ -154,6 +154,9 @@ pub struct SkipKey {
     mode: SkipMode,
     build: NnBuild,
     view: Option<[u64; 4]>,
+    /// Iso mode: the iso values' bits (they, not the TF, decide visibility there); None in
+    /// the other modes, whose rule is the TF's opacity.
+    iso: Option<Vec<u64>>,
 }
 
 impl SkipKey {
@@ -169,6 +172,7 @@ impl SkipKey {
             mode: scene.skip,
             build: scene.nn_build,
             view,
+            iso: (scene.mode == crate::scene::Mode::Iso).then(|| scene.iso.iter().map(|s| s.value.to_bits()).collect()),
         }
     }
     pub fn same(&self, o: &SkipKey) -> bool {
@@ -178,6 +182,7 @@ impl SkipKey {
             && self.mode == o.mode
             && self.build == o.build
             && self.view == o.view
+            && self.iso == o.iso
     }
 }
 

@@ -17,12 +17,15 @@
 //! layers from the device's own ray/triangle crossings) then the single-pass kernel or the
 //! multi-pass kernels through those layers (`opencl/march.h`, twin of the CPU's `GeoRay`;
 //! docs/GEOMETRY.md section 9), in every skip mode; multi-pass frames also count per layer
-//! section (`Frame::layers`).
+//! section (`Frame::layers`). Lit frames (`-D LIGHTS=n`, `opencl/shade.h`) read the frame's
+//! `ShadeParams` buffer and, with `gradient = "precomputed"`, a gradient built at upload
+//! (`opencl/gradient.cl`); iso frames (`-D MODE=3`, no meshes or clips) defer the surface that
+//! ends a ray to `iso_shade` over a compacted list (docs/LIGHTING.md section 4; `shade`).
 //!
 //! The parts, as in `backend::wgpu`: `device` (device and context selection, errors, launches),
 //! `upload` (volume, TF, skip structures, frame buffers), `program` (source, `-D` options,
-//! program cache, kernel arguments), `multipass` (the pass schedule) and `peel` (the device
-//! peel and its layers).
+//! program cache, kernel arguments), `multipass` (the pass schedule), `peel` (the device
+//! peel and its layers) and `shade` (lighting and iso buffers, the gradient, `iso_shade`).
 //!
 //! Limits: `Filter::Hardware` needs image support and a `CL_R` 3-D image format for the volume's
 //! texel type; without them the frame runs with the exact filter instead (`last_key` says
@@ -33,6 +36,7 @@ mod device;
 mod multipass;
 mod peel;
 mod program;
+mod shade;
 mod upload;
 
 pub use device::list_devices;
@@ -45,7 +49,7 @@ use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
 use crate::geometry::GpuLayers;
 use crate::layout::{FeatureKey, RaycastParams, SkipParams, WgCounters, WORKGROUP};
-use crate::scene::{Filter, Passes, Scene};
+use crate::scene::{Filter, Gradient, Mode, Passes, Scene};
 use crate::skip::BLOCK_SIZE;
 use device::{cl_err, kernel_time_ms, launch, Limits};
 use multipass::{render_multipass, MultiPassBuffers};
@@ -53,6 +57,7 @@ use ocl::enums::ImageChannelDataType;
 use ocl::{Context, Device, Program, Queue};
 use peel::{run_peel, GeometryUpload, PeelBuffers};
 use program::{ClParams, ClSkipParams, FrameArgs};
+use shade::{run_iso_shade, GradientUpload, IsoBuffers};
 use std::collections::HashMap;
 use std::sync::Arc;
 use upload::{image_type, FrameBuffers, SkipUpload, TfUpload, VolumeUpload};
@@ -67,6 +72,13 @@ pub struct OpenClBackend {
     limits: Limits,
     /// CL_R image channel types this device can read as a 3-D image.
     image_types: Vec<ImageChannelDataType>,
+    /// CL_RGBA ones (the precomputed gradient's storage).
+    rgba_types: Vec<ImageChannelDataType>,
+    /// Lit and iso frames: the `ShadeParams` buffer, iso mode's hit buffers, the precomputed
+    /// gradient.
+    shade: Option<ocl::Buffer<u32>>,
+    iso: Option<IsoBuffers>,
+    gradient: Option<GradientUpload>,
     /// Keyed by the feature key and whether it has geometry (`-D GEOMETRY=1`).
     programs: HashMap<(FeatureKey, bool), Program>,
     volume_buffer: Option<VolumeUpload>,
@@ -100,6 +112,10 @@ impl OpenClBackend {
             label: d.label,
             limits: d.limits,
             image_types: d.image_types,
+            rgba_types: d.rgba_types,
+            shade: None,
+            iso: None,
+            gradient: None,
             programs: HashMap::new(),
             volume_buffer: None,
             volume_image: None,
@@ -113,6 +129,16 @@ impl OpenClBackend {
             peel: None,
             last_peel_ms: None,
         })
+    }
+
+    /// How this device stores the precomputed gradient for `filter`: `"half"` (the hardware
+    /// filter's image, where CL_RGBA / CL_HALF_FLOAT 3-D images are supported) or `"float"`.
+    pub fn gradient_format(&self, filter: Filter) -> &'static str {
+        if self.gradient_half(filter) {
+            "half"
+        } else {
+            "float"
+        }
     }
 
     /// Number of programs built so far (each feature key compiles once).
@@ -155,6 +181,15 @@ impl Backend for OpenClBackend {
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         scene.validate()?;
         let geometry = scene.has_geometry();
+        let iso_mode = scene.mode == Mode::Iso;
+        // Scene::validate refuses these today; the check keeps an iso program from ever being
+        // built with -D GEOMETRY=1 (shade.h stops it with #error) should that change.
+        if iso_mode && geometry {
+            return Err(Error::Scene(
+                "[[mesh]] / [[clip]] with [render] mode = \"iso\": the OpenCL backend renders iso-surfaces without geometry only"
+                    .into(),
+            ));
+        }
         if !geometry {
             self.peel = None;
             self.last_peel_ms = None;
@@ -172,6 +207,18 @@ impl Backend for OpenClBackend {
             self.ensure_multipass(rays, passes)?;
         }
         let program = self.program(key, geometry)?.clone();
+        let lit = key.lights > 0;
+        if lit {
+            self.ensure_shade(scene)?;
+        }
+        if lit && key.gradient == Gradient::Precomputed {
+            self.ensure_gradient(scene, &key)?;
+        } else {
+            self.gradient = None;
+        }
+        if iso_mode {
+            self.ensure_iso(rays as usize)?;
+        }
         let flat = if geometry {
             self.ensure_peel(w, h, scene.layers)?;
             Some(self.ensure_geometry(scene)?)
@@ -202,6 +249,9 @@ impl Backend for OpenClBackend {
             out: &frame.out,
             counters: &frame.counters,
             layers: self.peel.as_ref().filter(|_| geometry),
+            shade: self.shade.as_ref().filter(|_| lit),
+            gradient: self.gradient.as_ref().map(|g| &g.mem),
+            iso: self.iso.as_ref().filter(|_| iso_mode),
         };
 
         let start = std::time::Instant::now();
@@ -220,8 +270,17 @@ impl Backend for OpenClBackend {
             let kernel = args.kernel("raycast", None)?;
             launch(&kernel, gws, lws, &mut events, "raycast")?;
         }
+        // Iso: the deferred shading dispatch over the pixels whose ray ended on a surface.
+        let iso = match args.iso {
+            Some(ib) => Some(run_iso_shade(&args, ib, &mut events)?),
+            None => None,
+        };
         // Blocking reads on the in-order queue: every kernel has finished when they return.
         frame.out.read(&mut frame.host_out).queue(&self.queue).enq().map_err(cl_err("image readback"))?;
+        let depth = match (args.iso, &iso) {
+            (Some(ib), Some(c)) => Some(shade::read_hit_depths(&self.queue, ib, c.shaded, scene)?),
+            _ => None,
+        };
         frame.counters.read(&mut frame.host_counters).queue(&self.queue).enq().map_err(cl_err("counter readback"))?;
         let gpu_time_ms = kernel_time_ms(&events);
         // The peel, when there is one, is the frame's first kernel.
@@ -236,8 +295,9 @@ impl Backend for OpenClBackend {
         let mut pass_counts = Vec::new();
         let mut layer_counts = Vec::new();
         if let Some((pc, terminated, sections)) = multi_result {
-            // ray_setup counts rays and hits; samples and terminations come from the passes.
-            counters.samples = pc.iter().map(|p| p.samples).sum();
+            // ray_setup counts rays, hits and (iso) the samples at t0; the other samples and
+            // terminations come from the passes.
+            counters.samples += pc.iter().map(|p| p.samples).sum::<u64>();
             counters.terminated = terminated;
             pass_counts = pc;
             layer_counts = sections;
@@ -252,8 +312,8 @@ impl Backend for OpenClBackend {
             layers: layer_counts,
             skip_build_ms: self.skip_build_ms,
             fragment: None,
-            iso: None,
-            depth: None,
+            iso,
+            depth,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })
