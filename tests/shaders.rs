@@ -17,7 +17,7 @@ fn parse(stage: Stage) -> (naga::Module, naga::valid::ModuleInfo) {
 
 #[test]
 fn every_stage_permutation_validates_with_naga() {
-    for stage in Stage::ALL {
+    for stage in Stage::ALL.into_iter().chain(Stage::ISO) {
         let (module, info) = parse(stage);
         for key in FeatureKey::all() {
             assert!(!key.geometry);
@@ -100,6 +100,7 @@ fn each_feature_key_compiles_one_cached_pipeline() {
             sc.mode = key.mode;
             sc.filter = key.filter;
             sc.skip = key.skip;
+            light_like(&mut sc, key);
             for passes in [volcast::scene::Passes::Single, volcast::scene::Passes::Multi] {
                 sc.passes = passes;
                 b.render(&sc).unwrap();
@@ -107,13 +108,78 @@ fn each_feature_key_compiles_one_cached_pipeline() {
             }
         }
         if round == 0 {
-            // One single-pass pipeline and seven multi-pass stages per key.
+            // One single-pass pipeline and seven multi-pass stages per key, and an iso key's
+            // two shading stages (the same for single and multi-pass).
             after_first = b.pipeline_count();
-            assert_eq!(after_first, keys.len() * 8);
+            let iso = keys.iter().filter(|k| k.mode == volcast::scene::Mode::Iso).count();
+            assert_eq!(after_first, keys.len() * 8 + iso * 2);
         } else {
             assert_eq!(b.pipeline_count(), after_first, "the second round must reuse every pipeline");
         }
     }
+}
+
+/// Gives `sc` the lighting and iso-surfaces `key` was made for (its `FeatureKey::of` is `key`).
+fn light_like(sc: &mut volcast::scene::Scene, key: &FeatureKey) {
+    use volcast::scene::lighting::{IsoSurface, Light};
+    use volcast::scene::{Mode, Shading};
+    let lit = key.lights > 0 && key.mode == Mode::Composite;
+    sc.shading = (lit || key.mode == Mode::Iso).then(|| Shading { gradient: key.gradient, ..Shading::default() });
+    sc.lights = if key.lights > 1 { vec![Light::headlight(); key.lights as usize] } else { Vec::new() };
+    sc.iso = if key.mode == Mode::Iso { vec![IsoSurface { value: 0.5, color: [1.0; 3], opacity: 1.0 }] } else { Vec::new() };
+}
+
+#[test]
+fn shade_layouts_match_wgsl() {
+    use volcast::backend::wgpu::iso::{IsoHit, IsoListHeader};
+    use volcast::layout::{GpuIso, GpuLight, ShadeParams};
+    check_layout(
+        Stage::Raycast,
+        "ShadeParams",
+        &[
+            ("material", offset_of!(ShadeParams, material)),
+            ("grad_step", offset_of!(ShadeParams, grad_step)),
+            ("counts", offset_of!(ShadeParams, counts)),
+            ("lights", offset_of!(ShadeParams, lights)),
+            ("iso", offset_of!(ShadeParams, iso)),
+        ],
+        size_of::<ShadeParams>(),
+    );
+    check_layout(
+        Stage::Raycast,
+        "GpuLight",
+        &[("vector", offset_of!(GpuLight, vector)), ("color", offset_of!(GpuLight, color))],
+        size_of::<GpuLight>(),
+    );
+    check_layout(
+        Stage::Raycast,
+        "GpuIso",
+        &[("color", offset_of!(GpuIso, color)), ("value", offset_of!(GpuIso, value))],
+        size_of::<GpuIso>(),
+    );
+    let hit = [
+        ("rgb", offset_of!(IsoHit, rgb)),
+        ("trans", offset_of!(IsoHit, trans)),
+        ("t", offset_of!(IsoHit, t)),
+        ("k", offset_of!(IsoHit, k)),
+        ("pad0", offset_of!(IsoHit, pad)),
+        ("pad1", offset_of!(IsoHit, pad) + 4),
+    ];
+    check_layout(Stage::IsoShade, "IsoHit", &hit, size_of::<IsoHit>());
+    // The list's header, then the ids (a runtime array: the struct's span is the header's).
+    let (module, _) = parse(Stage::IsoShade);
+    let (members, _) = wgsl_struct(&module, "IsoList");
+    let header: Vec<(String, u32)> = [
+        ("len", offset_of!(IsoListHeader, len)),
+        ("surfaces", offset_of!(IsoListHeader, surfaces)),
+        ("pad0", offset_of!(IsoListHeader, pad)),
+        ("pad1", offset_of!(IsoListHeader, pad) + 4),
+        ("ids", size_of::<IsoListHeader>()),
+    ]
+    .iter()
+    .map(|(n, o)| (n.to_string(), *o as u32))
+    .collect();
+    assert_eq!(members, header);
 }
 
 /// Checks a WGSL struct of `stage` against Rust (name, offset) pairs and size.
@@ -242,7 +308,7 @@ fn frag_pass_layout_matches_wgsl() {
 /// path with and without the forced early depth test, the raster peel.
 fn all_compositions() -> Vec<(String, Composition)> {
     let mut v = Vec::new();
-    for stage in Stage::ALL.iter().chain(&Stage::GEOMETRY) {
+    for stage in Stage::ALL.iter().chain(&Stage::GEOMETRY).chain(&Stage::ISO) {
         for geometry in [false, true] {
             v.push((format!("{} geometry={geometry}", stage.entry_point()), stage.composition(geometry)));
         }

@@ -22,8 +22,15 @@ fn cast_ray(px: u32, py: u32) -> Cast {
     let count = march_count(span);
     var acc = composite_init();
     var g = geo_begin(py * params.image.x + px, span, count);
+    var taken = 0u;
+    if (MODE == 3u && count > 0u) {
+        iso_begin(ray, g, &acc);
+        taken = 1u;
+    }
     let w = march_window(ray, &g, &acc, 0u, g.n, true);
     // A ray that misses the box (g.n = 0) still meets its layers and surface here.
     finish_layers(g, &acc);
-    return Cast(finish(acc), count > 0u, w.taken, acc.done);
+    iso_finish(py * params.image.x + px, acc);
+    iso_flush_counts();
+    return Cast(finish(acc), count > 0u, taken + w.taken, acc.done);
 }

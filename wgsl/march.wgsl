@@ -3,7 +3,7 @@
 //! termination. Single pass (cast.wgsl), the multi-pass main stage (stages.wgsl) and the
 //! fragment entry points (fragment.wgsl) all call `march_window`.
 //!
-//! Needs common.wgsl, skip.wgsl and a layer source in front: layers_tex.wgsl (GEOMETRY true)
+//! Needs common.wgsl, skip.wgsl, shade.wgsl, iso.wgsl and a layer source in front: layers_tex.wgsl (GEOMETRY true)
 //! or layers_none.wgsl (GEOMETRY false, a plain ray: no layers). Every geometry-only statement
 //! is behind the `GEOMETRY` constant, so a plain scene compiles to the plain loop: sample at
 //! each segment's midpoint, composite, stop at the termination threshold, probe the skip
@@ -152,6 +152,16 @@ fn pass_to(g: ptr<function, GeoRay>, acc: ptr<function, Accum>, p: f32) -> bool 
 // the segment of the next layer: the skip counter restarts at every layer (thesis 6.2.3).
 fn skip_from(ray: Ray, g: GeoRay, acc: Accum, i: u32) -> u32 {
     if (!GEOMETRY) {
+        if (MODE == 3u) {
+            // Iso (docs/LIGHTING.md 3): asked at the last sample taken (i - 1): the samples it
+            // lets the ray jump over lie, with it, in cells holding no iso value, so on its
+            // side of every v_k, and the bracket that ends where the ray lands starts on that
+            // side, as without skipping. The first segment is never skipped to.
+            if (i == 0u) {
+                return 0u;
+            }
+            return max(skip_to(ray, vec2<f32>(g.t0, g.t1), i - 1u, g.n), i);
+        }
         return skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
     }
     if (acc.done || SKIP_MODE < 2u) {
@@ -168,6 +178,63 @@ fn skip_from(ray: Ray, g: GeoRay, acc: Accum, i: u32) -> u32 {
         cap = segment_of(g.t0, g.n, g.next_l);
     }
     return max(min(j, cap), i);
+}
+
+// Iso mode: the setup's sample at t0, which opens the first bracket (model section 9); the
+// accumulator's max_s holds the last sample's s.
+fn iso_begin(ray: Ray, g: GeoRay, acc: ptr<function, Accum>) {
+    (*acc).max_s = march_sample(ray.origin + g.t0 * ray.dir);
+}
+
+// Iso mode, segment i sampled at t (value s): the bracket from the previous sample (t0 for
+// segment 0) to it holds a surface for every v_k whose sides differ. Each is refined, and they
+// are composited in order of t (ties in order of k), the transparent ones lit where they are
+// found, until one ends the ray: that one is recorded for the deferred shading pass (its hit
+// and the state in front of it) and the ray is done (cpu/march.rs iso_bracket).
+fn iso_bracket(ray: Ray, g: GeoRay, acc: ptr<function, Accum>, i: u32, t: f32, s: f32) {
+    var left = g.t0;
+    if (i > 0u) {
+        left = sample_t(vec2<f32>(g.t0, g.t1), i - 1u);
+    }
+    let prev = (*acc).max_s;
+    (*acc).max_s = s;
+    var th: array<f32, 8>;
+    var ks: array<u32, 8>;
+    var n = 0u;
+    for (var k = 0u; k < shade_params.counts.y; k++) {
+        let v = shade_params.iso[k].value.x;
+        let side_lo = prev >= v;
+        if (side_lo != (s >= v)) {
+            let h = iso_refine(ray, left, t, side_lo, v);
+            // Insert behind every hit at or before h, so ties keep the order of k.
+            var j = n;
+            loop {
+                if (j == 0u || th[j - 1u] <= h) {
+                    break;
+                }
+                th[j] = th[j - 1u];
+                ks[j] = ks[j - 1u];
+                j -= 1u;
+            }
+            th[j] = h;
+            ks[j] = k;
+            n += 1u;
+        }
+    }
+    for (var j = 0u; j < n; j++) {
+        let iso = shade_params.iso[ks[j]];
+        let a = iso.color.w;
+        iso_found += 1u;
+        if (a >= 1.0 || 1.0 - (*acc).trans * (1.0 - a) >= params.background.w) {
+            let id = u32(g.pix.y) * params.image.x + u32(g.pix.x);
+            iso_hits[id] = IsoHit((*acc).rgb, (*acc).trans, th[j], ks[j], 0u, 0u);
+            (*acc).done = true;
+            return;
+        }
+        let rgb = shade(iso.color.rgb, ray.origin + th[j] * ray.dir, ray.dir);
+        (*acc).rgb += (*acc).trans * a * rgb;
+        (*acc).trans *= 1.0 - a;
+    }
 }
 
 struct SegmentOutcome {
@@ -204,10 +271,17 @@ fn march_segment(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, 
             pb = min(tb, min((*g).next_l, (*g).next_f));
         }
         if (!GEOMETRY || (pb > pa && (*g).kept)) {
-            let s = march_sample(ray.origin + (0.5 * (pa + pb)) * ray.dir);
+            let x = ray.origin + (0.5 * (pa + pb)) * ray.dir;
+            let s = march_sample(x);
             taken += 1u;
             if (!(*acc).done) {
-                probe = composite_sample(acc, s, pb - pa);
+                if (MODE == 3u) {
+                    iso_bracket(ray, *g, acc, i, 0.5 * (pa + pb), s);
+                    // Every sample may be followed by empty cells: probe after each.
+                    probe = true;
+                } else {
+                    probe = composite_sample_at(acc, s, pb - pa, x, ray.dir);
+                }
             }
             if (stops(*acc)) {
                 break;

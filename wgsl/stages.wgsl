@@ -75,6 +75,7 @@ fn finish_ray(id: u32, st: ptr<function, RayState>, g: GeoRay, acc: ptr<function
     finish_layers(g, acc);
     store_accum(st, *acc);
     out_rgba[id] = vec4<f32>(finish(*acc), 1.0);
+    iso_finish(id, *acc);
     (*st).flags |= FLAG_FINISHED;
 }
 
@@ -88,6 +89,10 @@ fn stage_setup(id: u32) -> SetupOutcome {
     let count = march_count(span);
     var acc = composite_init();
     let g = geo_begin(id, span, count);
+    // Iso: the sample at t0 opens the first bracket (the host counts it: one per hit ray).
+    if (MODE == 3u && count > 0u) {
+        iso_begin(ray, g, &acc);
+    }
     var st = RayState(acc.rgb, acc.trans, span, acc.max_s, 0u, 0u, g.n, 0u, 0xffffffffu);
     geo_store(&st, g);
     if (count > 0u) {
@@ -166,5 +171,6 @@ fn stage_march(id: u32, pass_index: u32) -> MarchOutcome {
     }
     geo_store(&st, g);
     states[id] = st;
+    iso_flush_counts();
     return MarchOutcome(w.taken, acc.done && !was_done, finished, first | w.sections);
 }

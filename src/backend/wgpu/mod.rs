@@ -11,6 +11,7 @@
 pub mod context;
 pub mod fragment;
 mod frame;
+pub mod iso;
 pub mod multipass;
 pub mod peel;
 pub mod shaders;
@@ -19,8 +20,8 @@ pub mod upload;
 
 use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
-use crate::layout::{FeatureKey, RaycastParams, WgCounters};
-use crate::scene::{Filter, Passes, Scene};
+use crate::layout::{FeatureKey, RaycastParams, ShadeParams, WgCounters};
+use crate::scene::{Filter, Gradient, Mode, Passes, Scene};
 use context::GpuContext;
 use frame::{encode_multi, encode_single, FramePlan, Spans};
 use shaders::{PipelineCache, Stage};
@@ -78,6 +79,13 @@ pub struct WgpuBackend {
     mp: Option<multipass::MultiPassBuffers>,
     pipelines: PipelineCache,
     params: wgpu::Buffer,
+    /// The frame's `ShadeParams` (group 0 binding 6; read only by lit and iso pipelines).
+    shade: wgpu::Buffer,
+    /// Group 0 binding 7: the precomputed gradient texture, a 1x1x1 dummy until a scene asks
+    /// for it.
+    gradient_dummy: wgpu::TextureView,
+    /// Iso frames: hit records, the shading list and the deferred shading pass.
+    iso: iso::IsoResources,
     linear_sampler: wgpu::Sampler,
     nearest_sampler: wgpu::Sampler,
     volume: Option<VolumeTexture>,
@@ -107,6 +115,15 @@ impl WgpuBackend {
 
     pub fn with_context(ctx: Arc<GpuContext>) -> Result<WgpuBackend> {
         let device = &ctx.device;
+        // The multi-pass control stages bind the most storage buffers: group 0's four (image,
+        // counters, iso hits, iso list), the state group's six and the arguments.
+        let need = 4 + 6 + 1;
+        if ctx.limits.max_storage_buffers_per_shader_stage < need {
+            return Err(Error::DeviceLimit(format!(
+                "{} allows {} storage buffers per shader stage; the ray caster binds {need}",
+                ctx.info.name, ctx.limits.max_storage_buffers_per_shader_stage
+            )));
+        }
         let group0 = [false, true].map(|filterable| bind_group_layout(device, filterable, wgpu::ShaderStages::COMPUTE));
         let group_skip = skip_group_layout(device, wgpu::ShaderStages::COMPUTE);
         let group_state = multipass::state_group_layout(device);
@@ -133,6 +150,25 @@ impl WgpuBackend {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let shade = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raycast.shade"),
+            size: std::mem::size_of::<ShadeParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let gradient_dummy = device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("gradient.dummy"),
+                size: wgpu::Extent3d { width: 1, height: 1, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format: wgpu::TextureFormat::Rgba16Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            })
+            .create_view(&wgpu::TextureViewDescriptor { label: Some("gradient.dummy.view"), ..Default::default() });
+        let iso = iso::IsoResources::new(&ctx, &group0);
         let sampler = |filter, label| {
             device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some(label),
@@ -176,6 +212,9 @@ impl WgpuBackend {
             mp: None,
             pipelines: PipelineCache::default(),
             params,
+            shade,
+            gradient_dummy,
+            iso,
             volume: None,
             tf: None,
             frame: None,
@@ -252,6 +291,12 @@ impl WgpuBackend {
     /// every ray in each multi-pass stage instead of the compacted lists (compute only).
     fn prepare(&mut self, scene: &Scene, naive: bool) -> Result<Prepared> {
         scene.validate()?;
+        if scene.shading_in_force().is_some_and(|s| s.gradient == Gradient::Precomputed) {
+            return Err(Error::Scene(
+                "[shading] gradient = \"precomputed\" is not implemented on wgpu yet (use \"central\")".into(),
+            ));
+        }
+        self.iso.ensure(&self.ctx, scene.width * scene.height, scene.mode == Mode::Iso)?;
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
         self.skip.ensure(&self.ctx, scene)?;
@@ -265,6 +310,7 @@ impl WgpuBackend {
         self.last_key = Some(key);
         let params = RaycastParams::new(scene, vol.texel_affine, tf.size);
         self.ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+        self.ctx.queue.write_buffer(&self.shade, 0, bytemuck::bytes_of(&ShadeParams::new(scene)));
         let multi = scene.passes == Passes::Multi;
         let passes = if multi { multipass::pass_count(scene) } else { 0 };
         let skip_params = self.skip.params(scene, passes, multi && naive);
@@ -295,6 +341,10 @@ impl WgpuBackend {
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&tf.view) },
                 wgpu::BindGroupEntry { binding: 4, resource: frame.out.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 5, resource: frame.counters.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 6, resource: self.shade.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 7, resource: wgpu::BindingResource::TextureView(&self.gradient_dummy) },
+                wgpu::BindGroupEntry { binding: 8, resource: self.iso.hits.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 9, resource: self.iso.list.as_entire_binding() },
             ],
         });
         let skip_entries: Vec<wgpu::BindGroupEntry> =
@@ -360,6 +410,10 @@ impl WgpuBackend {
         // Single pass fills one slot per 2-D workgroup, multi-pass setup one per 1-D workgroup:
         // a slot the other structure wrote in an earlier frame must not be counted again.
         enc.clear_buffer(&frame.counters, 0, None);
+        let iso = key.mode == Mode::Iso;
+        if iso {
+            self.iso.reset(&mut enc);
+        }
         let plan = FramePlan::of(&key, multi);
         let mut spans = Spans { timer: self.timer.as_ref(), used: 0 };
         // Geometry: the peel runs first (its own span), the ray caster reads its output.
@@ -424,6 +478,10 @@ impl WgpuBackend {
                 encode_single(&mut enc, "raycast.dispatch", pipeline, &[(0, &bind0), (1, &bind1)], spans.next(), groups);
             }
         }
+        // Iso: the deferred shading pass lights the pixels whose ray ended on a surface.
+        if iso {
+            self.iso.encode(device, &mut self.pipelines, key, filterable, &mut enc, &bind0, spans.next());
+        }
         if readback == Readback::Full {
             enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());
         }
@@ -448,6 +506,10 @@ impl WgpuBackend {
             let mp = self.mp.as_ref().expect("made above");
             let (pc, terminated) = mp.read_results(&self.ctx, passes)?;
             counters.samples = pc.iter().map(|p| p.samples).sum();
+            // Iso: setup's sample at t0, one per ray that hits the box (not a pass's).
+            if iso {
+                counters.samples += counters.hits;
+            }
             counters.terminated = terminated;
             pass_counts = pc;
             if key.geometry {
@@ -469,7 +531,7 @@ impl WgpuBackend {
             layers: sections,
             skip_build_ms: self.skip.last_build_ms,
             fragment: None,
-            iso: None,
+            iso: if iso { Some(self.iso.read_counts(&self.ctx)?) } else { None },
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
         })
@@ -587,6 +649,19 @@ fn bind_group_layout(device: &wgpu::Device, filterable: bool, stages: wgpu::Shad
             ),
             entry(4, storage(false)),
             entry(5, storage(false)),
+            // ShadeParams (wgsl/shade.wgsl), the precomputed gradient texture (filtered like the
+            // volume), and iso mode's hit records and shading list (wgsl/iso.wgsl).
+            entry(6, B::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None }),
+            entry(
+                7,
+                B::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable },
+                    view_dimension: wgpu::TextureViewDimension::D3,
+                    multisampled: false,
+                },
+            ),
+            entry(8, storage(false)),
+            entry(9, storage(false)),
         ],
     })
 }

@@ -44,7 +44,10 @@ pub const MODULES: &[Module] = &[
     module!("skip", ["common"], ["SKIP_MODE"]),
     module!("layers_none", ["common"], []),
     module!("layers_tex", ["common", "peel_params"], ["CLIPS"]),
-    module!("march", ["common", "skip", LAYERS], []),
+    module!("shade", ["common"], ["LIGHTS", "GRADIENT"]),
+    module!("iso", ["common", "shade"], []),
+    module!("iso_shade", ["iso"], []),
+    module!("march", ["common", "skip", "shade", "iso", LAYERS], []),
     module!("cast", ["march"], []),
     module!("raycast", ["cast"], ["WG_X", "WG_Y", "PIXEL_ORDER"]),
     module!("multipass", ["common", "skip"], []),
@@ -145,6 +148,10 @@ pub enum Stage {
     MarchPass,
     /// Geometry: the depth peel, `wgsl/peel.wgsl` (scenes with meshes or clips only).
     Peel,
+    /// Iso: indirect arguments of the deferred shading list, `wgsl/iso_shade.wgsl`.
+    IsoArgs,
+    /// Iso: the deferred shading pass over the listed pixels, `wgsl/iso_shade.wgsl`.
+    IsoShade,
 }
 
 impl Stage {
@@ -164,6 +171,10 @@ impl Stage {
     /// `FeatureKey::all_geometry()`: the peel, and the stages that march through its layers.
     pub const GEOMETRY: [Stage; 5] = [Stage::Peel, Stage::Raycast, Stage::RaySetup, Stage::Intermediate, Stage::MarchPass];
 
+    /// The stages an iso frame adds after its march (`iso::IsoResources`), validated over
+    /// `FeatureKey::all()` like `ALL`.
+    pub const ISO: [Stage; 2] = [Stage::IsoArgs, Stage::IsoShade];
+
     pub fn entry_point(self) -> &'static str {
         match self {
             Stage::Peel => "peel",
@@ -175,6 +186,8 @@ impl Stage {
             Stage::Intermediate => "intermediate",
             Stage::MainArgs => "main_args",
             Stage::MarchPass => "march_pass",
+            Stage::IsoArgs => "iso_args",
+            Stage::IsoShade => "iso_shade",
         }
     }
     /// The module holding the entry point.
@@ -187,6 +200,7 @@ impl Stage {
             Stage::Intermediate => "intermediate",
             Stage::MarchPass => "march_pass",
             Stage::Peel => "peel",
+            Stage::IsoArgs | Stage::IsoShade => "iso_shade",
         }
     }
     pub fn file(self) -> String {
@@ -199,9 +213,12 @@ impl Stage {
     /// Bind groups the stage's pipeline layout has without geometry: 0 frame, 1 skip, 2
     /// multi-pass state, 3 indirect arguments (only the control stages write those). With
     /// geometry the marching stages read the layers in group 3 (`peel::PeelResources`' layouts;
-    /// the single-pass caster leaves group 2 empty) and the peel has its own 3 groups.
+    /// the single-pass caster leaves group 2 empty) and the peel has its own 3 groups. The iso
+    /// shading pass has group 0 only, its arguments stage group 1 (`iso::IsoResources`).
     pub fn group_count(self) -> usize {
         match self {
+            Stage::IsoShade => 1,
+            Stage::IsoArgs => 2,
             Stage::Raycast => 2,
             Stage::Peel => 3,
             Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => 4,

@@ -100,6 +100,11 @@ impl WgpuBackend {
         let start = std::time::Instant::now();
         // The raster path has no piece loop yet (docs/GEOMETRY.md, "wgpu: status").
         crate::backend::refuse_geometry(scene, "fragment")?;
+        if scene.mode == crate::scene::Mode::Iso {
+            return Err(crate::error::Error::Scene(
+                "[render] mode = \"iso\" is not implemented on the fragment path yet (use backend wgpu)".into(),
+            ));
+        }
         if self.frag.is_none() {
             self.frag = Some(FragmentResources::new(&self.ctx)?);
         }
