@@ -317,6 +317,7 @@ fn all_compositions() -> Vec<(String, Composition)> {
         v.push((format!("fragment early={early}"), volcast::backend::wgpu::fragment::composition(early)));
     }
     v.push(("peel_raster".into(), compose("peel_raster", false)));
+    v.push(("gradient".into(), compose("gradient", false)));
     v
 }
 
@@ -397,4 +398,18 @@ fn peel_layouts_match_wgsl() {
     let (members, span) = wgsl_struct(&module, "PeelParams");
     assert_eq!(members.len(), 5);
     assert_eq!(span as usize, size_of::<PeelParams>());
+}
+
+#[test]
+fn gradient_build_validates_and_its_params_match_wgsl() {
+    use volcast::backend::wgpu::gradient::GradientParams;
+    let c = compose("gradient", false);
+    let (module, _) = parse_source("wgsl/gradient.wgsl", &c.source);
+    let (members, span) = wgsl_struct(&module, "GradientParams");
+    let rust: Vec<(String, u32)> = [("dims", offset_of!(GradientParams, dims)), ("norm", offset_of!(GradientParams, norm))]
+        .iter()
+        .map(|(n, o)| (n.to_string(), *o as u32))
+        .collect();
+    assert_eq!(members, rust);
+    assert_eq!(span as usize, size_of::<GradientParams>());
 }

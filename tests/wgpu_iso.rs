@@ -97,3 +97,73 @@ fn lit_composite_matches_the_cpu_single_and_multi_pass() {
         assert_eq!(f.counters.samples, cpu.counters.samples, "{passes:?}");
     }
 }
+
+/// Gradient storage error (the `rgba16float` choice of wgsl/gradient.wgsl, measured against
+/// `rgba8snorm`): the per-voxel gradients of the engine in f64, rounded to each format, and the
+/// mean angle of the normal they give where the field is not flat. Prints the numbers; asserts
+/// only that half floats are the better choice. Skipped without the shared data.
+#[test]
+fn gradient_format_error_rgba16float_against_rgba8snorm() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/volumes/engine_256x256x128_uint8.nhdr");
+    if !path.exists() {
+        eprintln!("skipping: {} not found", path.display());
+        return;
+    }
+    let vol = volcast::volume::load(&path).unwrap();
+    let w = vol.natural_window;
+    let n = vol.dims;
+    let s = |i: u32, j: u32, k: u32| w.normalize(vol.at(i, j, k));
+    let f16 = |x: f64| {
+        if x == 0.0 {
+            return 0.0;
+        }
+        let e = x.abs().log2().floor().max(-14.0);
+        let q = (e - 10.0).exp2();
+        (x / q).round() * q
+    };
+    let snorm8 = |x: f64| (x.clamp(-1.0, 1.0) * 127.0).round() / 127.0;
+    let angle = |a: glam::DVec3, b: glam::DVec3| {
+        if b.length() == 0.0 {
+            return std::f64::consts::FRAC_PI_2;
+        }
+        a.normalize().dot(b.normalize()).clamp(-1.0, 1.0).acos()
+    };
+    // [all non-flat voxels, voxels on strong edges (|g| >= 0.05 per index step)]
+    let (mut count, mut a16, mut a8, mut zero8) = ([0u64; 2], [0.0; 2], [0.0; 2], 0u64);
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                let c = [i, j, k];
+                let mut g = glam::DVec3::ZERO;
+                for a in 0..3 {
+                    let lo = c[a].saturating_sub(1);
+                    let hi = (c[a] + 1).min(n[a] - 1);
+                    let (mut p, mut q) = (c, c);
+                    p[a] = hi;
+                    q[a] = lo;
+                    g[a] = (s(p[0], p[1], p[2]) - s(q[0], q[1], q[2])) / (hi - lo) as f64;
+                }
+                if g.length() < 1e-3 {
+                    continue;
+                }
+                let g8 = glam::DVec3::new(snorm8(g.x), snorm8(g.y), snorm8(g.z));
+                let e16 = angle(g, glam::DVec3::new(f16(g.x), f16(g.y), f16(g.z)));
+                let e8 = angle(g, g8);
+                zero8 += u64::from(g8 == glam::DVec3::ZERO);
+                for (b, on) in [true, g.length() >= 0.05].into_iter().enumerate() {
+                    if on {
+                        count[b] += 1;
+                        a16[b] += e16;
+                        a8[b] += e8;
+                    }
+                }
+            }
+        }
+    }
+    for (b, what) in ["non-flat (|g| >= 1e-3)", "strong-edge (|g| >= 0.05)"].into_iter().enumerate() {
+        let (e16, e8) = ((a16[b] / count[b] as f64).to_degrees(), (a8[b] / count[b] as f64).to_degrees());
+        eprintln!("engine, {} {what} voxels: mean normal error rgba16float {e16:.4} deg, rgba8snorm {e8:.4} deg", count[b]);
+        assert!(e16 < e8);
+    }
+    eprintln!("rgba8snorm rounds {zero8} non-flat gradients to 0");
+}

@@ -11,6 +11,7 @@
 pub mod context;
 pub mod fragment;
 mod frame;
+pub mod gradient;
 pub mod iso;
 pub mod multipass;
 pub mod peel;
@@ -81,9 +82,9 @@ pub struct WgpuBackend {
     params: wgpu::Buffer,
     /// The frame's `ShadeParams` (group 0 binding 6; read only by lit and iso pipelines).
     shade: wgpu::Buffer,
-    /// Group 0 binding 7: the precomputed gradient texture, a 1x1x1 dummy until a scene asks
-    /// for it.
-    gradient_dummy: wgpu::TextureView,
+    /// Group 0 binding 7: the precomputed gradient texture (a 1x1x1 dummy for frames that do
+    /// not ask for it).
+    gradient: gradient::GradientResources,
     /// Iso frames: hit records, the shading list and the deferred shading pass.
     iso: iso::IsoResources,
     linear_sampler: wgpu::Sampler,
@@ -156,18 +157,7 @@ impl WgpuBackend {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let gradient_dummy = device
-            .create_texture(&wgpu::TextureDescriptor {
-                label: Some("gradient.dummy"),
-                size: wgpu::Extent3d { width: 1, height: 1, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D3,
-                format: wgpu::TextureFormat::Rgba16Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            })
-            .create_view(&wgpu::TextureViewDescriptor { label: Some("gradient.dummy.view"), ..Default::default() });
+        let gradient = gradient::GradientResources::new(&ctx);
         let iso = iso::IsoResources::new(&ctx, &group0);
         let sampler = |filter, label| {
             device.create_sampler(&wgpu::SamplerDescriptor {
@@ -213,7 +203,7 @@ impl WgpuBackend {
             pipelines: PipelineCache::default(),
             params,
             shade,
-            gradient_dummy,
+            gradient,
             iso,
             volume: None,
             tf: None,
@@ -291,11 +281,6 @@ impl WgpuBackend {
     /// every ray in each multi-pass stage instead of the compacted lists (compute only).
     fn prepare(&mut self, scene: &Scene, naive: bool) -> Result<Prepared> {
         scene.validate()?;
-        if scene.shading_in_force().is_some_and(|s| s.gradient == Gradient::Precomputed) {
-            return Err(Error::Scene(
-                "[shading] gradient = \"precomputed\" is not implemented on wgpu yet (use \"central\")".into(),
-            ));
-        }
         self.iso.ensure(&self.ctx, scene.width * scene.height, scene.mode == Mode::Iso)?;
         self.ensure_volume(scene)?;
         self.ensure_frame(scene.width, scene.height)?;
@@ -311,6 +296,9 @@ impl WgpuBackend {
         let params = RaycastParams::new(scene, vol.texel_affine, tf.size);
         self.ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
         self.ctx.queue.write_buffer(&self.shade, 0, bytemuck::bytes_of(&ShadeParams::new(scene)));
+        if key.lights > 0 && key.gradient == Gradient::Precomputed {
+            self.gradient.ensure(&self.ctx, vol, scene.window, params.norm)?;
+        }
         let multi = scene.passes == Passes::Multi;
         let passes = if multi { multipass::pass_count(scene) } else { 0 };
         let skip_params = self.skip.params(scene, passes, multi && naive);
@@ -331,6 +319,7 @@ impl WgpuBackend {
         let tf = self.tf.as_ref().expect("prepare uploaded the TF");
         let frame = self.frame.as_ref().expect("prepare made the frame buffers");
         let sampler = if filterable { &self.linear_sampler } else { &self.nearest_sampler };
+        let precomputed = self.last_key.is_some_and(|k| k.lights > 0 && k.gradient == Gradient::Precomputed);
         let bind0 = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raycast.bind.frame"),
             layout: g0,
@@ -342,7 +331,10 @@ impl WgpuBackend {
                 wgpu::BindGroupEntry { binding: 4, resource: frame.out.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 5, resource: frame.counters.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 6, resource: self.shade.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 7, resource: wgpu::BindingResource::TextureView(&self.gradient_dummy) },
+                wgpu::BindGroupEntry {
+                    binding: 7,
+                    resource: wgpu::BindingResource::TextureView(self.gradient.view(precomputed)),
+                },
                 wgpu::BindGroupEntry { binding: 8, resource: self.iso.hits.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 9, resource: self.iso.list.as_entire_binding() },
             ],

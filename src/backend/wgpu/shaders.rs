@@ -47,6 +47,7 @@ pub const MODULES: &[Module] = &[
     module!("shade", ["common"], ["LIGHTS", "GRADIENT"]),
     module!("iso", ["common", "shade"], []),
     module!("iso_shade", ["iso"], []),
+    module!("gradient", [], []),
     module!("march", ["common", "skip", "shade", "iso", LAYERS], []),
     module!("cast", ["march"], []),
     module!("raycast", ["cast"], ["WG_X", "WG_Y", "PIXEL_ORDER"]),
