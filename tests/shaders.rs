@@ -162,8 +162,8 @@ fn shade_layouts_match_wgsl() {
         ("trans", offset_of!(IsoHit, trans)),
         ("t", offset_of!(IsoHit, t)),
         ("k", offset_of!(IsoHit, k)),
-        ("pad0", offset_of!(IsoHit, pad)),
-        ("pad1", offset_of!(IsoHit, pad) + 4),
+        ("listed", offset_of!(IsoHit, listed)),
+        ("pad", offset_of!(IsoHit, pad)),
     ];
     check_layout(Stage::IsoShade, "IsoHit", &hit, size_of::<IsoHit>());
     // The list's header, then the ids (a runtime array: the struct's span is the header's).

@@ -6,6 +6,7 @@
 mod common;
 use common::{look_from, scene};
 use volcast::backend::cpu::CpuBackend;
+use volcast::backend::wgpu::fragment::FragmentBackend;
 use volcast::backend::wgpu::WgpuBackend;
 use volcast::backend::{Backend, Frame};
 use volcast::scene::lighting::{IsoSurface, Light, LightFrame, LightKind};
@@ -77,6 +78,15 @@ fn iso_matches_the_cpu_and_every_skip_mode_renders_none() {
                 Some(r) => assert!(r.rgb == f.rgb, "{what}: not the single-pass none image bit for bit"),
             }
         }
+    }
+    // The fragment path: the same hit stage, shaded by its full-screen pass.
+    let mut frag = FragmentBackend::new().expect("wgpu adapter");
+    for passes in [Passes::Single, Passes::Multi] {
+        sc.passes = passes;
+        sc.skip = SkipMode::Block;
+        let f = frag.render(&sc).unwrap();
+        assert!(reference.as_ref().is_some_and(|r| r.rgb == f.rgb), "fragment {passes:?}: not the compute image");
+        assert_eq!(f.iso, Some(cpu_iso), "fragment {passes:?}: iso counts");
     }
 }
 

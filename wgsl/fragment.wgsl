@@ -178,6 +178,22 @@ fn fs_intermediate(@builtin(position) pos: vec4<f32>) -> @builtin(frag_depth) f3
     return resume_depth(r);
 }
 
+// Iso: the deferred shading as a final full-screen pass: each listed pixel (its ray ended on a
+// surface) is lit at its hit; the others keep what the march wrote (discard). Multi-pass
+// frames read their image from out_rgba, single pass from the colour target: both get it.
+@fragment
+fn fs_iso_shade(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let id = u32(pos.y) * params.image.x + u32(pos.x);
+    if (iso_hits[id].listed == 0u) {
+        discard;
+    }
+    let rgb = iso_shade_pixel(id);
+    if (frag_pass.passes > 0u) {
+        out_rgba[id] = vec4<f32>(rgb, 1.0);
+    }
+    return vec4<f32>(rgb, 1.0);
+}
+
 // The main stage's body; its entry point `fs_march` is fragment_march.wgsl's or
 // fragment_march_early.wgsl's (the one that forces the early depth test).
 fn march_fragment(pos: vec4<f32>) {

@@ -12,8 +12,10 @@ struct IsoHit {
     trans: f32,
     t: f32,
     k: u32,
-    pad0: u32,
-    pad1: u32,
+    // 1 once the pixel is listed (the fragment path's full-screen shading pass reads it; the
+    // buffer is cleared before each of its iso frames).
+    listed: u32,
+    pad: u32,
 }
 
 // Twin of backend::wgpu::iso::IsoListHeader followed by the pixel ids: `len` pixels to shade,
@@ -46,5 +48,17 @@ fn iso_flush_counts() {
 fn iso_finish(id: u32, acc: Accum) {
     if (MODE == 3u && acc.done) {
         iso_list.ids[atomicAdd(&iso_list.len, 1u)] = id;
+        iso_hits[id].listed = 1u;
     }
+}
+
+// The deferred shading of listed pixel id: the gradient at its hit, lit, composited over the
+// state in front of it and the background: C + T a rgb' + T (1 - a) bg.
+fn iso_shade_pixel(id: u32) -> vec3<f32> {
+    let h = iso_hits[id];
+    let ray = setup_ray(id % params.image.x, id / params.image.x);
+    let iso = shade_params.iso[h.k];
+    let a = iso.color.w;
+    let rgb = shade(iso.color.rgb, ray.origin + h.t * ray.dir, ray.dir);
+    return h.rgb + h.trans * a * rgb + h.trans * (1.0 - a) * params.background.rgb;
 }

@@ -28,10 +28,5 @@ fn iso_shade(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         return;
     }
     let id = iso_list.ids[k];
-    let h = iso_hits[id];
-    let ray = setup_ray(id % params.image.x, id / params.image.x);
-    let iso = shade_params.iso[h.k];
-    let a = iso.color.w;
-    let rgb = shade(iso.color.rgb, ray.origin + h.t * ray.dir, ray.dir);
-    out_rgba[id] = vec4<f32>(h.rgb + h.trans * a * rgb + h.trans * (1.0 - a) * params.background.rgb, 1.0);
+    out_rgba[id] = vec4<f32>(iso_shade_pixel(id), 1.0);
 }

@@ -22,7 +22,9 @@ pub struct IsoHit {
     pub trans: f32,
     pub t: f32,
     pub k: u32,
-    pub pad: [u32; 2],
+    /// 1 once listed (read by the fragment path's full-screen shading pass).
+    pub listed: u32,
+    pub pad: u32,
 }
 
 /// Twin of the header of `IsoList` in wgsl/iso.wgsl (the pixel ids follow it).
@@ -105,7 +107,7 @@ impl IsoResources {
     fn buffers(ctx: &GpuContext, pixels: u32) -> (wgpu::Buffer, wgpu::Buffer) {
         use wgpu::BufferUsages as U;
         let n = pixels.max(1) as u64;
-        let hits = buffer(ctx, "iso.hits", n * std::mem::size_of::<IsoHit>() as u64, U::STORAGE);
+        let hits = buffer(ctx, "iso.hits", n * std::mem::size_of::<IsoHit>() as u64, U::STORAGE | U::COPY_DST);
         let list = buffer(ctx, "iso.list", HEADER + 4 * n, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         (hits, list)
     }
@@ -160,6 +162,17 @@ impl IsoResources {
             pass.set_pipeline(&shade_pipeline);
             pass.dispatch_workgroups_indirect(&self.args, 0);
         }
+        self.copy_counts(enc);
+    }
+
+    /// Zeroes the hit records too: the fragment path's shading pass reads `listed` of every
+    /// pixel (the compute pass reads only the listed ones and needs no clear).
+    pub fn reset_hits(&self, enc: &mut wgpu::CommandEncoder) {
+        enc.clear_buffer(&self.hits, 0, None);
+    }
+
+    /// Copies the list's header for `read_counts`.
+    pub fn copy_counts(&self, enc: &mut wgpu::CommandEncoder) {
         enc.copy_buffer_to_buffer(&self.list, 0, &self.header_read, 0, HEADER);
     }
 

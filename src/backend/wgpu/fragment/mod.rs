@@ -34,15 +34,17 @@ pub enum FragStage {
     March,
     /// Depth-only draw under an occlusion query: does any unfinished ray remain?
     Probe,
+    /// Iso: the deferred shading of the recorded hits, a full-screen pass after the march.
+    IsoShade,
 }
 
 impl FragStage {
-    pub const ALL: [FragStage; 5] =
-        [FragStage::Raycast, FragStage::Setup, FragStage::Intermediate, FragStage::March, FragStage::Probe];
+    pub const ALL: [FragStage; 6] =
+        [FragStage::Raycast, FragStage::Setup, FragStage::Intermediate, FragStage::March, FragStage::Probe, FragStage::IsoShade];
 
     pub fn vertex_entry(self) -> &'static str {
         match self {
-            FragStage::Setup => "vs_fullscreen",
+            FragStage::Setup | FragStage::IsoShade => "vs_fullscreen",
             _ => "vs_box",
         }
     }
@@ -53,6 +55,7 @@ impl FragStage {
             FragStage::Intermediate => Some("fs_intermediate"),
             FragStage::March => Some("fs_march"),
             FragStage::Probe => None,
+            FragStage::IsoShade => Some("fs_iso_shade"),
         }
     }
     fn label(self) -> &'static str {
@@ -62,6 +65,7 @@ impl FragStage {
             FragStage::Intermediate => "fragment.intermediate",
             FragStage::March => "fragment.march",
             FragStage::Probe => "fragment.probe",
+            FragStage::IsoShade => "fragment.iso_shade",
         }
     }
 }
@@ -100,11 +104,6 @@ impl WgpuBackend {
         let start = std::time::Instant::now();
         // The raster path has no piece loop yet (docs/GEOMETRY.md, "wgpu: status").
         crate::backend::refuse_geometry(scene, "fragment")?;
-        if scene.mode == crate::scene::Mode::Iso {
-            return Err(crate::error::Error::Scene(
-                "[render] mode = \"iso\" is not implemented on the fragment path yet (use backend wgpu)".into(),
-            ));
-        }
         if self.frag.is_none() {
             self.frag = Some(FragmentResources::new(&self.ctx)?);
         }
@@ -148,10 +147,16 @@ impl WgpuBackend {
         let FrameInputs { scene, key, filterable, back, bind0, bind1, readback } = inputs;
         let ctx = &self.ctx;
         let pipeline = fr.pipeline(&ctx.device, FragStage::Raycast, key, filterable, back, self.fragment_counters);
-        let bufs = fr.bufs.as_ref().expect("ensured by the caller");
         let (w, h) = (scene.width, scene.height);
+        let iso = key.mode == crate::scene::Mode::Iso;
+        let iso_shade = iso.then(|| fr.pipeline(&ctx.device, FragStage::IsoShade, key, filterable, back, self.fragment_counters));
+        let bufs = fr.bufs.as_ref().expect("ensured by the caller");
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fragment.frame") });
         enc.clear_buffer(&bufs.counters, 0, None);
+        if iso {
+            self.iso.reset(&mut enc);
+            self.iso.reset_hits(&mut enc);
+        }
         {
             let bg = scene.background;
             let color = wgpu::RenderPassColorAttachment {
@@ -174,6 +179,9 @@ impl WgpuBackend {
             rp.set_bind_group(1, bind1, &[]);
             rp.set_bind_group(2, &bufs.group, &[0]);
             rp.draw(0..36, 0..1);
+        }
+        if let Some(p) = &iso_shade {
+            self.encode_iso_shade(&mut enc, p, bufs, bind0, bind1);
         }
         if readback == Readback::Full {
             enc.copy_texture_to_buffer(
@@ -223,7 +231,7 @@ impl WgpuBackend {
             layers: Vec::new(),
             skip_build_ms: self.skip.last_build_ms,
             fragment: Some(FragmentStats { early_depth_test: fr.early_depth, single_invocations: rows[4], ..Default::default() }),
-            iso: None,
+            iso: if iso { Some(self.iso.read_counts(ctx)?) } else { None },
             gpu_time_ms,
             wall_time_ms: 0.0,
         })
@@ -237,6 +245,8 @@ impl WgpuBackend {
         let inter = fr.pipeline(device, FragStage::Intermediate, key, filterable, back, self.fragment_counters);
         let march = fr.pipeline(device, FragStage::March, key, filterable, back, self.fragment_counters);
         let probe = fr.pipeline(device, FragStage::Probe, key, filterable, back, self.fragment_counters);
+        let iso = key.mode == crate::scene::Mode::Iso;
+        let iso_shade = iso.then(|| fr.pipeline(device, FragStage::IsoShade, key, filterable, back, self.fragment_counters));
         let bufs = fr.bufs.as_ref().expect("ensured by the caller");
         let passes = bufs.passes;
         let every = probe_every(passes);
@@ -267,6 +277,10 @@ impl WgpuBackend {
 
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fragment.frame") });
         enc.clear_buffer(&bufs.counters, 0, None);
+        if iso {
+            self.iso.reset(&mut enc);
+            self.iso.reset_hits(&mut enc);
+        }
         {
             let mut rp =
                 render_pass(&mut enc, "fragment.setup", None, depth_att(wgpu::LoadOp::Clear(1.0)), ts(Some(0), None), None);
@@ -319,6 +333,9 @@ impl WgpuBackend {
                 break;
             }
         }
+        if let Some(p) = &iso_shade {
+            self.encode_iso_shade(&mut enc, p, bufs, bind0, bind1);
+        }
         if readback == Readback::Full {
             let frame = self.frame.as_ref().expect("prepare made the frame buffers");
             enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());
@@ -345,7 +362,8 @@ impl WgpuBackend {
         let counters = Counters {
             rays: rows[0],
             hits: rows[1],
-            samples: pass_counts.iter().map(|p| p.samples).sum(),
+            // Iso: setup's sample at t0, one per ray that hits the box (not a pass's).
+            samples: pass_counts.iter().map(|p| p.samples).sum::<u64>() + if iso { rows[1] } else { 0 },
             terminated: (0..passes).map(|p| row(p, 3)).sum(),
         };
         let main_occlusion = if bufs.main_queries > 0 {
@@ -377,10 +395,39 @@ impl WgpuBackend {
                 early_depth_test: fr.early_depth,
                 single_invocations: 0,
             }),
-            iso: None,
+            iso: if iso { Some(self.iso.read_counts(ctx)?) } else { None },
             gpu_time_ms,
             wall_time_ms: 0.0,
         })
+    }
+}
+
+impl WgpuBackend {
+    /// Iso: the full-screen pass that shades the recorded hits into the colour target (and,
+    /// multi-pass, into the image buffer), then the counts' copy.
+    fn encode_iso_shade(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        pipeline: &wgpu::RenderPipeline,
+        bufs: &resources::FragBuffers,
+        bind0: &wgpu::BindGroup,
+        bind1: &wgpu::BindGroup,
+    ) {
+        {
+            let color = wgpu::RenderPassColorAttachment {
+                view: &bufs.color_view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+            };
+            let mut rp = render_pass(enc, "fragment.iso_shade", Some(color), None, None, None);
+            rp.set_pipeline(pipeline);
+            rp.set_bind_group(0, bind0, &[]);
+            rp.set_bind_group(1, bind1, &[]);
+            rp.set_bind_group(2, &bufs.group, &[0]);
+            rp.draw(0..3, 0..1);
+        }
+        self.iso.copy_counts(enc);
     }
 }
 

@@ -146,7 +146,7 @@ impl FragmentResources {
                 };
                 use wgpu::CompareFunction as C;
                 let depth_stencil = match stage {
-                    FragStage::Raycast => None,
+                    FragStage::Raycast | FragStage::IsoShade => None,
                     FragStage::Setup | FragStage::Intermediate => Some(depth(true, C::Always)),
                     FragStage::March | FragStage::Probe => Some(depth(false, C::GreaterEqual)),
                 };
@@ -159,10 +159,10 @@ impl FragmentResources {
                     module,
                     entry_point: Some(entry),
                     compilation_options: opts(),
-                    targets: if stage == FragStage::Raycast { &targets } else { &[] },
+                    targets: if matches!(stage, FragStage::Raycast | FragStage::IsoShade) { &targets } else { &[] },
                 });
                 let cull_mode = match stage {
-                    FragStage::Setup => None,
+                    FragStage::Setup | FragStage::IsoShade => None,
                     _ if back_faces => Some(wgpu::Face::Front),
                     _ => Some(wgpu::Face::Back),
                 };
