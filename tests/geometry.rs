@@ -63,6 +63,7 @@ fn frame_of(w: u32, h: u32, rgb: Vec<[f64; 3]>) -> Frame {
         layers: vec![],
         skip_build_ms: None,
         fragment: None,
+        iso: None,
         gpu_time_ms: None,
         wall_time_ms: 0.0,
     }
@@ -900,6 +901,7 @@ fn clip_plane_through_a_uniform_box_gives_one_minus_exp_sigma_chord() {
                         }
                         Mode::Mip if l > 0.0 => a * m + (1.0 - a) * v3(BG),
                         Mode::Mip => v3(BG),
+                        Mode::Iso => unreachable!("iso renders no clips"),
                     };
                     px.to_array()
                 })

@@ -447,7 +447,7 @@ impl Scene {
             (m, _) => return Err(Error::Scene(format!("[[iso]] needs [render] mode = \"iso\" (mode is {:?})", m.name()))),
         }
         for (k, s) in self.iso.iter().enumerate() {
-            if !(0.0..=1.0).contains(&s.value) || !(s.opacity > 0.0 && s.opacity <= 1.0) {
+            if !((0.0..=1.0).contains(&s.value) && s.opacity > 0.0 && s.opacity <= 1.0) {
                 return Err(Error::Scene(format!(
                     "[[iso]] {}: value {} must lie in [0, 1], opacity {} in (0, 1]",
                     k + 1,

@@ -139,6 +139,7 @@ impl IsoResources {
     /// The shading pass after the march: the list's indirect arguments, then the dispatch over
     /// the listed pixels; its own compute pass (and timestamp span). Copies the header for
     /// `read_counts`.
+    #[allow(clippy::too_many_arguments)]
     pub fn encode(
         &self,
         device: &wgpu::Device,
