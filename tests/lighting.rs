@@ -357,7 +357,10 @@ fn lighting_and_iso_errors_name_the_key() {
         ("[shading]\n[[light]]\nposition = [0, inf, 1]\n", "[[light]] 1 position"),
         ("[shading]\n[[light]]\ndirection = [0, 0, 1]\ncolor = [1, -1, 1]\n", "[[light]] 1 color component = -1"),
         ("[shading]\n[[light]]\ndirection = [0, 0, 1]\nfrmae = \"world\"\n", "unknown field `frmae`"),
-        ("[render]\nmode = \"iso\"\n[[iso]]\nvalue = 0.5\n[[clip]]\nplane = [0, 0, 1, 0]\nkeep = \"inside\"\n", "[[clip]] with [render] mode = \"iso\""),
+        (
+            "[render]\nmode = \"iso\"\n[[iso]]\nvalue = 0.5\n[[clip]]\nplane = [0, 0, 1, 0]\nkeep = \"inside\"\n",
+            "[[clip]] with [render] mode = \"iso\"",
+        ),
     ];
     for (i, (body, expect)) in cases.iter().enumerate() {
         let path = dir.path().join(format!("case{i}.toml"));
