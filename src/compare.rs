@@ -339,12 +339,18 @@ mod tests {
     }
 }
 
-/// `volcast crosscheck`'s bound on two iso frames' hit depths, in **world units** of |depth
-/// difference| over the pixels where both rays ended on a surface: an f32 march and f32
-/// bisection (20 steps) against the f64 reference's (to 1e-9), i.e. f32 rounding of the O(1) t
-/// and the reconstruction's rounding divided by the field's slope along the ray, which grows at
-/// grazing incidence. A surface found in the wrong bracket is off by a step (~2e-3 at 256^3).
-pub const CROSSCHECK_ISO_DEPTH_TOL: Tolerance = Tolerance { mean: 1e-5, max: 1e-2, p99: 2e-4 };
+/// `volcast crosscheck`'s bound on two iso frames' hit depths, exact filter, in **world units**
+/// of |depth difference| over the pixels where both rays ended on a surface: an f32 march and
+/// f32 bisection (20 steps) against the f64 reference's (to 1e-9), i.e. f32 rounding of the O(1)
+/// t (~1e-7; measured on lavapipe, the engine at 40^2: mean 3.7e-8, p99 2.4e-7) and the
+/// reconstruction's rounding over the field's slope along the ray, which grows at grazing
+/// incidence (`max`). A surface found in the wrong bracket is off by a step (~2e-3 at 256^3).
+pub const CROSSCHECK_ISO_DEPTH_TOL: Tolerance = Tolerance { mean: 1e-6, max: 5e-3, p99: 1e-5 };
+/// The same when a hardware-filtered frame takes part: the fixed-point filter moves the field
+/// by up to ~1/256 of a voxel-to-voxel change, so a hit by that over the field's slope along
+/// the ray (measured on lavapipe at 40^2: the engine mean 4.5e-5, p99 2.0e-4; bucky mean
+/// 1.5e-4, p99 7.2e-4, max 1.2e-3).
+pub const CROSSCHECK_ISO_DEPTH_HARDWARE_TOL: Tolerance = Tolerance { mean: 2e-4, max: 2e-2, p99: 2e-3 };
 
 /// Two iso frames' hit depths compared (`depth_diff`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]

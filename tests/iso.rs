@@ -11,7 +11,8 @@ use common::tolerance::{
 use common::*;
 use glam::DVec3;
 use volcast::backend::{BackendKind, Frame};
-use volcast::compare::{depth_diff, diff, hit_mismatch_bound, iso_counts_within_bound, CROSSCHECK_ISO_DEPTH_TOL};
+use volcast::compare::{depth_diff, diff, hit_mismatch_bound, iso_counts_within_bound};
+use volcast::compare::{CROSSCHECK_ISO_DEPTH_HARDWARE_TOL, CROSSCHECK_ISO_DEPTH_TOL};
 use volcast::scene::{Filter, Gradient, IsoSurface, Mode, Passes, Shading, SkipMode};
 use volcast::volume::procedural;
 use volcast::Scene;
@@ -129,12 +130,16 @@ fn check_against_cpu(kind: BackendKind, sc: &Scene, what: &str) -> Frame {
     let a = cpu(sc);
     let b = render(kind, sc);
     assert_finite(&b, what);
-    let tol = if sc.filter == Filter::Exact { ISO_GPU_CPU_EXACT_TOL } else { ISO_GPU_CPU_HARDWARE_TOL };
+    let (tol, depth_tol) = if sc.filter == Filter::Exact {
+        (ISO_GPU_CPU_EXACT_TOL, CROSSCHECK_ISO_DEPTH_TOL)
+    } else {
+        (ISO_GPU_CPU_HARDWARE_TOL, CROSSCHECK_ISO_DEPTH_HARDWARE_TOL)
+    };
     let d = diff(&b, &a, &tol);
     let dd = depth_diff(&b, &a).expect("both frames report depths");
     eprintln!("{} {what}: image {d:?}\n  depth {dd:?}\n  counts cpu {:?} gpu {:?}", kind.name(), a.iso, b.iso);
     assert!(d.within(&tol), "{} {what}: image {d:?}", kind.name());
-    assert!(dd.within(&CROSSCHECK_ISO_DEPTH_TOL, hit_mismatch_bound(dd.pixels)), "{} {what}: depths {dd:?}", kind.name());
+    assert!(dd.within(&depth_tol, hit_mismatch_bound(dd.pixels)), "{} {what}: depths {dd:?}", kind.name());
     iso_counts_within_bound(&a.iso.unwrap(), &b.iso.unwrap(), a.counters.rays, sc.iso.len())
         .unwrap_or_else(|e| panic!("{} {what}: {e}", kind.name()));
     b

@@ -6,7 +6,7 @@ use super::table::{Column, Table};
 use super::values::Size;
 use crate::backend::{self, BackendKind, BackendOptions, Frame};
 use crate::compare::{counters_within_bound, diff, heat_map, sections_within_bound, CROSSCHECK_EXACT_TOL};
-use crate::compare::{depth_diff, hit_mismatch_bound, iso_counts_within_bound, CROSSCHECK_ISO_DEPTH_TOL};
+use crate::compare::{depth_diff, hit_mismatch_bound, iso_counts_within_bound, CROSSCHECK_ISO_DEPTH_HARDWARE_TOL, CROSSCHECK_ISO_DEPTH_TOL};
 use crate::compare::{layer_count_bound, layer_diff, CROSSCHECK_HARDWARE_TOL, CROSSCHECK_LAYER_TOL};
 use crate::error::Error;
 use crate::scene::{Filter, Scene};
@@ -140,7 +140,7 @@ fn crosscheck(
         all_ok &= crosscheck_layers(sc, backends)?;
     }
     if sc.mode == crate::scene::Mode::Iso {
-        all_ok &= crosscheck_depths(&frames);
+        all_ok &= crosscheck_depths(&frames, sc.filter);
     }
     print_counters(&frames);
     if let Some(dir) = save {
@@ -153,8 +153,8 @@ fn crosscheck(
 }
 
 /// Iso hit depths of every pair, per pixel (world units), and whether each pair is within
-/// `CROSSCHECK_ISO_DEPTH_TOL` with at most `hit_mismatch_bound` pixels hit by one only.
-fn crosscheck_depths(frames: &[(BackendKind, Frame)]) -> bool {
+/// `CROSSCHECK_ISO_DEPTH_TOL` (hardware filter: `..._HARDWARE_TOL`) with at most `hit_mismatch_bound` pixels hit by one only.
+fn crosscheck_depths(frames: &[(BackendKind, Frame)], filter: Filter) -> bool {
     let table = pair_table("iso depths", "one-hit");
     println!("  iso hit depths (world units, pixels where both rays ended on a surface):");
     table.print_header();
@@ -163,9 +163,10 @@ fn crosscheck_depths(frames: &[(BackendKind, Frame)]) -> bool {
         for j in (i + 1)..frames.len() {
             let ((ka, fa), (kb, fb)) = (&frames[i], &frames[j]);
             let Some(d) = depth_diff(fb, fa) else { continue };
-            let pass = d.within(&CROSSCHECK_ISO_DEPTH_TOL, hit_mismatch_bound(d.pixels));
+            let hardware = |k: &BackendKind| *k != BackendKind::Cpu && filter == Filter::Hardware;
+            let t = if hardware(ka) || hardware(kb) { CROSSCHECK_ISO_DEPTH_HARDWARE_TOL } else { CROSSCHECK_ISO_DEPTH_TOL };
+            let pass = d.within(&t, hit_mismatch_bound(d.pixels));
             ok &= pass;
-            let t = CROSSCHECK_ISO_DEPTH_TOL;
             table.print_row(&[
                 format!("{}-{}", kb.name(), ka.name()),
                 format!("{:.3e}", d.mean),

@@ -113,26 +113,33 @@ pub const PEEL_DEPTH_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p99: 1e
 /// A GPU backend's lit composite against the CPU, exact filter (lighting.rs): as
 /// `GPU_CPU_EXACT_TOL`, plus the gradient's f32 rounding: six f32 samples differenced over one
 /// voxel divide the samples' rounding (~1e-7) by 2h (~1/30 world units at 33^3), ~1e-5 in g
-/// whose size is O(10), so ~1e-6 in the normal, and the precomputed variant's f16 texture
-/// (rgba16float: 11 bits, ~5e-4 relative in g) on wgpu. `max`: a pixel at a TF kink.
-pub const LIT_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 2e-4, max: 5e-3, p99: 2e-3 };
+/// whose size is O(10), so ~1e-6 in the normal, and the precomputed variant's storage
+/// (rgba16float on wgpu: 11 bits, ~5e-4 relative in g). Measured on lavapipe and PoCL (the
+/// sparse Marschner-Lobb scene and four shared volumes at 48^2): central gradients mean
+/// <= 5e-7, p99 <= 9e-6, max <= 7.4e-5; wgpu's f16 precomputed gradients mean 1.2e-5, p99
+/// 8.2e-5, max 1.6e-4. The bound leaves ~4x over the f16 store.
+pub const LIT_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 5e-5, max: 1e-3, p99: 4e-4 };
 
 /// The same, hardware filter: the fixed-point filter moves each of the six gradient samples by
 /// up to 1/512 voxel, which changes a difference over one voxel by up to ~1/256 of the local
-/// slope change: the normal moves by a few degrees where the field curves.
-pub const LIT_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 5e-3, max: 2e-1, p99: 5e-2 };
+/// slope change: the normal moves by a degree or so where the field curves (measured on
+/// lavapipe, the engine lit by two lights: mean 1.4e-4, max 9e-3; PoCL's half-float gradient
+/// image: max 1.2e-2 at one pixel).
+pub const LIT_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-3, max: 5e-2, p99: 1e-2 };
 
 /// An iso frame of a GPU backend against the CPU, exact filter (iso.rs): colours. Away from
 /// silhouettes the hit moves by the f32 bisection's rounding (~1e-7) and the normal by the
-/// gradient's f32 rounding (as `LIT_GPU_CPU_EXACT_TOL`); a ray tangent to a surface may find
-/// it in one backend only, so `max` is a whole colour (the hits that differ are bounded
-/// separately by `compare::hit_mismatch_bound`); `mean` and `p99` hold the rest.
-pub const ISO_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 2e-3, max: 1.0, p99: 2e-2 };
+/// gradient's f32 rounding (as `LIT_GPU_CPU_EXACT_TOL`). Measured on lavapipe and PoCL (the
+/// hard cases and four shared volumes at 40^2): mean <= 1.2e-5, p99 <= 8.8e-5, max <= 1.9e-4.
+/// `max` allows a ray tangent to a surface to find it in one backend only (a whole colour
+/// step); such hits are bounded separately by `compare::hit_mismatch_bound`.
+pub const ISO_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 1e-4, max: 0.5, p99: 1e-3 };
 
 /// The same, hardware filter: the fixed-point filter moves the field by up to 1/512 voxel of
 /// its local change, the hit by as much over the field's slope along the ray, and the normal by
-/// a few degrees where the field curves.
-pub const ISO_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-2, max: 1.0, p99: 1.5e-1 };
+/// a few degrees where the field curves; a silhouette pixel can flip (measured on lavapipe:
+/// mean 8.1e-4, p99 7.7e-3, max 0.30 at one flipped pixel).
+pub const ISO_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 3e-3, max: 1.0, p99: 3e-2 };
 
 /// Iso hit depth against the sphere phantom's analytic chord, world units (iso.rs), at 64^3,
 /// within 0.8 R of the centre: trilinear interpolation of the cone field 1 - r / 0.9
