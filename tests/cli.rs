@@ -110,7 +110,7 @@ fn help_lists_the_allowed_values() {
     let short = String::from_utf8_lossy(&volcast(&["counts", "-h"]).stdout).into_owned();
     assert!(short.contains("[possible values: none, ert, block, nn-omni, nn-octant, nn-view]"), "{short}");
     let long = String::from_utf8_lossy(&volcast(&["bench", "--help"]).stdout).into_owned();
-    for v in ["- nn-view:", "- fragment:", "[possible values: composite, mip, xray]", "[possible values: single, multi]"] {
+    for v in ["- nn-view:", "- fragment:", "[possible values: composite, mip, xray, iso]", "[possible values: single, multi]"] {
         assert!(long.contains(v), "bench --help must list {v}: {long}");
     }
 }
@@ -209,7 +209,8 @@ fn bench_tiles_sweeps_every_shape_and_order() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 7 * 3, "{text}");
-    let samples: std::collections::HashSet<&str> = rows.iter().map(|r| r[10]).collect();
+    let col = text.lines().next().unwrap().split(',').position(|h| h == "samples_per_frame").expect("samples column");
+    let samples: std::collections::HashSet<&str> = rows.iter().map(|r| r[col]).collect();
     assert_eq!(samples.len(), 1, "samples differ between tiles: {samples:?}");
 }
 

@@ -151,7 +151,7 @@ fn enum_options_take_the_names_the_program_prints() {
     use volcast::scene::{Mode, Passes, PixelOrder, SkipMode};
     assert_eq!(names::<SkipMode>(), SkipMode::ALL.map(|m| m.name().to_string()));
     assert_eq!(names::<PixelOrder>(), PixelOrder::ALL.map(|m| m.name().to_string()));
-    assert_eq!(names::<Mode>(), [Mode::Composite, Mode::Mip, Mode::Xray].map(|m| m.name().to_string()));
+    assert_eq!(names::<Mode>(), Mode::ALL.map(|m| m.name().to_string()));
     assert_eq!(names::<Passes>(), ["single", "multi"]);
     assert_eq!(names::<volcast::bench::Path>(), ["compute", "fragment"]);
     let kinds = names::<volcast::backend::BackendKind>();

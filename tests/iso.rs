@@ -189,8 +189,9 @@ fn hard_cases_agree_with_cpu(kind: BackendKind) {
     check_against_cpu(kind, &iso_scene(sphere(48), look_from([1.2, 0.7, 1.5], 40.0), 40, &nested), "nested shells");
 }
 
-/// Every skip mode, single and multi-pass, renders the unskipped iso image (skips are asked at
-/// the last sample taken, and refinement reads only sides: docs/LIGHTING.md section 3).
+/// Every skip mode, single and multi-pass, compacted or naive, renders the unskipped iso image
+/// (skips are asked at the last sample taken, and refinement reads only sides:
+/// docs/LIGHTING.md section 3; the naive shading pass shades the same pixels).
 fn iso_skip_modes_render_the_none_image(kind: BackendKind) {
     let vol = procedural::phantom("marschner-lobb", [33, 33, 33]).unwrap();
     let nested = [(0.75, [0.9, 0.7, 0.3], 0.6), (0.85, [0.3, 0.6, 0.9], 1.0)];
@@ -199,13 +200,17 @@ fn iso_skip_modes_render_the_none_image(kind: BackendKind) {
     none.skip = SkipMode::None;
     let reference = render(kind, &none);
     for skip in SkipMode::ALL {
-        for passes in [Passes::Single, Passes::Multi] {
+        // compaction = false: multi-pass over every ray, the deferred shading over every pixel.
+        for (passes, compaction) in
+            [(Passes::Single, true), (Passes::Single, false), (Passes::Multi, true), (Passes::Multi, false)]
+        {
             let mut s = sc.clone();
             s.skip = skip;
             s.passes = passes;
+            s.compaction = compaction;
             let f = render(kind, &s);
             let d = diff(&f, &reference, &SKIP_VS_NONE_TOL);
-            assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?}: {d:?}", kind.name(), skip.name());
+            assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?} compaction {compaction}: {d:?}", kind.name(), skip.name());
             assert_eq!(f.iso.unwrap().shaded, reference.iso.unwrap().shaded, "{} {}", kind.name(), skip.name());
         }
     }

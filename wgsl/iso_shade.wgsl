@@ -1,7 +1,7 @@
 //! iso_shade.wgsl: the deferred shading pass of iso mode (docs/LIGHTING.md section 4) over only
 //! the listed pixels: the gradient at each hit, lit, composited over the state in front of it
 //! and the background; and the single-thread stage that turns the list's length into the
-//! indirect dispatch arguments.
+//! indirect dispatch arguments; and the naive variant over every pixel (`compaction = false`).
 //!
 //! Needs iso.wgsl in front. The arguments live in group 1 (a dispatch may not read a buffer as
 //! INDIRECT that it also binds as writable storage).
@@ -28,5 +28,20 @@ fn iso_shade(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         return;
     }
     let id = iso_list.ids[k];
+    out_rgba[id] = vec4<f32>(iso_shade_pixel(id), 1.0);
+}
+
+// The naive variant (`[render] compaction = false`): one invocation per pixel, each shading its
+// pixel if the march listed it (the hit records were cleared before the march), as a full-screen
+// pass does; the compacted list's saving is measured against it (docs/BENCHMARKS.md).
+@compute @workgroup_size(64, 1, 1)
+fn iso_shade_all(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let id = gid.x + gid.y * nwg.x * ISO_WG;
+    if (id >= params.image.x * params.image.y) {
+        return;
+    }
+    if (iso_hits[id].listed == 0u) {
+        return;
+    }
     out_rgba[id] = vec4<f32>(iso_shade_pixel(id), 1.0);
 }

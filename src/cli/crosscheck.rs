@@ -6,7 +6,9 @@ use super::table::{Column, Table};
 use super::values::Size;
 use crate::backend::{self, BackendKind, BackendOptions, Frame};
 use crate::compare::{counters_within_bound, diff, heat_map, sections_within_bound, CROSSCHECK_EXACT_TOL};
-use crate::compare::{depth_diff, hit_mismatch_bound, iso_counts_within_bound, CROSSCHECK_ISO_DEPTH_HARDWARE_TOL, CROSSCHECK_ISO_DEPTH_TOL};
+use crate::compare::{
+    depth_diff, hit_mismatch_bound, iso_counts_within_bound, CROSSCHECK_ISO_DEPTH_HARDWARE_TOL, CROSSCHECK_ISO_DEPTH_TOL,
+};
 use crate::compare::{layer_count_bound, layer_diff, CROSSCHECK_HARDWARE_TOL, CROSSCHECK_LAYER_TOL};
 use crate::error::Error;
 use crate::scene::{Filter, Scene};

@@ -25,7 +25,8 @@ pub enum Mode {
     Composite,
     Mip,
     Xray,
-    /// Opaque or transparent iso-surfaces, lit (model section 9, docs/LIGHTING.md).
+    // Opaque or transparent iso-surfaces, lit (model section 9, docs/LIGHTING.md). A plain
+    // comment: a doc comment would turn clap's one-line list of values into a described list.
     Iso,
 }
 

@@ -138,8 +138,9 @@ impl IsoResources {
     }
 
     /// The shading pass after the march: the list's indirect arguments, then the dispatch over
-    /// the listed pixels; its own compute pass (and timestamp span). Copies the header for
-    /// `read_counts`.
+    /// the listed pixels; its own compute pass (and timestamp span). `every_pixel` (the image's
+    /// pixel count, `compaction = false`): one invocation per pixel instead, which needs the
+    /// hit records cleared before the march (`reset_hits`). Copies the header for `read_counts`.
     #[allow(clippy::too_many_arguments)]
     pub fn encode(
         &self,
@@ -150,12 +151,23 @@ impl IsoResources {
         enc: &mut wgpu::CommandEncoder,
         bind0: &wgpu::BindGroup,
         timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+        every_pixel: Option<u32>,
     ) {
         let f = filterable as usize;
         let key = key.untiled();
-        let args_pipeline = pipelines.get(device, Stage::IsoArgs, key, filterable, &self.args_layouts[f]).clone();
-        let shade_pipeline = pipelines.get(device, Stage::IsoShade, key, filterable, &self.shade_layouts[f]).clone();
-        {
+        if let Some(pixels) = every_pixel {
+            // The naive variant: every pixel's invocation, folded into y past 65535 groups.
+            let all = pipelines.get(device, Stage::IsoShadeAll, key, filterable, &self.shade_layouts[f]).clone();
+            let groups = pixels.div_ceil(64);
+            let x = groups.min(65535);
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("iso.shade_all"), timestamp_writes });
+            pass.set_pipeline(&all);
+            pass.set_bind_group(0, bind0, &[]);
+            pass.dispatch_workgroups(x, groups.div_ceil(x.max(1)), 1);
+        } else {
+            let args_pipeline = pipelines.get(device, Stage::IsoArgs, key, filterable, &self.args_layouts[f]).clone();
+            let shade_pipeline = pipelines.get(device, Stage::IsoShade, key, filterable, &self.shade_layouts[f]).clone();
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("iso.shade"), timestamp_writes });
             pass.set_pipeline(&args_pipeline);
             pass.set_bind_group(0, bind0, &[]);
@@ -167,8 +179,9 @@ impl IsoResources {
         self.copy_counts(enc);
     }
 
-    /// Zeroes the hit records too: the fragment path's shading pass reads `listed` of every
-    /// pixel (the compute pass reads only the listed ones and needs no clear).
+    /// Zeroes the hit records too: the fragment path's shading pass and the naive compute one
+    /// (`compaction = false`) read `listed` of every pixel (the compacted pass reads only the
+    /// listed ones and needs no clear).
     pub fn reset_hits(&self, enc: &mut wgpu::CommandEncoder) {
         enc.clear_buffer(&self.hits, 0, None);
     }

@@ -405,6 +405,10 @@ impl WgpuBackend {
         let iso = key.mode == Mode::Iso;
         if iso {
             self.iso.reset(&mut enc);
+            // The naive shading pass reads every pixel's `listed` flag.
+            if !scene.compaction {
+                self.iso.reset_hits(&mut enc);
+            }
         }
         let plan = FramePlan::of(&key, multi);
         let mut spans = Spans { timer: self.timer.as_ref(), used: 0 };
@@ -472,7 +476,8 @@ impl WgpuBackend {
         }
         // Iso: the deferred shading pass lights the pixels whose ray ended on a surface.
         if iso {
-            self.iso.encode(device, &mut self.pipelines, key, filterable, &mut enc, &bind0, spans.next());
+            let every_pixel = (!scene.compaction).then_some(scene.width * scene.height);
+            self.iso.encode(device, &mut self.pipelines, key, filterable, &mut enc, &bind0, spans.next(), every_pixel);
         }
         if readback == Readback::Full {
             enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());

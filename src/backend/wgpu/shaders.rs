@@ -153,6 +153,9 @@ pub enum Stage {
     IsoArgs,
     /// Iso: the deferred shading pass over the listed pixels, `wgsl/iso_shade.wgsl`.
     IsoShade,
+    /// Iso, `[render] compaction = false`: the shading pass over every pixel (each shades
+    /// itself if the march listed it), to measure what the compacted list saves.
+    IsoShadeAll,
 }
 
 impl Stage {
@@ -174,7 +177,7 @@ impl Stage {
 
     /// The stages an iso frame adds after its march (`iso::IsoResources`), validated over
     /// `FeatureKey::all()` like `ALL`.
-    pub const ISO: [Stage; 2] = [Stage::IsoArgs, Stage::IsoShade];
+    pub const ISO: [Stage; 3] = [Stage::IsoArgs, Stage::IsoShade, Stage::IsoShadeAll];
 
     pub fn entry_point(self) -> &'static str {
         match self {
@@ -189,6 +192,7 @@ impl Stage {
             Stage::MarchPass => "march_pass",
             Stage::IsoArgs => "iso_args",
             Stage::IsoShade => "iso_shade",
+            Stage::IsoShadeAll => "iso_shade_all",
         }
     }
     /// The module holding the entry point.
@@ -201,7 +205,7 @@ impl Stage {
             Stage::Intermediate => "intermediate",
             Stage::MarchPass => "march_pass",
             Stage::Peel => "peel",
-            Stage::IsoArgs | Stage::IsoShade => "iso_shade",
+            Stage::IsoArgs | Stage::IsoShade | Stage::IsoShadeAll => "iso_shade",
         }
     }
     pub fn file(self) -> String {
@@ -218,7 +222,7 @@ impl Stage {
     /// shading pass has group 0 only, its arguments stage group 1 (`iso::IsoResources`).
     pub fn group_count(self) -> usize {
         match self {
-            Stage::IsoShade => 1,
+            Stage::IsoShade | Stage::IsoShadeAll => 1,
             Stage::IsoArgs => 2,
             Stage::Raycast => 2,
             Stage::Peel => 3,
