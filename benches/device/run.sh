@@ -12,6 +12,7 @@
 #   bash benches/device/run.sh lighting   # iso mode (deferred shading), lit composite per gradient
 #                                         # variant against unlit, compaction of the shading pass,
 #                                         # the pygfx iso peer (docs/BENCHMARKS.md section 9)
+#   bash benches/device/run.sh lighting_peer  # only the iso peer sections of `lighting`
 set -uo pipefail
 part=${1:-protocol}
 for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -64,16 +65,19 @@ elif [ "$part" = geometry ]; then
         --csv "$res/geometry_bench.csv"
     # The per-layer count tables (docs/COUNTS.md): the counts setting with and without geometry.
     section geometry_counts 120 $V counts $S/engine.toml $S/engine_geometry.toml --csv "$res/counts_geometry.csv"
-elif [ "$part" = lighting ]; then
+elif [ "$part" = lighting ] || [ "$part" = lighting_peer ]; then
     I=.device/scenes
-    section iso_stats 60 $V render $I/engine_iso.toml -o "$res/engine_iso.png" --size 1024x1024 --stats "$res/engine_iso.json"
-    section iso_bench 200 $V bench $I/engine_iso.toml $I/head_iso.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
-        --skip ert,block,nn-omni,nn-octant --passes single,multi --paths compute,fragment \
-        --csv "$res/iso_bench.csv" --plot "$res/iso_bench.png"
-    section iso_compaction 90 $V bench $I/engine_iso.toml $I/head_iso.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
-        --skip nn-octant --passes single --compaction true,false --csv "$res/iso_compaction.csv"
-    section lit_bench 200 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
-        --skip ert,nn-octant --passes single --lighting unlit,central,precomputed --error --csv "$res/lit_bench.csv"
+    # lighting_peer: only the peer sections, for a second call when the first ran out of time.
+    [ "$part" = lighting ] && {
+        section iso_stats 60 $V render $I/engine_iso.toml -o "$res/engine_iso.png" --size 1024x1024 --stats "$res/engine_iso.json"
+        section iso_bench 200 $V bench $I/engine_iso.toml $I/head_iso.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+            --skip ert,block,nn-omni,nn-octant --passes single,multi --paths compute,fragment \
+            --csv "$res/iso_bench.csv" --plot "$res/iso_bench.png"
+        section iso_compaction 90 $V bench $I/engine_iso.toml $I/head_iso.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+            --skip nn-octant --passes single --compaction true,false --csv "$res/iso_compaction.csv"
+        section lit_bench 200 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+            --skip ert,nn-octant --passes single --lighting unlit,central,precomputed --error --csv "$res/lit_bench.csv"
+    }
     section iso_peer_spec 120 $V bench $I/engine_iso.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --skip nn-octant \
         --passes single --error --peer-spec "$res/peer" --csv "$res/iso_peer_volcast.csv"
     section pygfx_iso 60 bash benches/peers/run_device.sh "$res/peer/engine_iso.peer.json" "$res/pygfx_iso"
