@@ -96,7 +96,11 @@ pub fn percentile(v: &[f64], q: f64) -> Option<f64> {
     Some(s[i] + (hi - s[i]) * f)
 }
 
-/// Renders `warmup` frames, then one frame per camera of `cameras` (the scene's own camera
+/// The shortest warm-up, seconds, whatever `warmup` says (unless it is 0): long enough for the
+/// GPU's clock to rise again after host work (docs/BENCHMARKS.md section 9).
+pub const MIN_WARMUP_S: f64 = 0.3;
+
+/// Renders `warmup` frames (for at least MIN_WARMUP_S), then one frame per camera of `cameras` (the scene's own camera
 /// when empty, `frames` times), reading back counters only; returns the last frame and the
 /// times. `on_frame` is called after each timed frame (progress bars).
 pub fn time_frames(
@@ -110,11 +114,17 @@ pub fn time_frames(
 ) -> Result<(Frame, Timing)> {
     let mut sc = scene.clone();
     let n = if cameras.is_empty() { frames.max(1) } else { cameras.len() };
-    for i in 0..warmup {
+    // At least `warmup` frames and MIN_WARMUP_S of them: after a second of host work the GPU's
+    // clock has dropped (an H100 went from 1980 to 345 MHz while a CPU reference ran), and a
+    // few light frames do not bring it back.
+    let start = std::time::Instant::now();
+    let mut i = 0;
+    while i < warmup || (warmup > 0 && start.elapsed().as_secs_f64() < MIN_WARMUP_S) {
         if let Some(c) = cameras.get(i % cameras.len().max(1)) {
             sc.camera = *c;
         }
         render(b, path, &sc, Readback::CountersOnly)?;
+        i += 1;
     }
     let mut t = Timing::default();
     let mut last = None;

@@ -243,23 +243,36 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
         if let (Some(dir), Some(r)) = (&args.peer_spec, &reference) {
             write_peer_spec(dir, path, stem, sc, &cameras, args.warmup, r)?;
         }
-        // --error against the reference of the lighting in force (frame 0 of each variant).
+        // --error against the reference of the lighting in force (frame 0 of each variant). All
+        // the CPU references come before any timing: seconds of host work between configs let
+        // the GPU's clock fall, and the next config's frames ran up to 5x slow on an H100.
         let mut lit_refs: Vec<(Lighting, Frame)> = Vec::new();
-        for config in configs(args, sc) {
-            let mut s = sc.clone();
-            s.skip = config.skip;
-            s.passes = config.passes;
-            s.tile = config.tile;
-            config.lighting.apply(&mut s).with_context(|| path.display().to_string())?;
-            if let Some(c) = config.compaction {
-                s.compaction = c;
-            }
-            bar.set_message(format!("{stem}: {}", config.label()));
+        let config_scenes: Vec<(Config, Scene)> = configs(args, sc)
+            .into_iter()
+            .map(|config| {
+                let mut s = sc.clone();
+                s.skip = config.skip;
+                s.passes = config.passes;
+                s.tile = config.tile;
+                config.lighting.apply(&mut s).with_context(|| path.display().to_string())?;
+                if let Some(c) = config.compaction {
+                    s.compaction = c;
+                }
+                Ok((config, s))
+            })
+            .collect::<Result<_>>()?;
+        for (config, s) in &config_scenes {
             if args.error && config.lighting != Lighting::Scene && !lit_refs.iter().any(|(l, _)| *l == config.lighting) {
                 bar.set_message(format!("{stem}: CPU reference of frame 0, {}", config.lighting.name()));
-                let f = CpuBackend::new().render(&s).with_context(|| format!("CPU reference of {}", path.display()))?;
+                let f = CpuBackend::new().render(s).with_context(|| format!("CPU reference of {}", path.display()))?;
                 lit_refs.push((config.lighting, f));
             }
+        }
+        for (config, s) in config_scenes {
+            bar.set_message(format!("{stem}: {}", config.label()));
+            let (last, timing) = bench::time_frames(&mut b, config.path, &s, args.warmup, &cameras, 0, || bar.inc(1))
+                .with_context(|| format!("{} {}", path.display(), config.label()))?;
+            bar.inc(args.warmup as u64);
             let reference = match lit_refs.iter().find(|(l, _)| *l == config.lighting) {
                 Some((_, f)) => Some(f),
                 None => reference.as_ref(),
@@ -272,9 +285,6 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
                 }
                 _ => None,
             };
-            let (last, timing) = bench::time_frames(&mut b, config.path, &s, args.warmup, &cameras, 0, || bar.inc(1))
-                .with_context(|| format!("{} {}", path.display(), config.label()))?;
-            bar.inc(args.warmup as u64);
             results.push(Result1 { scene: stem.clone(), config, timing, last, error });
         }
     }
