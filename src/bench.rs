@@ -100,6 +100,19 @@ pub fn percentile(v: &[f64], q: f64) -> Option<f64> {
 /// GPU's clock to rise again after host work (docs/BENCHMARKS.md section 9).
 pub const MIN_WARMUP_S: f64 = 0.3;
 
+/// The warm-up before the first timed frame of a run, seconds: after seconds of host work
+/// (loading, skip builds, CPU references) the GPU's clock has to rise from its idle state.
+pub const FIRST_WARMUP_S: f64 = 1.0;
+
+/// Renders `scene` on `path` for `seconds`, untimed.
+pub fn warm_up(b: &mut WgpuBackend, path: Path, scene: &Scene, seconds: f64) -> Result<()> {
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs_f64() < seconds {
+        render(b, path, scene, Readback::CountersOnly)?;
+    }
+    Ok(())
+}
+
 /// Renders `warmup` frames (for at least MIN_WARMUP_S), then one frame per camera of `cameras` (the scene's own camera
 /// when empty, `frames` times), reading back counters only; returns the last frame and the
 /// times. `on_frame` is called after each timed frame (progress bars).

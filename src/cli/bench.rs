@@ -230,7 +230,19 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
         indicatif::ProgressStyle::with_template("{msg:40} [{bar:30}] {pos}/{len} frames, {elapsed}, eta {eta}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let mut results = Vec::new();
+    // Three phases, so the GPU's timing runs back to back: seconds of host work (a CPU
+    // reference) between timed configs let the GPU's clock fall, and the next configs ran up
+    // to 5x slow on an H100 (docs/BENCHMARKS.md section 9). 1: every CPU reference (the
+    // scene's, and one per lighting variant for --error); 2: timing; 3: the error frames.
+    struct Planned {
+        stem: String,
+        path: PathBuf,
+        cameras: Vec<crate::camera::Camera>,
+        runs: Vec<(Config, Scene)>,
+        reference: Option<Frame>,
+        lit_refs: Vec<(Lighting, Frame)>,
+    }
+    let mut plans = Vec::new();
     for (path, stem, sc) in &scenes {
         let cameras = protocol_cameras(&sc.camera, args.frames.max(1));
         let reference = if args.error || args.peer_spec.is_some() {
@@ -243,11 +255,7 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
         if let (Some(dir), Some(r)) = (&args.peer_spec, &reference) {
             write_peer_spec(dir, path, stem, sc, &cameras, args.warmup, r)?;
         }
-        // --error against the reference of the lighting in force (frame 0 of each variant). All
-        // the CPU references come before any timing: seconds of host work between configs let
-        // the GPU's clock fall, and the next config's frames ran up to 5x slow on an H100.
-        let mut lit_refs: Vec<(Lighting, Frame)> = Vec::new();
-        let config_scenes: Vec<(Config, Scene)> = configs(args, sc)
+        let runs: Vec<(Config, Scene)> = configs(args, sc)
             .into_iter()
             .map(|config| {
                 let mut s = sc.clone();
@@ -261,31 +269,51 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
                 Ok((config, s))
             })
             .collect::<Result<_>>()?;
-        for (config, s) in &config_scenes {
+        // --error against the reference of the lighting in force (frame 0 of each variant).
+        let mut lit_refs: Vec<(Lighting, Frame)> = Vec::new();
+        for (config, s) in &runs {
             if args.error && config.lighting != Lighting::Scene && !lit_refs.iter().any(|(l, _)| *l == config.lighting) {
                 bar.set_message(format!("{stem}: CPU reference of frame 0, {}", config.lighting.name()));
                 let f = CpuBackend::new().render(s).with_context(|| format!("CPU reference of {}", path.display()))?;
                 lit_refs.push((config.lighting, f));
             }
         }
-        for (config, s) in config_scenes {
-            bar.set_message(format!("{stem}: {}", config.label()));
-            let (last, timing) = bench::time_frames(&mut b, config.path, &s, args.warmup, &cameras, 0, || bar.inc(1))
-                .with_context(|| format!("{} {}", path.display(), config.label()))?;
+        plans.push(Planned { stem: stem.clone(), path: path.clone(), cameras, runs, reference, lit_refs });
+    }
+    let mut timed = Vec::new();
+    let mut first = true;
+    for plan in &plans {
+        for (config, s) in &plan.runs {
+            bar.set_message(format!("{}: {}", plan.stem, config.label()));
+            if std::mem::take(&mut first) {
+                bench::warm_up(&mut b, config.path, s, bench::FIRST_WARMUP_S)
+                    .with_context(|| format!("{} {}", plan.path.display(), config.label()))?;
+            }
+            let (last, timing) = bench::time_frames(&mut b, config.path, s, args.warmup, &plan.cameras, 0, || bar.inc(1))
+                .with_context(|| format!("{} {}", plan.path.display(), config.label()))?;
             bar.inc(args.warmup as u64);
-            let reference = match lit_refs.iter().find(|(l, _)| *l == config.lighting) {
+            timed.push((last, timing));
+        }
+    }
+    let mut results = Vec::new();
+    let mut timed = timed.into_iter();
+    for plan in &plans {
+        for (config, s) in &plan.runs {
+            let (last, timing) = timed.next().expect("one timing per run");
+            let reference = match plan.lit_refs.iter().find(|(l, _)| *l == config.lighting) {
                 Some((_, f)) => Some(f),
-                None => reference.as_ref(),
+                None => plan.reference.as_ref(),
             };
             let error = match reference {
                 Some(r) if args.error => {
-                    let f = bench::render(&mut b, config.path, &s, Readback::Full)
-                        .with_context(|| format!("{} {}", path.display(), config.label()))?;
+                    bar.set_message(format!("{}: error of {}", plan.stem, config.label()));
+                    let f = bench::render(&mut b, config.path, s, Readback::Full)
+                        .with_context(|| format!("{} {}", plan.path.display(), config.label()))?;
                     Some(diff(&f, r, &CROSSCHECK_HARDWARE_TOL))
                 }
                 _ => None,
             };
-            results.push(Result1 { scene: stem.clone(), config, timing, last, error });
+            results.push(Result1 { scene: plan.stem.clone(), config: *config, timing, last, error });
         }
     }
     bar.finish_and_clear();
