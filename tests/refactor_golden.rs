@@ -48,6 +48,30 @@ struct Baseline {
     entries: BTreeMap<String, Entry>,
 }
 
+/// What decides a device's rounding, from its name. PoCL names its CPU device
+/// "pthread-<LLVM target>-<the host's CPU model>": the LLVM target decides the code it compiles,
+/// while the model string varies between hosts of one kind ("Intel(R) Xeon(R) Processor" with
+/// or without "@ 2.00GHz"; both rendered every frame alike), so it is left out.
+fn device_class(name: &str) -> String {
+    if let Some(rest) = name.strip_prefix("pthread-") {
+        let platform = name.rfind(" (").map(|i| &name[i..]).unwrap_or("");
+        if let Some(i) = ["-Intel", "-AMD", "-Genuine", "-Authentic"].iter().filter_map(|v| rest.find(v)).min() {
+            return format!("pthread-{}{platform}", &rest[..i]);
+        }
+    }
+    name.to_string()
+}
+
+#[test]
+fn device_class_keeps_the_pocl_target_and_drops_the_cpu_model() {
+    let a = device_class("pthread-skylake-avx512-Intel(R) Xeon(R) Processor (Portable Computing Language)");
+    let b = device_class("pthread-skylake-avx512-Intel(R) Xeon(R) Processor @ 2.00GHz (Portable Computing Language)");
+    assert_eq!(a, "pthread-skylake-avx512 (Portable Computing Language)");
+    assert_eq!(a, b);
+    assert_ne!(a, device_class("pthread-znver3-AMD EPYC 7B13 (Portable Computing Language)"));
+    assert_eq!(device_class("llvmpipe (LLVM 15.0.6, 256 bits)"), "llvmpipe (LLVM 15.0.6, 256 bits)");
+}
+
 fn baseline_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/baseline.json")
 }
@@ -219,7 +243,8 @@ fn every_scene_renders_its_recorded_image_and_counts_on_every_backend() {
         let device = b.device_name();
         new.devices.insert(kind.name().into(), device.clone());
         let recorded_device = old.devices.get(kind.name());
-        let comparable = record || kind == BackendKind::Cpu || recorded_device == Some(&device);
+        let comparable =
+            record || kind == BackendKind::Cpu || recorded_device.map(|d| device_class(d)) == Some(device_class(&device));
         if !comparable {
             eprintln!(
                 "refactor_golden: {} baseline was recorded on {:?}, this is {device:?}: not compared (re-record at a trusted commit)",
