@@ -1,20 +1,28 @@
 //! The transfer function (model section 3): piecewise-linear RGBA over s in [0, 1].
 //!
 //! The CPU reference evaluates it exactly; the GPU backends bake it into a table of
-//! `TF_TABLE_SIZE` entries and interpolate linearly between entries, which is exact wherever
-//! control points fall on table entries and otherwise differs by at most the TF's slope over
-//! one table step.
+//! `table_size()` entries (`TF_TABLE_SIZE` unless the scene's `[render] tf_table` says) and
+//! interpolate linearly between entries, which is exact wherever control points fall on table
+//! entries and otherwise differs by at most the TF's slope over one table step.
 
 use crate::error::{Error, Result};
 
-/// Entries in the baked TF table (a 1-D texture / buffer). 4096 keeps the bake error below
-/// 1/4096 of the steepest ramp and fits every adapter's 1-D texture limit (>= 8192).
+/// Entries in the baked TF table by default (a 1-D texture / buffer). 4096 keeps the bake error
+/// below 1/4096 of the steepest ramp and fits every adapter's 1-D texture limit (>= 8192).
 pub const TF_TABLE_SIZE: usize = 4096;
+
+/// The table sizes a scene may ask for (`[render] tf_table`): from a coarse 256 entries (what
+/// an 8-bit lookup table holds) to 16384; the wgpu backends check the adapter's 1-D texture
+/// limit before they upload a table.
+pub const TF_TABLE_SIZES: std::ops::RangeInclusive<usize> = 256..=16384;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct TransferFunction {
     /// Control points `[s, r, g, b, a]`, sorted by `s`, at least one.
     points: Vec<[f64; 5]>,
+    /// Entries of the baked table (`bake`), in `TF_TABLE_SIZES`. Part of the TF, so that an
+    /// upload or a skip structure keyed on the TF follows a change of size.
+    table_size: usize,
 }
 
 impl TransferFunction {
@@ -29,20 +37,41 @@ impl TransferFunction {
             }
         }
         points.sort_by(|a, b| a[0].total_cmp(&b[0]));
-        Ok(TransferFunction { points })
+        Ok(TransferFunction { points, table_size: TF_TABLE_SIZE })
+    }
+
+    /// The same TF baked into `n` entries; an error unless `n` lies in `TF_TABLE_SIZES`.
+    pub fn with_table_size(mut self, n: usize) -> Result<Self> {
+        if !TF_TABLE_SIZES.contains(&n) {
+            return Err(Error::Scene(format!(
+                "[render] tf_table = {n}: the baked TF table holds {} to {} entries",
+                TF_TABLE_SIZES.start(),
+                TF_TABLE_SIZES.end()
+            )));
+        }
+        self.table_size = n;
+        Ok(self)
+    }
+
+    /// Entries of the baked table.
+    pub fn table_size(&self) -> usize {
+        self.table_size
     }
 
     /// A TF with the same colour and opacity everywhere; each value is clamped to [0, 1] (NaN
     /// to 0), as `new` would require of it.
     pub fn constant(rgba: [f64; 4]) -> Self {
         let [r, g, b, a] = rgba.map(unit);
-        TransferFunction { points: vec![[0.0, r, g, b, a]] }
+        TransferFunction { points: vec![[0.0, r, g, b, a]], table_size: TF_TABLE_SIZE }
     }
 
     /// A grey ramp with opacity `a(s) = s * max_alpha`, the thesis's "linear TF" (`max_alpha`
     /// clamped to [0, 1], NaN to 0).
     pub fn linear_ramp(max_alpha: f64) -> Self {
-        TransferFunction { points: vec![[0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, unit(max_alpha)]] }
+        TransferFunction {
+            points: vec![[0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, unit(max_alpha)]],
+            table_size: TF_TABLE_SIZE,
+        }
     }
 
     pub fn points(&self) -> &[[f64; 5]] {
@@ -79,9 +108,10 @@ impl TransferFunction {
 
     /// The table the GPU backends interpolate: entry `i` is `TF(i / (N - 1))`.
     pub fn bake(&self) -> Vec<[f32; 4]> {
-        (0..TF_TABLE_SIZE)
+        let n = self.table_size;
+        (0..n)
             .map(|i| {
-                let c = self.eval(i as f64 / (TF_TABLE_SIZE - 1) as f64);
+                let c = self.eval(i as f64 / (n - 1) as f64);
                 [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32]
             })
             .collect()

@@ -176,6 +176,8 @@ pub struct RenderSection {
     pub pixel_order: Option<PixelOrder>,
     pub layers: Option<u32>,
     pub peel: Option<Peel>,
+    /// Entries of the baked TF table the GPU backends interpolate (default 4096).
+    pub tf_table: Option<usize>,
 }
 
 impl SceneFile {
@@ -238,6 +240,9 @@ impl SceneFile {
             scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };
             scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
             scene.peel = r.peel.unwrap_or_default();
+            if let Some(n) = r.tf_table {
+                scene.transfer = scene.transfer.clone().with_table_size(n)?;
+            }
         }
         self.resolve_lighting(&mut scene)?;
         for (i, m) in self.meshes.iter().enumerate() {

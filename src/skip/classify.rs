@@ -8,7 +8,9 @@
 //! of them.
 
 use super::cell_dims;
-use crate::transfer::{TransferFunction, TF_TABLE_SIZE};
+use crate::transfer::TransferFunction;
+#[cfg(test)]
+use crate::transfer::TF_TABLE_SIZE;
 use crate::volume::{Volume, VoxelData, Window};
 use rayon::prelude::*;
 
@@ -74,7 +76,7 @@ pub struct OpacityBound {
 
 impl OpacityBound {
     pub fn new(tf: &TransferFunction) -> Self {
-        let n = TF_TABLE_SIZE;
+        let n = tf.table_size();
         let step = (n - 1) as f64;
         let zero: Vec<bool> = (0..n).map(|i| tf.eval(i as f64 / step)[3] == 0.0).collect();
         let mut zero_run_end = vec![0i64; n];
@@ -112,7 +114,7 @@ impl OpacityBound {
         let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
         let lo = (lo - S_MARGIN).clamp(0.0, 1.0);
         let hi = (hi + S_MARGIN).clamp(0.0, 1.0);
-        let n = TF_TABLE_SIZE;
+        let n = self.zero_run_end.len();
         let step = (n - 1) as f64;
         let il = ((lo * step).floor() as usize).min(n - 1);
         let ih = ((hi * step).ceil() as usize).clamp(il, n - 1);

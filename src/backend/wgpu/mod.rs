@@ -239,7 +239,7 @@ impl WgpuBackend {
             self.volume = Some(upload::upload_volume_for(&self.ctx, &scene.volume, scene.window)?);
         }
         if !matches!(&self.tf, Some(t) if t.source == scene.transfer) {
-            self.tf = Some(upload::upload_transfer(&self.ctx, &scene.transfer));
+            self.tf = Some(upload::upload_transfer(&self.ctx, &scene.transfer)?);
         }
         Ok(())
     }

@@ -123,7 +123,17 @@ pub struct TfTexture {
     pub size: usize,
 }
 
-pub fn upload_transfer(ctx: &GpuContext, tf: &TransferFunction) -> TfTexture {
+pub fn upload_transfer(ctx: &GpuContext, tf: &TransferFunction) -> Result<TfTexture> {
+    // Checked before the bake: a table the adapter cannot hold is a clear error, not a
+    // validation panic inside wgpu.
+    let max = ctx.limits.max_texture_dimension_1d as usize;
+    if tf.table_size() > max {
+        return Err(Error::DeviceLimit(format!(
+            "[render] tf_table = {}: {} holds 1-D textures of at most {max} texels",
+            tf.table_size(),
+            ctx.info.name
+        )));
+    }
     let table = tf.bake();
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("raycast.transfer"),
@@ -147,5 +157,5 @@ pub fn upload_transfer(ctx: &GpuContext, tf: &TransferFunction) -> TfTexture {
         wgpu::Extent3d { width: table.len() as u32, height: 1, depth_or_array_layers: 1 },
     );
     let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("raycast.transfer.view"), ..Default::default() });
-    TfTexture { source: tf.clone(), texture, view, size: table.len() }
+    Ok(TfTexture { source: tf.clone(), texture, view, size: table.len() })
 }
