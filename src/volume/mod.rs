@@ -1,12 +1,21 @@
 //! Scalar volumes: the grid, its voxel type, spacing and value normalisation (model sections 1-2).
 //!
-//! Loaders live in `raw` and `nrrd`, test and demo volumes in `procedural`. A `Volume` keeps the
+//! Loaders live in `raw`, `nrrd`, `nifti`, `dicom`, `metaimage` and `tiff` (docs/FORMATS.md),
+//! their shared streaming decoder in `stream`, test and demo volumes in `procedural`. A `Volume` keeps the
 //! voxels in their stored type so that the CPU reference interpolates the original values in f64;
 //! backends convert to their texture format at upload.
 
+pub mod dicom;
+pub mod metaimage;
+pub mod nifti;
 pub mod nrrd;
+mod open;
 pub mod procedural;
 pub mod raw;
+mod stream;
+pub mod tiff;
+
+pub use open::{load, open, Format, LoadOptions};
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -347,6 +356,9 @@ pub struct Volume {
     /// The window the volume's own format implies when the scene gives none: u8 by 255, u16 by
     /// 65535, procedural volumes [0, 1]; others the data range.
     pub natural_window: Window,
+    /// The file format's own facts for `volcast info` (orientation, series UID, frame count,
+    /// rescale...), as (label, value) in print order; empty for NRRD, raw and phantoms.
+    pub facts: Vec<(String, String)>,
 }
 
 impl Volume {
@@ -402,7 +414,7 @@ impl Volume {
             ScalarType::U16 => Window { lo: 0.0, hi: 65535.0 },
             _ => Window { lo: range[0], hi: range[1] },
         };
-        Ok(Volume { name: origin.display().to_string(), dims, spacing, data, range, natural_window })
+        Ok(Volume { name: origin.display().to_string(), dims, spacing, data, range, natural_window, facts: Vec::new() })
     }
 
     /// The window the GPU backends normalise f32 texels by when `in_force` is the window in
@@ -560,19 +572,6 @@ fn value_range(data: &VoxelData) -> [f64; 2] {
         hi = hi.max(v);
     }
     [lo, hi]
-}
-
-/// Loads a volume file by its extension: `.nrrd` / `.nhdr` as NRRD; anything else needs a raw
-/// description, so it is refused here with a hint.
-pub fn load(path: &Path) -> Result<Volume> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    match ext.as_str() {
-        "nrrd" | "nhdr" => nrrd::load(path),
-        _ => Err(Error::format(
-            path,
-            "not a NRRD file (.nrrd/.nhdr); raw volumes need dims and type: use a scene file with [volume] path, dims, type",
-        )),
-    }
 }
 
 #[cfg(test)]
