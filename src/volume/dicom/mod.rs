@@ -214,17 +214,17 @@ fn regular_gap(path: &Path, sorted: &[f64], what: &str) -> Result<f64> {
         if gap.abs() < 1e-6 {
             return Err(Error::format(
                 path,
-                format!("two slices lie at the same {what} {}: a series volcast can stack has one slice per position", w[0]),
+                format!("two slices lie at {} mm {what}: a volume has one slice per position", w[0]),
             ));
         }
         if (gap - mean).abs() > GAP_TOLERANCE * mean.abs() {
             return Err(Error::format(
                 path,
                 format!(
-                    "slices are unevenly spaced: the gap between {what}s {} and {} (slices {k} and {}) is {gap:.4} mm, the mean gap is {mean:.4} mm (more than {}% apart); volcast needs a regular grid",
+                    "slices are unevenly spaced: the gap between slices {k} and {} (at {} and {} mm {what}) is {gap:.4} mm, the mean gap is {mean:.4} mm (more than {}% apart); volcast needs a regular grid",
+                    k + 1,
                     w[0],
                     w[1],
-                    k + 1,
                     GAP_TOLERANCE * 100.0
                 ),
             ));
@@ -317,7 +317,7 @@ fn load_dir(dir: &Path, opts: &LoadOptions) -> Result<Volume> {
     }
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let positions: Vec<f64> = keyed.iter().map(|k| k.0).collect();
-    let dz = regular_gap(dir, &positions, "position along the slice normal")?;
+    let dz = regular_gap(dir, &positions, "along the slice normal")?;
     let [dy, dx] = first.pixel_spacing.unwrap_or([1.0, 1.0]);
     let dims = [first.cols, first.rows, u32::try_from(keyed.len()).unwrap_or(u32::MAX)];
     let spacing = [dx, dy, dz];
@@ -622,7 +622,7 @@ fn load_file(path: &Path, opts: &LoadOptions) -> Result<Volume> {
         Some(v) => {
             order.sort_by(|&a, &b| v[a as usize].total_cmp(&v[b as usize]));
             let sorted: Vec<f64> = order.iter().map(|&i| v[i as usize]).collect();
-            (regular_gap(path, &sorted, "grid frame offset")?, "Grid Frame Offset Vector".to_string())
+            (regular_gap(path, &sorted, "in the Grid Frame Offset Vector")?, "Grid Frame Offset Vector".to_string())
         }
         None => match (number(&head, tags::SPACING_BETWEEN_SLICES), number(&head, tags::SLICE_THICKNESS)) {
             (Some(d), _) if d > 0.0 => (d, "Spacing Between Slices".into()),
