@@ -1,5 +1,7 @@
 //! `volcast info`: a volume's dims, type, spacing, extent, value range, the window in force, the
-//! mean normalised value, the fraction of non-zero voxels and a log-scaled histogram of `s`.
+//! mean normalised value, the fraction of non-zero voxels and a log-scaled histogram of `s`;
+//! then its format's own facts (orientation, series UID, frames, rescale). A DICOM directory's
+//! series are listed first.
 
 use super::table::{Column, Table};
 use crate::scene::Scene;
@@ -7,13 +9,32 @@ use crate::volume::{self, Volume, Window};
 use anyhow::Result;
 use std::path::Path;
 
-/// Describes `path`: a NRRD file, or a scene file's volume under the scene's window.
-pub fn run(path: &Path, bins: usize) -> Result<()> {
+/// Describes `path`: a volume file or directory in any format `volume::open` reads (`frame`
+/// and `series` as a scene's `[volume]` gives them), or a scene file's volume under the
+/// scene's window. A DICOM directory of several series is listed without loading one unless
+/// `series` picks it.
+pub fn run(path: &Path, bins: usize, frame: Option<u64>, series: Option<String>) -> Result<()> {
     let (vol, window) = if path.extension().is_some_and(|e| e == "toml") {
+        if frame.is_some() || series.is_some() {
+            anyhow::bail!("--frame and --series are for volume files; a scene file gives them in [volume]");
+        }
         let sc = Scene::from_file(path)?;
         ((*sc.volume).clone(), sc.window)
     } else {
-        let v = volume::load(path)?;
+        if path.is_dir() && volume::Format::detect(path) == Some(volume::Format::Dicom) {
+            let list = volume::dicom::list_series(path)?;
+            println!("series in {}:", path.display());
+            for s in &list {
+                let desc = if s.description.is_empty() { String::new() } else { format!(", {:?}", s.description) };
+                println!("  {} ({} files, {}{desc})", s.uid, s.files, s.modality);
+            }
+            if list.len() > 1 && series.is_none() {
+                println!("pick one with --series UID (in a scene: [volume] series = \"UID\")");
+                return Ok(());
+            }
+        }
+        let opts = volume::LoadOptions { frame, series, ..Default::default() };
+        let v = volume::open(path, &opts)?;
         let w = v.natural_window;
         (v, w)
     };
@@ -39,7 +60,8 @@ pub fn describe(vol: &Volume, window: Window, bins: usize) -> String {
         ("mean s:", format!("{:.4}", sum / total)),
         ("s > 0:", format!("{:.2} % of voxels", 100.0 * nonzero as f64 / total)),
     ];
-    let rows: Vec<Vec<String>> = facts.into_iter().map(|(k, v)| vec![k.to_string(), v]).collect();
+    let mut rows: Vec<Vec<String>> = facts.into_iter().map(|(k, v)| vec![k.to_string(), v]).collect();
+    rows.extend(vol.facts.iter().map(|(k, v)| vec![format!("{k}:"), v.clone()]));
     let mut out = Table::new(0, vec![Column::left("", 9), Column::left("", 0)]).render(&rows);
     out += &format!("histogram of s ({bins} bins, log-scaled bars):\n");
     let h = vol.histogram(window, bins);

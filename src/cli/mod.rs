@@ -28,7 +28,8 @@ use values::{enum_arg, Size};
     name = "volcast",
     version,
     about = "GPU volume ray caster: wgpu compute, OpenCL and a float64 CPU reference",
-    long_about = "volcast renders scalar volumes (NRRD or raw) by ray casting, as described by a TOML \
+    long_about = "volcast renders scalar volumes (NRRD, NIfTI-1/2, DICOM files and series, MetaImage, TIFF \
+stacks or raw; docs/FORMATS.md) by ray casting, as described by a TOML \
 scene file (see the README's \"Scene files\"). Backends: wgpu (compute shaders, the main path), \
 fragment (the same algorithms on wgpu's raster pipeline), cpu (float64 reference, the ground truth) \
 and opencl.\n\nQuick start:\n  volcast demo -o demo.png\n  \
@@ -190,13 +191,23 @@ pub enum Command {
     ///   volcast bench scenes/engine.toml --mode mip --error --peer-spec peer/   (then benches/peers/)
     #[command(verbatim_doc_comment)]
     Bench(bench::BenchArgs),
-    /// Describe a volume: dims, type, spacing, value range and a histogram.
+    /// Describe a volume: dims, type, spacing, value range, a histogram and the format's facts
+    /// (orientation, series UID, frames, rescale). Formats: NRRD (.nrrd/.nhdr), NIfTI-1/2
+    /// (.nii/.nii.gz), DICOM (a file or a directory of one series; a directory of several is
+    /// listed), MetaImage (.mhd/.mha), TIFF (multi-page .tif/.tiff or a directory of them).
     Info {
-        /// A NRRD file (.nrrd / .nhdr), or a scene file (.toml) whose volume to describe.
+        /// A volume file or directory in one of the formats above, or a scene file (.toml)
+        /// whose volume to describe.
         volume: PathBuf,
         /// Histogram bins.
         #[arg(long, default_value_t = 16)]
         bins: usize,
+        /// The time frame of a 4-D NIfTI file (default 0).
+        #[arg(long)]
+        frame: Option<u64>,
+        /// The Series Instance UID to describe, of a DICOM directory holding several.
+        #[arg(long)]
+        series: Option<String>,
     },
 }
 
@@ -280,7 +291,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             args.frames = args.frames.max(1);
             bench::run(&args)?;
         }
-        Command::Info { volume, bins } => info::run(&volume, bins)?,
+        Command::Info { volume, bins, frame, series } => info::run(&volume, bins, frame, series)?,
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -124,6 +124,10 @@ pub struct VolumeSection {
     pub window: Option<[f64; 2]>,
     /// Replace NaN voxels by this value instead of refusing the volume.
     pub nan: Option<f64>,
+    /// The time frame of a 4-D NIfTI file (default 0).
+    pub frame: Option<u64>,
+    /// The Series Instance UID to read from a DICOM directory holding several series.
+    pub series: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, Serialize)]
@@ -332,6 +336,9 @@ impl VolumeSection {
                 if self.dims.is_some() || self.scalar.is_some() {
                     return Err(Error::Scene("[volume] dims/type are for raw files, not phantoms".into()));
                 }
+                if self.frame.is_some() || self.series.is_some() {
+                    return Err(Error::Scene("[volume] frame/series are for NIfTI and DICOM files, not phantoms".into()));
+                }
                 let size = match self.size {
                     Some(SizeSpec::Cube(n)) => [n; 3],
                     Some(SizeSpec::Dims(d)) => d,
@@ -344,16 +351,28 @@ impl VolumeSection {
                 if !path.exists() {
                     return Err(Error::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "volume file not found")));
                 }
-                let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-                let is_nrrd = matches!(ext.as_str(), "nrrd" | "nhdr");
-                if is_nrrd {
+                if let Some(format) = volume::Format::detect(&path) {
                     if self.dims.is_some() || self.scalar.is_some() || self.header_bytes.is_some() {
-                        return Err(Error::Scene(
-                            "[volume] dims/type/header_bytes are for raw files; a NRRD header gives them".into(),
-                        ));
+                        return Err(Error::Scene(format!(
+                            "[volume] dims/type/header_bytes are for raw files; a {} header gives them",
+                            format.name()
+                        )));
                     }
-                    volume::nrrd::load_with(&path, self.nan)?
+                    let opts = volume::LoadOptions {
+                        nan: self.nan,
+                        frame: self.frame,
+                        series: self.series.clone(),
+                        spacing: self.spacing,
+                    };
+                    volume::open(&path, &opts)?
                 } else {
+                    if self.frame.is_some() || self.series.is_some() {
+                        let key = if self.frame.is_some() { "frame" } else { "series" };
+                        return Err(Error::Scene(format!(
+                            "[volume] {key} is for 4-D NIfTI files (frame) and DICOM directories (series); {} is a raw file",
+                            path.display()
+                        )));
+                    }
                     let dims = self
                         .dims
                         .ok_or_else(|| Error::Scene(format!("[volume] raw file {} needs dims = [nx, ny, nz]", path.display())))?;
