@@ -88,6 +88,20 @@ pub fn shared_volumes() -> Option<PathBuf> {
     None
 }
 
+/// `../shared/data/formats` (NIfTI and DICOM files of other tools), under the same rule as
+/// `shared_volumes`.
+pub fn shared_formats() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/formats");
+    if dir.join("MANIFEST.json").exists() {
+        return Some(dir);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set but the shared data is missing: {} (needed by this test)", dir.display());
+    }
+    eprintln!("skipping: ../shared/data/formats not found ({})", dir.display());
+    None
+}
+
 /// `../shared/data/meshes`, under the same rule as `shared_volumes`.
 pub fn shared_meshes() -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/meshes");
