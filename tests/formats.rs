@@ -293,6 +293,52 @@ fn a_directory_of_several_series_needs_the_series_key() {
     assert_eq!(list.iter().map(|s| (s.uid.as_str(), s.files)).collect::<Vec<_>>(), [(ct5n, 5), (small, 1)]);
 }
 
+/// Every shared DICOM and NIfTI file cut at 24 points and with 16 bytes overwritten at 6: each
+/// opens or is refused with a message naming it, and none panics (the DICOM crates are not
+/// trusted to check lengths; volcast checks them before indexing; dicom/lengths.rs refuses a
+/// declared length past the file's end, which dicom-object would allocate: 3.8 GB once here).
+#[test]
+fn damaged_copies_of_every_shared_file_never_panic() {
+    let Some(dir) = shared_formats() else { return };
+    let t = tempfile::tempdir().unwrap();
+    let mut files: Vec<PathBuf> = Vec::new();
+    for sub in ["dicom", "nifti"] {
+        for e in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_file() && !p.to_string_lossy().ends_with(".txt") {
+                files.push(p);
+            }
+        }
+    }
+    assert!(files.len() >= 16, "{files:?}");
+    for f in files {
+        let bytes = std::fs::read(&f).unwrap();
+        // Keep the name's extension: it picks the loader (gzip is found by content).
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        let copy = t.path().join(format!("damaged_{name}"));
+        for k in 1..=24 {
+            let cut = bytes.len() * k / 25;
+            let mut variants = vec![bytes[..cut].to_vec()];
+            if k % 4 == 0 {
+                let mut flipped = bytes.clone();
+                for b in flipped.iter_mut().skip(cut).take(16) {
+                    *b ^= 0xA5;
+                }
+                variants.push(flipped);
+            }
+            for v in variants {
+                std::fs::write(&copy, &v).unwrap();
+                let r = std::panic::catch_unwind(|| volume::open(&copy, &LoadOptions::default()));
+                match r {
+                    Err(_) => panic!("{name} damaged at byte {cut}: the loader panicked"),
+                    Ok(Err(e)) => assert!(e.to_string().contains("damaged_"), "{name} at {cut}: {e}"),
+                    Ok(Ok(_)) => {}
+                }
+            }
+        }
+    }
+}
+
 // --------------------------------------------------------------------- MetaImage and TIFF
 
 /// make.py's voxel formula.

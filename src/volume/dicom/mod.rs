@@ -6,6 +6,7 @@
 //! grouped, sorted and checked, and its dims checked against the limits, before any pixels are
 //! decoded; then the slices are decoded one file at a time into the one output vector.
 
+mod lengths;
 mod rle;
 
 use super::stream::{rescaled_type, Builder, Rescale};
@@ -82,6 +83,7 @@ struct SliceHeader {
 }
 
 fn open_header(path: &Path) -> Result<DefaultDicomObject> {
+    lengths::check(path)?;
     OpenFileOptions::new()
         .read_until(tags::PIXEL_DATA)
         .open_file(path)
@@ -89,6 +91,7 @@ fn open_header(path: &Path) -> Result<DefaultDicomObject> {
 }
 
 fn open_full(path: &Path) -> Result<DefaultDicomObject> {
+    lengths::check(path)?;
     dicom_object::open_file(path)
         .map_err(|e| Error::format(path, format!("cannot read the DICOM file (truncated or corrupt?): {}", chain(&e))))
 }
@@ -506,14 +509,14 @@ struct Syntax {
     name: String,
     /// Big-endian OW: 8- and 32-bit samples need `regroup_words`.
     regroup: bool,
-    /// RLE Lossless: 32-bit samples go through `rle`, which dicom-pixeldata's decoder refuses.
+    /// RLE Lossless: decoded by `rle`, not dicom-pixeldata, whose decoder refuses 32-bit samples
+    /// and indexes past a short segment (a panic, found by tests/formats.rs's damaged files).
     rle: bool,
 }
 
 /// Decodes `obj`'s pixel data and appends `frames` (in that order) to `b`.
 fn push_frames(path: &Path, obj: &DefaultDicomObject, b: &mut Builder, frames: &[u32], syntax: &Syntax) -> Result<()> {
-    let bits = uint(obj, tags::BITS_ALLOCATED).unwrap_or(0);
-    if syntax.rle && bits == 32 {
+    if syntax.rle {
         return push_rle_frames(path, obj, b, frames);
     }
     let px = obj.decode_pixel_data().map_err(|e| Error::format(path, format!("cannot decode the pixel data: {}", chain(&e))))?;
@@ -536,11 +539,16 @@ fn push_frames(path: &Path, obj: &DefaultDicomObject, b: &mut Builder, frames: &
     Ok(())
 }
 
-/// RLE Lossless frames of 32-bit samples, one fragment each, through `rle::decode_frame`.
+/// RLE Lossless frames, one fragment each, through `rle::decode_frame` (`pixel_format` has
+/// checked one sample of 8, 16 or 32 bits).
 fn push_rle_frames(path: &Path, obj: &DefaultDicomObject, b: &mut Builder, frames: &[u32]) -> Result<()> {
     let rows = uint(obj, tags::ROWS).unwrap_or(0) as usize;
     let cols = uint(obj, tags::COLUMNS).unwrap_or(0) as usize;
-    let stored = uint(obj, tags::BITS_STORED).unwrap_or(32) as u16;
+    let bits = uint(obj, tags::BITS_ALLOCATED).unwrap_or(0) as u16;
+    if !matches!(bits, 8 | 16 | 32) {
+        return Err(Error::format(path, format!("Bits Allocated {bits}: volcast reads 8, 16 or 32")));
+    }
+    let stored = uint(obj, tags::BITS_STORED).unwrap_or(bits as u32) as u16;
     let signed = uint(obj, tags::PIXEL_REPRESENTATION).unwrap_or(0) == 1;
     let pd = obj.element(tags::PIXEL_DATA).map_err(|_| Error::format(path, "no Pixel Data (7FE0,0010)"))?;
     let fragments = pd.value().fragments().ok_or_else(|| Error::format(path, "RLE pixel data are not encapsulated"))?;
@@ -554,8 +562,8 @@ fn push_rle_frames(path: &Path, obj: &DefaultDicomObject, b: &mut Builder, frame
                 ),
             )
         })?;
-        let bytes = rle::decode_frame(path, f as usize, frag, rows * cols, 4)?;
-        push_samples(path, b, &bytes, 32, stored, signed)?;
+        let bytes = rle::decode_frame(path, f as usize, frag.as_ref(), rows * cols, bits as usize / 8)?;
+        push_samples(path, b, &bytes, bits, stored, signed)?;
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
-//! RLE Lossless (DICOM PS3.5 Annex G) for the samples dicom-pixeldata's RLE decoder refuses:
-//! 32 bits allocated (RT dose grids). One fragment per frame: a 64-byte header (segment count,
-//! 15 offsets), then one PackBits segment per sample byte, most significant byte first.
+//! RLE Lossless (DICOM PS3.5 Annex G), decoded here rather than by dicom-pixeldata 0.10, whose
+//! decoder refuses 32 bits allocated (the RT dose grids) and panics on a short segment. One
+//! fragment per frame: a 64-byte header (segment count, 15 offsets), then one PackBits segment
+//! per sample byte, most significant byte first.
 
 use crate::error::{Error, Result};
 use std::path::Path;
