@@ -419,6 +419,8 @@ fn scene_keys_frame_and_series_are_refused_where_they_mean_nothing() {
     assert!(e.contains("frame is for 4-D NIfTI") && e.contains("u16.mhd"), "{e}");
     let e = scene_in(t.path(), &format!("path = {:?}\nseries = \"1.2\"", fx.join("tiff/u8.tif"))).unwrap_err();
     assert!(e.contains("series is for DICOM directories") && e.contains("u8.tif"), "{e}");
+    let e = scene_in(t.path(), &format!("path = {:?}", fx.join("metaimage"))).unwrap_err();
+    assert!(e.contains("metaimage") && e.contains("holds neither"), "{e}");
     let e = scene_in(t.path(), "phantom = \"sphere\"\nframe = 0").unwrap_err();
     assert!(e.contains("frame/series are for NIfTI and DICOM"), "{e}");
     // A TIFF takes its spacing from the scene.

@@ -366,6 +366,9 @@ impl VolumeSection {
                     };
                     volume::open(&path, &opts)?
                 } else {
+                    if path.is_dir() {
+                        return Err(Error::format(&path, volume::NOT_A_VOLUME_DIR));
+                    }
                     if self.frame.is_some() || self.series.is_some() {
                         let key = if self.frame.is_some() { "frame" } else { "series" };
                         return Err(Error::Scene(format!(

@@ -15,7 +15,7 @@ pub mod raw;
 mod stream;
 pub mod tiff;
 
-pub use open::{load, open, Format, LoadOptions};
+pub use open::{load, open, Format, LoadOptions, NOT_A_VOLUME_DIR};
 
 use crate::error::{Error, Result};
 use std::path::Path;

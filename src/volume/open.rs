@@ -51,6 +51,10 @@ impl Format {
     }
 }
 
+/// The refusal of a directory that `Format::detect` does not recognise.
+pub const NOT_A_VOLUME_DIR: &str =
+    "a directory is a volume only if it holds DICOM files (a series) or .tif/.tiff files (a stack); this one holds neither";
+
 /// What a scene's `[volume]` may tell a loader besides the path.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoadOptions {
@@ -74,6 +78,9 @@ pub fn load(path: &Path) -> Result<Volume> {
 /// for formats that have no frames or series.
 pub fn open(path: &Path, opts: &LoadOptions) -> Result<Volume> {
     let Some(format) = Format::detect(path) else {
+        if path.is_dir() {
+            return Err(Error::format(path, NOT_A_VOLUME_DIR));
+        }
         return Err(Error::format(
             path,
             "not a volume format volcast recognises (NRRD .nrrd/.nhdr, NIfTI .nii/.nii.gz, DICOM .dcm or a DICOM directory, \
