@@ -102,7 +102,8 @@ pub struct BenchArgs {
     /// Timed frames per configuration.
     #[arg(long, default_value_t = 50)]
     pub frames: usize,
-    /// Untimed frames before them (on the same camera path).
+    /// Untimed frames before them (on the same camera path), lasting at least 0.3 s; the first
+    /// config gets 1 s of them, so the GPU's clock has risen after loading and CPU references.
     #[arg(long, default_value_t = 5)]
     pub warmup: usize,
     /// Skip modes, comma-separated (default: each scene's own).
