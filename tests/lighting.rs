@@ -5,12 +5,12 @@
 //! the scene file's errors.
 
 mod common;
-use common::tolerance::{CPU_ANALYTIC_TOL, LIT_GPU_CPU_EXACT_TOL, LIT_GPU_CPU_HARDWARE_TOL, SKIP_VS_NONE_TOL};
+use common::tolerance::{CPU_ANALYTIC_TOL, LIT_GPU_CPU_EXACT_TOL, LIT_GPU_CPU_HARDWARE_TOL};
 use common::*;
 use glam::DVec3;
 use volcast::backend::BackendKind;
 use volcast::compare::diff;
-use volcast::scene::{Filter, Gradient, Light, LightFrame, LightKind, Passes, Shading, SkipMode};
+use volcast::scene::{Filter, Gradient, Light, LightFrame, LightKind, Passes, Shading};
 use volcast::transfer::TransferFunction;
 use volcast::volume::procedural;
 use volcast::Scene;
@@ -213,16 +213,7 @@ const F16_GRADIENT_MEAN_DEG: f64 = 0.05;
 
 /// A sparse lit scene on the Marschner-Lobb phantom (the skip tests' scene, lit by two lights).
 fn sparse_lit() -> Scene {
-    let vol = procedural::phantom("marschner-lobb", [33, 33, 33]).unwrap();
-    let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), 48);
-    sc.transfer = TransferFunction::new(vec![
-        [0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.55, 0.0, 0.0, 0.0, 0.0],
-        [0.7, 0.9, 0.6, 0.3, 0.3],
-        [1.0, 1.0, 1.0, 1.0, 0.9],
-    ])
-    .unwrap();
-    sc.filter = Filter::Exact;
+    let sc = sparse_scene();
     let red = Light {
         kind: LightKind::Directional(DVec3::new(-1.0, 1.0, 1.0)),
         frame: LightFrame::Camera,
@@ -241,20 +232,7 @@ fn sparse_lit() -> Scene {
 /// Lighting changes no opacity, so no skip decision: every skip mode, single and multi-pass,
 /// renders the unskipped lit image.
 fn lit_skip_modes_render_the_none_image(kind: BackendKind) {
-    let sc = sparse_lit();
-    let mut none = sc.clone();
-    none.skip = SkipMode::None;
-    let reference = render(kind, &none);
-    for skip in SkipMode::ALL {
-        for passes in [Passes::Single, Passes::Multi] {
-            let mut s = sc.clone();
-            s.skip = skip;
-            s.passes = passes;
-            let f = render(kind, &s);
-            let d = diff(&f, &reference, &SKIP_VS_NONE_TOL);
-            assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?}: {d:?}", kind.name(), skip.name());
-        }
-    }
+    assert_skip_modes_render_the_none_image(kind, &sparse_lit());
 }
 
 /// Lit composite against the CPU on the sparse scene, both gradient variants, exact and

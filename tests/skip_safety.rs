@@ -7,24 +7,8 @@ use common::tolerance::{SKIP_MULTIPASS_CPU_TOL, SKIP_VS_NONE_TOL};
 use common::*;
 use volcast::backend::{BackendKind, Frame};
 use volcast::compare::diff;
-use volcast::scene::{Filter, Passes, SkipMode};
-use volcast::transfer::TransferFunction;
+use volcast::scene::{Passes, SkipMode};
 use volcast::Scene;
-
-fn sparse_scene() -> Scene {
-    // Marschner-Lobb with its low half transparent: lots of empty space between ridges.
-    let vol = volcast::volume::procedural::phantom("marschner-lobb", [33, 33, 33]).unwrap();
-    let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), 48);
-    sc.transfer = TransferFunction::new(vec![
-        [0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.55, 0.0, 0.0, 0.0, 0.0],
-        [0.7, 0.9, 0.6, 0.3, 0.3],
-        [1.0, 1.0, 1.0, 1.0, 0.9],
-    ])
-    .unwrap();
-    sc.filter = Filter::Exact;
-    sc
-}
 
 fn frame_of(kind: BackendKind, sc: &Scene, skip: SkipMode, passes: Passes, compaction: bool) -> Frame {
     let mut s = sc.clone();

@@ -9,7 +9,7 @@ use common::*;
 use volcast::backend::cpu::audit_skips;
 use volcast::backend::BackendKind;
 use volcast::compare::diff;
-use volcast::scene::{Filter, Passes, SkipMode};
+use volcast::scene::{Filter, SkipMode};
 use volcast::transfer::{TransferFunction, TF_TABLE_SIZE};
 use volcast::volume::procedural;
 use volcast::Scene;
@@ -103,19 +103,7 @@ fn table_size_reaches_the_lookup(kind: BackendKind) {
 /// opacity the exact TF does not have, and a skip structure classified on the exact TF or on
 /// the default table would skip it. Every skip mode, single and multi-pass, renders `none`.
 fn coarse_table_skip_modes_render_the_none_image(kind: BackendKind) {
-    let sc = with_table(ramp_scene(spike_tf(TF_TABLE_SIZE)), 256);
-    let mut none = sc.clone();
-    none.skip = SkipMode::None;
-    let reference = render(kind, &none);
-    for skip in SkipMode::ALL {
-        for passes in [Passes::Single, Passes::Multi] {
-            let mut s = sc.clone();
-            s.skip = skip;
-            s.passes = passes;
-            let d = diff(&render(kind, &s), &reference, &SKIP_VS_NONE_TOL);
-            assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?}: {d:?}", kind.name(), skip.name());
-        }
-    }
+    assert_skip_modes_render_the_none_image(kind, &with_table(ramp_scene(spike_tf(TF_TABLE_SIZE)), 256));
 }
 
 for_each_gpu_backend! {

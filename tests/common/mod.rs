@@ -160,6 +160,40 @@ pub fn soft_tf() -> TransferFunction {
     .unwrap()
 }
 
+/// Marschner-Lobb with its low half transparent, exact filter: lots of empty space between
+/// ridges (the skip tests' scene; lighting.rs lights it).
+pub fn sparse_scene() -> Scene {
+    let vol = volcast::volume::procedural::phantom("marschner-lobb", [33, 33, 33]).unwrap();
+    let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), 48);
+    sc.transfer = TransferFunction::new(vec![
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.55, 0.0, 0.0, 0.0, 0.0],
+        [0.7, 0.9, 0.6, 0.3, 0.3],
+        [1.0, 1.0, 1.0, 1.0, 0.9],
+    ])
+    .unwrap();
+    sc.filter = volcast::scene::Filter::Exact;
+    sc
+}
+
+/// Every skip mode, single and multi-pass, renders `sc` with skip `none` (within
+/// `SKIP_VS_NONE_TOL`) on `kind`.
+pub fn assert_skip_modes_render_the_none_image(kind: BackendKind, sc: &Scene) {
+    use tolerance::SKIP_VS_NONE_TOL;
+    let mut none = sc.clone();
+    none.skip = volcast::scene::SkipMode::None;
+    let reference = render(kind, &none);
+    for skip in volcast::scene::SkipMode::ALL {
+        for passes in [volcast::scene::Passes::Single, volcast::scene::Passes::Multi] {
+            let mut s = sc.clone();
+            s.skip = skip;
+            s.passes = passes;
+            let d = volcast::compare::diff(&render(kind, &s), &reference, &SKIP_VS_NONE_TOL);
+            assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?}: {d:?}", kind.name(), skip.name());
+        }
+    }
+}
+
 pub fn scene(volume: Volume, camera: Camera, size: u32) -> Scene {
     let mut sc = Scene::new(volume);
     sc.camera = camera;

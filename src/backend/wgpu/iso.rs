@@ -64,16 +64,7 @@ impl IsoResources {
         let device = &ctx.device;
         let args_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("iso.args.bgl"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only: false },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
+            entries: &[super::multipass::storage_entry(0)],
         });
         let args = buffer(ctx, "iso.args", 16, U::STORAGE | U::INDIRECT);
         let args_group = device.create_bind_group(&wgpu::BindGroupDescriptor {

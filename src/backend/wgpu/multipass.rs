@@ -54,7 +54,8 @@ pub struct MultiPassBuffers {
     args_group: wgpu::BindGroup,
 }
 
-fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+/// A read-write storage buffer visible to compute (the multi-pass state and the iso arguments).
+pub(super) fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
