@@ -182,6 +182,13 @@ pub struct RenderSection {
     pub peel: Option<Peel>,
     /// Entries of the baked TF table the GPU backends interpolate (default 4096).
     pub tf_table: Option<usize>,
+    /// Accuracy options (docs/ACCURACY.md).
+    pub integration: Option<Integration>,
+    pub jitter: Option<bool>,
+    pub jitter_seed: Option<u32>,
+    pub precision: Option<Precision>,
+    /// Iso mode: bisection steps per bracket.
+    pub iso_refine: Option<u32>,
 }
 
 impl SceneFile {
@@ -247,6 +254,12 @@ impl SceneFile {
             if let Some(n) = r.tf_table {
                 scene.transfer = scene.transfer.clone().with_table_size(n)?;
             }
+            scene.integration = r.integration.unwrap_or_default();
+            if r.jitter_seed.is_some() && r.jitter != Some(true) {
+                return Err(Error::Scene("[render] jitter_seed needs jitter = true".into()));
+            }
+            scene.jitter = Jitter { on: r.jitter.unwrap_or(false), seed: r.jitter_seed.unwrap_or(0) };
+            scene.iso_refine = r.iso_refine;
         }
         self.resolve_lighting(&mut scene)?;
         for (i, m) in self.meshes.iter().enumerate() {
@@ -285,7 +298,10 @@ impl SceneFile {
             scene.clips.push(clip);
         }
         scene.validate()?;
-        Ok(scene)
+        match self.render.as_ref().and_then(|r| r.precision) {
+            Some(p) => scene.with_precision(p),
+            None => Ok(scene),
+        }
     }
 }
 

@@ -12,8 +12,10 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
 
+pub mod accuracy;
 mod file;
 pub mod lighting;
+pub use accuracy::{Integration, Jitter, Precision};
 pub use file::*;
 pub use lighting::{Gradient, IsoSurface, Light, LightFrame, LightKind, Shading, WorldLight, MAX_ISO, MAX_LIGHTS};
 
@@ -292,6 +294,16 @@ pub struct Scene {
     pub lights: Vec<Light>,
     /// Iso mode's surfaces (empty in every other mode).
     pub iso: Vec<IsoSurface>,
+    /// How segments are integrated (docs/ACCURACY.md 2).
+    pub integration: Integration,
+    /// Per-pixel jitter of the sample positions (docs/ACCURACY.md 3).
+    pub jitter: Jitter,
+    /// The precision the volume is stored in (docs/ACCURACY.md 4). Applied by
+    /// `Scene::with_precision`, which replaces `volume` by its stored form; the field records it.
+    pub precision: Precision,
+    /// Iso mode: bisection steps per bracket (None: the GPUs take GPU_ISO_REFINE_STEPS, the CPU
+    /// refines to ISO_TOLERANCE).
+    pub iso_refine: Option<u32>,
 }
 
 impl Scene {
@@ -323,6 +335,10 @@ impl Scene {
             shading: None,
             lights: Vec::new(),
             iso: Vec::new(),
+            integration: Integration::Midpoint,
+            jitter: Jitter::default(),
+            precision: Precision::Native,
+            iso_refine: None,
         }
     }
 
@@ -406,6 +422,7 @@ impl Scene {
             )));
         }
         self.validate_lighting()?;
+        self.validate_accuracy()?;
         for m in &self.meshes {
             m.validate()?;
             check_placed(m)?;

@@ -10,6 +10,7 @@ pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
 mod open;
+pub mod precision;
 pub mod procedural;
 pub mod raw;
 mod stream;
@@ -359,6 +360,9 @@ pub struct Volume {
     /// The file format's own facts for `volcast info` (orientation, series UID, frame count,
     /// rescale...), as (label, value) in print order; empty for NRRD, raw and phantoms.
     pub facts: Vec<(String, String)>,
+    /// Set by `precision::store`: the values are s already rounded to this format, which the
+    /// GPU uploads use (f16 and f32 hold s itself; u8 and u16 are their own types).
+    pub stored_as: Option<crate::scene::Precision>,
 }
 
 impl Volume {
@@ -414,7 +418,16 @@ impl Volume {
             ScalarType::U16 => Window { lo: 0.0, hi: 65535.0 },
             _ => Window { lo: range[0], hi: range[1] },
         };
-        Ok(Volume { name: origin.display().to_string(), dims, spacing, data, range, natural_window, facts: Vec::new() })
+        Ok(Volume {
+            name: origin.display().to_string(),
+            dims,
+            spacing,
+            data,
+            range,
+            natural_window,
+            facts: Vec::new(),
+            stored_as: None,
+        })
     }
 
     /// The window the GPU backends normalise f32 texels by when `in_force` is the window in
