@@ -66,12 +66,40 @@ __constant sampler_t volume_sampler = CLK_NORMALIZED_COORDS_TRUE | CLK_ADDRESS_C
 #define XRAY_ALPHA_MAX 0.999999f
 #define BIG 3.0e38f
 
+#ifndef JITTER
+#define JITTER 0
+#endif
+#ifndef PREINT
+#define PREINT 0
+#endif
+
 struct Ray {
     float3 origin;
     float3 dir;
     // The eye's parameter on this ray: the segment is clipped to t >= t_eye.
     float t_eye;
+    // The pixel's jitter offset u in [0, 1) (0.5 without jitter; docs/ACCURACY.md 3).
+    float jitter_u;
 };
+
+// The stated hash of (pixel, seed): PCG's RXS-M-XS output permutation of px + 0x9E3779B9 py
+// + 0x85EBCA6B seed (scene::accuracy::jitter_hash, word for word).
+uint jitter_hash(uint px, uint py, uint seed) {
+    uint x = px + py * 0x9E3779B9u + seed * 0x85EBCA6Bu;
+    uint state = x * 747796405u + 2891336453u;
+    uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+// Where the sample of a segment (or geometry piece) [ta, tb] sits: its midpoint, or
+// ta + u (tb - ta) under jitter.
+float point_in(float ta, float tb, float u) {
+#if JITTER
+    return ta + u * (tb - ta);
+#else
+    return 0.5f * (ta + tb);
+#endif
+}
 
 // ---- setup ---------------------------------------------------------------------------------
 
@@ -84,6 +112,11 @@ struct Ray setup_ray(const struct Params* params, uint px, uint py) {
     float3 lateral = x * params->right.xyz + y * params->up.xyz;
     float d = params->focus.w;
     struct Ray ray;
+#if JITTER
+    ray.jitter_u = (float)(jitter_hash(px, py, params->image.z) >> 8u) * (1.0f / 16777216.0f);
+#else
+    ray.jitter_u = 0.5f;
+#endif
     if (params->forward.w > 0.5f) {
         ray.origin = params->focus.xyz + lateral;
         ray.dir = params->forward.xyz;

@@ -273,7 +273,7 @@ void iso_begin(const struct Params* params, VOLUME_T volume, struct GeoRay* g, u
 // here, until one ends the ray (opaque, or T reaching the threshold): that one is not lit
 // here but deferred to iso_shade (hit_t, hit_k), with (C, T) as they stand before it.
 void iso_bracket(const struct Params* params, VOLUME_T volume SHADE_FN_PARAMS, struct GeoRay* g, uint i, float t, float s) {
-    float left = i == 0u ? g->span.x : sample_t(params, g->span, i - 1u);
+    float left = i == 0u ? g->span.x : sample_t(params, g->span, i - 1u, g->ray.jitter_u);
     float prev = g->acc.max_s;
     g->acc.max_s = s;
     float ht[8];
@@ -344,15 +344,16 @@ bool march_piece(
     bool probe,
     uint* taken
 ) {
-    float s = march_sample(params, volume, g->ray.origin + (0.5f * (pa + pb)) * g->ray.dir);
+    float tm = point_in(pa, pb, g->ray.jitter_u);
+    float s = march_sample(params, volume, g->ray.origin + tm * g->ray.dir);
     *taken += 1u;
     if (!g->acc.done) {
 #if MODE == 3
         // Every sample may be followed by empty cells: probe after each.
-        iso_bracket(params, volume SHADE_FN_ARGS, g, i, 0.5f * (pa + pb), s);
+        iso_bracket(params, volume SHADE_FN_ARGS, g, i, tm, s);
         probe = true;
 #elif LIT
-        float3 x = g->ray.origin + (0.5f * (pa + pb)) * g->ray.dir;
+        float3 x = g->ray.origin + tm * g->ray.dir;
         probe = composite_lit(params, volume, tf SHADE_FN_ARGS, &g->acc, s, pb - pa, x, g->ray.dir);
 #else
         probe = composite_sample(params, tf, &g->acc, s, pb - pa);
@@ -438,6 +439,45 @@ uint march_window(
     // Probe the skip structure only after an invisible sample: inside visible matter the next
     // cell is almost always visible too, and a probe costs a load.
     bool probe = true;
+#if PREINT
+    // Pre-integrated segments (docs/ACCURACY.md 2; plain composite rays only): segment k runs
+    // from boundary t0 + k dt to the next (the last to t1) with s sampled at both ends; a
+    // window, and a skip's landing segment, begin with a sample at their front boundary
+    // (cpu/march.rs march_window_preint). skip_to asks at the front boundary.
+    bool have_front = false;
+    float s_f = 0.0f;
+    while (i < end) {
+#if SKIP_MODE >= 2
+        if (in_loop_skip && probe && !g->acc.done) {
+            uint j = skip_from(params, skip, block_empty, dist, g, i);
+            if (j > i) {
+                i = j;
+                have_front = false;
+                probe = false;
+                continue;
+            }
+        }
+#endif
+        float ta = seg_boundary(g->span.x, params->box_min.w, i);
+        float tb = fmin(ta + params->box_min.w, g->span.y);
+        if (!have_front) {
+            s_f = march_sample(params, volume, g->ray.origin + ta * g->ray.dir);
+            *taken += 1u;
+            have_front = true;
+        }
+        float s_b = march_sample(params, volume, g->ray.origin + tb * g->ray.dir);
+        *taken += 1u;
+        if (!g->acc.done) {
+            probe = composite_preint(params, tf, &g->acc, s_f, s_b, tb - ta);
+        }
+        s_f = s_b;
+        i += 1u;
+        if (stops(g)) {
+            break;
+        }
+    }
+    return i;
+#endif
     while (i < end) {
 #if GEOMETRY
         // Layers at a segment's start pass before the skip probe, and a probe follows a layer

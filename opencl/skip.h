@@ -26,12 +26,13 @@ struct SkipParams {
 #define SKIP_EPS_STEPS 1e-3f
 #define SKIP_EPS_CELLS 1e-2f
 
-// World position of sample i of n on span (the midpoint of its segment).
-float sample_t(const struct Params* params, float2 span, uint i) {
+// World position of sample i of n on span (point_in its segment: the midpoint, or at the
+// ray's jitter offset u).
+float sample_t(const struct Params* params, float2 span, uint i, float u) {
     float dt = params->box_min.w;
     float ta = span.x + (float)i * dt;
     float tb = fmin(ta + dt, span.y);
-    return 0.5f * (ta + tb);
+    return point_in(ta, tb, u);
 }
 
 // Continuous voxel coordinate of world point p (unclamped).
@@ -84,7 +85,13 @@ uint skip_to(
     return i;
 #else
     float dt = params->box_min.w;
-    float3 g = to_grid(params, ray.origin + sample_t(params, span, i) * ray.dir);
+    // Pre-integrated segments are asked at their front boundary (cpu: SkipData::skip_to).
+#if PREINT
+    float t = span.x + (float)i * dt;
+#else
+    float t = sample_t(params, span, i, ray.jitter_u);
+#endif
+    float3 g = to_grid(params, ray.origin + t * ray.dir);
     uint3 c = cell_of(params, skip, g);
     // Grid units per unit of the ray parameter.
     float3 dg = ray.dir * convert_float3(params->dims.xyz) / (params->box_max.xyz - params->box_min.xyz);
@@ -122,8 +129,9 @@ uint skip_to(
     }
     more = floor((d - SKIP_EPS_CELLS) / (length(dg) * dt));
 #endif
-    // Sample i itself and `more` samples after it lie in empty space.
-    float skipped = 1.0f + fmax(more, 0.0f);
+    // Sample i itself and `more` samples after it lie in empty space; pre-integrated, the
+    // `more` whole segments from the boundary asked at.
+    float skipped = (PREINT ? 0.0f : 1.0f) + fmax(more, 0.0f);
     return (uint)fmin((float)i + skipped, (float)n);
 #endif
 }

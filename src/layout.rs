@@ -49,7 +49,7 @@ pub struct RaycastParams {
     pub norm: [f32; 4],
     /// xyz: volume dims; w: unused.
     pub dims: [u32; 4],
-    /// x, y: image width, height; z, w: unused.
+    /// x, y: image width, height; z: jitter seed (`[render] jitter_seed`); w: unused.
     pub image: [u32; 4],
 }
 
@@ -115,7 +115,12 @@ impl ShadeParams {
         ShadeParams {
             material: [sh.ambient as f32, sh.diffuse as f32, sh.specular as f32, sh.shininess as f32],
             grad_step: [(scale * sp[0]) as f32, (scale * sp[1]) as f32, (scale * sp[2]) as f32, (1e-3 / dref) as f32],
-            counts: [world.len() as u32, scene.iso.len() as u32, crate::scene::lighting::GPU_ISO_REFINE_STEPS, 0],
+            counts: [
+                world.len() as u32,
+                scene.iso.len() as u32,
+                scene.iso_refine.unwrap_or(crate::scene::lighting::GPU_ISO_REFINE_STEPS),
+                0,
+            ],
             lights,
             iso,
         }
@@ -246,6 +251,10 @@ pub struct FeatureKey {
     pub lights: u32,
     /// How a lit frame evaluates gradients (override `GRADIENT`; central for unlit frames).
     pub gradient: Gradient,
+    /// Jittered sample positions (override `JITTER`; docs/ACCURACY.md 3).
+    pub jitter: bool,
+    /// Pre-integrated segments (override `PREINT`; docs/ACCURACY.md 2).
+    pub preint: bool,
 }
 
 impl FeatureKey {
@@ -259,6 +268,8 @@ impl FeatureKey {
             clip: !scene.clips.is_empty(),
             lights: scene.world_lights().len() as u32,
             gradient: scene.shading_in_force().map(|s| s.gradient).unwrap_or_default(),
+            jitter: scene.jitter.on,
+            preint: scene.integration == crate::scene::Integration::Preintegrated,
         }
     }
 
@@ -275,6 +286,8 @@ impl FeatureKey {
             clip: false,
             lights,
             gradient: Gradient::Central,
+            jitter: false,
+            preint: false,
         }
     }
 
@@ -293,6 +306,15 @@ impl FeatureKey {
                     let k = FeatureKey::plain(mode, filter, skip);
                     if mode != Mode::Iso {
                         v.push(k);
+                    }
+                    // The accuracy options: jitter in every mode and skip mode (one filter:
+                    // jitter touches only where samples sit, not how they are read), and
+                    // pre-integration (unlit composite only, without jitter).
+                    if filter == Filter::Hardware {
+                        v.push(FeatureKey { jitter: true, ..k });
+                    }
+                    if mode == Mode::Composite {
+                        v.push(FeatureKey { preint: true, ..k });
                     }
                     if mode.can_be_lit() {
                         for lights in [1, MAX_LIGHTS as u32] {
@@ -317,6 +339,7 @@ impl FeatureKey {
                     for clip in [false, true] {
                         let k = FeatureKey { geometry: true, clip, ..FeatureKey::plain(mode, filter, skip) };
                         v.push(k);
+                        v.push(FeatureKey { jitter: true, ..k });
                         // Lit composite through geometry: volume samples are lit, layers are not.
                         if mode == Mode::Composite {
                             v.push(k.lit(1, Gradient::Central));
@@ -342,6 +365,8 @@ impl FeatureKey {
             ("CLIPS", if self.clip { 1.0 } else { 0.0 }),
             ("LIGHTS", self.lights as f64),
             ("GRADIENT", self.gradient.id() as f64),
+            ("JITTER", if self.jitter { 1.0 } else { 0.0 }),
+            ("PREINT", if self.preint { 1.0 } else { 0.0 }),
         ]
     }
 
@@ -370,8 +395,13 @@ impl FeatureKey {
             (true, true) => "+geometry+clip",
         };
         let lit = if self.lights == 0 { String::new() } else { format!("+lit{}-{}", self.lights, self.gradient.name()) };
+        let accuracy = match (self.jitter, self.preint) {
+            (false, false) => "",
+            (true, false) => "+jitter",
+            (_, true) => "+preint",
+        };
         format!(
-            "{}+{}+{}{tile}{geometry}{lit}",
+            "{}+{}+{}{tile}{geometry}{lit}{accuracy}",
             self.mode.name(),
             if self.filter == Filter::Exact { "exact" } else { "hardware" },
             self.skip.name()
@@ -409,7 +439,7 @@ impl RaycastParams {
             ],
             norm: [(ta * wa) as f32, (tb * wa + wb) as f32, tf_size as f32, 0.0],
             dims: [dims[0], dims[1], dims[2], 0],
-            image: [scene.width, scene.height, 0, 0],
+            image: [scene.width, scene.height, scene.jitter.seed, 0],
         }
     }
 }

@@ -7,6 +7,8 @@
 
 use crate::error::{Error, Result};
 
+pub mod preint;
+
 /// Entries in the baked TF table by default (a 1-D texture / buffer). 4096 keeps the bake error
 /// below 1/4096 of the steepest ramp and fits every adapter's 1-D texture limit (>= 8192).
 pub const TF_TABLE_SIZE: usize = 4096;

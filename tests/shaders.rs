@@ -127,6 +127,9 @@ fn light_like(sc: &mut volcast::scene::Scene, key: &FeatureKey) {
     sc.shading = (lit || key.mode == Mode::Iso).then(|| Shading { gradient: key.gradient, ..Shading::default() });
     sc.lights = if key.lights > 1 { vec![Light::headlight(); key.lights as usize] } else { Vec::new() };
     sc.iso = if key.mode == Mode::Iso { vec![IsoSurface { value: 0.5, color: [1.0; 3], opacity: 1.0 }] } else { Vec::new() };
+    // The accuracy options the key compiles in (docs/ACCURACY.md).
+    sc.jitter = volcast::scene::Jitter { on: key.jitter, seed: 1 };
+    sc.integration = if key.preint { volcast::scene::Integration::Preintegrated } else { volcast::scene::Integration::Midpoint };
 }
 
 #[test]
@@ -318,6 +321,7 @@ fn all_compositions() -> Vec<(String, Composition)> {
     }
     v.push(("peel_raster".into(), compose("peel_raster", false)));
     v.push(("gradient".into(), compose("gradient", false)));
+    v.push(("preint_build".into(), compose("preint_build", false)));
     v
 }
 
@@ -412,4 +416,18 @@ fn gradient_build_validates_and_its_params_match_wgsl() {
         .collect();
     assert_eq!(members, rust);
     assert_eq!(span as usize, size_of::<GradientParams>());
+}
+
+#[test]
+fn preint_build_validates_and_its_params_match_wgsl() {
+    use volcast::backend::wgpu::preint::PreintParams;
+    let c = compose("preint_build", false);
+    let (module, _) = parse_source("wgsl/preint_build.wgsl", &c.source);
+    let (members, span) = wgsl_struct(&module, "PreintParams");
+    let rust: Vec<(String, u32)> = [("info", offset_of!(PreintParams, info)), ("side", offset_of!(PreintParams, side))]
+        .iter()
+        .map(|(n, o)| (n.to_string(), *o as u32))
+        .collect();
+    assert_eq!(members, rust);
+    assert_eq!(span as usize, size_of::<PreintParams>());
 }

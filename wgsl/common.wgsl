@@ -9,6 +9,10 @@
 override MODE: u32 = 0u;
 // true: trilinear blend of eight texel loads in f32; false: the texture unit's filter.
 override EXACT_FILTER: bool = false;
+// true: each pixel's samples sit at ta + u (tb - ta) of their segments (docs/ACCURACY.md 3).
+override JITTER: bool = false;
+// true: pre-integrated segments (preint.wgsl, docs/ACCURACY.md 2; unlit composite only).
+override PREINT: bool = false;
 
 // Twin of layout::RaycastParams (Rust) and Params in opencl/common.h.
 struct Params {
@@ -40,6 +44,34 @@ struct WgCounters {
 // Opacity cap for X-ray's optical depth, so that an opaque TF entry has a finite sigma.
 const XRAY_ALPHA_MAX: f32 = 0.999999;
 const BIG: f32 = 3.0e38;
+
+// The jitter offset u of the pixel this invocation marches (set by geo_begin / geo_resume).
+var<private> jitter_u: f32 = 0.5;
+
+// The stated hash of (pixel, seed): PCG's RXS-M-XS output permutation of px + 0x9E3779B9 py
+// + 0x85EBCA6B seed (scene::accuracy::jitter_hash, word for word).
+fn jitter_hash(px: u32, py: u32, seed: u32) -> u32 {
+    let x = px + py * 0x9E3779B9u + seed * 0x85EBCA6Bu;
+    let state = x * 747796405u + 2891336453u;
+    let word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+// The pixel's u in [0, 1): the hash's top 24 bits over 2^24, exact in f32.
+fn set_jitter(pix: vec2<i32>) {
+    if (JITTER) {
+        jitter_u = f32(jitter_hash(u32(pix.x), u32(pix.y), params.image.z) >> 8u) * (1.0 / 16777216.0);
+    }
+}
+
+// Where the sample of a segment (or geometry piece) [ta, tb] sits: its midpoint, or
+// ta + u (tb - ta) under jitter.
+fn point_in(ta: f32, tb: f32) -> f32 {
+    if (JITTER) {
+        return ta + jitter_u * (tb - ta);
+    }
+    return 0.5 * (ta + tb);
+}
 
 struct Ray {
     origin: vec3<f32>,

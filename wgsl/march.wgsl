@@ -81,6 +81,7 @@ fn segment_of(t0: f32, n: u32, t: f32) -> u32 {
 // state (`n` is cut at the opaque depth).
 fn geo_begin(idx: u32, span: vec2<f32>, count: u32) -> GeoRay {
     var g = GeoRay(pixel_of_id(idx), span.x, span.y, BIG, count, 0u, 0u, true, BIG, BIG);
+    set_jitter(g.pix);
     if (GEOMETRY) {
         g.t_end = opaque_depth(g.pix);
         g.n = first_at_or_after(span.x, count, g.t_end);
@@ -93,6 +94,7 @@ fn geo_begin(idx: u32, span: vec2<f32>, count: u32) -> GeoRay {
 // The same ray resumed at its stored layer and flip indices and clip state (multi-pass).
 fn geo_resume(idx: u32, span: vec2<f32>, n: u32, layer: u32, flip: u32, kept: bool) -> GeoRay {
     var g = GeoRay(pixel_of_id(idx), span.x, span.y, BIG, n, layer, flip, kept, BIG, BIG);
+    set_jitter(g.pix);
     if (GEOMETRY) {
         g.t_end = opaque_depth(g.pix);
         g.next_l = layer_at(g.pix, layer);
@@ -271,12 +273,13 @@ fn march_segment(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, 
             pb = min(tb, min((*g).next_l, (*g).next_f));
         }
         if (!GEOMETRY || (pb > pa && (*g).kept)) {
-            let x = ray.origin + (0.5 * (pa + pb)) * ray.dir;
+            let tm = point_in(pa, pb);
+            let x = ray.origin + tm * ray.dir;
             let s = march_sample(x);
             taken += 1u;
             if (!(*acc).done) {
                 if (MODE == 3u) {
-                    iso_bracket(ray, *g, acc, i, 0.5 * (pa + pb), s);
+                    iso_bracket(ray, *g, acc, i, tm, s);
                     // Every sample may be followed by empty cells: probe after each.
                     probe = true;
                 } else {
@@ -309,6 +312,9 @@ struct WindowOutcome {
 // visible matter the next cell is almost always visible too, and a probe costs a texture
 // load. The multi-pass main stage passes false: its intermediate stage reads the structure.
 fn march_window(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, start: u32, end: u32, in_loop_skip: bool) -> WindowOutcome {
+    if (PREINT) {
+        return march_window_preint(ray, g, acc, start, end, in_loop_skip);
+    }
     var i = start;
     var taken = 0u;
     var sections = 0u;
@@ -346,6 +352,51 @@ fn march_window(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, s
         }
     }
     return WindowOutcome(i, taken, sections);
+}
+
+// march_window for pre-integrated segments (docs/ACCURACY.md 2; plain composite rays only):
+// segment k runs from boundary t0 + k dt to the next (the last to t1) with s sampled at both
+// ends; a window, and a skip's landing segment, begin with a sample at their front boundary,
+// every segment then takes one at its back. skip_to asks at the front boundary
+// (cpu/march.rs march_window_preint).
+fn march_window_preint(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, start: u32, end: u32, in_loop_skip: bool) -> WindowOutcome {
+    var i = start;
+    var taken = 0u;
+    var probe = true;
+    var have_front = false;
+    var s_f = 0.0;
+    loop {
+        if (i >= end) {
+            break;
+        }
+        if (in_loop_skip && SKIP_MODE >= 2u && probe && !(*acc).done) {
+            let j = skip_from(ray, *g, *acc, i);
+            if (j > i) {
+                i = j;
+                have_front = false;
+                probe = false;
+                continue;
+            }
+        }
+        let ta = seg_boundary((*g).t0, i);
+        let tb = min(ta + params.box_min.w, (*g).t1);
+        if (!have_front) {
+            s_f = march_sample(ray.origin + ta * ray.dir);
+            taken += 1u;
+            have_front = true;
+        }
+        let s_b = march_sample(ray.origin + tb * ray.dir);
+        taken += 1u;
+        if (!(*acc).done) {
+            probe = composite_preint(acc, s_f, s_b, tb - ta);
+        }
+        s_f = s_b;
+        i += 1u;
+        if (stops(*acc)) {
+            break;
+        }
+    }
+    return WindowOutcome(i, taken, 0u);
 }
 
 // Layers behind the march, then the opaque surface (alpha 1). Nothing on a plain ray.

@@ -38,7 +38,7 @@ fn sample_t(span: vec2<f32>, i: u32) -> f32 {
     let dt = params.box_min.w;
     let ta = span.x + f32(i) * dt;
     let tb = min(ta + dt, span.y);
-    return 0.5 * (ta + tb);
+    return point_in(ta, tb);
 }
 
 // Continuous voxel coordinate of world point p (unclamped).
@@ -76,7 +76,12 @@ fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
         return i;
     }
     let dt = params.box_min.w;
-    let g = to_grid(ray.origin + sample_t(span, i) * ray.dir);
+    // Pre-integrated segments are asked at their front boundary (cpu: SkipData::skip_to).
+    var t = sample_t(span, i);
+    if (PREINT) {
+        t = span.x + f32(i) * dt;
+    }
+    let g = to_grid(ray.origin + t * ray.dir);
     let c = cell_of(g);
     // Grid units per unit of the ray parameter.
     let dg = ray.dir * vec3<f32>(params.dims.xyz) / (params.box_max.xyz - params.box_min.xyz);
@@ -112,7 +117,8 @@ fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
         }
         more = floor((d - SKIP_EPS_CELLS) / (length(dg) * dt));
     }
-    // Sample i itself and `more` samples after it lie in empty space.
-    let skipped = 1.0 + max(more, 0.0);
+    // Sample i itself and `more` samples after it lie in empty space; pre-integrated, the
+    // `more` whole segments from the boundary asked at.
+    let skipped = select(1.0, 0.0, PREINT) + max(more, 0.0);
     return u32(min(f32(i) + skipped, f32(n)));
 }

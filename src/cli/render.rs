@@ -106,6 +106,12 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()
         "lit": sc.is_lit(),
         "lights": sc.world_lights().len(),
         "gradient": sc.shading_in_force().map(|s| s.gradient.name()),
+        // Accuracy options (docs/ACCURACY.md) and the volume's memory on the GPU.
+        "integration": sc.integration.name(),
+        "jitter": sc.jitter.on.then_some(sc.jitter.seed),
+        "precision": sc.precision.name(),
+        "bytes_per_voxel": crate::volume::precision::bytes_per_voxel(sc.precision, &sc.volume),
+        "volume_bytes": crate::volume::precision::bytes_per_voxel(sc.precision, &sc.volume) as u64 * sc.volume.voxel_count() as u64,
     });
     let text = serde_json::to_string_pretty(&v)?;
     crate::output::write_text(path, &(text + "\n"))?;

@@ -114,6 +114,11 @@ impl Scene {
                 ))
             } else if self.has_geometry() {
                 Some("[[mesh]] or [[clip]] (segments cut at layers are not pre-integrated yet)".to_string())
+            } else if self.jitter.on {
+                Some(
+                    "jitter = true (pre-integration samples the segments' ends, which jitter would move; not combined yet)"
+                        .to_string(),
+                )
             } else if self.shading.is_some() {
                 Some("[shading] (lit pre-integration needs the segment's gradient; not built yet)".to_string())
             } else {

@@ -72,6 +72,10 @@ pub struct OpacityBound {
     /// s of every control point with alpha > 0, sorted.
     positive_points: Vec<f64>,
     tf: TransferFunction,
+    /// Pre-integration (docs/ACCURACY.md 2): the side P of the table, whose bilinear lookup at
+    /// (s_f, s_b) reads the entries around both; a range is then widened out to the table's
+    /// grid i / (P - 1) before the test, so every entry a lookup inside it can read is zero.
+    grid: Option<usize>,
 }
 
 impl OpacityBound {
@@ -105,15 +109,26 @@ impl OpacityBound {
         for j in 0..n - 1 {
             spike_prefix[j + 1] = spike_prefix[j] + spike[j] as u32;
         }
-        OpacityBound { zero_run_end, spike_prefix, positive_points, tf: tf.clone() }
+        OpacityBound { zero_run_end, spike_prefix, positive_points, tf: tf.clone(), grid: None }
+    }
+
+    /// The bound for pre-integrated segments looked up in a `side`-entry table.
+    pub fn on_preint_grid(mut self, side: usize) -> Self {
+        self.grid = Some(side.max(2));
+        self
     }
 
     /// True when some s in [lo, hi] (widened by [`S_MARGIN`], clamped to [0, 1]) can get a
     /// non-zero alpha from the exact TF or from the baked table's interpolation.
     pub fn can_be_visible(&self, lo: f64, hi: f64) -> bool {
         let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
-        let lo = (lo - S_MARGIN).clamp(0.0, 1.0);
-        let hi = (hi + S_MARGIN).clamp(0.0, 1.0);
+        let mut lo = (lo - S_MARGIN).clamp(0.0, 1.0);
+        let mut hi = (hi + S_MARGIN).clamp(0.0, 1.0);
+        if let Some(p) = self.grid {
+            let k = (p - 1) as f64;
+            lo = (lo * k).floor() / k;
+            hi = ((hi * k).ceil() / k).min(1.0);
+        }
         let n = self.zero_run_end.len();
         let step = (n - 1) as f64;
         let il = ((lo * step).floor() as usize).min(n - 1);
@@ -152,6 +167,9 @@ impl VisibleRule {
     pub fn of(scene: &crate::scene::Scene) -> VisibleRule {
         match scene.mode {
             crate::scene::Mode::Iso => VisibleRule::Iso(scene.iso.iter().map(|s| s.value).collect()),
+            _ if scene.integration == crate::scene::Integration::Preintegrated => {
+                VisibleRule::Opacity(OpacityBound::new(&scene.transfer).on_preint_grid(crate::transfer::preint::PREINT_SIDE))
+            }
             _ => VisibleRule::Opacity(OpacityBound::new(&scene.transfer)),
         }
     }

@@ -89,7 +89,9 @@ impl SkipData {
 
     /// CPU twin of `skip_to` in wgsl/skip.wgsl: the first sample index >= i that may be
     /// visible, for a ray `o + t d` (world) whose sample i sits at world `p`. (The arguments
-    /// are the WGSL function's, one for one, so the twins read alike.)
+    /// are the WGSL function's, one for one, so the twins read alike.) Pre-integrated scenes
+    /// ask at segment i's front boundary instead (`p` is there): the structure then clears the
+    /// `more` whole segments from p on, not sample i itself and `more` behind it.
     #[allow(clippy::too_many_arguments)]
     pub fn skip_to(&self, scene: &Scene, bmin: DVec3, bmax: DVec3, d: DVec3, p: DVec3, i: u64, n: u64, dt: f64) -> u64 {
         if scene.mode == crate::scene::Mode::Mip {
@@ -139,7 +141,8 @@ impl SkipData {
             }
             _ => return i,
         };
-        let skipped = 1.0 + more.max(0.0);
+        let own = if scene.integration == crate::scene::Integration::Preintegrated { 0.0 } else { 1.0 };
+        let skipped = own + more.max(0.0);
         ((i as f64 + skipped).min(n as f64)) as u64
     }
 }
@@ -157,6 +160,8 @@ pub struct SkipKey {
     /// Iso mode: the iso values' bits (they, not the TF, decide visibility there); None in
     /// the other modes, whose rule is the TF's opacity.
     iso: Option<Vec<u64>>,
+    /// Pre-integrated: classified on the pre-integration table's grid (classify::OpacityBound).
+    preint: bool,
 }
 
 impl SkipKey {
@@ -173,6 +178,7 @@ impl SkipKey {
             build: scene.nn_build,
             view,
             iso: (scene.mode == crate::scene::Mode::Iso).then(|| scene.iso.iter().map(|s| s.value.to_bits()).collect()),
+            preint: scene.integration == crate::scene::Integration::Preintegrated,
         }
     }
     pub fn same(&self, o: &SkipKey) -> bool {
@@ -183,6 +189,7 @@ impl SkipKey {
             && self.build == o.build
             && self.view == o.view
             && self.iso == o.iso
+            && self.preint == o.preint
     }
 }
 

@@ -70,3 +70,12 @@ pub fn bytes_per_voxel(p: Precision, vol: &Volume) -> usize {
         },
     }
 }
+
+/// The texels of a volume stored at f16 or f32 (`stored_as`): s itself, which the GPUs upload
+/// as they are (texel affine `(1, 0)`, no upload window); None for every other volume.
+pub fn stored_float_texels(vol: &Volume) -> Option<Vec<f32>> {
+    match (vol.stored_as, &vol.data) {
+        (Some(Precision::F16 | Precision::F32), VoxelData::F32(v)) => Some(v.clone()),
+        _ => None,
+    }
+}

@@ -155,3 +155,17 @@ pub const ISO_DEPTH_ANALYTIC: f64 = 1e-3;
 /// CPU at the edge of the checked disc), plus f32 output. Without the bias (a wrong `eps`) the
 /// error is 1.7e-2.
 pub const ISO_SHADING_ANALYTIC: f64 = 5e-3;
+
+// ---------------------------------------------------------------- accuracy options (accuracy.rs)
+
+/// An entry of the GPU's pre-integration table against the rule's f64 integral at the entry's
+/// values (transfer::preint::segment): the build integrates through the 4096-entry baked TF by
+/// the midpoint rule over 8 substeps per table step of |s_b - s_f|, in f32; at the sharp TF of
+/// accuracy.rs (slopes up to 6 per unit s) that is off by up to ~1e-3.
+pub const PREINT_TABLE_TOL: f64 = 2e-3;
+
+/// A pre-integrated GPU frame against the CPU's f64 integral of the same segments: the GPUs
+/// interpolate the 256^2 table bilinearly (a TF kink is smeared over one entry, 1/255 in s)
+/// and rescale the last, shorter segment of a ray at the entry's mean colour; measured on
+/// lavapipe and PoCL at steps 0.5 and 2 on the sharp-ramp sphere of accuracy.rs.
+pub const PREINT_GPU_CPU_TOL: Tolerance = Tolerance { mean: 2e-3, max: 3e-2, p99: 1e-2 };

@@ -81,11 +81,13 @@ pub(super) struct GeoRay<'a, 'c> {
     pub(super) iso: IsoCounts,
     /// Iso mode: t of the surface that ended the ray (+inf: none did).
     pub(super) hit_t: f64,
+    /// The pixel's jitter offset (`Context::jitter_of`).
+    u: f64,
 }
 
 impl<'a, 'c> GeoRay<'a, 'c> {
     /// The ray `o + t d` over the box span `span` (None: it misses the box, and marches nothing).
-    pub(super) fn new(ctx: &'c Context<'a>, pl: &'c PixelLayers, o: DVec3, d: DVec3, span: Option<(f64, f64)>) -> Self {
+    pub(super) fn new(ctx: &'c Context<'a>, pl: &'c PixelLayers, o: DVec3, d: DVec3, span: Option<(f64, f64)>, u: f64) -> Self {
         let t_end = pl.opaque.map_or(f64::INFINITY, |l| l.t);
         let (t0, t1) = span.unwrap_or((0.0, 0.0));
         // n segments of dt, the last one cut at the exit; segments that start at or behind the
@@ -112,6 +114,7 @@ impl<'a, 'c> GeoRay<'a, 'c> {
             iso_prev: 0.0,
             iso: IsoCounts::default(),
             hit_t: f64::INFINITY,
+            u,
         }
     }
 
@@ -130,7 +133,7 @@ impl<'a, 'c> GeoRay<'a, 'c> {
     /// ends the ray.
     fn iso_bracket(&mut self, i: u64, t: f64, s: f64, c: &mut Counters) {
         let ctx = self.ctx;
-        let left = if i == 0 { self.t0 } else { ctx.sample_t(self.t0, self.t1, i - 1) };
+        let left = if i == 0 { self.t0 } else { ctx.sample_t(self.t0, self.t1, i - 1, self.u) };
         let prev = self.iso_prev;
         self.iso_prev = s;
         let mut hits: Vec<(f64, usize)> = Vec::new();
@@ -198,6 +201,10 @@ impl<'a, 'c> GeoRay<'a, 'c> {
         if self.done {
             return i;
         }
+        if self.ctx.scene.integration == crate::scene::Integration::Preintegrated {
+            // Asked at segment i's front boundary (a plain ray: no layer to cap at).
+            return self.ctx.skip_to_boundary(self.o, self.d, self.t0, i, self.n).max(i);
+        }
         if self.ctx.scene.mode == Mode::Iso {
             // Asked at the last sample taken (i - 1): the samples it lets the ray jump over lie,
             // with it, in cells holding no iso value, so on its side of every v_k, and the
@@ -205,9 +212,9 @@ impl<'a, 'c> GeoRay<'a, 'c> {
             if i == 0 {
                 return 0;
             }
-            return self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i - 1, self.n).max(i);
+            return self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i - 1, self.n, self.u).max(i);
         }
-        let j = self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i, self.n);
+        let j = self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i, self.n, self.u);
         // A layer behind the span's end is passed after the march, whatever the skip.
         let l = self.layer_at(self.layer);
         let cap = if l < self.t1 { segment_of(self.t0, self.ctx.dt, self.n, l) } else { self.n };
@@ -237,14 +244,15 @@ impl<'a, 'c> GeoRay<'a, 'c> {
             // A plain ray samples every segment, also one that rounding left empty (ta >= t1 in
             // the last): n samples, as cast_ray's loop takes. Geometry pieces need a length.
             if (pb > pa || !self.geometry) && self.kept {
-                let v = self.ctx.march_sample(self.o + self.d * (0.5 * (pa + pb)));
+                let tm = self.ctx.point_in(pa, pb, self.u);
+                let v = self.ctx.march_sample(self.o + self.d * tm);
                 taken += 1;
                 c.samples += 1;
                 if !self.done {
-                    let x = self.o + self.d * (0.5 * (pa + pb));
+                    let x = self.o + self.d * tm;
                     if self.ctx.scene.mode == Mode::Iso {
                         // Every sample may be followed by empty cells: probe after each.
-                        self.iso_bracket(i, 0.5 * (pa + pb), v, c);
+                        self.iso_bracket(i, tm, v, c);
                         probe = true;
                     } else {
                         let (term, invisible) = self.acc.composite(self.ctx, v, (pb - pa) / self.ctx.dref, x, self.d);
@@ -281,6 +289,9 @@ impl<'a, 'c> GeoRay<'a, 'c> {
         c: &mut Counters,
         mut entered: impl FnMut(usize),
     ) -> (u64, u64) {
+        if self.ctx.scene.integration == crate::scene::Integration::Preintegrated {
+            return self.march_window_preint(i, end, in_loop_skip, c);
+        }
         let mut probe = true;
         let mut taken = 0;
         while i < end {
@@ -307,6 +318,56 @@ impl<'a, 'c> GeoRay<'a, 'c> {
             let (p, t) = self.march_segment(i, c, probe, &mut entered);
             probe = p;
             taken += t;
+            i += 1;
+            if self.stops() {
+                break;
+            }
+        }
+        (i, taken)
+    }
+
+    /// `march_window` for pre-integrated segments (docs/ACCURACY.md 2; plain composite rays
+    /// only, Scene::validate says): segment k runs from boundary `t0 + k dt` to the next (the
+    /// last to t1) with s sampled at both ends; a window, and a skip's landing segment, begin
+    /// with a sample at their front boundary, every segment then takes one at its back. A
+    /// skip is asked at a front boundary after an invisible segment.
+    fn march_window_preint(&mut self, mut i: u64, end: u64, in_loop_skip: bool, c: &mut Counters) -> (u64, u64) {
+        let ctx = self.ctx;
+        let mut front: Option<f64> = None;
+        let mut probe = true;
+        let mut taken = 0;
+        while i < end {
+            if in_loop_skip && probe {
+                let j = self.skip_from(i);
+                if j > i {
+                    i = j;
+                    front = None;
+                    probe = false;
+                    continue;
+                }
+            }
+            let ta = seg_boundary(self.t0, ctx.dt, i);
+            let tb = (ta + ctx.dt).min(self.t1);
+            let s_f = match front {
+                Some(s) => s,
+                None => {
+                    taken += 1;
+                    c.samples += 1;
+                    ctx.march_sample(self.o + self.d * ta)
+                }
+            };
+            let s_b = ctx.march_sample(self.o + self.d * tb);
+            taken += 1;
+            c.samples += 1;
+            front = Some(s_b);
+            if !self.done {
+                let (term, invisible) = self.acc.composite_segment(ctx.scene, s_f, s_b, (tb - ta) / ctx.dref);
+                probe = invisible;
+                if term {
+                    self.done = true;
+                    c.terminated += 1;
+                }
+            }
             i += 1;
             if self.stops() {
                 break;

@@ -149,19 +149,51 @@ impl<'a> Context<'a> {
         }
     }
 
-    /// The first sample index >= i that may be visible (i itself without a skip structure).
-    fn skip_to(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64, n: u64) -> u64 {
+    /// The first sample index >= i that may be visible (i itself without a skip structure);
+    /// `u` is the ray's jitter offset (`jitter_of`).
+    #[allow(clippy::too_many_arguments)]
+    fn skip_to(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64, n: u64, u: f64) -> u64 {
         match &self.skip {
-            Some(sk) => sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * self.sample_t(t0, t1, i), i, n, self.dt),
+            Some(sk) => sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * self.sample_t(t0, t1, i, u), i, n, self.dt),
             None => i,
         }
     }
 
-    /// Midpoint of segment i of [t0, t1]: where the skip structure is asked, and a plain
-    /// ray's sample i.
-    fn sample_t(&self, t0: f64, t1: f64, i: u64) -> f64 {
+    /// Pre-integration: the first segment >= i that may be visible, asked at segment i's front
+    /// boundary (SkipData::skip_to).
+    fn skip_to_boundary(&self, o: DVec3, d: DVec3, t0: f64, i: u64, n: u64) -> u64 {
+        match &self.skip {
+            Some(sk) => {
+                sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * march::seg_boundary(t0, self.dt, i), i, n, self.dt)
+            }
+            None => i,
+        }
+    }
+
+    /// Sample i of [t0, t1]: where the skip structure is asked, and a plain ray's sample i:
+    /// `point_in` segment i.
+    fn sample_t(&self, t0: f64, t1: f64, i: u64, u: f64) -> f64 {
         let ta = march::seg_boundary(t0, self.dt, i);
-        0.5 * (ta + (ta + self.dt).min(t1))
+        self.point_in(ta, (ta + self.dt).min(t1), u)
+    }
+
+    /// Where the sample of a segment (or geometry piece) [ta, tb] sits: its midpoint, or
+    /// `ta + u (tb - ta)` under jitter (docs/ACCURACY.md 3).
+    fn point_in(&self, ta: f64, tb: f64, u: f64) -> f64 {
+        if self.scene.jitter.on {
+            ta + u * (tb - ta)
+        } else {
+            0.5 * (ta + tb)
+        }
+    }
+
+    /// Pixel (px, py)'s jitter offset u in [0, 1) (0.5, unused, without jitter).
+    fn jitter_of(&self, px: u32, py: u32) -> f64 {
+        if self.scene.jitter.on {
+            crate::scene::accuracy::jitter_u(px, py, self.scene.jitter.seed)
+        } else {
+            0.5
+        }
     }
 
     /// One pixel: setup, the march (one `march_window` in a single pass, the pass schedule in
@@ -186,7 +218,7 @@ impl<'a> Context<'a> {
         let (o, d) = s.camera.ray(px, py, s.width, s.height);
         let pl = self.layers.as_ref().map_or_else(PixelLayers::default, |li| li.pixel(px, py));
         let span = setup_span(o, d, self.bmin, self.bmax);
-        let mut ray = GeoRay::new(self, &pl, o, d, span);
+        let mut ray = GeoRay::new(self, &pl, o, d, span, self.jitter_of(px, py));
         if span.is_some() {
             c.hits += 1;
             // Iso: the sample at t0 that opens the first bracket (model section 9).
@@ -313,6 +345,16 @@ impl Accum {
         }
     }
 
+    /// Pre-integrated composite (docs/ACCURACY.md 2): the segment from `s_f` to `s_b` over
+    /// `rel_len` reference lengths, integrated in f64; returns (the ray reached the
+    /// termination threshold, the segment was invisible).
+    fn composite_segment(&mut self, scene: &Scene, s_f: f64, s_b: f64, rel_len: f64) -> (bool, bool) {
+        let seg = crate::transfer::preint::segment(&scene.transfer, s_f, s_b, rel_len);
+        self.rgb += self.trans * DVec3::from_array(seg.rgb);
+        self.trans *= 1.0 - seg.alpha;
+        (1.0 - self.trans >= scene.termination, seg.alpha == 0.0)
+    }
+
     /// An iso-surface of colour `rgb` (already lit) and opacity `a` (model section 9):
     /// `C += T a rgb`, `T *= 1 - a`; returns whether it ends the ray (opaque, or the
     /// termination threshold reached).
@@ -373,21 +415,54 @@ impl Context<'_> {
     /// it: at the last sample taken) may jump over samples i + 1 .. j - 1; each must lie on
     /// sample i's side of every iso value, and so must the points halfway between consecutive
     /// skipped samples (a crossing and its return inside one skipped bracket).
-    fn audit_iso_ray(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, n: u64) -> SkipAudit {
+    #[allow(clippy::too_many_arguments)]
+    fn audit_iso_ray(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, n: u64, u: f64) -> SkipAudit {
         let mut a = SkipAudit::default();
         let values: Vec<f64> = self.scene.iso.iter().map(|s| s.value).collect();
         let sides = |s: f64| values.iter().map(|&v| s >= v).collect::<Vec<_>>();
         for i in 0..n {
-            let j = self.skip_to(o, d, t0, t1, i, n);
+            let j = self.skip_to(o, d, t0, t1, i, n, u);
             if j <= i + 1 {
                 continue;
             }
-            let here = sides(self.march_sample(o + d * self.sample_t(t0, t1, i)));
+            let here = sides(self.march_sample(o + d * self.sample_t(t0, t1, i, u)));
             for k in i + 1..j {
-                let tk = self.sample_t(t0, t1, k);
-                let mid = 0.5 * (self.sample_t(t0, t1, k - 1) + tk);
+                let tk = self.sample_t(t0, t1, k, u);
+                let mid = 0.5 * (self.sample_t(t0, t1, k - 1, u) + tk);
                 a.skipped += 1;
                 if sides(self.march_sample(o + d * tk)) != here || sides(self.march_sample(o + d * mid)) != here {
+                    a.visible_skipped += 1;
+                }
+            }
+        }
+        a
+    }
+}
+
+impl Context<'_> {
+    /// Pre-integration's audit of one ray: every segment a skip asked at a boundary jumps over
+    /// must be invisible to the table's lookup, which reads the entries around its two ends
+    /// (the rule `classify::VisibleRule::of` gives pre-integrated scenes) and to the exact rule.
+    fn audit_preint_ray(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        t0: f64,
+        t1: f64,
+        n: u64,
+        rule: &crate::skip::classify::VisibleRule,
+    ) -> SkipAudit {
+        let mut a = SkipAudit::default();
+        let at = |k: u64| self.march_sample(o + d * march::seg_boundary(t0, self.dt, k).min(t1));
+        for i in 0..n {
+            let j = self.skip_to_boundary(o, d, t0, i, n);
+            for k in i..j {
+                let (s_f, s_b) = (at(k), at(k + 1));
+                let len = (march::seg_boundary(t0, self.dt, k + 1).min(t1) - march::seg_boundary(t0, self.dt, k)) / self.dref;
+                a.skipped += 1;
+                if rule.can_be_visible(s_f.min(s_b), s_f.max(s_b))
+                    || crate::transfer::preint::segment(&self.scene.transfer, s_f, s_b, len).alpha > 0.0
+                {
                     a.visible_skipped += 1;
                 }
             }
@@ -401,6 +476,7 @@ impl Context<'_> {
 /// over. A correct structure gives `visible_skipped == 0`.
 pub fn audit_skips(scene: &Scene) -> SkipAudit {
     let ctx = Context::new(scene);
+    let preint_rule = crate::skip::classify::VisibleRule::of(scene);
     let table = scene.transfer.bake();
     let baked_alpha = |s: f64| {
         let x = s * (table.len() - 1) as f64;
@@ -416,14 +492,19 @@ pub fn audit_skips(scene: &Scene) -> SkipAudit {
                 let (o, d) = scene.camera.ray(px, py, scene.width, scene.height);
                 let Some((t0, t1)) = setup_span(o, d, ctx.bmin, ctx.bmax) else { continue };
                 let n = ((t1 - t0) / ctx.dt).ceil() as u64;
+                let u = ctx.jitter_of(px, py);
+                if scene.integration == crate::scene::Integration::Preintegrated {
+                    a.add(&ctx.audit_preint_ray(o, d, t0, t1, n, &preint_rule));
+                    continue;
+                }
                 if scene.mode == Mode::Iso {
-                    a.add(&ctx.audit_iso_ray(o, d, t0, t1, n));
+                    a.add(&ctx.audit_iso_ray(o, d, t0, t1, n, u));
                     continue;
                 }
                 for i in 0..n {
-                    let j = ctx.skip_to(o, d, t0, t1, i, n);
+                    let j = ctx.skip_to(o, d, t0, t1, i, n, u);
                     for k in i..j {
-                        let v = ctx.march_sample(o + d * ctx.sample_t(t0, t1, k));
+                        let v = ctx.march_sample(o + d * ctx.sample_t(t0, t1, k, u));
                         a.skipped += 1;
                         if scene.transfer.eval(v)[3] > 0.0 || baked_alpha(v) > 0.0 {
                             a.visible_skipped += 1;

@@ -102,7 +102,10 @@ impl Context<'_> {
     /// final bracket's midpoint. Only the sides of the points tried decide, so a bracket whose
     /// end the march skipped to (its side known, its value not) refines exactly as unskipped.
     pub(super) fn iso_refine(&self, o: DVec3, d: DVec3, mut lo: f64, mut hi: f64, side_lo: bool, value: f64) -> f64 {
-        while hi - lo > ISO_TOLERANCE {
+        // `[render] iso_refine = n`: n steps, as the GPUs take them; else to the tolerance.
+        let mut steps = self.scene.iso_refine.unwrap_or(u32::MAX);
+        while hi - lo > ISO_TOLERANCE && steps > 0 {
+            steps -= 1;
             let m = 0.5 * (lo + hi);
             if m <= lo || m >= hi {
                 break;

@@ -207,6 +207,9 @@ impl Backend for OpenClBackend {
             self.ensure_multipass(rays, passes)?;
         }
         let program = self.program(key, geometry)?.clone();
+        if key.preint {
+            self.ensure_preint(scene, &program)?;
+        }
         let lit = key.lights > 0;
         if lit {
             self.ensure_shade(scene)?;

@@ -35,9 +35,15 @@ pub const SHADE_H: &str = include_str!("../../../opencl/shade.h");
 /// The precomputed-gradient kernel (`gradient`, built at upload for `gradient = "precomputed"`).
 pub const GRADIENT_CL: &str = include_str!("../../../opencl/gradient.cl");
 
+/// Pre-integrated segments (`-D PREINT=1`; twin of `wgsl/preint.wgsl`).
+pub const PREINT_H: &str = include_str!("../../../opencl/preint.h");
+/// The pre-integration table's build kernel (twin of `wgsl/preint_build.wgsl`).
+pub const PREINT_CL: &str = include_str!("../../../opencl/preint.cl");
+
 /// The program's files in concatenation order (each needs the ones before it).
-pub const PROGRAM_FILES: [(&str, &str); 9] = [
+pub const PROGRAM_FILES: [(&str, &str); 11] = [
     ("opencl/common.h", COMMON_H),
+    ("opencl/preint.h", PREINT_H),
     ("opencl/shade.h", SHADE_H),
     ("opencl/skip.h", SKIP_H),
     ("opencl/multipass.h", MULTIPASS_H),
@@ -46,6 +52,7 @@ pub const PROGRAM_FILES: [(&str, &str); 9] = [
     ("opencl/multipass.cl", MULTIPASS_CL),
     ("opencl/peel.cl", PEEL_CL),
     ("opencl/gradient.cl", GRADIENT_CL),
+    ("opencl/preint.cl", PREINT_CL),
 ];
 
 /// What `OpenClBackend::layout_probe` returns, in order: sizes and member offsets in bytes of
@@ -108,12 +115,15 @@ pub fn program_source() -> String {
 /// names, as the WGSL override constants of `FeatureKey::constants`.
 pub fn build_options(key: &FeatureKey) -> String {
     format!(
-        "-D MODE={} -D EXACT_FILTER={} -D SKIP_MODE={} -D LIGHTS={} -D GRADIENT={}",
+        "-D MODE={} -D EXACT_FILTER={} -D SKIP_MODE={} -D LIGHTS={} -D GRADIENT={}{}{}",
         key.mode_id(),
         u32::from(key.filter == Filter::Exact),
         key.skip.id(),
         key.lights,
-        key.gradient.id()
+        key.gradient.id(),
+        // Only when on, so every program without them keeps its old options (and cache key).
+        if key.jitter { " -D JITTER=1" } else { "" },
+        if key.preint { format!(" -D PREINT=1 -D PREINT_SIDE={}", crate::transfer::preint::PREINT_SIDE) } else { String::new() },
     )
 }
 

@@ -39,6 +39,9 @@ pub(super) struct TfUpload {
     source: TransferFunction,
     pub(super) table: Buffer<f32>,
     pub(super) size: usize,
+    /// The step (dt / dref, its bits) of the pre-integration table that follows the baked TF in
+    /// `table` (opencl/preint.h); None when the buffer holds the TF alone.
+    preint: Option<u64>,
 }
 
 /// Buffers that depend only on the image size, with their host copies.
@@ -71,6 +74,11 @@ pub(super) struct SkipUpload {
 /// u16 / 65535, anything else through the `TexelMap` of the upload window
 /// (`Volume::upload_window` of the window in force), which cannot overflow.
 fn texels_f32(vol: &Volume, window: Window) -> (Vec<f32>, (f64, f64)) {
+    // Stored at f16 or f32 (`[render] precision`): the texels are s. OpenCL keeps f16 values
+    // in a float image (the same values; the memory saving is measured on wgpu).
+    if let Some(t) = crate::volume::precision::stored_float_texels(vol) {
+        return (t, (1.0, 0.0));
+    }
     match &vol.data {
         VoxelData::U8(v) => (v.iter().map(|&x| (x as f64 / 255.0) as f32).collect(), (255.0, 0.0)),
         VoxelData::U16(v) => (v.iter().map(|&x| (x as f64 / 65535.0) as f32).collect(), (65535.0, 0.0)),
@@ -145,7 +153,7 @@ impl OpenClBackend {
     pub(super) fn ensure_volume(&mut self, scene: &Scene, filter: Filter) -> Result<()> {
         // A new volume, or f32 texels normalised by another upload window than this scene's.
         let up_window = scene.volume.upload_window(scene.window);
-        let float = !matches!(scene.volume.data, VoxelData::U8(_) | VoxelData::U16(_));
+        let float = !matches!(scene.volume.data, VoxelData::U8(_) | VoxelData::U16(_)) && scene.volume.stored_as.is_none();
         let stale = |u: &Option<VolumeUpload>| matches!(u, Some(v) if !Arc::ptr_eq(&v.source, &scene.volume) || (float && v.window != up_window));
         if stale(&self.volume_buffer) || stale(&self.volume_image) {
             // A new volume: free the old one's device memory before allocating.
@@ -200,8 +208,49 @@ impl OpenClBackend {
         if !matches!(&self.tf, Some(t) if t.source == scene.transfer) {
             let table: Vec<f32> = scene.transfer.bake().into_iter().flatten().collect();
             let buf = self.read_only("transfer-function upload", &table)?;
-            self.tf = Some(TfUpload { source: scene.transfer.clone(), table: buf, size: table.len() / 4 });
+            self.tf = Some(TfUpload { source: scene.transfer.clone(), table: buf, size: table.len() / 4, preint: None });
         }
+        Ok(())
+    }
+
+    /// Pre-integrated frames: the baked TF followed by the PREINT_SIDE^2 table for the scene's
+    /// step, built by the `preint_build` kernel of `program` (docs/ACCURACY.md 2), unless the
+    /// TF buffer already holds the table for this TF and step.
+    pub(super) fn ensure_preint(&mut self, scene: &Scene, program: &ocl::Program) -> Result<()> {
+        use crate::transfer::preint::{PREINT_BUILD_SUBSTEPS, PREINT_SIDE};
+        let step = scene.step.to_bits();
+        if matches!(&self.tf, Some(t) if t.source == scene.transfer && t.preint == Some(step)) {
+            return Ok(());
+        }
+        let baked: Vec<f32> = scene.transfer.bake().into_iter().flatten().collect();
+        let n = baked.len() / 4;
+        let mut host = baked;
+        host.resize((n + PREINT_SIDE * PREINT_SIDE) * 4, 0.0);
+        self.tf = None;
+        let buf = Buffer::<f32>::builder()
+            .context(&self.context)
+            .flags(MemFlags::new().read_write())
+            .len(host.len())
+            .copy_host_slice(&host)
+            .build()
+            .map_err(cl_err("pre-integration table"))?;
+        let kernel = ocl::Kernel::builder()
+            .program(program)
+            .name("preint_build")
+            .queue(self.queue.clone())
+            .global_work_size([PREINT_SIDE, PREINT_SIDE])
+            .arg(&buf)
+            .arg(n as u32)
+            .arg(scene.step as f32)
+            .arg(PREINT_SIDE as u32)
+            .arg(PREINT_BUILD_SUBSTEPS)
+            .build()
+            .map_err(|e| Error::Device(format!("OpenCL preint_build kernel: {e}")))?;
+        // SAFETY: the arguments are those opencl/preint.cl declares, in its order, and the
+        // buffer holds the n + PREINT_SIDE^2 entries the kernel writes behind the TF.
+        unsafe { kernel.enq() }.map_err(|e| Error::Device(format!("OpenCL preint_build: {e}")))?;
+        self.queue.finish().map_err(|e| Error::Device(format!("OpenCL preint_build: {e}")))?;
+        self.tf = Some(TfUpload { source: scene.transfer.clone(), table: buf, size: n, preint: Some(step) });
         Ok(())
     }
 

@@ -15,6 +15,7 @@ pub mod gradient;
 pub mod iso;
 pub mod multipass;
 pub mod peel;
+pub mod preint;
 pub mod shaders;
 pub mod skip_res;
 pub mod upload;
@@ -85,6 +86,9 @@ pub struct WgpuBackend {
     /// Group 0 binding 7: the precomputed gradient texture (a 1x1x1 dummy for frames that do
     /// not ask for it).
     gradient: gradient::GradientResources,
+    /// Group 0 binding 10: the pre-integration table (a 2x2 placeholder for frames that do
+    /// not integrate segments).
+    preint: preint::PreintResources,
     /// Iso frames: hit records, the shading list and the deferred shading pass.
     iso: iso::IsoResources,
     linear_sampler: wgpu::Sampler,
@@ -158,6 +162,7 @@ impl WgpuBackend {
             mapped_at_creation: false,
         });
         let gradient = gradient::GradientResources::new(&ctx);
+        let preint = preint::PreintResources::new(&ctx);
         let iso = iso::IsoResources::new(&ctx, &group0);
         let sampler = |filter, label| {
             device.create_sampler(&wgpu::SamplerDescriptor {
@@ -204,6 +209,7 @@ impl WgpuBackend {
             params,
             shade,
             gradient,
+            preint,
             iso,
             volume: None,
             tf: None,
@@ -299,6 +305,10 @@ impl WgpuBackend {
         if key.lights > 0 && key.gradient == Gradient::Precomputed {
             self.gradient.ensure(&self.ctx, vol, scene.window, params.norm)?;
         }
+        if key.preint {
+            // dt / dref is the step itself (in voxels of the finest axis).
+            self.preint.ensure(&self.ctx, &scene.transfer, tf, scene.step)?;
+        }
         let multi = scene.passes == Passes::Multi;
         let passes = if multi { multipass::pass_count(scene) } else { 0 };
         let skip_params = self.skip.params(scene, passes, multi && naive);
@@ -337,6 +347,10 @@ impl WgpuBackend {
                 },
                 wgpu::BindGroupEntry { binding: 8, resource: self.iso.hits.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 9, resource: self.iso.list.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 10,
+                    resource: wgpu::BindingResource::TextureView(self.preint.view(self.last_key.is_some_and(|k| k.preint))),
+                },
             ],
         });
         let skip_entries: Vec<wgpu::BindGroupEntry> =
@@ -601,6 +615,12 @@ impl WgpuBackend {
         self.peel.read(&self.ctx)
     }
 
+    /// The last pre-integrated frame's table (entry i + PREINT_SIDE * j: front s = i / (P - 1),
+    /// back j / (P - 1)), read back; None before any pre-integrated frame.
+    pub fn preint_table(&self) -> Option<Vec<[f32; 4]>> {
+        self.preint.read(&self.ctx)
+    }
+
     /// Transparent layers the last frame's raster peel peeled before a pass found nothing
     /// (None: the last frame used the compute peel or had no geometry).
     pub fn last_raster_layers(&self) -> Option<u32> {
@@ -665,6 +685,15 @@ fn bind_group_layout(device: &wgpu::Device, filterable: bool, stages: wgpu::Shad
             ),
             entry(8, storage(false)),
             entry(9, storage(false)),
+            // The pre-integration table (wgsl/preint.wgsl), read by textureLoad.
+            entry(
+                10,
+                B::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+            ),
         ],
     })
 }

@@ -40,7 +40,7 @@ macro_rules! module {
 
 /// Every WGSL module. Order does not matter: `compose` orders by imports.
 pub const MODULES: &[Module] = &[
-    module!("common", [], ["MODE", "EXACT_FILTER"]),
+    module!("common", [], ["MODE", "EXACT_FILTER", "JITTER", "PREINT"]),
     module!("skip", ["common"], ["SKIP_MODE"]),
     module!("layers_none", ["common"], []),
     module!("layers_tex", ["common", "peel_params"], ["CLIPS"]),
@@ -48,7 +48,9 @@ pub const MODULES: &[Module] = &[
     module!("iso", ["common", "shade"], []),
     module!("iso_shade", ["iso"], []),
     module!("gradient", [], []),
-    module!("march", ["common", "skip", "shade", "iso", LAYERS], []),
+    module!("preint", ["common"], []),
+    module!("preint_build", [], []),
+    module!("march", ["common", "skip", "shade", "iso", "preint", LAYERS], []),
     module!("cast", ["march"], []),
     module!("raycast", ["cast"], ["WG_X", "WG_Y", "PIXEL_ORDER"]),
     module!("multipass", ["common", "skip"], []),

@@ -35,8 +35,11 @@ impl VolumeTexture {
     /// Whether this upload can render `vol` with `window` in force: the same volume and, for f32
     /// texels, the same upload window (a window change within the data range's reach reuses it).
     pub fn serves(&self, vol: &Arc<Volume>, window: Window) -> bool {
+        // Stored volumes (`[render] precision`) hold s itself: no window enters their texels.
         Arc::ptr_eq(&self.source, vol)
-            && (self.format != wgpu::TextureFormat::R32Float || self.window == vol.upload_window(window))
+            && (self.format != wgpu::TextureFormat::R32Float
+                || vol.stored_as.is_some()
+                || self.window == vol.upload_window(window))
     }
 }
 
@@ -61,7 +64,17 @@ pub fn upload_volume(ctx: &GpuContext, vol: &Arc<Volume>) -> Result<VolumeTextur
 /// Uploads `vol` for a scene whose window in force is `window` (it picks the upload window).
 pub fn upload_volume_for(ctx: &GpuContext, vol: &Arc<Volume>, window: Window) -> Result<VolumeTexture> {
     check_volume_limits(ctx, vol)?;
+    let stored = crate::volume::precision::stored_float_texels(vol);
+    let unit = Window { lo: 0.0, hi: 1.0 };
     let (format, bytes, affine, upload_window): (wgpu::TextureFormat, Vec<u8>, (f64, f64), Window) = match &vol.data {
+        // `[render] precision = "f16"` / "f32": s as stored, in the format it was rounded to.
+        _ if stored.is_some() && vol.stored_as == Some(crate::scene::Precision::F16) => {
+            let half: Vec<half::f16> = stored.unwrap_or_default().iter().map(|&x| half::f16::from_f32(x)).collect();
+            (wgpu::TextureFormat::R16Float, bytemuck::cast_slice(&half).to_vec(), (1.0, 0.0), unit)
+        }
+        _ if stored.is_some() => {
+            (wgpu::TextureFormat::R32Float, bytemuck::cast_slice(&stored.unwrap_or_default()).to_vec(), (1.0, 0.0), unit)
+        }
         VoxelData::U8(v) => (wgpu::TextureFormat::R8Unorm, v.clone(), (255.0, 0.0), vol.natural_window),
         VoxelData::U16(v) if ctx.unorm16 => {
             (wgpu::TextureFormat::R16Unorm, bytemuck::cast_slice(v).to_vec(), (65535.0, 0.0), vol.natural_window)
