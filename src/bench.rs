@@ -106,9 +106,14 @@ pub const FIRST_WARMUP_S: f64 = 1.0;
 
 /// Renders `scene` on `path` for `seconds`, untimed.
 pub fn warm_up(b: &mut WgpuBackend, path: Path, scene: &Scene, seconds: f64) -> Result<()> {
+    warm_up_with(&mut |s, r| render(b, path, s, r), scene, seconds)
+}
+
+/// `warm_up` through any renderer (`volcast study` times OpenCL too).
+pub fn warm_up_with(render: &mut dyn FnMut(&Scene, Readback) -> Result<Frame>, scene: &Scene, seconds: f64) -> Result<()> {
     let start = std::time::Instant::now();
     while start.elapsed().as_secs_f64() < seconds {
-        render(b, path, scene, Readback::CountersOnly)?;
+        render(scene, Readback::CountersOnly)?;
     }
     Ok(())
 }
@@ -119,6 +124,19 @@ pub fn warm_up(b: &mut WgpuBackend, path: Path, scene: &Scene, seconds: f64) -> 
 pub fn time_frames(
     b: &mut WgpuBackend,
     path: Path,
+    scene: &Scene,
+    warmup: usize,
+    cameras: &[Camera],
+    frames: usize,
+    on_frame: impl FnMut(),
+) -> Result<(Frame, Timing)> {
+    time_frames_with(&mut |s, r| render(b, path, s, r), scene, warmup, cameras, frames, on_frame)
+}
+
+/// `time_frames` through any renderer: `render(scene, readback)` renders one frame (`volcast
+/// study` times OpenCL as well as the two wgpu pipelines).
+pub fn time_frames_with(
+    render: &mut dyn FnMut(&Scene, Readback) -> Result<Frame>,
     scene: &Scene,
     warmup: usize,
     cameras: &[Camera],
@@ -136,7 +154,7 @@ pub fn time_frames(
         if let Some(c) = cameras.get(i % cameras.len().max(1)) {
             sc.camera = *c;
         }
-        render(b, path, &sc, Readback::CountersOnly)?;
+        render(&sc, Readback::CountersOnly)?;
         i += 1;
     }
     let mut t = Timing::default();
@@ -145,7 +163,7 @@ pub fn time_frames(
         if let Some(c) = cameras.get(i) {
             sc.camera = *c;
         }
-        let f = render(b, path, &sc, Readback::CountersOnly)?;
+        let f = render(&sc, Readback::CountersOnly)?;
         if let Some(g) = f.gpu_time_ms {
             t.gpu_ms.push(g);
         }

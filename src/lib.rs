@@ -6,7 +6,7 @@
 //! geometry and their per-pixel layers), `layout` (structs shared with WGSL and OpenCL),
 //! `backend::{cpu, wgpu, opencl}` (the renderers; `wgpu::fragment` is the raster path),
 //! `compare` (image statistics), `bench` (frame timing and the benchmark camera path), `plot`
-//! (PNG charts), `output` (atomic file writes), and `cli`. Every backend approximates the model in
+//! (PNG charts), `output` (atomic file writes), `study` (what accuracy costs in time), and `cli`. Every backend approximates the model in
 //! `../shared/design/rendering-model.md`.
 
 pub mod backend;
@@ -21,6 +21,7 @@ pub mod output;
 pub mod plot;
 pub mod scene;
 pub mod skip;
+pub mod study;
 pub mod transfer;
 pub mod volume;
 

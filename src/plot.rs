@@ -1,10 +1,12 @@
-//! Grouped bar charts for benchmark reports (`volcast compare --plot`, `volcast bench --plot`),
+//! Grouped bar charts for benchmark reports (`volcast compare --plot`, `volcast bench --plot`;
+//! `scatter`: the log-log Pareto charts of `volcast study --plot`),
 //! drawn by plotters into an RGB buffer and written as PNG through `output::write_png`.
 //!
 //! Text is DejaVu Sans (assets/fonts, licence beside it), embedded and drawn by ab_glyph through
 //! the backend in `text`, so no system font is looked up. A log-scale value axis plots log10 of
 //! the values on a linear axis with labels at 1-2-5 values or decades.
 
+pub mod scatter;
 mod text;
 
 use image::RgbImage;

@@ -312,3 +312,118 @@ fn counts_of_a_geometry_scene_prints_per_layer_tables_and_csv_rows() {
         assert!(field("layer1", 4) > 0, "{skip}: the cube's inside did main-pass work");
     }
 }
+
+/// `volcast study` on the small scene, axes step and filter, into `dir`: (status, stderr, CSV rows
+/// as maps from column to value).
+fn study(scene: &std::path::Path, dir: &std::path::Path) -> (Output, Vec<std::collections::HashMap<String, String>>) {
+    let csv = dir.join("study.csv");
+    let plot = dir.join("study.png");
+    let cache = dir.join("cache");
+    let o = volcast(&[
+        "study",
+        scene.to_str().unwrap(),
+        "--axes",
+        "step,filter",
+        "--size",
+        "32x32",
+        "--frames",
+        "2",
+        "--warmup",
+        "0",
+        "--reference-step",
+        "0.1",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+        "--cache-dir",
+        cache.to_str().unwrap(),
+    ]);
+    if !o.status.success() {
+        return (o, Vec::new());
+    }
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    assert_eq!(header.join(","), volcast::cli::study::CSV_HEADER);
+    // No cell of these rows holds a comma (the device name is quoted but has none on lavapipe
+    // either way, so split on the commas outside quotes).
+    let split = |l: &str| {
+        let (mut cells, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+        for c in l.chars() {
+            match c {
+                '"' => quoted = !quoted,
+                ',' if !quoted => cells.push(std::mem::take(&mut cur)),
+                _ => cur.push(c),
+            }
+        }
+        cells.push(cur);
+        cells
+    };
+    let rows = lines.map(|l| header.iter().cloned().zip(split(l)).collect()).collect();
+    assert!(image::open(&plot).is_ok(), "the chart is a PNG");
+    (o, rows)
+}
+
+#[test]
+fn study_sweeps_two_axes_reuses_its_reference_and_marks_the_front() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let (o, rows) = study(&scene, d.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("reference rendered"), "{}", stderr(&o));
+    // The default, four other steps, the exact filter, and the step x filter grid's four new rows.
+    assert_eq!(rows.len(), 1 + 4 + 1 + 4, "{rows:?}");
+    assert_eq!(rows.iter().filter(|r| r["default"] == "true").count(), 1);
+    assert!(rows.iter().all(|r| r["scene"] == "s" && r["reference"] == "rendered" && r["width"] == "32"));
+    let steps: std::collections::BTreeSet<&str> = rows.iter().map(|r| r["step"].as_str()).collect();
+    assert_eq!(steps, ["0.125", "0.25", "0.5", "1", "2"].into_iter().collect());
+    let ms = |r: &std::collections::HashMap<String, String>| r["ms_median"].parse::<f64>().unwrap();
+    let fastest = rows.iter().min_by(|a, b| ms(a).total_cmp(&ms(b))).unwrap();
+    assert_eq!(fastest["pareto"], "true", "the fastest row is on the front: {fastest:?}");
+    // Error grows with the step: the finest step is closer to the reference than the coarsest.
+    let rmse = |step: &str, filter: &str| {
+        rows.iter().find(|r| r["step"] == step && r["filter"] == filter).unwrap()["rmse"].parse::<f64>().unwrap()
+    };
+    assert!(rmse("0.125", "exact") < rmse("2", "exact"), "{rows:?}");
+
+    // The second run finds the reference in the cache.
+    let (o, rows) = study(&scene, d.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("reference cache hit"), "{}", stderr(&o));
+    assert!(rows.iter().all(|r| r["reference"] == "cached"), "{rows:?}");
+
+    // A damaged cache file is found, re-rendered and replaced; never trusted, never a panic.
+    let cache = d.path().join("cache");
+    let file = std::fs::read_dir(&cache).unwrap().map(|e| e.unwrap().path()).find(|p| p.extension().is_some_and(|x| x == "ref"));
+    let file = file.expect("a cache file");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x55;
+    std::fs::write(&file, &bytes).unwrap();
+    let (o, rows) = study(&scene, d.path());
+    let e = stderr(&o);
+    assert!(o.status.success() && e.contains("checksum") && e.contains("re-rendered") && !e.contains("panicked"), "{e}");
+    assert!(rows.iter().all(|r| r["reference"] == "rerendered"), "{rows:?}");
+    let (o, _) = study(&scene, d.path());
+    assert!(stderr(&o).contains("reference cache hit"), "the replaced file is used: {}", stderr(&o));
+}
+
+#[test]
+fn study_errors_name_the_bad_axis_and_the_bad_scene() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let o = volcast(&["study", scene.to_str().unwrap(), "--axes", "step,glow"]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("unknown axis \"glow\"") && e.contains("step, filter, precision, integration") && e.contains("tf_table"),
+        "{e}"
+    );
+    let o = volcast(&["study", "/nonexistent/scene.toml", "--cache-dir", d.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/nonexistent/scene.toml") && !stderr(&o).contains("panicked"), "{}", stderr(&o));
+    let o = volcast(&["study", scene.to_str().unwrap(), "--backend", "cpu", "--cache-dir", d.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("times a GPU backend"), "{}", stderr(&o));
+}

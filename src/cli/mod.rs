@@ -1,6 +1,6 @@
 //! The `volcast` command line: the clap definitions of every command and the dispatch to the
 //! files that run them (render.rs: render and demo; info.rs, crosscheck.rs, counts.rs,
-//! compare.rs, bench.rs), with the value types they share (values.rs) and the table printer
+//! compare.rs, bench.rs, study.rs), with the value types they share (values.rs) and the table printer
 //! (table.rs).
 //!
 //! Every subcommand's `--help` explains its inputs; errors print the whole cause chain and
@@ -12,6 +12,7 @@ pub mod counts;
 pub mod crosscheck;
 pub mod info;
 pub mod render;
+pub mod study;
 pub mod table;
 pub mod values;
 
@@ -34,7 +35,8 @@ scene file (see the README's \"Scene files\"). Backends: wgpu (compute shaders, 
 fragment (the same algorithms on wgpu's raster pipeline), cpu (float64 reference, the ground truth) \
 and opencl.\n\nQuick start:\n  volcast demo -o demo.png\n  \
 volcast info ../shared/data/volumes/engine_256x256x128_uint8.nhdr\n  volcast render scene.toml -o out.png --stats out.json\n  \
-volcast compare scene.toml --csv cmp.csv --plot cmp.png\n  volcast bench scene.toml --tiles --size 1024x1024"
+volcast compare scene.toml --csv cmp.csv --plot cmp.png\n  volcast bench scene.toml --tiles --size 1024x1024\n  \
+volcast study scenes/engine.toml --axes step,integration --csv study.csv --plot study.png"
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -191,6 +193,40 @@ pub enum Command {
     ///   volcast bench scenes/engine.toml --mode mip --error --peer-spec peer/   (then benches/peers/)
     #[command(verbatim_doc_comment)]
     Bench(bench::BenchArgs),
+    /// What accuracy costs in time: sweep each scene's accuracy settings, time every
+    /// configuration on a GPU backend and measure its error against a fine CPU reference.
+    ///
+    /// Per scene: one reference, rendered by the CPU backend (f64) at --reference-step with
+    /// native precision, the midpoint rule, no jitter, no early termination, central gradients
+    /// and iso surfaces refined to the CPU's tolerance; cached on disk by a SHA-256 of everything
+    /// that determines it (a corrupt or foreign cache file is re-rendered, with a message).
+    /// Then each axis is swept around the scene's own settings, one at a time:
+    ///   step         0.25, 0.5, 1, 2, 4 x the scene's step
+    ///   filter       hardware, exact
+    ///   precision    native, u8, u16, f16, f32 (the volume as stored on the GPU)
+    ///   integration  midpoint, preintegrated (composite, no geometry or lighting)
+    ///   jitter       off, on
+    ///   termination  0.9, 0.95, 0.99, 0.999 (composite and iso)
+    ///   tf_table     256, 1024, 4096, 16384 entries (not iso)
+    ///   gradient     central, precomputed (lit scenes)
+    ///   refine       2, 4, 8, 12, 20 bisection steps (iso scenes)
+    /// plus the grids step x integration and step x filter; duplicates are measured once, and
+    /// what a scene cannot take is skipped with a note.
+    ///
+    /// Columns: * (on the Pareto front of time against RMSE), ms med / ms p90 (GPU time per
+    /// frame from timestamp queries over --frames frames of the benchmark path's first view,
+    /// after warm-up as bench does), clock (gpu, or wall when the backend has no GPU timer),
+    /// rmse / p99 / max (of the per-pixel difference, largest |a - b| over r, g, b, linear
+    /// 0..1), ssimu2 (SSIMULACRA 2: 100 identical, 90 visually lossless, 50 medium), MiB (the
+    /// volume texture), depth mean/max (iso: hit depth against the reference, world units),
+    /// config (what differs from the scene's own settings). docs/ACCURACY.md has the CSV's
+    /// columns and the protocol.
+    ///
+    /// Examples:
+    ///   volcast study scenes/engine.toml scenes/headsq.toml --size 512x512 --csv s.csv --plot s.png
+    ///   volcast study scenes/hydrogen_orbital.toml --axes step,integration,precision --frames 50
+    #[command(verbatim_doc_comment)]
+    Study(study::StudyArgs),
     /// Describe a volume: dims, type, spacing, value range, a histogram and the format's facts
     /// (orientation, series UID, frames, rescale). Formats: NRRD (.nrrd/.nhdr), NIfTI-1/2
     /// (.nii/.nii.gz), DICOM (a file or a directory of one series; a directory of several is
@@ -290,6 +326,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             crate::output::check_outputs(&[args.csv.as_deref(), args.plot.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
             args.frames = args.frames.max(1);
             bench::run(&args)?;
+        }
+        Command::Study(args) => {
+            study::run(&args)?;
         }
         Command::Info { volume, bins, frame, series } => info::run(&volume, bins, frame, series)?,
     }

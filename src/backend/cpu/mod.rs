@@ -50,9 +50,11 @@ impl Backend for CpuBackend {
         if scene.has_geometry() {
             ctx.layers = Some(Geometry::from_scene(scene).layer_image(&scene.camera, w, h, scene.layers));
         }
-        // A bar only where a render is slow enough to want one.
-        let work = w as u64 * h as u64 * scene.volume.dims.iter().map(|&d| d as u64).max().unwrap_or(1);
-        let bar = if work > 50_000_000 {
+        // A bar only where a render is slow enough to want one; samples grow as 1 / step (a
+        // fine `volcast study` reference at step 0.05 takes 10x those of the default).
+        let longest = scene.volume.dims.iter().map(|&d| d as f64).fold(1.0, f64::max);
+        let work = w as f64 * h as f64 * longest * (crate::scene::DEFAULT_STEP / scene.step);
+        let bar = if work > 5e7 {
             indicatif::ProgressBar::new(h as u64).with_message("cpu reference")
         } else {
             indicatif::ProgressBar::hidden()
