@@ -13,6 +13,7 @@
 #                                         # variant against unlit, compaction of the shading pass,
 #                                         # the pygfx iso peer (docs/BENCHMARKS.md section 9)
 #   bash benches/device/run.sh lighting_peer  # only the iso peer sections of `lighting`
+#   bash benches/device/run.sh study      # volcast study of five scenes at 512x512 (docs/ACCURACY.md)
 set -uo pipefail
 part=${1:-protocol}
 for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -91,6 +92,14 @@ elif [ "$part" = update ]; then
         --skip none,ert,block,nn-omni,nn-octant --passes single,multi --paths compute,fragment \
         --csv "$res/bench_modes.csv" --plot "$res/bench_modes.png"
     section skip_bench 240 .device/bin/skip-bench --bench
+elif [ "$part" = study ]; then
+    # docs/ACCURACY.md section 6: engine, vispy_mri_head, hydrogen orbital, headsq and an iso
+    # scene at 512x512. The CPU references are cached in .device/study-cache, kept between
+    # calls while the machine stays warm; a second call reuses them ("reference cache hit").
+    I=.device/scenes
+    section study 540 $V study $I/engine.toml $S/vispy_mri_head.toml $I/hydrogen_orbital.toml $I/headsq.toml \
+        $I/engine_iso.toml --size 512x512 --frames "$FRAMES" --cache-dir .device/study-cache \
+        --csv "$res/study.csv" --plot "$res/study.png"
 else
     section skip_bench 300 .device/bin/skip-bench --bench
     section render_bench 120 .device/bin/render-bench --bench

@@ -5,7 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 rm -rf .device && mkdir -p .device/bin .device/data/volumes .device/scenes/counts
-for v in engine_256x256x128_uint8 vispy_mri_head_256x256x256_uint8 neghip_66x66x66_uint8; do
+# hydrogen_orbital and headsq_quarter: `run.sh study` (docs/ACCURACY.md section 6).
+for v in engine_256x256x128_uint8 vispy_mri_head_256x256x256_uint8 neghip_66x66x66_uint8 \
+    hydrogen_orbital_3d_64x64x64_float32 headsq_quarter_64x64x93_int16; do
     cp "../shared/data/volumes/$v.nhdr" "../shared/data/volumes/$v.raw.gz" .device/data/volumes/
 done
 mkdir -p .device/data/meshes

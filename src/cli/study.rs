@@ -155,7 +155,7 @@ fn print(studies: &[SceneStudy], opts: &Options, backend: &str, device: &str) {
                 format!("{:.2e}", e.p99),
                 format!("{:.2e}", e.max),
                 e.ssimulacra2.map(|v| format!("{v:.1}")).unwrap_or_else(|| "-".into()),
-                format!("{:.1}", r.volume_bytes as f64 / 1048576.0),
+                format!("{:.2}", r.volume_bytes as f64 / 1048576.0),
             ];
             if iso {
                 cells.push(e.depth.map(|d| format!("{:.1e}/{:.1e}", d.mean, d.max)).unwrap_or_else(|| "-".into()));
@@ -182,7 +182,10 @@ fn verdict(s: &SceneStudy) -> Option<String> {
         .rows
         .iter()
         .filter(|r| r.error.rmse <= de && r.ms_median().is_some_and(|t| t < dt))
-        .min_by(|a, b| a.ms_median().unwrap_or(f64::MAX).total_cmp(&b.ms_median().unwrap_or(f64::MAX)))?;
+        .min_by(|a, b| a.ms_median().unwrap_or(f64::MAX).total_cmp(&b.ms_median().unwrap_or(f64::MAX)));
+    let Some(better) = better else {
+        return Some("the default is not on the front: a configuration as fast is more accurate".into());
+    };
     Some(format!(
         "the default is not on the front: {} is {:.2}x faster at RMSE {:.2e} <= {de:.2e}",
         better.planned.label,
