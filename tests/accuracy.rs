@@ -47,6 +47,13 @@ fn jittered(mut sc: Scene, seed: u32) -> Scene {
     sc
 }
 
+/// 32x32: the skip-mode checks render twelve frames a backend.
+fn small(mut sc: Scene) -> Scene {
+    sc.width = 32;
+    sc.height = 32;
+    sc
+}
+
 fn check(kind: BackendKind, got: &Frame, want: &Frame, tol: &volcast::compare::Tolerance, what: &str) {
     assert_finite(got, what);
     let d = diff(got, want, tol);
@@ -135,7 +142,7 @@ fn wgpu_preintegration_table_matches_the_rule_at_its_entries() {
 fn preintegration_matches_the_cpu_reference(kind: BackendKind) {
     for step in [0.5, 2.0] {
         for passes in [Passes::Single, Passes::Multi] {
-            let mut sc = preintegrated(sphere(sharp_tf(), 40), step);
+            let mut sc = preintegrated(sphere(sharp_tf(), 32), step);
             sc.passes = passes;
             check(kind, &render(kind, &sc), &cpu(&sc), &PREINT_GPU_CPU_TOL, &format!("step {step}, {passes:?}"));
         }
@@ -152,7 +159,7 @@ fn preintegration_matches_the_cpu_reference(kind: BackendKind) {
 /// Pre-integrated, every skip mode renders the `none` image (the skip is asked at segment
 /// boundaries and the classification widened to the table's grid).
 fn preintegrated_skip_modes_render_the_none_image(kind: BackendKind) {
-    let mut sc = preintegrated(sparse_scene(), 1.0);
+    let mut sc = preintegrated(small(sparse_scene()), 1.0);
     sc.transfer = sharp_tf();
     assert_skip_modes_render_the_none_image(kind, &sc);
 }
@@ -162,7 +169,7 @@ fn preintegrated_skip_modes_render_the_none_image(kind: BackendKind) {
 /// Jittered frames against the CPU under the same seed; another seed moves the samples by more
 /// than the bound (so the seed reaches the GPU), and jitter-free it is the midpoint image.
 fn jitter_matches_the_cpu_reference(kind: BackendKind) {
-    let base = sphere(sharp_tf(), 40);
+    let base = sphere(sharp_tf(), 32);
     for passes in [Passes::Single, Passes::Multi] {
         let mut sc = jittered(base.clone(), 7);
         sc.passes = passes;
@@ -181,7 +188,7 @@ fn jitter_matches_the_cpu_reference(kind: BackendKind) {
 
 /// Jittered, every skip mode renders the `none` image, single and multi-pass.
 fn jitter_skip_modes_render_the_none_image(kind: BackendKind) {
-    assert_skip_modes_render_the_none_image(kind, &jittered(sparse_scene(), 11));
+    assert_skip_modes_render_the_none_image(kind, &jittered(small(sparse_scene()), 11));
 }
 
 // --------------------------------------------------------------------------------- precision
@@ -189,7 +196,7 @@ fn jitter_skip_modes_render_the_none_image(kind: BackendKind) {
 /// Each stored precision of a float volume against the CPU rendering the same stored values;
 /// u8 storage differs from native by more than the bound (the conversion reached the GPU).
 fn precision_matches_the_cpu_reference(kind: BackendKind) {
-    let base = sphere(sharp_tf(), 40);
+    let base = sphere(sharp_tf(), 32);
     let native = render(kind, &base);
     for p in [Precision::U8, Precision::U16, Precision::F16, Precision::F32] {
         let sc = base.clone().with_precision(p).unwrap();
