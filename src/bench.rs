@@ -9,6 +9,7 @@ use crate::backend::Frame;
 use crate::camera::Camera;
 use crate::error::Result;
 use crate::scene::Scene;
+use crate::transfer::TransferFunction;
 
 /// Which wgpu pipeline renders: the compute ray caster or the raster (fragment) one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -113,6 +114,24 @@ pub fn warm_up(b: &mut WgpuBackend, path: Path, scene: &Scene, seconds: f64) -> 
     Ok(())
 }
 
+/// `--tf-sweep`'s transfer functions, one per frame: `tf` with every control point strictly
+/// inside (0, 1) moved by `0.03 sin(2 pi i / 24)` in s (a user dragging the opacity ramp back
+/// and forth, by up to about 120 table entries), so every frame's TF differs from the last and
+/// every skip structure keyed on it is rebuilt. A shift that would reorder points keeps `tf`.
+pub fn tf_sweep(tf: &TransferFunction, frames: usize) -> Vec<TransferFunction> {
+    (0..frames)
+        .map(|i| {
+            let d = 0.03 * (2.0 * std::f64::consts::PI * i as f64 / 24.0).sin();
+            let pts: Vec<[f64; 5]> = tf
+                .points()
+                .iter()
+                .map(|p| if p[0] > 0.0 && p[0] < 1.0 { [(p[0] + d).clamp(1e-6, 1.0 - 1e-6), p[1], p[2], p[3], p[4]] } else { *p })
+                .collect();
+            TransferFunction::new(pts).and_then(|t| t.with_table_size(tf.table_size())).unwrap_or_else(|_| tf.clone())
+        })
+        .collect()
+}
+
 /// Renders `warmup` frames (for at least MIN_WARMUP_S), then one frame per camera of `cameras` (the scene's own camera
 /// when empty, `frames` times), reading back counters only; returns the last frame and the
 /// times. `on_frame` is called after each timed frame (progress bars).
@@ -122,6 +141,22 @@ pub fn time_frames(
     scene: &Scene,
     warmup: usize,
     cameras: &[Camera],
+    frames: usize,
+    on_frame: impl FnMut(),
+) -> Result<(Frame, Timing)> {
+    time_frames_with(b, path, scene, warmup, cameras, &[], frames, on_frame)
+}
+
+/// `time_frames` with a transfer function per frame (`tfs`, cycled; empty: the scene's), as
+/// `--tf-sweep` times it: each frame's wall time then includes the rebuild of its structures.
+#[allow(clippy::too_many_arguments)]
+pub fn time_frames_with(
+    b: &mut WgpuBackend,
+    path: Path,
+    scene: &Scene,
+    warmup: usize,
+    cameras: &[Camera],
+    tfs: &[TransferFunction],
     frames: usize,
     mut on_frame: impl FnMut(),
 ) -> Result<(Frame, Timing)> {
@@ -136,14 +171,22 @@ pub fn time_frames(
         if let Some(c) = cameras.get(i % cameras.len().max(1)) {
             sc.camera = *c;
         }
+        if let Some(t) = tfs.get(i % tfs.len().max(1)) {
+            sc.transfer = t.clone();
+        }
         render(b, path, &sc, Readback::CountersOnly)?;
         i += 1;
     }
+    // The TF cycle runs on from the warm-up's, so the first timed frame changes the TF too.
+    let warmed = i;
     let mut t = Timing::default();
     let mut last = None;
     for i in 0..n {
         if let Some(c) = cameras.get(i) {
             sc.camera = *c;
+        }
+        if let Some(t) = tfs.get((warmed + i) % tfs.len().max(1)) {
+            sc.transfer = t.clone();
         }
         let f = render(b, path, &sc, Readback::CountersOnly)?;
         if let Some(g) = f.gpu_time_ms {

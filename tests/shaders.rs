@@ -318,6 +318,9 @@ fn all_compositions() -> Vec<(String, Composition)> {
     }
     v.push(("peel_raster".into(), compose("peel_raster", false)));
     v.push(("gradient".into(), compose("gradient", false)));
+    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"] {
+        v.push((stage.into(), compose(stage, false)));
+    }
     v
 }
 
@@ -412,4 +415,33 @@ fn gradient_build_validates_and_its_params_match_wgsl() {
         .collect();
     assert_eq!(members, rust);
     assert_eq!(span as usize, size_of::<GradientParams>());
+}
+
+#[test]
+fn skip_build_stages_validate_and_their_params_match_wgsl() {
+    use volcast::backend::wgpu::skip_build::{SkipBuildParams, CAP, MAX_LINE};
+    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"] {
+        let c = compose(stage, false);
+        let (module, info) = parse_source(&format!("wgsl/{stage}.wgsl"), &c.source);
+        let words = naga::back::spv::write_vec(&module, &info, &naga::back::spv::Options::default(), None)
+            .unwrap_or_else(|e| panic!("{stage}: SPIR-V: {e}"));
+        assert!(words.len() > 100, "{stage}");
+        let (members, span) = wgsl_struct(&module, "SkipBuildParams");
+        let rust: Vec<(String, u32)> = [
+            ("cells", offset_of!(SkipBuildParams, cells)),
+            ("dims", offset_of!(SkipBuildParams, dims)),
+            ("pass_info", offset_of!(SkipBuildParams, pass_info)),
+            ("extra", offset_of!(SkipBuildParams, extra)),
+            ("pack", offset_of!(SkipBuildParams, pack)),
+        ]
+        .iter()
+        .map(|(n, o)| (n.to_string(), *o as u32))
+        .collect();
+        assert_eq!(members, rust, "{stage}");
+        assert_eq!(span as usize, size_of::<SkipBuildParams>(), "{stage}");
+    }
+    // The Rust twins of the shaders' constants.
+    assert!(compose("skip_edt", false).source.contains(&format!("const MAX_LINE: u32 = {MAX_LINE}u;")));
+    assert!(compose("skip_edt", false).source.contains(&format!("var<private> stack: array<u32, {MAX_LINE}>;")));
+    assert!(compose("skip_pack", false).source.contains(&format!("const CAP: u32 = {CAP}u;")));
 }

@@ -13,6 +13,10 @@
 #                                         # variant against unlit, compaction of the shading pass,
 #                                         # the pygfx iso peer (docs/BENCHMARKS.md section 9)
 #   bash benches/device/run.sh lighting_peer  # only the iso peer sections of `lighting`
+#   bash benches/device/run.sh skip_build # GPU-built skip structures (issue 15): build times per
+#                                         # mode at 256^3 (engine, vispy) and vispy upsampled to
+#                                         # 512^3 and 1024^3, GPU against CPU build, --tf-sweep
+#                                         # against ert (docs/BENCHMARKS.md section 10)
 set -uo pipefail
 part=${1:-protocol}
 for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -91,6 +95,31 @@ elif [ "$part" = update ]; then
         --skip none,ert,block,nn-omni,nn-octant --passes single,multi --paths compute,fragment \
         --csv "$res/bench_modes.csv" --plot "$res/bench_modes.png"
     section skip_bench 240 .device/bin/skip-bench --bench
+elif [ "$part" = skip_build ]; then
+    K=.device/scenes/skipbuild
+    mkdir -p $K
+    # Build times: every GPU-built mode and nn-view, GPU build (the default) and CPU build, with
+    # the TF moving every frame (each frame rebuilds; "build ms" is the build alone: GPU
+    # timestamps for gpu, host time for fast) and the camera turning; single pass, 1024^2.
+    for s in engine vispy_mri_head; do
+        sed 's/^passes = "multi"/passes = "single"/' $S/$s.toml > $K/$s.toml
+        sed 's/^passes = "multi"/passes = "single"\nnn_build = "fast"/' $S/$s.toml > $K/${s}_cpu.toml
+    done
+    section tf_sweep_256 240 $V bench $K/engine.toml $K/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+        --tf-sweep --skip ert,block,nn-omni,nn-octant,nn-view --passes single --csv "$res/tf_sweep_256.csv"
+    section tf_sweep_256_cpu 240 $V bench $K/engine_cpu.toml $K/vispy_mri_head_cpu.toml --size "$SIZE" --frames 5 --warmup 1 \
+        --tf-sweep --skip ert,block,nn-omni,nn-octant --passes single --csv "$res/tf_sweep_256_cpu.csv"
+    # Static TF, rotating camera: nn-view rebuilds every frame inside the frame time.
+    section rotate_256 120 $V bench $K/engine.toml $K/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+        --skip ert,nn-octant,nn-view --passes single --csv "$res/rotate_256.csv"
+    for f in 2 4; do
+        scene=$(python3 benches/device/upsample.py .device/data/volumes/vispy_mri_head_256x256x256_uint8.nhdr $f /tmp $K/vispy_mri_head.toml)
+        section tf_sweep_up$f 300 $V bench "$scene" --size "$SIZE" --frames 10 --warmup 2 \
+            --tf-sweep --skip ert,block,nn-omni,nn-octant --passes single --csv "$res/tf_sweep_up$f.csv"
+        sed 's/^passes = "single"/passes = "single"\nskip = "nn-octant"/' "$scene" > "${scene%.toml}_octant.toml"
+        section stats_up$f 120 $V render "${scene%.toml}_octant.toml" -o "$res/up$f.png" --size 512x512 --stats "$res/stats_up$f.json"
+        rm -f /tmp/upsampled_*.raw
+    done
 else
     section skip_bench 300 .device/bin/skip-bench --bench
     section render_bench 120 .device/bin/render-bench --bench

@@ -177,6 +177,11 @@ pub trait Backend {
     fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
         Ok(None)
     }
+    /// Where the cached skip structures were built ("gpu", "gpu (CPU classification)", or
+    /// "cpu" with why a GPU build was refused); None where the backend builds only on the CPU.
+    fn skip_built_on(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A GPU path that does not composite through geometry layers yet (docs/GEOMETRY.md: the

@@ -155,6 +155,13 @@ pub struct BenchArgs {
     /// pixels that hit or every pixel.
     #[arg(long, value_delimiter = ',')]
     pub compaction: Option<Vec<bool>>,
+    /// Move the TF's opacity ramp every frame while the camera rotates (a user dragging a TF
+    /// control point): every interior control point shifts by 0.03 sin(2 pi i / 24) in s, so
+    /// each frame rebuilds the skip structures keyed on the TF, and its wall time includes the
+    /// rebuild ("build ms": the build's own time, GPU timestamps for `nn_build = "gpu"`).
+    /// The table then also gives each configuration's wall time against `ert`'s.
+    #[arg(long)]
+    pub tf_sweep: bool,
 }
 
 pub struct Result1 {
@@ -290,8 +297,10 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
                 bench::warm_up(&mut b, config.path, s, bench::FIRST_WARMUP_S)
                     .with_context(|| format!("{} {}", plan.path.display(), config.label()))?;
             }
-            let (last, timing) = bench::time_frames(&mut b, config.path, s, args.warmup, &plan.cameras, 0, || bar.inc(1))
-                .with_context(|| format!("{} {}", plan.path.display(), config.label()))?;
+            let tfs = if args.tf_sweep { bench::tf_sweep(&s.transfer, 24) } else { Vec::new() };
+            let (last, timing) =
+                bench::time_frames_with(&mut b, config.path, s, args.warmup, &plan.cameras, &tfs, 0, || bar.inc(1))
+                    .with_context(|| format!("{} {}", plan.path.display(), config.label()))?;
             bar.inc(args.warmup as u64);
             timed.push((last, timing));
         }
@@ -336,8 +345,10 @@ fn ms(v: Option<f64>) -> String {
 
 fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
     println!(
-        "bench on {device}: {} frames after {} warm-up, camera +1 deg azimuth and elevation per frame",
-        args.frames, args.warmup
+        "bench on {device}: {} frames after {} warm-up, camera +1 deg azimuth and elevation per frame{}",
+        args.frames,
+        args.warmup,
+        if args.tf_sweep { ", TF ramp moved every frame (wall times include the rebuilds)" } else { "" }
     );
     let table = Table::new(
         2,
@@ -350,6 +361,7 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
             Column::right("wall p90", 10),
             Column::right("samples/frame", 13),
             Column::right("build ms", 9),
+            Column::right("wall/ert", 9),
             Column::left("error mean/max/p99", 0).gap(2),
         ],
     );
@@ -357,6 +369,17 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
     for r in rs {
         let build = bench::percentile(&r.timing.build_ms, 50.0).map(|b| format!("{b:.1}")).unwrap_or_else(|| "-".into());
         let err = r.error.map(|d| format!("{:.1e}/{:.1e}/{:.1e}", d.mean, d.max, d.p99)).unwrap_or_else(|| "-".into());
+        // The same scene and pipeline's ert run (any pass structure: ert single pass is the
+        // baseline a skip mode has to beat).
+        let ert = rs
+            .iter()
+            .filter(|e| e.scene == r.scene && e.config.path == r.config.path && e.config.skip == SkipMode::Ert)
+            .filter_map(|e| e.timing.wall_median())
+            .reduce(f64::min);
+        let vs_ert = match (r.timing.wall_median(), ert) {
+            (Some(w), Some(e)) if e > 0.0 => format!("{:.2}", w / e),
+            _ => "-".into(),
+        };
         table.print_row(&[
             r.scene.clone(),
             r.config.label(),
@@ -366,6 +389,7 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
             ms(r.timing.wall_p90()),
             format!("{:.0}", r.timing.mean_samples()),
             build,
+            vs_ert,
             err,
         ]);
     }

@@ -79,6 +79,10 @@ pub fn demo_scene(size: Size) -> crate::Result<Scene> {
     Ok(sc)
 }
 
+fn byte_map<S: ToString>(v: Vec<(S, u64)>) -> serde_json::Value {
+    serde_json::Value::Object(v.into_iter().map(|(k, b)| (k.to_string(), b.into())).collect())
+}
+
 /// `--stats`: the frame's backend, adapter, scene facts, times and counters as JSON.
 fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()> {
     let v = serde_json::json!({
@@ -106,6 +110,15 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()
         "lit": sc.is_lit(),
         "lights": sc.world_lights().len(),
         "gradient": sc.shading_in_force().map(|s| s.gradient.name()),
+        // The skip structures: build time of this frame's build (GPU timestamps when built on
+        // the GPU), and the bytes of the renderer's structures and of the GPU build's buffers.
+        "skip": sc.skip.name(),
+        "nn_build": sc.nn_build.name(),
+        "skip_build_ms": f.skip_build_ms,
+        "skip_built_on": b.skip_built_on(),
+        "skip_structure_bytes": byte_map(crate::skip::structure_bytes(sc.volume.dims, sc.skip)),
+        "skip_gpu_build_bytes": b.skip_built_on().is_some_and(|w| w.starts_with("gpu"))
+            .then(|| byte_map(crate::backend::wgpu::skip_build::memory(sc.volume.dims, sc.skip))),
     });
     let text = serde_json::to_string_pretty(&v)?;
     crate::output::write_text(path, &(text + "\n"))?;

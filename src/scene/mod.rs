@@ -98,16 +98,29 @@ impl SkipMode {
     }
 }
 
-/// How the near-neighbour distance maps are built. Both give maps that are safe to skip by;
-/// `fast` is exact (separable distance transforms), `thesis` is the thesis's section 3.1
+/// How the skip structures are built. All give maps that are safe to skip by; `fast` is exact
+/// (separable distance transforms on the CPU), `thesis` is the thesis's section 3.1
 /// construction with k-d trees (omni: identical values; octant: the sub-cube sweep, looser),
-/// much slower at 256^3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+/// much slower at 256^3; `gpu` (the default) builds classification, blocks and the omni and
+/// octant maps in compute shaders on wgpu with `fast`'s values exactly, and is `fast` on the
+/// backends without a GPU build (CPU reference, OpenCL) and for nn-view's cone march.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum NnBuild {
-    #[default]
     Fast,
     Thesis,
+    #[default]
+    Gpu,
+}
+
+impl NnBuild {
+    pub fn name(self) -> &'static str {
+        match self {
+            NnBuild::Fast => "fast",
+            NnBuild::Thesis => "thesis",
+            NnBuild::Gpu => "gpu",
+        }
+    }
 }
 
 /// Single pass (one dispatch, in-loop skipping) or the thesis's multi-pass structure.
@@ -314,7 +327,7 @@ impl Scene {
             passes: Passes::Single,
             samples_per_pass: DEFAULT_SAMPLES_PER_PASS,
             compaction: true,
-            nn_build: NnBuild::Fast,
+            nn_build: NnBuild::default(),
             tile: Tile::default(),
             meshes: Vec::new(),
             clips: Vec::new(),

@@ -43,6 +43,7 @@ use crate::scene::{NnBuild, Scene, SkipMode};
 use glam::DVec3;
 
 /// The skip structures a scene's skip mode needs, built on the CPU (for every backend).
+#[derive(Debug, Clone)]
 pub struct SkipData {
     pub mode: SkipMode,
     pub cells: [u32; 3],
@@ -64,11 +65,11 @@ impl SkipData {
             match scene.skip {
                 SkipMode::Block => data.block = Some(BlockGrid::build(&vis)),
                 SkipMode::NnOmni => data.maps.push(match scene.nn_build {
-                    NnBuild::Fast => DistanceMap::omni(&vis),
+                    NnBuild::Fast | NnBuild::Gpu => DistanceMap::omni(&vis),
                     NnBuild::Thesis => DistanceMap::omni_kd(&vis),
                 }),
                 SkipMode::NnOctant => data.maps.extend(match scene.nn_build {
-                    NnBuild::Fast => DistanceMap::octants_exact(&vis),
+                    NnBuild::Fast | NnBuild::Gpu => DistanceMap::octants_exact(&vis),
                     NnBuild::Thesis => DistanceMap::octants(&vis),
                 }),
                 SkipMode::NnView => {
@@ -141,6 +142,21 @@ impl SkipData {
         };
         let skipped = 1.0 + more.max(0.0);
         ((i as f64 + skipped).min(n as f64)) as u64
+    }
+}
+
+/// Bytes of the structures a GPU backend keeps for `mode` on a volume of `dims` (R8Uint
+/// textures: one byte a block or cell per map). Maps are kept at cell resolution: at 1024^3
+/// that is 1.07 GB a map, 8.6 GB for the octant maps (no distance is lost to a coarser grid).
+pub fn structure_bytes(dims: [u32; 3], mode: SkipMode) -> Vec<(&'static str, u64)> {
+    let c = cell_dims(dims);
+    let cells = c.iter().map(|&x| x as u64).product::<u64>();
+    let blocks = c.iter().map(|&x| x.div_ceil(BLOCK_SIZE) as u64).product::<u64>();
+    match mode {
+        SkipMode::Block => vec![("skip.blocks", blocks)],
+        SkipMode::NnOmni | SkipMode::NnView => vec![("skip.distance", cells)],
+        SkipMode::NnOctant => vec![("skip.distance (8 octant maps)", 8 * cells)],
+        _ => Vec::new(),
     }
 }
 

@@ -400,7 +400,16 @@ impl Context<'_> {
 /// structure at *every* sample how far it may skip, and evaluates each sample it would jump
 /// over. A correct structure gives `visible_skipped == 0`.
 pub fn audit_skips(scene: &Scene) -> SkipAudit {
-    let ctx = Context::new(scene);
+    audit_skips_with(scene, None)
+}
+
+/// `audit_skips` over structures built elsewhere (`skip`: e.g. a GPU build read back; None
+/// builds the CPU's own).
+pub fn audit_skips_with(scene: &Scene, skip: Option<SkipData>) -> SkipAudit {
+    let mut ctx = Context::new(scene);
+    if skip.is_some() {
+        ctx.skip = skip;
+    }
     let table = scene.transfer.bake();
     let baked_alpha = |s: f64| {
         let x = s * (table.len() - 1) as f64;

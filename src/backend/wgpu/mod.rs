@@ -16,6 +16,7 @@ pub mod iso;
 pub mod multipass;
 pub mod peel;
 pub mod shaders;
+pub mod skip_build;
 pub mod skip_res;
 pub mod upload;
 
@@ -591,6 +592,9 @@ impl Backend for WgpuBackend {
     }
     fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
         WgpuBackend::last_layers(self)
+    }
+    fn skip_built_on(&self) -> Option<String> {
+        (!self.skip.built_on.is_empty()).then(|| self.skip.built_on.clone())
     }
 }
 

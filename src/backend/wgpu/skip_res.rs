@@ -1,11 +1,13 @@
 //! Skip structures on the GPU: the block grid and distance maps as R8Uint 3-D textures, the
 //! `SkipParams` uniform, and a cache that rebuilds only what a changed volume, window, TF,
-//! skip mode (or, for nn-view, view) invalidates.
+//! skip mode (or, for nn-view, view) invalidates. With `nn_build = "gpu"` the structures are
+//! built in place by `skip_build` (min/max once per volume), else uploaded from the CPU build.
 
 use super::context::GpuContext;
+use super::skip_build::GpuSkipBuilder;
 use crate::error::{Error, Result};
 use crate::layout::SkipParams;
-use crate::scene::Scene;
+use crate::scene::{NnBuild, Scene};
 use crate::skip::SkipKey;
 use crate::skip::{SkipData, BLOCK_SIZE};
 
@@ -17,9 +19,17 @@ pub struct SkipResources {
     dummy: wgpu::TextureView,
     pub cells: [u32; 3],
     pub blocks: [u32; 3],
-    /// Build time of the structures now cached (0 when the cache was reused).
+    /// Build time of the structures now cached (None when the cache was reused): GPU time
+    /// (timestamps) for a GPU build, host time for a CPU one.
     pub last_build_ms: Option<f64>,
+    /// The CPU build now cached (None after a GPU build).
     pub data: Option<SkipData>,
+    /// Whether the cached structures include a block grid (binding slot 1).
+    has_block: bool,
+    pub builder: GpuSkipBuilder,
+    /// Where the cached structures were built, for `--stats`: "gpu", "gpu (CPU classification)"
+    /// or "cpu" with the reason a GPU build was refused.
+    pub built_on: String,
 }
 
 fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Result<wgpu::TextureView> {
@@ -68,6 +78,9 @@ impl SkipResources {
             blocks: [1; 3],
             last_build_ms: None,
             data: None,
+            has_block: false,
+            builder: GpuSkipBuilder::new(ctx),
+            built_on: String::new(),
         })
     }
 
@@ -78,8 +91,31 @@ impl SkipResources {
             self.last_build_ms = None;
             return Ok(false);
         }
-        let data = SkipData::build(scene);
         self.views.clear();
+        self.key = None;
+        self.cells = crate::skip::cell_dims(scene.volume.dims);
+        self.blocks = self.cells.map(|c| c.div_ceil(BLOCK_SIZE));
+        if scene.nn_build == NnBuild::Gpu {
+            if let Some(built) = self.builder.build(ctx, scene)? {
+                self.has_block = built.block.is_some();
+                if let Some((view, blocks)) = built.block {
+                    self.blocks = blocks;
+                    self.views.push(view);
+                }
+                self.views.extend(built.maps);
+                self.last_build_ms = Some(built.gpu_ms.unwrap_or(built.wall_ms));
+                self.built_on = if built.classified_on_gpu { "gpu".into() } else { "gpu (CPU classification)".into() };
+                self.data = None;
+                self.key = Some(key);
+                return Ok(true);
+            }
+        }
+        let data = SkipData::build(scene);
+        self.built_on = match (&self.builder.fallback, scene.nn_build) {
+            (Some(why), NnBuild::Gpu) if data.structure_build_ms().is_some() => format!("cpu ({why})"),
+            _ => "cpu".into(),
+        };
+        self.has_block = data.block.is_some();
         self.cells = data.cells;
         self.blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));
         if let Some(bg) = &data.block {
@@ -98,7 +134,7 @@ impl SkipResources {
 
     /// Texture for binding slot `slot` (1 = blocks, 2.. = distance maps).
     pub fn view(&self, slot: usize) -> &wgpu::TextureView {
-        let has_block = self.data.as_ref().is_some_and(|d| d.block.is_some());
+        let has_block = self.has_block;
         let idx = match (slot, has_block) {
             (1, true) => Some(0),
             (1, false) => None,

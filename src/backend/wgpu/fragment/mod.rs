@@ -470,6 +470,9 @@ impl Backend for FragmentBackend {
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         self.inner.render_fragment(scene, Readback::Full)
     }
+    fn skip_built_on(&self) -> Option<String> {
+        self.inner.skip_built_on()
+    }
 }
 
 /// What both frame shapes of the raster path take: the scene, its key, whether the eye is in

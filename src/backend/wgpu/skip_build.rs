@@ -1,0 +1,676 @@
+//! Skip structures built on the GPU (`nn_build = "gpu"`): cell min/max once per volume, the
+//! visibility classification, the 8^3 empty blocks, and the omni and octant distance maps as
+//! exact separable distance transforms, equal value for value to the CPU's `nn_build = "fast"`
+//! (README "Skip structures built on the GPU"; wgsl/skip_*.wgsl, one file per stage).
+//!
+//! Exactness. Min/max runs on order-preserving integer keys of the raw voxels (u8 and u16 as
+//! they are, i8 and i16 offset by 128 and 32768), so a cell's min and max key are its min and
+//! max voxel. The classification rule (`VisibleRule::can_be_visible` on the window's f64 map of
+//! the range) only widens with the range, so for each min key `a` there is a least max key
+//! `H(a)` that makes the cell visible, and `H` does not decrease with `a`: the CPU tabulates it
+//! per TF with that very function (two pointers over the keys the volume holds), and the GPU
+//! compares `max >= H(min)`, an integer test. The transforms are integer-only (skip_edt.wgsl)
+//! and saturate at 255^2, where the CPU's u8 maps store 255 anyway: squared distances are
+//! `min(d2, CAP)` of the CPU's on every pass (a saturated input only feeds values >= CAP).
+//!
+//! Limits: classification on the GPU needs a volume of at most 16 bits per voxel; f32, 32-bit
+//! and f64 volumes are classified on the CPU (the same function) and their visibility uploaded,
+//! the rest still builds here. Lines of more than `MAX_LINE` cells and buffers past the
+//! device's storage binding size fall back to the CPU build (`fallback` says why). nn-view's
+//! cone march stays on the CPU. Scratch: 4 bytes a cell each for min/max, visibility and two
+//! transform buffers, plus the packed maps (`memory`).
+
+use super::context::GpuContext;
+use crate::error::{Error, Result};
+use crate::scene::{Scene, SkipMode};
+use crate::skip::classify::{classify_with, VisibleRule};
+use crate::skip::{cell_dims, BLOCK_SIZE};
+use crate::volume::{Volume, VoxelData, Window};
+use bytemuck::{Pod, Zeroable};
+use std::sync::Arc;
+
+/// Twin of `SkipBuildParams` in wgsl/skip_build.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
+pub struct SkipBuildParams {
+    pub cells: [u32; 4],
+    pub dims: [u32; 4],
+    pub pass_info: [u32; 4],
+    pub extra: [u32; 4],
+    pub pack: [u32; 4],
+}
+
+/// Longest line of cells the transform's private stack holds (twin of MAX_LINE in
+/// wgsl/skip_edt.wgsl).
+pub const MAX_LINE: u32 = 1024;
+/// Squared distances saturate here (twin of CAP in wgsl/skip_build.wgsl).
+pub const CAP: u32 = 255 * 255;
+const NEVER: u32 = u32::MAX;
+/// Voxel keys uploaded per min/max dispatch (a z slab).
+const SLAB_VOXELS: u64 = 16 << 20;
+/// Uniform slots: one per dispatch of a build (at most 1 + 2 + 8 * 4 + 4).
+const SLOTS: u64 = 48;
+
+/// The stages, in wgsl/ file order.
+const STAGES: [&str; 5] = ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"];
+
+/// How raw voxels become u32 keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum KeyKind {
+    U8,
+    I8,
+    U16,
+    I16,
+}
+
+impl KeyKind {
+    fn of(data: &VoxelData) -> Option<KeyKind> {
+        match data {
+            VoxelData::U8(_) => Some(KeyKind::U8),
+            VoxelData::I8(_) => Some(KeyKind::I8),
+            VoxelData::U16(_) => Some(KeyKind::U16),
+            VoxelData::I16(_) => Some(KeyKind::I16),
+            _ => None,
+        }
+    }
+    fn raw(self, k: u32) -> f64 {
+        match self {
+            KeyKind::U8 | KeyKind::U16 => k as f64,
+            KeyKind::I8 => k as f64 - 128.0,
+            KeyKind::I16 => k as f64 - 32768.0,
+        }
+    }
+}
+
+fn keys_of(data: &VoxelData, range: std::ops::Range<usize>) -> Vec<u32> {
+    match data {
+        VoxelData::U8(v) => v[range].iter().map(|&x| x as u32).collect(),
+        VoxelData::I8(v) => v[range].iter().map(|&x| (x as i32 + 128) as u32).collect(),
+        VoxelData::U16(v) => v[range].iter().map(|&x| x as u32).collect(),
+        VoxelData::I16(v) => v[range].iter().map(|&x| (x as i32 + 32768) as u32).collect(),
+        _ => unreachable!("keys only for 8- and 16-bit volumes"),
+    }
+}
+
+/// `H` of the module doc, for keys `kmin..=kmax`: entry `a - kmin` is the least max key that
+/// makes a cell of min key `a` visible (NEVER when none does).
+fn threshold_table(rule: &VisibleRule, window: Window, kind: KeyKind, kmin: u32, kmax: u32) -> Vec<u32> {
+    let len = (kmax - kmin + 1) as usize;
+    let s: Vec<f64> = (kmin..=kmax).map(|k| window.normalize(kind.raw(k))).collect();
+    let mut out = vec![NEVER; len];
+    let mut b = 0usize;
+    for a in 0..len {
+        b = b.max(a);
+        while b < len && !rule.can_be_visible(s[a], s[b]) {
+            b += 1;
+        }
+        if b == len {
+            break;
+        }
+        out[a] = kmin + b as u32;
+    }
+    out
+}
+
+/// The bytes each GPU-build buffer takes for a volume of `dims` (names as their labels); none
+/// for the modes that build on the CPU.
+pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
+    let c = cell_dims(dims);
+    let cells = c.iter().map(|&x| x as u64).product::<u64>();
+    let b = c.map(|x| x.div_ceil(BLOCK_SIZE));
+    let padded = |g: [u32; 3]| pitch(g) * g[1] as u64 * g[2] as u64;
+    let (grid, count) = match mode {
+        SkipMode::Block => (b, 1),
+        SkipMode::NnOmni => (c, 1),
+        SkipMode::NnOctant => (c, 8),
+        _ => return Vec::new(),
+    };
+    let mut v: Vec<(String, u64)> =
+        ["minmax", "vis", "work_a", "work_b"].iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
+    // One packed buffer per map: the storage binding limit holds for each.
+    v.extend((0..count).map(|i| (format!("skip_build.packed{i}"), padded(grid))));
+    v
+}
+
+/// What a build made: the renderer's textures and the times.
+pub struct Built {
+    /// Block grid view and its dims (block mode).
+    pub block: Option<(wgpu::TextureView, [u32; 3])>,
+    /// Distance maps (omni: one, octant: eight in `octant_of` order).
+    pub maps: Vec<wgpu::TextureView>,
+    /// GPU time of the build's compute pass (timestamps), ms.
+    pub gpu_ms: Option<f64>,
+    /// Host time of the whole build (table, uploads, submit, wait), ms.
+    pub wall_ms: f64,
+    /// Whether the min/max pass ran for this build (a new volume).
+    pub minmax_ran: bool,
+    pub classified_on_gpu: bool,
+}
+
+struct MinMax {
+    source: Arc<Volume>,
+    kind: KeyKind,
+    kmin: u32,
+    kmax: u32,
+}
+
+struct Scratch {
+    cells: [u32; 3],
+    minmax: wgpu::Buffer,
+    vis: wgpu::Buffer,
+    a: wgpu::Buffer,
+    b: wgpu::Buffer,
+}
+
+struct Timer {
+    queries: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    read: wgpu::Buffer,
+}
+
+pub struct GpuSkipBuilder {
+    compiled: Option<Arc<Compiled>>,
+    params: wgpu::Buffer,
+    stride: u64,
+    dummy: wgpu::Buffer,
+    scratch: Option<Scratch>,
+    minmax: Option<MinMax>,
+    /// One packed buffer per grid of the last build (block grid, or each map).
+    packed: Vec<wgpu::Buffer>,
+    textures: Vec<([u32; 3], wgpu::Texture, wgpu::TextureView)>,
+    timer: Option<Timer>,
+    /// The grids the last build packed, one per `packed` buffer.
+    regions: Vec<[u32; 3]>,
+    /// Why the last scene could not build here (it built on the CPU), if it could not.
+    pub fallback: Option<String>,
+}
+
+fn storage(device: &wgpu::Device, label: &str, size: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(4).next_multiple_of(4),
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | extra,
+        mapped_at_creation: false,
+    })
+}
+
+/// Bytes per padded row of a packed grid.
+fn pitch(g: [u32; 3]) -> u64 {
+    (g[0] as u64).next_multiple_of(256)
+}
+
+/// The build's bind group layout and pipelines, compiled once per device for the process (a
+/// backend is often short-lived; compiling five pipelines takes seconds on lavapipe).
+struct Compiled {
+    device: wgpu::Device,
+    layout: wgpu::BindGroupLayout,
+    pipelines: Vec<wgpu::ComputePipeline>,
+}
+
+fn compiled(ctx: &GpuContext) -> Arc<Compiled> {
+    static ALL: std::sync::Mutex<Vec<Arc<Compiled>>> = std::sync::Mutex::new(Vec::new());
+    let mut all = ALL.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(c) = all.iter().find(|c| c.device == ctx.device) {
+        return c.clone();
+    }
+    let device = &ctx.device;
+    let mut entries = vec![wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: true, min_binding_size: None },
+        count: None,
+    }];
+    for binding in 1..8 {
+        entries.push(wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: false },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        });
+    }
+    let layout =
+        device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("skip_build.bgl"), entries: &entries });
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("skip_build.layout"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipelines = STAGES
+        .iter()
+        .map(|stage| {
+            let comp = super::shaders::compose(stage, false);
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(&comp.name()),
+                source: wgpu::ShaderSource::Wgsl(comp.source.into()),
+            });
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(stage),
+                layout: Some(&pl),
+                module: &module,
+                entry_point: Some(stage),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        })
+        .collect();
+    let c = Arc::new(Compiled { device: device.clone(), layout, pipelines });
+    all.push(c.clone());
+    c
+}
+
+impl GpuSkipBuilder {
+    pub fn new(ctx: &GpuContext) -> GpuSkipBuilder {
+        let device = &ctx.device;
+        let stride = (std::mem::size_of::<SkipBuildParams>() as u64)
+            .next_multiple_of(ctx.limits.min_uniform_buffer_offset_alignment as u64);
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("skip_build.params"),
+            size: stride * SLOTS,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let timer = ctx.timestamps.then(|| Timer {
+            queries: device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("skip_build.timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            }),
+            resolve: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("skip_build.timestamps.resolve"),
+                size: 16,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            read: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("skip_build.timestamps.read"),
+                size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        });
+        GpuSkipBuilder {
+            compiled: None,
+            params,
+            stride,
+            dummy: storage(device, "skip_build.dummy", 4, wgpu::BufferUsages::empty()),
+            scratch: None,
+            minmax: None,
+            packed: Vec::new(),
+            textures: Vec::new(),
+            timer,
+            regions: Vec::new(),
+            fallback: None,
+        }
+    }
+
+    /// Whether `scene` builds here; Err names why not (it then builds on the CPU).
+    pub fn check(ctx: &GpuContext, scene: &Scene) -> std::result::Result<(), String> {
+        if !matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant) {
+            return Err(format!("skip mode {} builds on the CPU", scene.skip.name()));
+        }
+        let c = cell_dims(scene.volume.dims);
+        if c.iter().any(|&n| n > MAX_LINE) {
+            return Err(format!("{c:?} cells: the GPU transform holds lines of at most {MAX_LINE} cells"));
+        }
+        let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
+        if let Some((name, bytes)) = memory(scene.volume.dims, scene.skip).into_iter().find(|(_, b)| *b > max) {
+            return Err(format!("{name} needs {bytes} bytes; {} binds at most {max}", ctx.info.name));
+        }
+        if ctx.limits.max_storage_buffers_per_shader_stage < 7 {
+            return Err(format!("{} binds fewer than 7 storage buffers per stage", ctx.info.name));
+        }
+        Ok(())
+    }
+
+    fn ensure_pipelines(&mut self, ctx: &GpuContext) {
+        if self.compiled.is_none() {
+            self.compiled = Some(compiled(ctx));
+        }
+    }
+
+    fn ensure_scratch(&mut self, ctx: &GpuContext, cells: [u32; 3]) {
+        if self.scratch.as_ref().is_some_and(|s| s.cells == cells) {
+            return;
+        }
+        self.scratch = None;
+        self.minmax = None;
+        let n = cells.iter().map(|&x| x as u64).product::<u64>() * 4;
+        let d = &ctx.device;
+        let rw = wgpu::BufferUsages::COPY_SRC;
+        self.scratch = Some(Scratch {
+            cells,
+            minmax: storage(d, "skip_build.minmax", n, rw),
+            vis: storage(d, "skip_build.vis", n, rw),
+            a: storage(d, "skip_build.work_a", n, rw),
+            b: storage(d, "skip_build.work_b", n, rw),
+        });
+    }
+
+    /// A bind group of the seven storage bindings (None: the dummy), params at slot offsets.
+    fn bind(&self, ctx: &GpuContext, label: &str, bufs: [Option<&wgpu::Buffer>; 7]) -> wgpu::BindGroup {
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &self.params,
+                offset: 0,
+                size: std::num::NonZeroU64::new(std::mem::size_of::<SkipBuildParams>() as u64),
+            }),
+        }];
+        for (i, b) in bufs.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry { binding: i as u32 + 1, resource: b.unwrap_or(&self.dummy).as_entire_binding() });
+        }
+        let layout = &self.compiled.as_ref().expect("pipelines made first").layout;
+        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout, entries: &entries })
+    }
+
+    /// Min/max of every cell, once per volume (8- and 16-bit volumes), in z slabs of keys.
+    fn ensure_minmax(&mut self, ctx: &GpuContext, vol: &Arc<Volume>, kind: KeyKind) -> bool {
+        if self.minmax.as_ref().is_some_and(|m| Arc::ptr_eq(&m.source, vol)) {
+            return false;
+        }
+        let dims = vol.dims;
+        let cells = cell_dims(dims);
+        let slice = dims[0] as u64 * dims[1] as u64;
+        let per_slab = ((SLAB_VOXELS / slice.max(1)).saturating_sub(1)).max(1) as u32;
+        let slab_slices = (per_slab + 1).min(dims[2]);
+        let keys = storage(&ctx.device, "skip_build.keys", slab_slices as u64 * slice * 4, wgpu::BufferUsages::empty());
+        let scratch = self.scratch.as_ref().expect("scratch made first");
+        let bind = self.bind(ctx, "skip_build.minmax.bind", [Some(&keys), Some(&scratch.minmax), None, None, None, None, None]);
+        let (mut kmin, mut kmax) = (u32::MAX, 0u32);
+        let mut k0 = 0u32;
+        while k0 < cells[2] {
+            let layers = per_slab.min(cells[2] - k0);
+            let last = (k0 + layers).min(dims[2] - 1);
+            let range = (k0 as u64 * slice) as usize..((last as u64 + 1) * slice) as usize;
+            let k = keys_of(&vol.data, range);
+            for &x in &k {
+                kmin = kmin.min(x);
+                kmax = kmax.max(x);
+            }
+            ctx.queue.write_buffer(&keys, 0, bytemuck::cast_slice(&k));
+            let p = SkipBuildParams {
+                cells: [cells[0], cells[1], cells[2], 0],
+                dims: [dims[0], dims[1], dims[2], k0],
+                pass_info: [0, 0, 0, k0],
+                ..Default::default()
+            };
+            ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
+            let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("skip_build.minmax") });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("skip_build.minmax"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.compiled.as_ref().expect("made first").pipelines[0]);
+                pass.set_bind_group(0, &bind, &[0]);
+                pass.dispatch_workgroups(cells[0].div_ceil(8), cells[1].div_ceil(8), layers.div_ceil(4));
+            }
+            ctx.queue.submit([enc.finish()]);
+            k0 += layers;
+        }
+        // The voxels beyond the last cell layer's k + 1 are none: every voxel was in a slab.
+        self.minmax = Some(MinMax { source: vol.clone(), kind, kmin, kmax });
+        true
+    }
+
+    /// Builds `scene`'s structures; Ok(None) when it cannot build here (`fallback` says why).
+    pub fn build(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<Option<Built>> {
+        if let Err(why) = Self::check(ctx, scene) {
+            self.fallback = Some(why);
+            return Ok(None);
+        }
+        self.fallback = None;
+        let start = std::time::Instant::now();
+        let vol = &scene.volume;
+        let cells = cell_dims(vol.dims);
+        let total = cells.iter().map(|&x| x as u64).product::<u64>();
+        self.ensure_pipelines(ctx);
+        self.ensure_scratch(ctx, cells);
+        let rule = VisibleRule::of(scene);
+        let kind = KeyKind::of(&vol.data);
+        let minmax_ran = match kind {
+            Some(k) => self.ensure_minmax(ctx, vol, k),
+            None => false,
+        };
+        // The threshold table (GPU classification) or the CPU's visibility.
+        let table = match (&self.minmax, kind) {
+            (Some(m), Some(_)) => Some(threshold_table(&rule, scene.window, m.kind, m.kmin, m.kmax)),
+            _ => None,
+        };
+        let scratch = self.scratch.as_ref().expect("made above");
+        let table_buf = match &table {
+            Some(t) => {
+                let b = storage(&ctx.device, "skip_build.threshold", t.len() as u64 * 4, wgpu::BufferUsages::empty());
+                ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(t));
+                Some(b)
+            }
+            None => {
+                let v = classify_with(vol, scene.window, &rule);
+                let f: Vec<u32> = v.visible.iter().map(|&x| if x { 0 } else { CAP }).collect();
+                ctx.queue.write_buffer(&scratch.vis, 0, bytemuck::cast_slice(&f));
+                None
+            }
+        };
+        // The grids to pack, each into its own buffer.
+        let blocks = cells.map(|c| c.div_ceil(BLOCK_SIZE));
+        let grids: Vec<[u32; 3]> = match scene.skip {
+            SkipMode::Block => vec![blocks],
+            SkipMode::NnOmni => vec![cells],
+            _ => vec![cells; 8],
+        };
+        if self.regions != grids {
+            self.packed = grids
+                .iter()
+                .enumerate()
+                .map(|(i, &g)| {
+                    let size = pitch(g) * g[1] as u64 * g[2] as u64;
+                    storage(&ctx.device, &format!("skip_build.packed{i}"), size, wgpu::BufferUsages::COPY_SRC)
+                })
+                .collect();
+            self.regions = grids.clone();
+        }
+        // Dispatches: (pipeline, params, bind group, workgroups).
+        let base = SkipBuildParams { cells: [cells[0], cells[1], cells[2], total as u32], ..Default::default() };
+        let mut plan: Vec<(usize, SkipBuildParams, wgpu::BindGroup, [u32; 3])> = Vec::new();
+        let s = scratch;
+        if let (Some(t), Some(m)) = (&table_buf, &self.minmax) {
+            let mut p = base;
+            p.extra = [m.kmin, m.kmax - m.kmin + 1, 0, 0];
+            let groups = total.div_ceil(256);
+            let x = groups.min(ctx.limits.max_compute_workgroups_per_dimension as u64);
+            let bind =
+                self.bind(ctx, "skip_build.classify.bind", [None, Some(&s.minmax), Some(t), Some(&s.vis), None, None, None]);
+            plan.push((1, p, bind, [x as u32, groups.div_ceil(x) as u32, 1]));
+        }
+        let pack = |p: &mut SkipBuildParams, region: usize, raw: bool| {
+            let g = self.regions[region];
+            p.extra = [0, 0, (pitch(g) / 4) as u32, 0];
+            p.pack = [g[0], g[1], g[2], raw as u32];
+            [(pitch(g) / 4).div_ceil(64) as u32, g[1], g[2]]
+        };
+        if scene.skip == SkipMode::Block {
+            let mut p = base;
+            p.pack = [blocks[0], blocks[1], blocks[2], 1];
+            let bind = self.bind(ctx, "skip_build.blocks.bind", [None, None, None, Some(&s.vis), None, Some(&s.a), None]);
+            plan.push((2, p, bind, blocks.map(|b| b.div_ceil(4))));
+            let mut p = base;
+            let groups = pack(&mut p, 0, true);
+            let bind = self.bind(ctx, "skip_build.pack.bind", [None, None, None, None, Some(&s.a), None, Some(&self.packed[0])]);
+            plan.push((4, p, bind, groups));
+        } else {
+            let octant = scene.skip == SkipMode::NnOctant;
+            for (region, _) in grids.iter().enumerate() {
+                // vis -> a (x), a -> b (y), b -> a (z), a -> packed.
+                let steps = [(0u32, &s.vis, &s.a), (1, &s.a, &s.b), (2, &s.b, &s.a)];
+                for (axis, from, to) in steps {
+                    let mut p = base;
+                    let back = octant && (region >> axis) & 1 == 0;
+                    p.pass_info = [axis, back as u32, octant as u32, 0];
+                    let bind = self.bind(ctx, "skip_build.edt.bind", [None, None, None, None, Some(from), Some(to), None]);
+                    let (u, v) = match axis {
+                        0 => (cells[1], cells[2]),
+                        1 => (cells[0], cells[2]),
+                        _ => (cells[0], cells[1]),
+                    };
+                    plan.push((3, p, bind, [u.div_ceil(16), v.div_ceil(16), 1]));
+                }
+                let mut p = base;
+                let groups = pack(&mut p, region, false);
+                let bind = self.bind(
+                    ctx,
+                    "skip_build.pack.bind",
+                    [None, None, None, None, Some(&s.a), None, Some(&self.packed[region])],
+                );
+                plan.push((4, p, bind, groups));
+            }
+        }
+        for (i, (_, p, _, _)) in plan.iter().enumerate() {
+            ctx.queue.write_buffer(&self.params, i as u64 * self.stride, bytemuck::bytes_of(p));
+        }
+        let compiled = self.compiled.clone().expect("made above");
+        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("skip_build") });
+        {
+            let timestamp_writes = self.timer.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
+                query_set: &t.queries,
+                beginning_of_pass_write_index: Some(0),
+                end_of_pass_write_index: Some(1),
+            });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("skip_build"), timestamp_writes });
+            for (i, (stage, _, bind, g)) in plan.iter().enumerate() {
+                pass.set_pipeline(&compiled.pipelines[*stage]);
+                pass.set_bind_group(0, bind, &[(i as u64 * self.stride) as u32]);
+                pass.dispatch_workgroups(g[0], g[1], g[2]);
+            }
+        }
+        // The renderer's R8Uint textures, reused while their dims hold.
+        if self.textures.len() != grids.len() || self.textures.iter().zip(&grids).any(|(t, g)| t.0 != *g) {
+            self.textures.clear();
+            for (i, &g) in grids.iter().enumerate() {
+                let (tex, view) = r8_texture(ctx, &format!("skip_build.map{i}"), g)?;
+                self.textures.push((g, tex, view));
+            }
+        }
+        for (i, &g) in self.regions.iter().enumerate() {
+            let tex = &self.textures[i].1;
+            enc.copy_buffer_to_texture(
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &self.packed[i],
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(pitch(g) as u32),
+                        rows_per_image: Some(g[1]),
+                    },
+                },
+                wgpu::TexelCopyTextureInfo {
+                    texture: tex,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::Extent3d { width: g[0], height: g[1], depth_or_array_layers: g[2] },
+            );
+        }
+        if let Some(t) = &self.timer {
+            enc.resolve_query_set(&t.queries, 0..2, &t.resolve, 0);
+            enc.copy_buffer_to_buffer(&t.resolve, 0, &t.read, 0, 16);
+        }
+        ctx.queue.submit([enc.finish()]);
+        let gpu_ms = match &self.timer {
+            Some(t) => Some(ctx.read_timestamp_spans(&t.read, 1)?),
+            None => {
+                ctx.wait()?;
+                None
+            }
+        };
+        let views: Vec<wgpu::TextureView> = self.textures.iter().map(|t| t.2.clone()).collect();
+        let (block, maps) =
+            if scene.skip == SkipMode::Block { (Some((views[0].clone(), blocks)), Vec::new()) } else { (None, views) };
+        Ok(Some(Built {
+            block,
+            maps,
+            gpu_ms,
+            wall_ms: start.elapsed().as_secs_f64() * 1e3,
+            minmax_ran,
+            classified_on_gpu: table.is_some(),
+        }))
+    }
+
+    /// The last build's visibility (per cell) and packed grids, read back (tests compare them
+    /// with the CPU's structures).
+    pub fn read_back(&self, ctx: &GpuContext) -> Result<(Vec<bool>, Vec<Vec<u8>>)> {
+        let s = self.scratch.as_ref().ok_or_else(|| Error::Device("skip_build: nothing built yet".into()))?;
+        let vis: Vec<u32> = bytemuck::cast_slice(&copy_out(ctx, &s.vis, s.vis.size())?).to_vec();
+        let n = s.cells.iter().map(|&x| x as usize).product::<usize>();
+        let visible = vis[..n].iter().map(|&v| v == 0).collect();
+        let mut grids = Vec::new();
+        for (buf, &g) in self.packed.iter().zip(&self.regions) {
+            let bytes = copy_out(ctx, buf, buf.size())?;
+            let p = pitch(g) as usize;
+            let mut out = Vec::with_capacity(g.iter().map(|&x| x as usize).product());
+            for row in 0..(g[1] * g[2]) as usize {
+                out.extend_from_slice(&bytes[row * p..row * p + g[0] as usize]);
+            }
+            grids.push(out);
+        }
+        Ok((visible, grids))
+    }
+}
+
+fn copy_out(ctx: &GpuContext, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+    let read = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("skip_build.read"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("skip_build.read") });
+    enc.copy_buffer_to_buffer(buf, 0, &read, 0, size);
+    ctx.queue.submit([enc.finish()]);
+    ctx.read_buffer(&read)
+}
+
+fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> Result<(wgpu::Texture, wgpu::TextureView)> {
+    let max = ctx.limits.max_texture_dimension_3d;
+    if dims.iter().any(|&d| d > max) {
+        return Err(Error::DeviceLimit(format!("{label} {dims:?} exceeds the 3-D texture limit {max}")));
+    }
+    let tex = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width: dims[0], height: dims[1], depth_or_array_layers: dims[2] },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format: wgpu::TextureFormat::R8Uint,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let view = tex.create_view(&wgpu::TextureViewDescriptor { label: Some(label), ..Default::default() });
+    Ok((tex, view))
+}
+
+/// The GPU build of `scene`'s structures on the shared context, read back: the visibility and
+/// the block grid or distance maps as the CPU's `SkipData` holds them (tests compare the two).
+pub struct GpuMaps {
+    pub visible: Vec<bool>,
+    pub block: Option<Vec<u8>>,
+    pub maps: Vec<Vec<u8>>,
+    pub classified_on_gpu: bool,
+}
+
+pub fn gpu_skip_maps(scene: &Scene) -> Result<GpuMaps> {
+    // One builder for the process: its pipelines compile once (seconds on lavapipe).
+    static BUILDER: std::sync::Mutex<Option<GpuSkipBuilder>> = std::sync::Mutex::new(None);
+    let ctx = GpuContext::shared()?;
+    let mut guard = BUILDER.lock().unwrap_or_else(|p| p.into_inner());
+    let b = guard.get_or_insert_with(|| GpuSkipBuilder::new(&ctx));
+    let built = b
+        .build(&ctx, scene)?
+        .ok_or_else(|| Error::Device(format!("no GPU build: {}", b.fallback.clone().unwrap_or_default())))?;
+    let (visible, grids) = b.read_back(&ctx)?;
+    let (block, maps) = if built.block.is_some() { (grids.into_iter().next(), Vec::new()) } else { (None, grids) };
+    Ok(GpuMaps { visible, block, maps, classified_on_gpu: built.classified_on_gpu })
+}

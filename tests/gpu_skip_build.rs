@@ -1,0 +1,267 @@
+//! Skip structures built on the GPU (`nn_build = "gpu"`, backend/wgpu/skip_build.rs) against
+//! the CPU's reference build (`nn_build = "fast"`): the visibility, the block grid and the omni
+//! and octant maps equal value for value on phantoms, synthetic volumes of every key type and
+//! the shared volumes under several TFs; every skip mode renders the `none` image with them; the
+//! brute-force audit finds no visible sample skipped over them; and a long-lived backend after a
+//! TF, volume or view change renders what a fresh one renders (no stale structure).
+//!
+//! Limits: runs on wgpu only (the OpenCL backend builds on the CPU). Volumes are small (at most
+//! 66^3) to keep lavapipe and the CPU reference quick.
+
+mod common;
+use common::tolerance::SKIP_VS_NONE_TOL;
+use common::*;
+use std::path::Path;
+use volcast::backend::wgpu::skip_build::gpu_skip_maps;
+use volcast::backend::wgpu::WgpuBackend;
+use volcast::backend::{Backend, BackendKind};
+use volcast::scene::{Mode, NnBuild, SkipMode};
+use volcast::skip::block::BlockGrid;
+use volcast::skip::classify::{classify_with, VisibleRule};
+use volcast::skip::distance::DistanceMap;
+use volcast::skip::SkipData;
+use volcast::transfer::TransferFunction;
+use volcast::volume::{Volume, VoxelData, Window};
+use volcast::Scene;
+
+const GPU_MODES: [SkipMode; 3] = [SkipMode::Block, SkipMode::NnOmni, SkipMode::NnOctant];
+
+/// TFs that exercise the classification: a threshold ramp, a narrow band, a spike narrower than
+/// a table bin (the exact-TF branch of `OpacityBound`), and one that makes nothing visible.
+fn tfs() -> Vec<(&'static str, TransferFunction)> {
+    let tf = |p: Vec<[f64; 5]>| TransferFunction::new(p).unwrap();
+    let c = 0.4 + 0.3 / 4095.0;
+    let w = 0.05 / 4095.0;
+    vec![
+        ("ramp 0.55", tf(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [0.55, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 0.9]])),
+        (
+            "band 0.3..0.5",
+            tf(vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.3, 0.0, 0.0, 0.0, 0.0],
+                [0.4, 1.0, 0.5, 0.2, 0.6],
+                [0.5, 0.0, 0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0, 0.0, 0.0],
+            ]),
+        ),
+        (
+            "sub-bin spike",
+            tf(vec![
+                [0.0, 0.0, 0.0, 0.0, 0.0],
+                [c - w, 0.0, 0.0, 0.0, 0.0],
+                [c, 1.0, 1.0, 1.0, 1.0],
+                [c + w, 0.0, 0.0, 0.0, 0.0],
+            ]),
+        ),
+        ("transparent", tf(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 0.0]])),
+    ]
+}
+
+/// The CPU's structures of `sc` (its skip mode, `fast` build) and the visibility they came from.
+fn cpu_structures(sc: &Scene) -> (Vec<bool>, Option<BlockGrid>, Vec<DistanceMap>) {
+    let vis = classify_with(&sc.volume, sc.window, &VisibleRule::of(sc));
+    let (block, maps) = match sc.skip {
+        SkipMode::Block => (Some(BlockGrid::build(&vis)), Vec::new()),
+        SkipMode::NnOmni => (None, vec![DistanceMap::omni(&vis)]),
+        _ => (None, DistanceMap::octants_exact(&vis).to_vec()),
+    };
+    (vis.visible, block, maps)
+}
+
+/// Asserts that the GPU build of `sc` equals the CPU's in every mode; returns whether the GPU
+/// classified (8- and 16-bit volumes) and how many cells were visible.
+fn assert_gpu_equals_cpu(what: &str, sc: &Scene) -> (bool, usize) {
+    let mut on_gpu = false;
+    let mut visible = 0;
+    for skip in GPU_MODES {
+        let mut s = sc.clone();
+        s.skip = skip;
+        let gpu = gpu_skip_maps(&s).unwrap_or_else(|e| panic!("{what} {}: {e}", skip.name()));
+        let (vis, block, maps) = cpu_structures(&s);
+        let first = vis.iter().zip(&gpu.visible).position(|(a, b)| a != b);
+        assert_eq!(first, None, "{what} {}: visibility differs first at cell {first:?}", skip.name());
+        if let Some(b) = block {
+            let want: Vec<u8> = b.empty.iter().map(|&e| e as u8).collect();
+            assert_eq!(gpu.block.as_deref(), Some(&want[..]), "{what}: block grid");
+        }
+        assert_eq!(gpu.maps.len(), maps.len(), "{what} {}: map count", skip.name());
+        for (o, (g, c)) in gpu.maps.iter().zip(&maps).enumerate() {
+            let bad = g.iter().zip(&c.dist).position(|(a, b)| a != b);
+            assert_eq!(
+                bad,
+                None,
+                "{what} {} map {o}: first difference at cell {bad:?} (gpu {:?}, cpu {:?})",
+                skip.name(),
+                bad.map(|i| g[i]),
+                bad.map(|i| c.dist[i])
+            );
+        }
+        on_gpu = gpu.classified_on_gpu;
+        visible = vis.iter().filter(|&&v| v).count();
+    }
+    (on_gpu, visible)
+}
+
+fn with_tf(vol: Volume, window: Option<Window>, tf: &TransferFunction) -> Scene {
+    let mut sc = Scene::new(vol);
+    if let Some(w) = window {
+        sc.window = w;
+    }
+    sc.transfer = tf.clone();
+    sc
+}
+
+fn mix(i: u32, seed: u32) -> u32 {
+    let mut x = i.wrapping_mul(0x9E37_79B9) ^ seed.wrapping_mul(0x85eb_ca6b) ^ 0x5bd1_e995;
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x2c1b_3c6d);
+    x ^ (x >> 13)
+}
+
+/// Smooth blobs plus noise, as u8 / i8 / u16 / i16 (every key type the GPU classifies).
+fn blobs_of_type(dims: [u32; 3], ty: &str) -> Volume {
+    let f = |n: u32| -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
+                let p = [x as f64 / dims[0] as f64, y as f64 / dims[1] as f64, z as f64 / dims[2] as f64];
+                let blob = |c: [f64; 3], r: f64| (-(0..3).map(|a| (p[a] - c[a]).powi(2)).sum::<f64>() / (r * r)).exp();
+                let v = blob([0.3, 0.4, 0.5], 0.15).max(blob([0.7, 0.6, 0.3], 0.1));
+                (v + 0.04 * (mix(i, 7) >> 24) as f64 / 255.0).min(1.0)
+            })
+            .collect()
+    };
+    let v = f(dims.iter().product());
+    let data = match ty {
+        "u8" => VoxelData::U8(v.iter().map(|&x| (x * 255.0) as u8).collect()),
+        "i8" => VoxelData::I8(v.iter().map(|&x| (x * 255.0 - 128.0) as i8).collect()),
+        "u16" => VoxelData::U16(v.iter().map(|&x| (x * 4000.0) as u16).collect()),
+        _ => VoxelData::I16(v.iter().map(|&x| (x * 60000.0 - 30000.0) as i16).collect()),
+    };
+    Volume::new(Path::new(ty), dims, [1.0; 3], data).unwrap()
+}
+
+#[test]
+fn gpu_maps_equal_cpu_maps_on_every_key_type_and_tf() {
+    for ty in ["u8", "i8", "u16", "i16"] {
+        for (name, tf) in tfs() {
+            let vol = blobs_of_type([21, 17, 14], ty);
+            let sc = with_tf(vol, None, &tf);
+            let (on_gpu, _) = assert_gpu_equals_cpu(&format!("{ty} blobs, {name}"), &sc);
+            assert!(on_gpu, "{ty}: classified on the CPU");
+        }
+    }
+}
+
+#[test]
+fn gpu_maps_equal_cpu_maps_under_a_narrow_window_and_in_iso_mode() {
+    let vol = blobs_of_type([19, 23, 16], "u16");
+    let tf = &tfs()[0].1;
+    // A window much narrower than the data: many keys clamp to s = 0 or 1.
+    let sc = with_tf(vol.clone(), Some(Window { lo: 1500.0, hi: 1700.0 }), tf);
+    assert_gpu_equals_cpu("u16 narrow window", &sc);
+    let mut iso = with_tf(vol, None, tf);
+    iso.mode = Mode::Iso;
+    iso.iso = vec![volcast::scene::IsoSurface { value: 0.45, color: [1.0, 0.8, 0.6], opacity: 1.0 }];
+    let (_, visible) = assert_gpu_equals_cpu("u16 iso 0.45", &iso);
+    assert!(visible > 0);
+}
+
+#[test]
+fn gpu_maps_equal_cpu_maps_on_phantoms_classified_on_the_cpu() {
+    // f32 phantoms: the CPU classifies (32-bit keys have no GPU table), the GPU builds the rest.
+    for name in ["marschner-lobb", "sphere"] {
+        let vol = volcast::volume::procedural::phantom(name, [29, 26, 31]).unwrap();
+        let sc = with_tf(vol, None, &tfs()[0].1);
+        let (on_gpu, visible) = assert_gpu_equals_cpu(name, &sc);
+        assert!(!on_gpu && visible > 0, "{name}: on_gpu {on_gpu}, {visible} visible");
+    }
+}
+
+#[test]
+fn gpu_maps_equal_cpu_maps_on_the_shared_volumes() {
+    let Some(dir) = shared_volumes() else { return };
+    // The two smallest (lavapipe runs the transforms' long lines slowly).
+    for file in ["bucky_32x32x32_uint8.nhdr", "nucleon_41x41x41_uint8.nhdr"] {
+        let vol = volcast::volume::open(&dir.join(file), &Default::default()).unwrap();
+        for (name, tf) in tfs().into_iter().take(2) {
+            let sc = with_tf(vol.clone(), None, &tf);
+            let (on_gpu, _) = assert_gpu_equals_cpu(&format!("{file}, {name}"), &sc);
+            assert!(on_gpu);
+        }
+    }
+}
+
+#[test]
+fn every_skip_mode_renders_none_with_gpu_built_maps() {
+    // u8 so the GPU classifies too; sparse_scene's f32 phantom covers the CPU classification
+    // (tests/skip_safety.rs runs it with the default build, which is gpu).
+    let vol = blobs_of_type([33, 33, 33], "u8");
+    let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), 40);
+    sc.transfer = tfs()[1].1.clone();
+    sc.nn_build = NnBuild::Gpu;
+    assert_skip_modes_render_the_none_image(BackendKind::Wgpu, &sc);
+    assert_skip_modes_render_the_none_image(BackendKind::Wgpu, &sparse_scene());
+}
+
+#[test]
+fn no_sample_skipped_over_gpu_maps_is_visible_brute_force() {
+    let mut sc = scene(blobs_of_type([30, 28, 26], "u8"), look_from([1.1, 0.7, 1.4], 45.0), 32);
+    sc.transfer = tfs()[1].1.clone();
+    for skip in GPU_MODES {
+        sc.skip = skip;
+        let gpu = gpu_skip_maps(&sc).unwrap();
+        let cells = volcast::skip::cell_dims(sc.volume.dims);
+        let data = SkipData {
+            mode: skip,
+            cells,
+            block: gpu.block.map(|b| BlockGrid {
+                blocks: cells.map(|c| c.div_ceil(volcast::skip::BLOCK_SIZE)),
+                empty: b.iter().map(|&x| x != 0).collect(),
+                build_ms: 0.0,
+            }),
+            maps: gpu.maps.into_iter().map(|dist| DistanceMap { cells, dist, build_ms: 0.0 }).collect(),
+            build_ms: 0.0,
+        };
+        for eye in [[1.1, 0.7, 1.4], [-1.3, -0.4, -0.9]] {
+            sc.camera = look_from(eye, 45.0);
+            let a = volcast::backend::cpu::audit_skips_with(&sc, Some(data.clone()));
+            assert!(a.skipped > 500, "{}: the structure must skip something ({a:?})", skip.name());
+            assert_eq!(a.visible_skipped, 0, "{}: skipped visible samples ({a:?})", skip.name());
+        }
+    }
+}
+
+/// A TF change, a volume change and a view change on one backend: each frame equals a fresh
+/// backend's frame of the same scene bit for bit (the same maps, the same samples).
+#[test]
+fn long_lived_backend_renders_what_a_fresh_backend_renders() {
+    let a = blobs_of_type([27, 25, 23], "u8");
+    let b = blobs_of_type([25, 27, 21], "u16");
+    let mut sc = scene(a, look_from([1.1, 0.7, 1.4], 40.0), 32);
+    let tfs = tfs();
+    let mut long = WgpuBackend::new().unwrap();
+    // nn-omni shares nn-octant's build path; nn-view builds on the CPU but caches by view.
+    for skip in [SkipMode::Block, SkipMode::NnOctant, SkipMode::NnView] {
+        sc.skip = skip;
+        let mut steps: Vec<(&str, Scene)> = Vec::new();
+        sc.transfer = tfs[0].1.clone();
+        long.render(&sc).unwrap();
+        sc.transfer = tfs[1].1.clone();
+        steps.push(("TF change", sc.clone()));
+        let mut other = sc.clone();
+        other.volume = std::sync::Arc::new(b.clone());
+        other.window = other.volume.natural_window;
+        steps.push(("volume change", other.clone()));
+        other.camera = look_from([-1.2, 0.5, -1.0], 40.0);
+        steps.push(("view change", other));
+        for (what, s) in steps {
+            let f = long.render(&s).unwrap();
+            let fresh = WgpuBackend::new().unwrap().render(&s).unwrap();
+            assert!(f.rgb == fresh.rgb, "{} after a {what}: the long-lived backend's image differs", skip.name());
+            assert_eq!(f.counters, fresh.counters, "{} after a {what}", skip.name());
+            let d = volcast::compare::diff(&f, &fresh, &SKIP_VS_NONE_TOL);
+            assert!(d.within(&SKIP_VS_NONE_TOL));
+        }
+    }
+}
