@@ -162,8 +162,8 @@ fn gpu_maps_equal_cpu_maps_under_a_narrow_window_and_in_iso_mode() {
     assert_gpu_equals_cpu("u16 narrow window", &sc);
     let mut iso = with_tf(vol, None, tf);
     iso.mode = Mode::Iso;
-    iso.iso = vec![volcast::scene::IsoSurface { value: 0.45, color: [1.0, 0.8, 0.6], opacity: 1.0 }];
-    let (_, visible) = assert_gpu_equals_cpu("u16 iso 0.45", &iso);
+    iso.iso = vec![volcast::scene::IsoSurface { value: 0.03, color: [1.0, 0.8, 0.6], opacity: 1.0 }];
+    let (_, visible) = assert_gpu_equals_cpu("u16 iso 0.03", &iso);
     assert!(visible > 0);
 }
 

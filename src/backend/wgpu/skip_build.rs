@@ -316,7 +316,7 @@ impl GpuSkipBuilder {
         if c.iter().any(|&n| n > MAX_LINE) {
             return Err(format!("{c:?} cells: the GPU transform holds lines of at most {MAX_LINE} cells"));
         }
-        let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
+        let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
         if let Some((name, bytes)) = memory(scene.volume.dims, scene.skip).into_iter().find(|(_, b)| *b > max) {
             return Err(format!("{name} needs {bytes} bytes; {} binds at most {max}", ctx.info.name));
         }
