@@ -222,7 +222,7 @@ pub fn run(scenes: &[PathBuf], opts: &Options, gpu: &mut Gpu, log: &mut dyn FnMu
                 bench::warm_up_with(&mut render, s, bench::FIRST_WARMUP_S).with_context(what)?;
             }
             let (_, timing) =
-                bench::time_frames_with(&mut render, s, opts.warmup, &[], opts.frames, || bar.inc(1)).with_context(what)?;
+                bench::time_frames_with(&mut render, s, opts.warmup, &[], &[], opts.frames, || bar.inc(1)).with_context(what)?;
             bar.inc(opts.warmup as u64);
             timings.push(timing);
         }
