@@ -22,6 +22,7 @@ pub mod plot;
 pub mod scene;
 pub mod skip;
 pub mod transfer;
+pub mod view;
 pub mod volume;
 
 pub use backend::{Backend, Counters, Frame};

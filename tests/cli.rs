@@ -2,6 +2,8 @@
 //! errors (exit status 1, a message naming the file, no panic, no half-written output).
 
 mod common;
+// `volcast view`: --script, the watched file, and the window under Xvfb (tests/view/).
+mod view;
 use std::process::{Command, Output};
 
 fn volcast(args: &[&str]) -> Output {

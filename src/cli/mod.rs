@@ -14,6 +14,7 @@ pub mod info;
 pub mod render;
 pub mod table;
 pub mod values;
+pub mod view;
 
 use crate::backend::{self, BackendKind, BackendOptions};
 use crate::scene::{Passes, Scene, SkipMode};
@@ -191,6 +192,15 @@ pub enum Command {
     ///   volcast bench scenes/engine.toml --mode mip --error --peer-spec peer/   (then benches/peers/)
     #[command(verbatim_doc_comment)]
     Bench(bench::BenchArgs),
+    /// Open an interactive window on a scene: orbit / pan / dolly, render settings, a TF editor
+    /// over the volume's histogram, lighting and live GPU statistics (README "volcast view").
+    ///
+    /// Keys: R reset camera, X/Y/Z axis views, K next skip mode, S screenshot, Ctrl+S save the
+    /// settings as a scene file, F12 window PNG, Ctrl+Q quit. With --script FILE the same
+    /// handlers replay FILE's input events with no window.
+    ///
+    /// Example: volcast view scenes/engine.toml --size 512x512
+    View(view::ViewArgs),
     /// Describe a volume: dims, type, spacing, value range, a histogram and the format's facts
     /// (orientation, series UID, frames, rescale). Formats: NRRD (.nrrd/.nhdr), NIfTI-1/2
     /// (.nii/.nii.gz), DICOM (a file or a directory of one series; a directory of several is
@@ -292,6 +302,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             bench::run(&args)?;
         }
         Command::Info { volume, bins, frame, series } => info::run(&volume, bins, frame, series)?,
+        Command::View(args) => view::run(&args)?,
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -155,3 +155,18 @@ pub const ISO_DEPTH_ANALYTIC: f64 = 1e-3;
 /// CPU at the edge of the checked disc), plus f32 output. Without the bias (a wrong `eps`) the
 /// error is 1.7e-2.
 pub const ISO_SHADING_ANALYTIC: f64 = 5e-3;
+
+// ------------------------------------------------------------ the viewer's PNGs
+
+/// `volcast view`'s screenshot against `volcast render` of the scene file the viewer saved
+/// (cli.rs, view tests), in 8-bit levels: the same backend renders the same resolved scene (every
+/// f64 is written in shortest round-trip form), so the PNGs are identical; any level of
+/// difference means the saved file does not reproduce the viewer's state.
+pub const VIEWER_SAVED_SCENE_PNG_LEVELS: i32 = 0;
+
+/// Two viewer screenshots, before and after a skip-mode change (cli.rs, view tests): the float
+/// images agree within `SKIP_VS_NONE_TOL` (max 1e-5), so only a value within 1e-5 of an 8-bit
+/// rounding midpoint can round the other way: at most one level, at under 1% of the pixels.
+pub const VIEWER_SKIP_CHANGE_PNG_LEVELS: i32 = 1;
+/// The fraction of pixels `VIEWER_SKIP_CHANGE_PNG_LEVELS` allows to differ at all.
+pub const VIEWER_SKIP_CHANGE_PNG_FRACTION: f64 = 0.01;

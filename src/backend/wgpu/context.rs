@@ -27,10 +27,16 @@ impl GpuContext {
     pub fn new() -> Result<GpuContext> {
         quiet_wsi_runtime_dir();
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        Self::with_instance(&instance, None)
+    }
+
+    /// The context on an adapter of `instance` that can present to `surface` (`volcast view`:
+    /// the window's surface and the ray caster share one device).
+    pub fn with_instance(instance: &wgpu::Instance, surface: Option<&wgpu::Surface<'_>>) -> Result<GpuContext> {
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
-            compatible_surface: None,
+            compatible_surface: surface,
             apply_limit_buckets: false,
         }))
         .map_err(|e| {
