@@ -138,6 +138,7 @@ impl App {
             desired_maximum_frame_latency: 2,
             alpha_mode: caps.alpha_modes.first().copied().unwrap_or(wgpu::CompositeAlphaMode::Auto),
             view_formats: vec![],
+            color_space: wgpu::SurfaceColorSpace::Auto,
         };
         if size.width > 0 && size.height > 0 {
             surface.configure(&ctx.device, &config);
@@ -207,7 +208,7 @@ impl App {
         if !(self.dirty || refine) {
             return;
         }
-        let divisor = preview_divisor(self.stats.last_full.map(|s| s.wall_ms), interacting);
+        let divisor = preview_divisor(self.stats.last_full.map(|s| s.ms()), interacting);
         let sc = &self.state.scene;
         let key = (sc.skip, sc.transfer.clone(), sc.nn_build);
         let structured = !matches!(sc.skip, crate::scene::SkipMode::None | crate::scene::SkipMode::Ert);
@@ -272,8 +273,10 @@ impl App {
         let size = g.window.inner_size();
         if size.width > 0 && size.height > 0 {
             let sd = egui_wgpu::ScreenDescriptor { size_in_pixels: [g.config.width, g.config.height], pixels_per_point: ppp };
-            for (id, delta) in &textures.set {
-                g.renderer.update_texture(&g.ctx.device, &g.ctx.queue, *id, delta);
+            for (id, deltas) in &textures.set {
+                for delta in deltas {
+                    g.renderer.update_texture(&g.ctx.device, &g.ctx.queue, *id, delta);
+                }
             }
             let mut enc = g.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("view.egui") });
             let extra = g.renderer.update_buffers(&g.ctx.device, &g.ctx.queue, &mut enc, &jobs, &sd);

@@ -68,6 +68,11 @@ pub fn scene_file(file: &SceneFile, from_dir: &Path, to_dir: &Path, sc: &Scene) 
         layers: Some(sc.layers),
         peel: Some(sc.peel),
         tf_table: Some(sc.transfer.table_size()),
+        integration: Some(sc.integration),
+        jitter: Some(sc.jitter.on),
+        jitter_seed: sc.jitter.on.then_some(sc.jitter.seed),
+        precision: Some(sc.precision),
+        iso_refine: sc.iso_refine,
     });
     out.shading = sc.shading.map(|s| ShadingSection {
         ambient: Some(s.ambient),
@@ -121,7 +126,7 @@ fn rebase(p: &Path, from: &Path, to: &Path) -> PathBuf {
 pub fn write_scene(path: &Path, file: &SceneFile, from_dir: &Path, sc: &Scene, source: &Path) -> Result<()> {
     let to_dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let out = scene_file(file, from_dir, to_dir, sc);
-    let body = toml::to_string_pretty(&out).map_err(|e| Error::format(path, format!("writing the scene: {e}")))?;
+    let body = toml::to_string(&out).map_err(|e| Error::format(path, format!("writing the scene: {e}")))?;
     let text = format!(
         "# Written by `volcast view` from {}: `volcast render` of this file renders the viewer's image.\n\n{body}",
         source.display()

@@ -80,8 +80,9 @@ pub const SETTLE_MS: u64 = 250;
 pub const MAX_DIVISOR: u32 = 8;
 
 /// The preview rule: while interacting, each side of the image is divided by the smallest
-/// power of two `d <= MAX_DIVISOR` for which the last full-resolution frame's time over `d^2`
-/// fits `INTERACTIVE_BUDGET_MS` (a fast adapter keeps d = 1); at rest, d = 1.
+/// power of two `d <= MAX_DIVISOR` for which the last full-resolution frame's time (GPU ms from
+/// timestamp queries, else wall ms) over `d^2` fits `INTERACTIVE_BUDGET_MS` (a fast adapter
+/// keeps d = 1); at rest, d = 1.
 pub fn preview_divisor(last_full_ms: Option<f64>, interacting: bool) -> u32 {
     let Some(t) = last_full_ms.filter(|_| interacting) else { return 1 };
     let mut d = 1;
