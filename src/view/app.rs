@@ -117,8 +117,10 @@ impl App {
         let h = (sc.height as f64 + 16.0).clamp(480.0, 1000.0);
         let attrs = Window::default_attributes().with_title(title).with_inner_size(winit::dpi::LogicalSize::new(w, h));
         let window = Arc::new(el.create_window(attrs).map_err(|e| anyhow!("cannot create the window: {e}"))?);
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(el.owned_display_handle())));
-        let surface = instance.create_surface(window.clone()).map_err(|e| anyhow!("cannot make a wgpu surface for the window: {e}"))?;
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(el.owned_display_handle())));
+        let surface =
+            instance.create_surface(window.clone()).map_err(|e| anyhow!("cannot make a wgpu surface for the window: {e}"))?;
         let ctx = Arc::new(GpuContext::with_instance(&instance, Some(&surface))?);
         let size = window.inner_size();
         let caps = surface.get_capabilities(&ctx.adapter);
@@ -175,7 +177,8 @@ impl App {
                         self.in_flight = None;
                     }
                     let img = frame.to_rgba8();
-                    let ci = egui::ColorImage::from_rgba_unmultiplied([img.width() as usize, img.height() as usize], img.as_raw());
+                    let ci =
+                        egui::ColorImage::from_rgba_unmultiplied([img.width() as usize, img.height() as usize], img.as_raw());
                     match g.image.as_mut() {
                         Some(t) => t.set(ci, egui::TextureOptions::LINEAR),
                         None => g.image = Some(g.egui.load_texture("volcast.view.image", ci, egui::TextureOptions::LINEAR)),
@@ -212,11 +215,8 @@ impl App {
         let sc = &self.state.scene;
         let key = (sc.skip, sc.transfer.clone(), sc.nn_build);
         let structured = !matches!(sc.skip, crate::scene::SkipMode::None | crate::scene::SkipMode::Ert);
-        let what = if self.last_skip_key.as_ref() != Some(&key) && structured {
-            "rebuilding the skip structure"
-        } else {
-            "rendering"
-        };
+        let what =
+            if self.last_skip_key.as_ref() != Some(&key) && structured { "rebuilding the skip structure" } else { "rendering" };
         self.last_skip_key = Some(key);
         self.next_id += 1;
         let job = Job::Display { scene: Box::new(sc.clone()), divisor, id: self.next_id };
@@ -269,15 +269,17 @@ impl App {
         let (inputs, image_rect) = result;
         let ppp = out.pixels_per_point;
         let jobs = g.egui.tessellate(out.shapes, ppp);
-        let textures = out.textures_delta;
+        let mut textures = out.textures_delta;
+        // New and changed textures apply whether or not this frame is drawn (egui sends each
+        // delta once).
+        for (id, deltas) in textures.set.drain() {
+            for delta in &deltas {
+                g.renderer.update_texture(&g.ctx.device, &g.ctx.queue, id, delta);
+            }
+        }
         let size = g.window.inner_size();
         if size.width > 0 && size.height > 0 {
             let sd = egui_wgpu::ScreenDescriptor { size_in_pixels: [g.config.width, g.config.height], pixels_per_point: ppp };
-            for (id, deltas) in &textures.set {
-                for delta in deltas {
-                    g.renderer.update_texture(&g.ctx.device, &g.ctx.queue, *id, delta);
-                }
-            }
             let mut enc = g.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("view.egui") });
             let extra = g.renderer.update_buffers(&g.ctx.device, &g.ctx.queue, &mut enc, &jobs, &sd);
             let frame = match g.surface.get_current_texture() {
@@ -322,8 +324,8 @@ impl App {
                 }
             }
         }
-        for id in &textures.free {
-            g.renderer.free_texture(id);
+        for id in textures.free.drain() {
+            g.renderer.free_texture(&id);
         }
         for input in inputs {
             self.handle(input, el);
@@ -346,7 +348,10 @@ fn paint(
             view,
             depth_slice: None,
             resolve_target: None,
-            ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color { r: 0.08, g: 0.08, b: 0.08, a: 1.0 }), store: wgpu::StoreOp::Store },
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Clear(wgpu::Color { r: 0.08, g: 0.08, b: 0.08, a: 1.0 }),
+                store: wgpu::StoreOp::Store,
+            },
         })],
         depth_stencil_attachment: None,
         timestamp_writes: None,
@@ -385,14 +390,24 @@ fn window_capture(
     });
     enc.copy_texture_to_buffer(
         tex.as_image_copy(),
-        wgpu::TexelCopyBufferInfo { buffer: &buf, layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) } },
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buf,
+            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
+        },
         wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
     );
     (tex, buf, row)
 }
 
 /// Writes the captured window as PNG (the surface's bytes as displayed, BGRA swizzled).
-fn save_capture(ctx: &GpuContext, tex: &wgpu::Texture, buf: &wgpu::Buffer, row: u32, format: wgpu::TextureFormat, path: &std::path::Path) -> Result<()> {
+fn save_capture(
+    ctx: &GpuContext,
+    tex: &wgpu::Texture,
+    buf: &wgpu::Buffer,
+    row: u32,
+    format: wgpu::TextureFormat,
+    path: &std::path::Path,
+) -> Result<()> {
     let (w, h) = (tex.width(), tex.height());
     let bytes = ctx.read_buffer(buf)?;
     let bgra = matches!(format, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb);

@@ -100,11 +100,8 @@ pub fn scene_file(file: &SceneFile, from_dir: &Path, to_dir: &Path, sc: &Scene) 
             })
             .collect()
     };
-    out.iso = sc
-        .iso
-        .iter()
-        .map(|s| IsoSection { value: Some(s.value), color: Some(s.color), opacity: Some(s.opacity) })
-        .collect();
+    out.iso =
+        sc.iso.iter().map(|s| IsoSection { value: Some(s.value), color: Some(s.color), opacity: Some(s.opacity) }).collect();
     out
 }
 

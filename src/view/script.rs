@@ -55,8 +55,10 @@ pub fn parse(path: &Path) -> Result<Vec<(usize, Command)>> {
 fn parse_line(line: &str) -> Result<Command> {
     let words: Vec<&str> = line.split_whitespace().collect();
     let nums = |from: usize, n: usize| -> Result<Vec<f64>> {
-        let v: Vec<f64> =
-            words[from..].iter().map(|w| w.parse::<f64>().map_err(|_| anyhow!("{w:?} is not a number"))).collect::<Result<_>>()?;
+        let v: Vec<f64> = words[from..]
+            .iter()
+            .map(|w| w.parse::<f64>().map_err(|_| anyhow!("{w:?} is not a number")))
+            .collect::<Result<_>>()?;
         if v.len() != n {
             bail!("expected {n} numbers, got {}", v.len());
         }

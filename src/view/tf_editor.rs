@@ -56,12 +56,7 @@ impl TfEditor {
     /// The point within `pick` (normalised radii along s and a) of `(s, a)`, the nearest first.
     pub fn hit(&self, s: f64, a: f64, pick: [f64; 2]) -> Option<usize> {
         let d = |p: &[f64; 5]| ((p[0] - s) / pick[0]).powi(2) + ((p[4] - a) / pick[1]).powi(2);
-        self.points
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| d(p) <= 1.0)
-            .min_by(|(_, p), (_, q)| d(p).total_cmp(&d(q)))
-            .map(|(i, _)| i)
+        self.points.iter().enumerate().filter(|(_, p)| d(p) <= 1.0).min_by(|(_, p), (_, q)| d(p).total_cmp(&d(q))).map(|(i, _)| i)
     }
 
     /// Applies one gesture; returns whether the points changed.

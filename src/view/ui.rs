@@ -40,7 +40,9 @@ pub fn draw(ui: &mut egui::Ui, st: &ViewState, p: &Panel) -> (Vec<Input>, Option
         ui.input(|i| {
             for e in &i.events {
                 if let egui::Event::Key { key, pressed: true, repeat: false, modifiers, .. } = e {
-                    if let Some(input) = key_input(&key.name().to_ascii_lowercase(), modifiers.ctrl || modifiers.command, modifiers.shift) {
+                    if let Some(input) =
+                        key_input(&key.name().to_ascii_lowercase(), modifiers.ctrl || modifiers.command, modifiers.shift)
+                    {
                         inputs.push(input);
                     }
                 }
@@ -63,7 +65,13 @@ fn image_view(ui: &mut egui::Ui, st: &ViewState, p: &Panel, inputs: &mut Vec<Inp
             ui.painter().image(tex.id(), rect, uv, Color32::WHITE);
         }
         None => {
-            ui.painter().text(rect.center(), egui::Align2::CENTER_CENTER, "waiting for the first frame…", egui::FontId::proportional(16.0), Color32::GRAY);
+            ui.painter().text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "waiting for the first frame…",
+                egui::FontId::proportional(16.0),
+                Color32::GRAY,
+            );
         }
     }
     let shift = ui.input(|i| i.modifiers.shift);
@@ -235,7 +243,11 @@ fn tf_editor(ui: &mut egui::Ui, st: &ViewState, inputs: &mut Vec<Input>) {
     for (i, &n) in st.histogram.iter().enumerate() {
         let h = (1.0 + n as f32).ln() / (1.0 + max).ln() * r.height();
         let x = r.left() + i as f32 * bw;
-        painter.rect_filled(Rect::from_min_max(Pos2::new(x, r.bottom() - h), Pos2::new(x + bw, r.bottom())), 0.0, Color32::from_gray(70));
+        painter.rect_filled(
+            Rect::from_min_max(Pos2::new(x, r.bottom() - h), Pos2::new(x + bw, r.bottom())),
+            0.0,
+            Color32::from_gray(70),
+        );
     }
     let pts = st.editor.points();
     let tf = TransferFunction::new(pts.to_vec()).ok();
@@ -266,12 +278,18 @@ fn tf_editor(ui: &mut egui::Ui, st: &ViewState, inputs: &mut Vec<Input>) {
     for (i, p) in pts.iter().enumerate() {
         let q = |v: f64| (v.clamp(0.0, 1.0) * 255.0) as u8;
         let sel = st.editor.selected == Some(i);
-        painter.circle(to_screen(p), if sel { 6.0 } else { 4.5 }, Color32::from_rgb(q(p[1]), q(p[2]), q(p[3])), Stroke::new(if sel { 2.0 } else { 1.0 }, if sel { Color32::YELLOW } else { Color32::WHITE }));
+        painter.circle(
+            to_screen(p),
+            if sel { 6.0 } else { 4.5 },
+            Color32::from_rgb(q(p[1]), q(p[2]), q(p[3])),
+            Stroke::new(if sel { 2.0 } else { 1.0 }, if sel { Color32::YELLOW } else { Color32::WHITE }),
+        );
     }
     // Gestures: press adds or picks, drag moves, release ends, right click deletes.
     let pick = [8.0 / r.width() as f64, 8.0 / r.height() as f64];
-    let (pressed, down, released, pos) =
-        ui.input(|i| (i.pointer.primary_pressed(), i.pointer.primary_down(), i.pointer.primary_released(), i.pointer.interact_pos()));
+    let (pressed, down, released, pos) = ui.input(|i| {
+        (i.pointer.primary_pressed(), i.pointer.primary_down(), i.pointer.primary_released(), i.pointer.interact_pos())
+    });
     if let Some(pos) = pos {
         let (s, a) = tf_coords(r, pos);
         if pressed && resp.hovered() {
@@ -314,14 +332,22 @@ fn stats_view(ui: &mut egui::Ui, stats: &Stats) {
         ui.end_row();
     };
     egui::Grid::new("stats").num_columns(2).show(ui, |ui| {
-        let res = if l.divisor > 1 { format!("{}x{} (preview 1/{})", l.width, l.height, l.divisor) } else { format!("{}x{}", l.width, l.height) };
+        let res = if l.divisor > 1 {
+            format!("{}x{} (preview 1/{})", l.width, l.height, l.divisor)
+        } else {
+            format!("{}x{}", l.width, l.height)
+        };
         grid(ui, "frame", res);
         grid(ui, "GPU", l.gpu_ms.map(|t| format!("{t:.3} ms")).unwrap_or_else(|| "no timestamp queries".into()));
         grid(ui, "wall", format!("{:.1} ms", l.wall_ms));
         grid(ui, "samples", l.samples.to_string());
         grid(ui, "rays", l.rays.to_string());
         grid(ui, "terminated", l.terminated.to_string());
-        grid(ui, "skip build", stats.last_skip_build_ms.map(|t| format!("{t:.1} ms (last rebuild)")).unwrap_or_else(|| "none yet".into()));
+        grid(
+            ui,
+            "skip build",
+            stats.last_skip_build_ms.map(|t| format!("{t:.1} ms (last rebuild)")).unwrap_or_else(|| "none yet".into()),
+        );
     });
     // Rolling plot of the last frames' times.
     let (resp, painter) = ui.allocate_painter(Vec2::new(ui.available_width(), 70.0), Sense::hover());
@@ -337,5 +363,11 @@ fn stats_view(ui: &mut egui::Ui, stats: &Stats) {
         .collect();
     painter.add(egui::Shape::line(pts, Stroke::new(1.0, Color32::from_rgb(120, 200, 255))));
     let what = if l.gpu_ms.is_some() { "GPU" } else { "wall" };
-    painter.text(r.left_top() + Vec2::new(4.0, 2.0), egui::Align2::LEFT_TOP, format!("{what} ms, max {max:.2}, last {} frames", stats.history.len()), egui::FontId::proportional(11.0), Color32::GRAY);
+    painter.text(
+        r.left_top() + Vec2::new(4.0, 2.0),
+        egui::Align2::LEFT_TOP,
+        format!("{what} ms, max {max:.2}, last {} frames", stats.history.len()),
+        egui::FontId::proportional(11.0),
+        Color32::GRAY,
+    );
 }

@@ -49,7 +49,9 @@ impl Worker {
             .name("volcast-render".into())
             .spawn(move || {
                 let made: crate::Result<Box<dyn Backend>> = match kind {
-                    BackendKind::Fragment => WgpuBackend::with_context(ctx).map(|b| Box::new(FragmentBackend::with_backend(b)) as _),
+                    BackendKind::Fragment => {
+                        WgpuBackend::with_context(ctx).map(|b| Box::new(FragmentBackend::with_backend(b)) as _)
+                    }
                     _ => WgpuBackend::with_context(ctx).map(|b| Box::new(b) as _),
                 };
                 let mut backend = match made {

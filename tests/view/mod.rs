@@ -88,11 +88,7 @@ fn view_script_edits_the_tf_and_its_saved_scene_renders_the_viewers_image() {
     // The TF editor's rules: the added point took the curve's colour (0.5 grey), was dragged
     // to (0.55, 0.4) and recoloured; the first point's opacity moved to 0.05 (its s stays 0:
     // it cannot pass its left end); the last point was deleted.
-    assert_eq!(
-        f.transfer.as_ref().unwrap().points,
-        vec![[0.0, 0.0, 0.0, 0.0, 0.05], [0.55, 0.9, 0.2, 0.1, 0.4]],
-        "saved TF"
-    );
+    assert_eq!(f.transfer.as_ref().unwrap().points, vec![[0.0, 0.0, 0.0, 0.0, 0.05], [0.55, 0.9, 0.2, 0.1, 0.4]], "saved TF");
     let r = f.render.as_ref().unwrap();
     assert_eq!(r.skip, Some(volcast::scene::SkipMode::Block), "K moves ert to block");
     assert_eq!(r.step, Some(0.75), "the valid step was kept, the invalid one refused");

@@ -7,7 +7,9 @@
 //! it is skipped with a message. `VOLCAST_README_SHOT=1` copies the F12 window PNG to
 //! docs/images/viewer.png (the README's screenshot).
 
-use super::super::common::tolerance::{VIEWER_SAVED_SCENE_PNG_LEVELS, VIEWER_SKIP_CHANGE_PNG_FRACTION, VIEWER_SKIP_CHANGE_PNG_LEVELS};
+use super::super::common::tolerance::{
+    VIEWER_SAVED_SCENE_PNG_LEVELS, VIEWER_SKIP_CHANGE_PNG_FRACTION, VIEWER_SKIP_CHANGE_PNG_LEVELS,
+};
 use super::{png_diff, render};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -116,8 +118,12 @@ fn view_window_under_xvfb_drag_wheel_skip_key_and_screenshots_match_render() {
     let first = wait_line(&lines, "first frame", &mut log);
     // "image at X,Y size WxH (window pixels)"
     let at = first.split("image at ").nth(1).unwrap();
-    let nums: Vec<f64> =
-        at.split(|c: char| !(c.is_ascii_digit() || c == '.')).filter(|s| !s.is_empty()).take(4).map(|s| s.parse().unwrap()).collect();
+    let nums: Vec<f64> = at
+        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .filter(|s| !s.is_empty())
+        .take(4)
+        .map(|s| s.parse().unwrap())
+        .collect();
     let (cx, cy) = ((nums[0] + nums[2] / 2.0) as i64, (nums[1] + nums[3] / 2.0) as i64);
     let win = xdotool(&display, &["search", "--sync", "--name", "volcast view"]);
     let win = win.lines().next().unwrap().to_string();
