@@ -112,9 +112,10 @@ impl App {
     fn start(&mut self, el: &ActiveEventLoop) -> Result<()> {
         let sc = &self.state.scene;
         let title = format!("volcast view - {}", self.state.scene_path.display());
-        // The image at its own size beside the panel, within a 1600x1000 window.
+        // The image at its own size beside the panel, within a 1600x1000 window, and tall
+        // enough for the panel's settings and TF editor.
         let w = (sc.width as f64 + super::ui::PANEL_WIDTH as f64 + 16.0).clamp(640.0, 1600.0);
-        let h = (sc.height as f64 + 16.0).clamp(480.0, 1000.0);
+        let h = (sc.height as f64 + 16.0).clamp(720.0, 1000.0);
         let attrs = Window::default_attributes().with_title(title).with_inner_size(winit::dpi::LogicalSize::new(w, h));
         let window = Arc::new(el.create_window(attrs).map_err(|e| anyhow!("cannot create the window: {e}"))?);
         let instance =

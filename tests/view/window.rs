@@ -78,7 +78,7 @@ fn view_window_under_xvfb_drag_wheel_skip_key_and_screenshots_match_render() {
     let display = format!(":{n}");
     let _xvfb = Kill(
         Command::new("Xvfb")
-            .args([display.as_str(), "-screen", "0", "640x480x24", "-nolisten", "tcp"])
+            .args([display.as_str(), "-screen", "0", "1024x768x24", "-nolisten", "tcp"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
