@@ -165,7 +165,10 @@ fn view_window_under_xvfb_drag_wheel_skip_key_and_screenshots_match_render() {
         assert!(Instant::now() < end, "the viewer did not exit after Ctrl+Q");
         std::thread::sleep(Duration::from_millis(50));
     };
-    log.extend(lines.try_iter());
+    // The rest of stdout (the printed camera): the reader ends at the pipe's end.
+    while let Ok(l) = lines.recv_timeout(STEP_TIMEOUT) {
+        log.push(l);
+    }
     let stderr = err_log.join().unwrap();
     assert!(status.success(), "the viewer exited with {status}: {stderr}\n{}", log.join("\n"));
 
