@@ -66,8 +66,8 @@ fn preintegrated_segment_with_equal_ends_is_the_midpoint_segment() {
             let alpha = 1.0 - (1.0 - c[3]).powf(rel_len);
             let seg = segment(&tf, s, s, rel_len);
             assert!((seg.alpha - alpha).abs() <= 1e-15, "s {s}, L {rel_len}: {} vs {alpha}", seg.alpha);
-            for ch in 0..3 {
-                assert!((seg.rgb[ch] - c[ch] * alpha).abs() <= 1e-15, "s {s}, L {rel_len}, channel {ch}");
+            for (ch, (got, colour)) in seg.rgb.iter().zip(c).enumerate() {
+                assert!((got - colour * alpha).abs() <= 1e-15, "s {s}, L {rel_len}, channel {ch}");
             }
         }
     }
