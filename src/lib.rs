@@ -23,6 +23,7 @@ pub mod scene;
 pub mod skip;
 pub mod study;
 pub mod transfer;
+pub mod view;
 pub mod volume;
 
 pub use backend::{Backend, Counters, Frame};

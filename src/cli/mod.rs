@@ -15,6 +15,7 @@ pub mod render;
 pub mod study;
 pub mod table;
 pub mod values;
+pub mod view;
 
 use crate::backend::{self, BackendKind, BackendOptions};
 use crate::scene::{Passes, Scene, SkipMode};
@@ -193,6 +194,15 @@ pub enum Command {
     ///   volcast bench scenes/engine.toml --mode mip --error --peer-spec peer/   (then benches/peers/)
     #[command(verbatim_doc_comment)]
     Bench(bench::BenchArgs),
+    /// Open an interactive window on a scene: orbit / pan / dolly, render settings, a TF editor
+    /// over the volume's histogram, lighting and live GPU statistics (README "volcast view").
+    ///
+    /// Keys: R reset camera, X/Y/Z axis views, K next skip mode, S screenshot, Ctrl+S save the
+    /// settings as a scene file, F12 window PNG, Ctrl+Q quit. With --script FILE the same
+    /// handlers replay FILE's input events with no window.
+    ///
+    /// Example: volcast view scenes/engine.toml --size 512x512
+    View(view::ViewArgs),
     /// What accuracy costs in time: sweep each scene's accuracy settings, time every
     /// configuration on a GPU backend and measure its error against a fine CPU reference.
     ///
@@ -331,6 +341,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             study::run(&args)?;
         }
         Command::Info { volume, bins, frame, series } => info::run(&volume, bins, frame, series)?,
+        Command::View(args) => view::run(&args)?,
     }
     Ok(ExitCode::SUCCESS)
 }
