@@ -255,6 +255,31 @@ pub struct FeatureKey {
     pub jitter: bool,
     /// Pre-integrated segments (override `PREINT`; docs/ACCURACY.md 2).
     pub preint: bool,
+    /// How nn-octant's maps are read (override `OCTANT_LOOKUP`; `scene::OctantBind`).
+    pub octant: OctantLookup,
+}
+
+/// How a probe reads nn-octant's map (`OCTANT_LOOKUP` in wgsl/skip.wgsl; `scene::OctantBind`
+/// chooses, the backend falls back to `Switch` where the others cannot serve the frame).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum OctantLookup {
+    /// One of the 8 maps bound in slots 0..8, picked per probe.
+    #[default]
+    Switch,
+    /// The frame's octant map bound in slot 0 (every ray has that octant).
+    Bound,
+    /// The 8 maps stacked along z in one texture in slot 0.
+    Atlas,
+}
+
+impl OctantLookup {
+    pub fn id(self) -> u32 {
+        match self {
+            OctantLookup::Switch => 0,
+            OctantLookup::Bound => 1,
+            OctantLookup::Atlas => 2,
+        }
+    }
 }
 
 impl FeatureKey {
@@ -270,6 +295,11 @@ impl FeatureKey {
             gradient: scene.shading_in_force().map(|s| s.gradient).unwrap_or_default(),
             jitter: scene.jitter.on,
             preint: scene.integration == crate::scene::Integration::Preintegrated,
+            octant: match (scene.skip, scene.octant_bind) {
+                (SkipMode::NnOctant, crate::scene::OctantBind::Atlas) => OctantLookup::Atlas,
+                (SkipMode::NnOctant, crate::scene::OctantBind::Frame) if scene.frame_octant().is_some() => OctantLookup::Bound,
+                _ => OctantLookup::Switch,
+            },
         }
     }
 
@@ -288,6 +318,7 @@ impl FeatureKey {
             gradient: Gradient::Central,
             jitter: false,
             preint: false,
+            octant: OctantLookup::Switch,
         }
     }
 
@@ -315,6 +346,11 @@ impl FeatureKey {
                     }
                     if mode == Mode::Composite {
                         v.push(FeatureKey { preint: true, ..k });
+                    }
+                    if skip == SkipMode::NnOctant {
+                        for octant in [OctantLookup::Bound, OctantLookup::Atlas] {
+                            v.push(FeatureKey { octant, ..k });
+                        }
                     }
                     if mode.can_be_lit() {
                         for lights in [1, MAX_LIGHTS as u32] {
@@ -367,6 +403,7 @@ impl FeatureKey {
             ("GRADIENT", self.gradient.id() as f64),
             ("JITTER", if self.jitter { 1.0 } else { 0.0 }),
             ("PREINT", if self.preint { 1.0 } else { 0.0 }),
+            ("OCTANT_LOOKUP", self.octant.id() as f64),
         ]
     }
 
@@ -400,8 +437,13 @@ impl FeatureKey {
             (true, false) => "+jitter",
             (_, true) => "+preint",
         };
+        let bound = match self.octant {
+            OctantLookup::Switch => "",
+            OctantLookup::Bound => "+bound",
+            OctantLookup::Atlas => "+atlas",
+        };
         format!(
-            "{}+{}+{}{tile}{geometry}{lit}{accuracy}",
+            "{}+{}+{}{bound}{tile}{geometry}{lit}{accuracy}",
             self.mode.name(),
             if self.filter == Filter::Exact { "exact" } else { "hardware" },
             self.skip.name()

@@ -216,6 +216,59 @@ fn bench_tiles_sweeps_every_shape_and_order() {
     assert_eq!(samples.len(), 1, "samples differ between tiles: {samples:?}");
 }
 
+/// `bench --limit`: the roofline table (every format through the texture and as eight loads,
+/// the three stages back to the ray caster's loop), the copy bandwidth, its CSV, and the
+/// configurations' fraction of the limit.
+#[test]
+fn bench_limit_reports_every_format_stage_and_the_copy() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = small_scene(d.path());
+    let lcsv = d.path().join("l.csv");
+    let bcsv = d.path().join("b.csv");
+    let o = volcast(&[
+        "bench",
+        scene.to_str().unwrap(),
+        "--limit",
+        "--limit-copy-mib",
+        "4",
+        "--skip",
+        "none,ert",
+        "--frames",
+        "2",
+        "--warmup",
+        "0",
+        "--limit-csv",
+        lcsv.to_str().unwrap(),
+        "--csv",
+        bcsv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&lcsv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let col = |h: &str| header.iter().position(|x| *x == h).unwrap_or_else(|| panic!("no column {h}: {text}"));
+    // 4 formats x 2 fetches at stage fetch, 3 later stages, the copy (a device that cannot
+    // filter r32float says so on stderr and has one row fewer).
+    let unfilterable = stderr(&o).contains("cannot be filtered");
+    assert_eq!(rows.len(), 12 - unfilterable as usize, "{text}");
+    for f in ["R8Unorm", "R16Float", "R32Float"] {
+        assert!(rows.iter().any(|r| r[col("format")] == f && r[col("fetch")] == "8 loads"), "{f} missing: {text}");
+    }
+    for st in ["fetch", "+tf", "+composite", "+termination", "copy"] {
+        assert!(rows.iter().any(|r| r[col("stage")] == st), "stage {st} missing: {text}");
+    }
+    // Stage fetch takes every sample of `none`; the bench's none row says how many.
+    let b = std::fs::read_to_string(&bcsv).unwrap();
+    let bh: Vec<&str> = b.lines().next().unwrap().split(',').collect();
+    let bcol = |h: &str| bh.iter().position(|x| *x == h).unwrap();
+    let none = b.lines().skip(1).map(|l| l.split(',').collect::<Vec<_>>()).find(|r| r[bcol("skip")] == "none").unwrap();
+    let fetch_rows: Vec<&Vec<&str>> = rows.iter().filter(|r| r[col("stage")] == "fetch").collect();
+    assert!(fetch_rows.iter().all(|r| r[col("samples_per_frame")] == none[bcol("samples_per_frame")]), "{text}\n{b}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("fetch limit on") && out.contains("copy bandwidth: 4 MiB"), "{out}");
+    assert!(out.contains("of limit"), "{out}");
+}
+
 #[test]
 fn bench_writes_peer_spec_with_the_protocol_camera_path() {
     let d = tempfile::tempdir().unwrap();

@@ -94,3 +94,56 @@ fn no_skipped_sample_is_visible_brute_force() {
         }
     }
 }
+
+/// nn-octant's three ways of reading its maps (`nn_octant_bind`): the atlas (the default: one
+/// texture, octant o at z offset o x cells), the frame's map bound once (the thesis binds one
+/// map per view; only where every ray of the frame has that octant) and one of 8 per probe,
+/// render exactly the same image and counts, single and multi-pass, compute and fragment,
+/// since they read the same values; a view whose rays span octants keeps the per-probe choice
+/// under `frame`.
+#[test]
+fn octant_map_lookups_render_the_per_ray_image_exactly() {
+    use volcast::backend::wgpu::{Readback, WgpuBackend};
+    use volcast::layout::OctantLookup;
+    use volcast::scene::OctantBind;
+    let mut b = WgpuBackend::new().unwrap();
+    let mut sc = sparse_scene();
+    sc.camera = look_from([1.4, 1.2, 1.6], 30.0);
+    sc.skip = SkipMode::NnOctant;
+    // Known answers: every ray of this view points to -x, -y, -z (octant 7); straight down the
+    // z axis the rays' x and y change sign across the image; orthographic rays are parallel.
+    assert_eq!(sc.frame_octant(), Some(7));
+    let mut axis = sc.clone();
+    axis.camera = look_from([0.0, 0.0, 2.0], 30.0);
+    assert_eq!(axis.frame_octant(), None);
+    let mut ortho = sc.clone();
+    ortho.camera = ortho_from([-1.0, 1.0, 1.0], 1.0);
+    assert_eq!(ortho.frame_octant(), Some(0b110));
+    for s in [&sc, &axis, &ortho] {
+        for passes in [Passes::Single, Passes::Multi] {
+            let mut f = s.clone();
+            f.passes = passes;
+            f.octant_bind = OctantBind::Ray;
+            let per_ray = b.render_with(&f, Readback::Full).unwrap();
+            assert_eq!(b.last_key.unwrap().octant, OctantLookup::Switch);
+            let frag_ray = b.render_fragment(&f, Readback::Full).unwrap();
+            for bind in [OctantBind::Atlas, OctantBind::Frame] {
+                f.octant_bind = bind;
+                let other = b.render_with(&f, Readback::Full).unwrap();
+                let expect = match bind {
+                    OctantBind::Atlas => OctantLookup::Atlas,
+                    _ if s.frame_octant().is_some() => OctantLookup::Bound,
+                    _ => OctantLookup::Switch,
+                };
+                assert_eq!(b.last_key.unwrap().octant, expect, "{} {passes:?}", bind.name());
+                let frag = b.render_fragment(&f, Readback::Full).unwrap();
+                let what = format!("{} {:?} {passes:?}", bind.name(), s.frame_octant());
+                assert!(other.rgb == per_ray.rgb, "{what}: compute image differs");
+                assert_eq!(other.counters, per_ray.counters, "{what}: compute counts");
+                assert_eq!(other.passes, per_ray.passes, "{what}: pass counts");
+                assert!(frag.rgb == frag_ray.rgb, "{what}: fragment image differs");
+                assert_eq!(frag.counters, frag_ray.counters, "{what}: fragment counts");
+            }
+        }
+    }
+}

@@ -7,6 +7,10 @@
 
 // 0 none, 1 ert, 2 block, 3 nn-omni, 4 nn-octant, 5 nn-view (layout::SkipMode ids).
 override SKIP_MODE: u32 = 1u;
+// How nn-octant reads its maps (layout::OctantLookup): 0 one of the 8 slots per probe, 1 the
+// frame's map bound in slot 0 (every ray has its octant), 2 the atlas in slot 0 (octant o's
+// map at z offset o x cells.z).
+override OCTANT_LOOKUP: u32 = 0u;
 
 // Twin of layout::SkipParams.
 struct SkipParams {
@@ -18,7 +22,8 @@ struct SkipParams {
 @group(1) @binding(0) var<uniform> skip: SkipParams;
 // 1 where an 8^3 block is empty.
 @group(1) @binding(1) var block_tex: texture_3d<u32>;
-// Distance maps (u8 cell units): slot 0 holds omni / view; octant o uses slot o.
+// Distance maps (u8 cell units): slot 0 holds omni / view (nn-octant: the frame's map or the
+// atlas, by OCTANT_LOOKUP); else octant o uses slot o.
 @group(1) @binding(2) var dist0: texture_3d<u32>;
 @group(1) @binding(3) var dist1: texture_3d<u32>;
 @group(1) @binding(4) var dist2: texture_3d<u32>;
@@ -107,11 +112,14 @@ fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
         }
         more = floor(t_exit / dt - SKIP_EPS_STEPS);
     } else {
-        var slot = 0u;
-        if (SKIP_MODE == 4u) {
-            slot = octant_of(ray.dir);
+        var d: f32;
+        if (SKIP_MODE != 4u || OCTANT_LOOKUP == 1u) {
+            d = f32(textureLoad(dist0, c, 0).r);
+        } else if (OCTANT_LOOKUP == 2u) {
+            d = f32(textureLoad(dist0, vec3<u32>(c.xy, c.z + octant_of(ray.dir) * skip.cells.z), 0).r);
+        } else {
+            d = f32(dist_lookup(octant_of(ray.dir), c));
         }
-        let d = f32(dist_lookup(slot, c));
         if (d == 0.0) {
             return i;
         }

@@ -14,6 +14,9 @@
 #                                         # the pygfx iso peer (docs/BENCHMARKS.md section 9)
 #   bash benches/device/run.sh lighting_peer  # only the iso peer sections of `lighting`
 #   bash benches/device/run.sh study      # volcast study of five scenes at 512x512 (docs/ACCURACY.md)
+#   bash benches/device/run.sh limit      # bench --limit (issue 19): the fetch-rate roofline per
+#                                         # format and fetch, the loop's stages, the copy bandwidth,
+#                                         # and every skip mode's samples/s against it, 1024^2
 #   bash benches/device/run.sh skip_build # GPU-built skip structures (issue 15): build times per
 #                                         # mode at 256^3 (engine, vispy) and vispy upsampled to
 #                                         # 512^3 and 1024^3, GPU against CPU build, --tf-sweep
@@ -104,6 +107,29 @@ elif [ "$part" = study ]; then
     section study 540 $V study $I/engine.toml $S/vispy_mri_head.toml $I/hydrogen_orbital.toml $I/headsq.toml \
         $I/engine_iso.toml --size 512x512 --frames "$FRAMES" --cache-dir .device/study-cache \
         --csv "$res/study.csv" --plot "$res/study.png"
+elif [ "$part" = limit ]; then
+    # docs/BENCHMARKS.md section 11. The limit kernels run first, then the configurations.
+    section limit 300 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --limit \
+        --skip none,ert,block,nn-omni,nn-octant --passes single,multi --limit-csv "$res/limit.csv" --csv "$res/limit_bench.csv"
+    # nn-octant's map lookups in the same run: the atlas (default), the frame's map bound once
+    # (where every ray shares its octant, else per probe), one of 8 per probe.
+    K=.device/scenes/octant
+    mkdir -p $K
+    for s in engine vispy_mri_head; do
+        for m in atlas frame ray; do
+            sed "s/^passes = \"multi\"/passes = \"multi\"\nnn_octant_bind = \"$m\"/" $S/$s.toml > $K/${s}_$m.toml
+            # A view whose rays all point to -x, -y, -z, where `frame` binds one map (the
+            # protocol's own view spans two y octants, so `frame` falls back to per probe).
+            sed 's/^eye = .*/eye = [1.6, 1.3, 1.2]/' $K/${s}_$m.toml > $K/${s}_oneoctant_$m.toml
+        done
+    done
+    sed 's/^passes = "multi"/passes = "single"\nskip = "nn-octant"/' $S/engine.toml > $K/engine_octant.toml
+    section octant_stats 40 $V render $K/engine_octant.toml -o "$res/octant.png" --size "$SIZE" --stats "$res/octant.json"
+    section octant_bind 280 $V bench $K/engine_atlas.toml $K/engine_frame.toml $K/engine_ray.toml \
+        $K/vispy_mri_head_atlas.toml $K/vispy_mri_head_frame.toml $K/vispy_mri_head_ray.toml \
+        $K/engine_oneoctant_atlas.toml $K/engine_oneoctant_frame.toml $K/engine_oneoctant_ray.toml \
+        $K/vispy_mri_head_oneoctant_atlas.toml $K/vispy_mri_head_oneoctant_frame.toml $K/vispy_mri_head_oneoctant_ray.toml \
+        --size "$SIZE" --frames "$FRAMES" --warmup 3 --skip none,nn-octant --passes single,multi --csv "$res/octant_bind.csv"
 elif [ "$part" = skip_build ]; then
     K=.device/scenes/skipbuild
     mkdir -p $K

@@ -182,6 +182,11 @@ pub trait Backend {
     fn skip_built_on(&self) -> Option<String> {
         None
     }
+    /// The feature key the last frame ran with (after the backend's fallbacks), where the
+    /// backend specialises pipelines on one.
+    fn last_feature_key(&self) -> Option<crate::layout::FeatureKey> {
+        None
+    }
 }
 
 /// A GPU path that does not composite through geometry layers yet (docs/GEOMETRY.md: the

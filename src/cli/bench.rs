@@ -162,6 +162,20 @@ pub struct BenchArgs {
     /// The table then also gives each configuration's wall time against `ert`'s.
     #[arg(long)]
     pub tf_sweep: bool,
+    /// First measure the fetch-rate limit on each scene (docs/BENCHMARKS.md section 11): the
+    /// ray caster's rays, tile and sample points with only the trilinear fetches left in the
+    /// loop, in r8unorm, r16unorm, r16float and r32float, through the texture unit and as eight
+    /// loads; then the loop rebuilt stage by stage (+tf, +composite, +termination) and a buffer
+    /// copy for the memory bandwidth (--limit-copy-mib). The configurations' table then gives samples a
+    /// second and their fraction of the scene's limit (its own format and filter).
+    #[arg(long)]
+    pub limit: bool,
+    /// Write the --limit table as CSV.
+    #[arg(long, requires = "limit")]
+    pub limit_csv: Option<PathBuf>,
+    /// MiB the --limit copy kernel copies (capped by the device's storage-binding limit).
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u64).range(1..=65536))]
+    pub limit_copy_mib: u64,
 }
 
 pub struct Result1 {
@@ -232,7 +246,10 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
         let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
         scenes.push((p.clone(), stem, sc));
     }
-    let total: usize = scenes.iter().map(|(_, _, sc)| configs(args, sc).len() * (args.frames + args.warmup)).sum();
+    let mut total: usize = scenes.iter().map(|(_, _, sc)| configs(args, sc).len() * (args.frames + args.warmup)).sum();
+    if args.limit {
+        total += scenes.len() * super::limit::RUNS_PER_SCENE * args.frames.max(1);
+    }
     let bar = indicatif::ProgressBar::new(total as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{msg:40} [{bar:30}] {pos}/{len} frames, {elapsed}, eta {eta}")
@@ -250,6 +267,13 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
         reference: Option<Frame>,
         lit_refs: Vec<(Lighting, Frame)>,
     }
+    // The limit first, on a GPU not yet warmed by the configurations (each kernel warms up).
+    let limits = if args.limit {
+        let named: Vec<(String, Scene)> = scenes.iter().map(|(_, stem, sc)| (stem.clone(), sc.clone())).collect();
+        Some(super::limit::measure(args, b.context(), &named, &bar)?)
+    } else {
+        None
+    };
     let mut plans = Vec::new();
     for (path, stem, sc) in &scenes {
         let cameras = protocol_cameras(&sc.camera, args.frames.max(1));
@@ -334,9 +358,17 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
         }
     }
     bar.finish_and_clear();
-    print_table(args, &device, &results);
+    if let Some((l, bw)) = &limits {
+        super::limit::print(&device, args.frames, l, bw.as_ref());
+        if let Some(p) = &args.limit_csv {
+            crate::output::write_text(p, &super::limit::csv(&device, l, bw.as_ref()))?;
+            eprintln!("{}: written", p.display());
+        }
+    }
+    let own_limit = |scene: &str| limits.as_ref().and_then(|(l, _)| l.iter().find(|x| x.scene == scene)).and_then(|x| x.own);
+    print_table(args, &device, &results, &own_limit);
     if let Some(p) = &args.csv {
-        crate::output::write_text(p, &csv(&results, &device))?;
+        crate::output::write_text(p, &csv(&results, &device, &own_limit))?;
         eprintln!("{}: written", p.display());
     }
     if let Some(p) = &args.plot {
@@ -350,7 +382,13 @@ fn ms(v: Option<f64>) -> String {
     v.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into())
 }
 
-fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
+/// 10^9 samples a second of a result (median GPU time), and its fraction of `limit` (G/s).
+fn rate(r: &Result1, limit: Option<f64>) -> (Option<f64>, Option<f64>) {
+    let g = r.timing.gpu_median().filter(|&ms| ms > 0.0).map(|ms| r.timing.mean_samples() / (ms * 1e6));
+    (g, g.zip(limit).map(|(g, l)| g / l))
+}
+
+fn print_table(args: &BenchArgs, device: &str, rs: &[Result1], limit: &dyn Fn(&str) -> Option<f64>) {
     println!(
         "bench on {device}: {} frames after {} warm-up, camera +1 deg azimuth and elevation per frame{}",
         args.frames,
@@ -369,6 +407,8 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
             Column::right("samples/frame", 13),
             Column::right("build ms", 9),
             Column::right("wall/ert", 9),
+            Column::right("G samp/s", 9),
+            Column::right("of limit", 8),
             Column::left("error mean/max/p99", 0).gap(2),
         ],
     );
@@ -397,22 +437,24 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1]) {
             format!("{:.0}", r.timing.mean_samples()),
             build,
             vs_ert,
+            super::limit::sig3(rate(r, limit(&r.scene)).0),
+            rate(r, limit(&r.scene)).1.map(|f| format!("{f:.2}")).unwrap_or_else(|| "-".into()),
             err,
         ]);
     }
 }
 
-fn csv(rs: &[Result1], device: &str) -> String {
+fn csv(rs: &[Result1], device: &str, limit: &dyn Fn(&str) -> Option<f64>) -> String {
     let mut s = String::from(
         "scene,path,passes,skip,tile,lighting,compaction,gpu_ms_median,gpu_ms_p90,wall_ms_median,wall_ms_p90,frames,samples_per_frame,\
-build_ms_median,width,height,error_mean,error_max,error_p99,device\n",
+build_ms_median,width,height,error_mean,error_max,error_p99,g_samples_per_s,of_limit,device\n",
     );
     let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
     for r in rs {
         let e = |f: fn(&DiffStats) -> f64| r.error.as_ref().map(|d| format!("{:.3e}", f(d))).unwrap_or_default();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},{},{},\"{}\"",
             r.scene,
             r.config.path.name(),
             passes_name(r.config.passes),
@@ -432,6 +474,8 @@ build_ms_median,width,height,error_mean,error_max,error_p99,device\n",
             e(|d| d.mean),
             e(|d| d.max),
             e(|d| d.p99),
+            opt(rate(r, limit(&r.scene)).0),
+            opt(rate(r, limit(&r.scene)).1),
             device.replace('"', "'")
         );
     }

@@ -11,6 +11,7 @@ pub mod compare;
 pub mod counts;
 pub mod crosscheck;
 pub mod info;
+pub mod limit;
 pub mod render;
 pub mod study;
 pub mod table;

@@ -120,6 +120,8 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()
         // the GPU), and the bytes of the renderer's structures and of the GPU build's buffers.
         "skip": sc.skip.name(),
         "nn_build": sc.nn_build.name(),
+        // nn-octant: how its maps were read (atlas, bound: the frame's octant map, switch).
+        "octant_lookup": b.last_feature_key().filter(|k| k.skip == crate::scene::SkipMode::NnOctant).map(|k| format!("{:?}", k.octant).to_lowercase()),
         "skip_build_ms": f.skip_build_ms,
         "skip_built_on": b.skip_built_on(),
         "skip_structure_bytes": byte_map(crate::skip::structure_bytes(sc.volume.dims, sc.skip)),

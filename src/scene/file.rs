@@ -175,6 +175,8 @@ pub struct RenderSection {
     pub samples_per_pass: Option<u32>,
     pub compaction: Option<bool>,
     pub nn_build: Option<NnBuild>,
+    /// nn-octant's map: bound once per frame ("frame") or picked per ray ("ray").
+    pub nn_octant_bind: Option<OctantBind>,
     /// Workgroup shape [w, h] of the single-pass compute ray caster.
     pub tile: Option<[u32; 2]>,
     pub pixel_order: Option<PixelOrder>,
@@ -248,6 +250,7 @@ impl SceneFile {
             scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
             scene.compaction = r.compaction.unwrap_or(true);
             scene.nn_build = r.nn_build.unwrap_or_default();
+            scene.octant_bind = r.nn_octant_bind.unwrap_or_default();
             scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };
             scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
             scene.peel = r.peel.unwrap_or_default();

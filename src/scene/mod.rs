@@ -125,6 +125,33 @@ impl NnBuild {
     }
 }
 
+/// How the GPU ray caster reads nn-octant's 8 maps (docs/BENCHMARKS.md section 11). `atlas`:
+/// one 3-D texture with octant o's map at z offset o x cells, so a probe is one load at a
+/// computed address (falls back to `ray` where 8 x cells exceeds the device's 3-D texture
+/// depth). `frame`: the map of the frame's octant bound once, as the thesis binds one map per
+/// view, when every ray of the frame has that octant (`Scene::frame_octant`; else `ray`).
+/// `ray`: the 8 maps bound apart and one picked per probe (a switch). All three read the same
+/// values, so the image and counts are the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum OctantBind {
+    #[default]
+    Atlas,
+    Frame,
+    Ray,
+}
+
+impl OctantBind {
+    pub const ALL: [OctantBind; 3] = [OctantBind::Atlas, OctantBind::Frame, OctantBind::Ray];
+    pub fn name(self) -> &'static str {
+        match self {
+            OctantBind::Atlas => "atlas",
+            OctantBind::Frame => "frame",
+            OctantBind::Ray => "ray",
+        }
+    }
+}
+
 /// Single pass (one dispatch, in-loop skipping) or the thesis's multi-pass structure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -174,7 +201,7 @@ impl PixelOrder {
     pub fn parse(s: &str) -> Option<PixelOrder> {
         PixelOrder::ALL.into_iter().find(|m| m.name() == s)
     }
-    /// Shader id (`PIXEL_ORDER` override in wgsl/raycast.wgsl).
+    /// Shader id (`PIXEL_ORDER` override in wgsl/pixel_order.wgsl).
     pub fn id(self) -> u32 {
         PixelOrder::ALL.iter().position(|m| *m == self).unwrap_or(1) as u32
     }
@@ -291,6 +318,8 @@ pub struct Scene {
     pub compaction: bool,
     /// How near-neighbour distance maps are built.
     pub nn_build: NnBuild,
+    /// How the GPU ray caster picks nn-octant's map (`nn_octant_bind`).
+    pub octant_bind: OctantBind,
     /// Workgroup shape and pixel order of the single-pass compute ray caster.
     pub tile: Tile,
     /// Embedded meshes, in world space (docs/GEOMETRY.md).
@@ -320,6 +349,26 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The direction octant every ray of the frame shares (bit 0: x < 0, bit 1: y < 0, bit 2:
+    /// z < 0, as wgsl/skip.wgsl's `octant_of`), or None when the image's rays span octants.
+    /// Directions are linear in the image plane, so the four corner pixels bound every ray's;
+    /// a component within 1e-4 of zero (relative) at a corner counts as spanning, so the f32
+    /// directions the GPU computes cannot disagree with this f64 test.
+    pub fn frame_octant(&self) -> Option<u32> {
+        const MARGIN: f64 = 1e-4;
+        let (w, h) = (self.width.max(1), self.height.max(1));
+        let corners = [(0, 0), (w - 1, 0), (0, h - 1), (w - 1, h - 1)].map(|(x, y)| self.camera.ray(x, y, w, h).1);
+        let mut octant = 0;
+        for a in 0..3 {
+            if corners.iter().all(|d| d[a] < -MARGIN * d.length()) {
+                octant |= 1 << a;
+            } else if !corners.iter().all(|d| d[a] > MARGIN * d.length()) {
+                return None;
+            }
+        }
+        Some(octant)
+    }
+
     /// A scene with the defaults of the file format around `volume`.
     pub fn new(volume: Volume) -> Scene {
         let window = volume.natural_window;
@@ -340,6 +389,7 @@ impl Scene {
             samples_per_pass: DEFAULT_SAMPLES_PER_PASS,
             compaction: true,
             nn_build: NnBuild::default(),
+            octant_bind: OctantBind::default(),
             tile: Tile::default(),
             meshes: Vec::new(),
             clips: Vec::new(),

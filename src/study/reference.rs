@@ -209,7 +209,8 @@ pub fn key(scene: &Scene) -> [u8; 32] {
         samples_per_pass,
         compaction,
         nn_build,
-        tile: _, // a GPU launch shape: the CPU has none
+        octant_bind: _, // how wgpu reads nn-octant maps; the CPU reads its own
+        tile: _,        // a GPU launch shape: the CPU has none
         meshes,
         clips,
         layers,

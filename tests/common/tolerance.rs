@@ -183,3 +183,11 @@ pub const PREINT_TABLE_TOL: f64 = 2e-3;
 /// and rescale the last, shorter segment of a ray at the entry's mean colour; measured on
 /// lavapipe and PoCL at steps 0.5 and 2 on the sharp-ramp sphere of accuracy.rs.
 pub const PREINT_GPU_CPU_TOL: Tolerance = Tolerance { mean: 2e-3, max: 3e-2, p99: 1e-2 };
+
+// ------------------------------------------------------------ bench --limit's kernel
+
+/// The fetch-rate kernel at stage `+termination` (wgsl/limit.wgsl) against the single-pass ray
+/// caster with `skip = "ert"`, per channel at any pixel: the same f32 operations in the same
+/// order (common.wgsl's setup, sample points, composite and finish), so only the compiler's
+/// freedom to contract a multiply-add differently in two shaders is left (a few ulps of 1).
+pub const LIMIT_KERNEL_RAYCAST_MAX_DIFF: f32 = 1e-6;

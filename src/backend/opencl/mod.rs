@@ -154,6 +154,8 @@ impl OpenClBackend {
         // Geometry picks the program here (`programs` is keyed by it), not the key.
         key.geometry = false;
         key.clip = false;
+        // OpenCL picks nn-octant's map per ray (one buffer holds all 8): one program for all.
+        key.octant = crate::layout::OctantLookup::Switch;
         if key.filter == Filter::Hardware && !self.image_types.contains(&image_type(&scene.volume)) {
             key.filter = Filter::Exact;
         }

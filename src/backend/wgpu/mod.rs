@@ -13,6 +13,7 @@ pub mod fragment;
 mod frame;
 pub mod gradient;
 pub mod iso;
+pub mod limit;
 pub mod multipass;
 pub mod peel;
 pub mod preint;
@@ -23,7 +24,7 @@ pub mod upload;
 
 use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
-use crate::layout::{FeatureKey, RaycastParams, ShadeParams, WgCounters};
+use crate::layout::{FeatureKey, OctantLookup, RaycastParams, ShadeParams, WgCounters};
 use crate::scene::{Filter, Gradient, Mode, Passes, Scene};
 use context::GpuContext;
 use frame::{encode_multi, encode_single, FramePlan, Spans};
@@ -100,6 +101,8 @@ pub struct WgpuBackend {
     timer: Option<Timer>,
     /// The key the last frame actually ran with (hardware filter can fall back to exact).
     pub last_key: Option<FeatureKey>,
+    /// The frame's nn-octant octant while `last_key.octant` is `Bound` (bound in slot 0).
+    frame_octant: Option<u32>,
     /// The raster pipeline's layouts, pipelines and buffers, made on its first frame.
     frag: Option<fragment::FragmentResources>,
     /// The geometry stages' layouts and the peel's output.
@@ -217,6 +220,7 @@ impl WgpuBackend {
             frame: None,
             timer,
             last_key: None,
+            frame_octant: None,
             frag: None,
             peel,
             raster_peel: false,
@@ -299,7 +303,12 @@ impl WgpuBackend {
             // The texture unit cannot filter this format here: blend in the shader instead.
             key.filter = Filter::Exact;
         }
+        if key.octant == OctantLookup::Atlas && !self.skip.atlas {
+            // 8 x cells exceeds the 3-D texture depth here: the maps stay apart.
+            key.octant = OctantLookup::Switch;
+        }
         self.last_key = Some(key);
+        self.frame_octant = if key.octant == OctantLookup::Bound { scene.frame_octant() } else { None };
         let params = RaycastParams::new(scene, vol.texel_affine, tf.size);
         self.ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
         self.ctx.queue.write_buffer(&self.shade, 0, bytemuck::bytes_of(&ShadeParams::new(scene)));
@@ -354,11 +363,18 @@ impl WgpuBackend {
                 },
             ],
         });
+        // nn-octant with the frame's map bound (OctantLookup::Bound): binding 2 (slot 0) holds
+        // the map of the frame's octant, as the thesis binds one map per view.
+        let bound = self.last_key.filter(|k| k.octant == OctantLookup::Bound).and(self.frame_octant);
+        let slot_of = |b: usize| match bound {
+            Some(o) if b == 2 => 2 + o as usize,
+            _ => b,
+        };
         let skip_entries: Vec<wgpu::BindGroupEntry> =
             std::iter::once(wgpu::BindGroupEntry { binding: 0, resource: self.skip.params.as_entire_binding() })
                 .chain((1..10).map(|b| wgpu::BindGroupEntry {
                     binding: b,
-                    resource: wgpu::BindingResource::TextureView(self.skip.view(b as usize)),
+                    resource: wgpu::BindingResource::TextureView(self.skip.view(slot_of(b as usize))),
                 }))
                 .collect();
         let bind1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -558,7 +574,7 @@ impl WgpuBackend {
 
 /// Workgroups of the single-pass dispatch for `tile`, with the device's limits checked: the
 /// tile's shape against the workgroup limits, the count against the per-dimension limit.
-fn dispatch_groups(ctx: &GpuContext, w: u32, h: u32, tile: crate::scene::Tile) -> Result<[u32; 2]> {
+pub(super) fn dispatch_groups(ctx: &GpuContext, w: u32, h: u32, tile: crate::scene::Tile) -> Result<[u32; 2]> {
     let lim = &ctx.limits;
     let [tx, ty] = tile.size;
     if tx > lim.max_compute_workgroup_size_x
@@ -609,6 +625,9 @@ impl Backend for WgpuBackend {
     }
     fn skip_built_on(&self) -> Option<String> {
         (!self.skip.built_on.is_empty()).then(|| self.skip.built_on.clone())
+    }
+    fn last_feature_key(&self) -> Option<FeatureKey> {
+        self.last_key
     }
 }
 

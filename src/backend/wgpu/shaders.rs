@@ -41,7 +41,7 @@ macro_rules! module {
 /// Every WGSL module. Order does not matter: `compose` orders by imports.
 pub const MODULES: &[Module] = &[
     module!("common", [], ["MODE", "EXACT_FILTER", "JITTER", "PREINT"]),
-    module!("skip", ["common"], ["SKIP_MODE"]),
+    module!("skip", ["common"], ["SKIP_MODE", "OCTANT_LOOKUP"]),
     module!("layers_none", ["common"], []),
     module!("layers_tex", ["common", "peel_params"], ["CLIPS"]),
     module!("shade", ["common"], ["LIGHTS", "GRADIENT"]),
@@ -58,7 +58,8 @@ pub const MODULES: &[Module] = &[
     module!("skip_pack", ["skip_build"], []),
     module!("march", ["common", "skip", "shade", "iso", "preint", LAYERS], []),
     module!("cast", ["march"], []),
-    module!("raycast", ["cast"], ["WG_X", "WG_Y", "PIXEL_ORDER"]),
+    module!("pixel_order", ["common"], ["WG_X", "WG_Y", "PIXEL_ORDER"]),
+    module!("raycast", ["cast", "pixel_order"], []),
     module!("multipass", ["common", "skip"], []),
     module!("stages", ["multipass", "march"], []),
     module!("finished_rays", ["multipass"], []),
@@ -74,6 +75,8 @@ pub const MODULES: &[Module] = &[
     module!("peel_params", [], []),
     module!("peel", ["common", "peel_params"], []),
     module!("peel_raster", ["common", "project", "peel_params"], []),
+    module!("limit", ["common", "pixel_order"], ["LIMIT_STAGE"]),
+    module!("limit_copy", [], []),
 ];
 
 pub fn module(name: &str) -> &'static Module {

@@ -136,8 +136,10 @@ pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
 pub struct Built {
     /// Block grid view and its dims (block mode).
     pub block: Option<(wgpu::TextureView, [u32; 3])>,
-    /// Distance maps (omni: one, octant: eight in `octant_of` order).
+    /// Distance maps (omni: one, octant: eight in `octant_of` order, or their atlas).
     pub maps: Vec<wgpu::TextureView>,
+    /// `maps` is nn-octant's atlas (one texture, octant o at z offset o x cells).
+    pub atlas: bool,
     /// GPU time of the build's compute pass (timestamps), ms.
     pub gpu_ms: Option<f64>,
     /// Host time of the whole build (table, uploads, submit, wait), ms.
@@ -418,7 +420,9 @@ impl GpuSkipBuilder {
     }
 
     /// Builds `scene`'s structures; Ok(None) when it cannot build here (`fallback` says why).
-    pub fn build(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<Option<Built>> {
+    /// `atlas`: nn-octant's 8 maps go into one texture, octant o at z offset o x cells
+    /// (`skip_res::wants_atlas`), and `Built::maps` holds that one.
+    pub fn build(&mut self, ctx: &GpuContext, scene: &Scene, atlas: bool) -> Result<Option<Built>> {
         if let Err(why) = Self::check(ctx, scene) {
             self.fallback = Some(why);
             return Ok(None);
@@ -546,16 +550,20 @@ impl GpuSkipBuilder {
                 pass.dispatch_workgroups(g[0], g[1], g[2]);
             }
         }
-        // The renderer's R8Uint textures, reused while their dims hold.
-        if self.textures.len() != grids.len() || self.textures.iter().zip(&grids).any(|(t, g)| t.0 != *g) {
+        // The renderer's R8Uint textures, reused while their dims hold: one per grid, or the
+        // atlas of nn-octant's 8 maps stacked along z.
+        let atlas = atlas && grids.len() == 8 && grids.iter().all(|g| *g == grids[0]);
+        let textures: Vec<[u32; 3]> = if atlas { vec![[grids[0][0], grids[0][1], 8 * grids[0][2]]] } else { grids.clone() };
+        if self.textures.len() != textures.len() || self.textures.iter().zip(&textures).any(|(t, g)| t.0 != *g) {
             self.textures.clear();
-            for (i, &g) in grids.iter().enumerate() {
-                let (tex, view) = r8_texture(ctx, &format!("skip_build.map{i}"), g)?;
+            for (i, &g) in textures.iter().enumerate() {
+                let label = if atlas { "skip_build.atlas".to_string() } else { format!("skip_build.map{i}") };
+                let (tex, view) = r8_texture(ctx, &label, g)?;
                 self.textures.push((g, tex, view));
             }
         }
         for (i, &g) in self.regions.iter().enumerate() {
-            let tex = &self.textures[i].1;
+            let (tex, z) = if atlas { (&self.textures[0].1, i as u32 * g[2]) } else { (&self.textures[i].1, 0) };
             enc.copy_buffer_to_texture(
                 wgpu::TexelCopyBufferInfo {
                     buffer: &self.packed[i],
@@ -568,7 +576,7 @@ impl GpuSkipBuilder {
                 wgpu::TexelCopyTextureInfo {
                     texture: tex,
                     mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
+                    origin: wgpu::Origin3d { x: 0, y: 0, z },
                     aspect: wgpu::TextureAspect::All,
                 },
                 wgpu::Extent3d { width: g[0], height: g[1], depth_or_array_layers: g[2] },
@@ -592,6 +600,7 @@ impl GpuSkipBuilder {
         Ok(Some(Built {
             block,
             maps,
+            atlas,
             gpu_ms,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
             minmax_ran,
@@ -668,7 +677,7 @@ pub fn gpu_skip_maps(scene: &Scene) -> Result<GpuMaps> {
     let mut guard = BUILDER.lock().unwrap_or_else(|p| p.into_inner());
     let b = guard.get_or_insert_with(|| GpuSkipBuilder::new(&ctx));
     let built = b
-        .build(&ctx, scene)?
+        .build(&ctx, scene, false)?
         .ok_or_else(|| Error::Device(format!("no GPU build: {}", b.fallback.clone().unwrap_or_default())))?;
     let (visible, grids) = b.read_back(&ctx)?;
     let (block, maps) = if built.block.is_some() { (grids.into_iter().next(), Vec::new()) } else { (None, grids) };

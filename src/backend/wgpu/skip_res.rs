@@ -30,6 +30,20 @@ pub struct SkipResources {
     /// Where the cached structures were built, for `--stats`: "gpu", "gpu (CPU classification)"
     /// or "cpu" with the reason a GPU build was refused.
     pub built_on: String,
+    /// nn-octant's 8 maps are one atlas texture (slot 2), octant o at z offset o x cells.
+    pub atlas: bool,
+    /// Whether the cached structures were built for a scene asking for the atlas (a change
+    /// of `nn_octant_bind` rebuilds).
+    atlas_asked: bool,
+}
+
+/// Whether `scene`'s nn-octant maps go into one atlas on `ctx`: asked for (`nn_octant_bind =
+/// "atlas"`) and 8 x cells along z within the 3-D texture depth.
+pub fn wants_atlas(ctx: &GpuContext, scene: &Scene) -> bool {
+    let cells = crate::skip::cell_dims(scene.volume.dims);
+    scene.skip == crate::scene::SkipMode::NnOctant
+        && scene.octant_bind == crate::scene::OctantBind::Atlas
+        && 8 * cells[2] as u64 <= ctx.limits.max_texture_dimension_3d as u64
 }
 
 fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Result<wgpu::TextureView> {
@@ -81,13 +95,16 @@ impl SkipResources {
             has_block: false,
             builder: GpuSkipBuilder::new(ctx),
             built_on: String::new(),
+            atlas: false,
+            atlas_asked: false,
         })
     }
 
     /// Builds (or reuses) the structures for `scene`; returns whether anything was rebuilt.
     pub fn ensure(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<bool> {
         let key = SkipKey::of(scene);
-        if self.key.as_ref().is_some_and(|k| k.same(&key)) {
+        let atlas = wants_atlas(ctx, scene);
+        if self.key.as_ref().is_some_and(|k| k.same(&key)) && self.atlas_asked == atlas {
             self.last_build_ms = None;
             return Ok(false);
         }
@@ -95,13 +112,16 @@ impl SkipResources {
         self.key = None;
         self.cells = crate::skip::cell_dims(scene.volume.dims);
         self.blocks = self.cells.map(|c| c.div_ceil(BLOCK_SIZE));
+        self.atlas = atlas;
+        self.atlas_asked = atlas;
         if scene.nn_build == NnBuild::Gpu {
-            if let Some(built) = self.builder.build(ctx, scene)? {
+            if let Some(built) = self.builder.build(ctx, scene, atlas)? {
                 self.has_block = built.block.is_some();
                 if let Some((view, blocks)) = built.block {
                     self.blocks = blocks;
                     self.views.push(view);
                 }
+                self.atlas = built.atlas;
                 self.views.extend(built.maps);
                 self.last_build_ms = Some(built.gpu_ms.unwrap_or(built.wall_ms));
                 self.built_on = if built.classified_on_gpu { "gpu".into() } else { "gpu (CPU classification)".into() };
@@ -123,8 +143,16 @@ impl SkipResources {
             self.blocks = bg.blocks;
             self.views.push(r8_texture(ctx, "skip.blocks", bg.blocks, &bytes)?);
         }
-        for (i, m) in data.maps.iter().enumerate() {
-            self.views.push(r8_texture(ctx, &format!("skip.distance{i}"), m.cells, &m.dist)?);
+        if atlas && data.maps.len() == 8 {
+            // z-major bytes: the 8 maps one after another are the atlas's bytes.
+            let c = data.maps[0].cells;
+            let bytes: Vec<u8> = data.maps.iter().flat_map(|m| m.dist.iter().copied()).collect();
+            self.views.push(r8_texture(ctx, "skip.distance.atlas", [c[0], c[1], 8 * c[2]], &bytes)?);
+        } else {
+            self.atlas = false;
+            for (i, m) in data.maps.iter().enumerate() {
+                self.views.push(r8_texture(ctx, &format!("skip.distance{i}"), m.cells, &m.dist)?);
+            }
         }
         self.last_build_ms = data.structure_build_ms();
         self.data = Some(data);
