@@ -1,15 +1,18 @@
 //! Numerically hard cases, on every GPU backend against the CPU reference: axis-parallel rays
 //! (direction components exactly 0), rays through edges and corners, the camera inside the
 //! volume and exactly on a face, 1-voxel-thin volumes, very thin slabs, extreme spacings, a far
-//! camera, and continuity when the camera rotates through a degenerate angle.
+//! camera, and continuity when the camera rotates through a degenerate angle. The same cases
+//! run under every cheap accuracy option (docs/ACCURACY.md): f16 and u8 storage,
+//! pre-integration at a 4-voxel step, jitter, the smallest TF table.
 //! (All-zero and all-opaque TFs are in known_answers.rs.)
 
 mod common;
-use common::tolerance::HARD_CASES_EXACT_TOL;
+use common::tolerance::{HARD_CASES_EXACT_TOL, PREINT_HARD_CASES_TOL, TF_TABLE_256_HARD_CASES_TOL};
 use common::*;
 use volcast::backend::{BackendKind, Frame};
+use volcast::compare::Tolerance;
 use volcast::compare::{compare, diff};
-use volcast::scene::Filter;
+use volcast::scene::{Filter, Integration, Jitter, Precision};
 use volcast::volume::procedural;
 use volcast::Scene;
 
@@ -167,7 +170,124 @@ fn rotation_through_axis_alignment_is_continuous(kind: BackendKind) {
     }
 }
 
+/// The cases above as scenes (exact filter).
+fn hard_scenes() -> Vec<(&'static str, Scene)> {
+    let mut v = Vec::new();
+    let mut s = exact(scene(hashed_u8([16, 16, 16]), ortho_from([0.0, 0.0, 2.0], 0.6), 31));
+    s.camera.up = glam::DVec3::Y;
+    v.push(("ortho-axis", s));
+    let mut s = exact(scene(hashed_u8([16, 16, 16]), look_from([0.0, 0.0, 2.0], 40.0), 31));
+    s.camera.up = glam::DVec3::Y;
+    v.push(("persp-axis", s));
+    v.push(("corner-view", exact(scene(hashed_u8([10, 10, 10]), look_from([1.5, 1.5, 1.5], 50.0), 33))));
+    let mut s = exact(scene(hashed_u8([16, 16, 16]), look_from([0.1, 0.05, 0.2], 90.0), 33));
+    s.camera.target = glam::DVec3::new(0.0, 0.0, -1.0);
+    v.push(("inside", s));
+    let mut s = exact(scene(hashed_u8([16, 16, 16]), look_from([0.0, 0.0, 0.5], 70.0), 33));
+    s.camera.up = glam::DVec3::Y;
+    v.push(("on-face", s));
+    v.push(("dims-1x1x1", exact(scene(hashed_u8([1, 1, 1]), look_from([1.1, 0.7, 1.4], 50.0), 33))));
+    v.push(("dims-16x16x1", exact(scene(hashed_u8([16, 16, 1]), look_from([1.1, 0.7, 1.4], 50.0), 33))));
+    let mut vol = hashed_u8([24, 24, 2]);
+    vol.spacing = [1.0, 1.0, 0.01];
+    let mut s = exact(scene(vol, look_from([0.3, 0.9, 1.2], 45.0), 33));
+    s.transfer = volcast::transfer::TransferFunction::linear_ramp(0.9);
+    v.push(("thin-slab", s));
+    for sp in [1e-3, 1e3] {
+        let mut vol = hashed_u8([12, 12, 12]);
+        vol.spacing = [sp; 3];
+        v.push((if sp < 1.0 { "spacing-1e-3" } else { "spacing-1e3" }, exact(scene(vol, look_from([1.1, 0.7, 1.4], 45.0), 33))));
+    }
+    let fov = 2.0 * (0.8f64 / 1e4).atan().to_degrees();
+    let mut s = exact(scene(hashed_u8([16, 16, 16]), look_from([6e3, 3e3, 7e3], fov), 33));
+    s.camera.eye = glam::DVec3::new(6e3, 3e3, 7e3).normalize() * 1e4;
+    v.push(("far-camera", s));
+    v
+}
+
+/// An option's name, how it changes a scene, and the bound of a GPU frame against the CPU's.
+type CheapOption = (&'static str, fn(Scene) -> Scene, Tolerance);
+
+/// The cheap accuracy options, each with the bound of a GPU frame against the CPU rendering
+/// the same option: stored values and jittered positions are the same on both sides (the
+/// hard-case bound); a 4-voxel pre-integrated step looks segments up in the 256^2 table the CPU
+/// integrates in f64, and the 256-entry TF table cuts the TF's kinks (each its own bound).
+fn cheap_options() -> Vec<CheapOption> {
+    vec![
+        ("f16", |s: Scene| s.with_precision(Precision::F16).unwrap(), HARD_CASES_EXACT_TOL),
+        ("u8", |s: Scene| s.with_precision(Precision::U8).unwrap(), HARD_CASES_EXACT_TOL),
+        (
+            "preintegrated-step-4",
+            |mut s: Scene| {
+                s.integration = Integration::Preintegrated;
+                s.step = 4.0;
+                s
+            },
+            PREINT_HARD_CASES_TOL,
+        ),
+        (
+            "jitter",
+            |mut s: Scene| {
+                s.jitter = Jitter { on: true, seed: 7 };
+                s
+            },
+            HARD_CASES_EXACT_TOL,
+        ),
+        (
+            "tf_table-256",
+            |mut s: Scene| {
+                s.transfer = s.transfer.clone().with_table_size(256).unwrap();
+                s
+            },
+            TF_TABLE_256_HARD_CASES_TOL,
+        ),
+    ]
+}
+
+/// Every hard case under every cheap option: no NaN or infinity on either side, and the GPU
+/// frame within the option's bound of the CPU's.
+fn hard_cases_under_every_cheap_option_agree_with_cpu(kind: BackendKind) {
+    for (case, base) in hard_scenes() {
+        for (option, apply, tol) in cheap_options() {
+            let sc = apply(base.clone());
+            let what = format!("{}-{case}-{option}", kind.name());
+            let reference = cpu(&sc);
+            let got = render(kind, &sc);
+            assert_finite(&reference, &what);
+            assert_finite(&got, &what);
+            if let Err(m) = compare(&got, &reference, tol, (kind.name(), "cpu")).check(&what) {
+                panic!("{m}");
+            }
+        }
+    }
+}
+
+/// The rotation through the axis-aligned view stays continuous under every cheap option.
+fn rotation_is_continuous_under_every_cheap_option(kind: BackendKind) {
+    for (option, apply, _) in cheap_options() {
+        let mut sc = exact(scene(procedural::phantom("sphere", [24, 24, 24]).unwrap(), look_from([0.0, 0.0, 2.0], 40.0), 40));
+        sc.camera.up = glam::DVec3::Y;
+        let sc = apply(sc);
+        let at = |deg: f64| {
+            let mut s = sc.clone();
+            s.camera = sc.camera.orbit(deg, deg);
+            render(kind, &s)
+        };
+        let (a, b, c) = (at(-0.01), at(0.0), at(0.01));
+        let step = |x: &Frame, y: &Frame| {
+            x.rgb.iter().zip(&y.rgb).flat_map(|(p, q)| (0..3).map(move |i| (p[i] - q[i]).abs() as f64)).fold(0.0, f64::max)
+        };
+        for f in [&a, &b, &c] {
+            assert_finite(f, option);
+        }
+        assert!(step(&a, &b) <= CONTINUITY_MAX, "{} {option}: jump {}", kind.name(), step(&a, &b));
+        assert!(step(&b, &c) <= CONTINUITY_MAX, "{} {option}: jump {}", kind.name(), step(&b, &c));
+    }
+}
+
 for_each_gpu_backend! {
+    hard_cases_under_every_cheap_option_agree_with_cpu => hard_cases_under_every_cheap_option_agree_with_cpu;
+    rotation_is_continuous_under_every_cheap_option => rotation_is_continuous_under_every_cheap_option;
     axis_parallel_rays_agree_with_cpu => axis_parallel_rays_agree_with_cpu;
     rays_through_edges_and_corners_hit_or_miss_cleanly => rays_through_edges_and_corners_hit_or_miss_cleanly;
     camera_inside_and_on_a_face_agree_with_cpu => camera_inside_and_on_a_face_agree_with_cpu;

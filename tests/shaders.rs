@@ -100,6 +100,12 @@ fn each_feature_key_compiles_one_cached_pipeline() {
             sc.mode = key.mode;
             sc.filter = key.filter;
             sc.skip = key.skip;
+            // The view's rays all point to -x, -y, -z, so `frame` binds one octant map.
+            sc.octant_bind = match key.octant {
+                volcast::layout::OctantLookup::Switch => volcast::scene::OctantBind::Ray,
+                volcast::layout::OctantLookup::Bound => volcast::scene::OctantBind::Frame,
+                volcast::layout::OctantLookup::Atlas => volcast::scene::OctantBind::Atlas,
+            };
             light_like(&mut sc, key);
             for passes in [volcast::scene::Passes::Single, volcast::scene::Passes::Multi] {
                 sc.passes = passes;
@@ -322,10 +328,44 @@ fn all_compositions() -> Vec<(String, Composition)> {
     v.push(("peel_raster".into(), compose("peel_raster", false)));
     v.push(("gradient".into(), compose("gradient", false)));
     v.push(("preint_build".into(), compose("preint_build", false)));
-    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"] {
+    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack", "limit", "limit_copy"] {
         v.push((stage.into(), compose(stage, false)));
     }
     v
+}
+
+/// `bench --limit`'s kernels: the fetch-rate kernel under every stage and both fetches (and a
+/// non-default tile), and the copy kernel, validate and compile to SPIR-V.
+#[test]
+fn limit_kernels_validate_for_every_stage_and_fetch() {
+    use volcast::backend::wgpu::limit::{Fetch, Stage as LimitStage};
+    let c = compose("limit", false);
+    let (module, info) = parse_source("wgsl/limit.wgsl", &c.source);
+    for stage in LimitStage::ALL {
+        for fetch in Fetch::ALL {
+            let mut constants = naga::back::PipelineConstants::default();
+            constants.insert("LIMIT_STAGE".into(), stage as u32 as f64);
+            constants.insert("EXACT_FILTER".into(), if fetch == Fetch::Loads { 1.0 } else { 0.0 });
+            constants.insert("WG_X".into(), 32.0);
+            constants.insert("WG_Y".into(), 4.0);
+            let what = format!("limit {} {}", stage.name(), fetch.name());
+            let (m, i) = naga::back::pipeline_constants::process_overrides(
+                &module,
+                &info,
+                Some((naga::ShaderStage::Compute, "fetch_limit")),
+                &constants,
+            )
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+            let ep = m.entry_points.iter().find(|e| e.name == "fetch_limit").expect("entry point");
+            assert_eq!(ep.workgroup_size, [32, 4, 1], "{what}: the tile sets the workgroup");
+            naga::back::spv::write_vec(&m, &i, &naga::back::spv::Options::default(), None)
+                .unwrap_or_else(|e| panic!("{what}: SPIR-V: {e}"));
+        }
+    }
+    let c = compose("limit_copy", false);
+    let (module, info) = parse_source("wgsl/limit_copy.wgsl", &c.source);
+    let words = naga::back::spv::write_vec(&module, &info, &naga::back::spv::Options::default(), None).expect("SPIR-V");
+    assert!(words.len() > 50);
 }
 
 #[test]

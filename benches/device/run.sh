@@ -14,6 +14,8 @@
 #                                         # the pygfx iso peer (docs/BENCHMARKS.md section 9)
 #   bash benches/device/run.sh lighting_peer  # only the iso peer sections of `lighting`
 #   bash benches/device/run.sh study      # volcast study of five scenes at 512x512 (docs/ACCURACY.md)
+#   bash benches/device/run.sh limit study skip_build  # several parts in one call (with
+#                                         # VOLCAST_DEADLINE=S: all within S seconds)
 #   bash benches/device/run.sh limit      # bench --limit (issue 19): the fetch-rate roofline per
 #                                         # format and fetch, the loop's stages, the copy bandwidth,
 #                                         # and every skip mode's samples/s against it, 1024^2
@@ -22,7 +24,7 @@
 #                                         # 512^3 and 1024^3, GPU against CPU build, --tf-sweep
 #                                         # against ert (docs/BENCHMARKS.md section 10)
 set -uo pipefail
-part=${1:-protocol}
+parts=("${@:-protocol}")
 for f in .gl/*.deb; do dpkg -x "$f" /; done
 ldconfig
 export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
@@ -34,9 +36,19 @@ V=.device/bin/volcast
 S=.device/scenes/counts
 SIZE=${VOLCAST_SIZE:-1024x1024}
 FRAMES=${VOLCAST_FRAMES:-20}
+# VOLCAST_DEADLINE (seconds from the start): every section's limit is cut to what is left, and
+# a section that would start with less than 10 s left is skipped, so a batch of parts fits the
+# device tool's per-command limit and still packs what it measured.
+deadline=${VOLCAST_DEADLINE:-100000}
 section() {
     local name=$1 limit=$2
     shift 2
+    local left=$((deadline - SECONDS))
+    if [ "$left" -lt 10 ]; then
+        echo "=== $name: skipped, ${left} s left of VOLCAST_DEADLINE"
+        return
+    fi
+    [ "$limit" -gt "$left" ] && limit=$left
     echo "=== $name (limit ${limit} s): $*"
     local t0=$SECONDS
     timeout "$limit" "$@" > "$res/$name.txt" 2>&1
@@ -50,6 +62,7 @@ section() {
     date -u +%Y-%m-%dT%H:%MZ
     echo "commit $(cat .device/commit.txt 2>/dev/null)"
 } | tee "$res/gpu.txt"
+for part in "${parts[@]}"; do
 if [ "$part" = protocol ]; then
     section stats 40 $V render .device/scenes/engine.toml -o "$res/engine.png" --size 1024x1024 --stats "$res/engine.json"
     section compare_engine 60 $V compare $S/engine.toml --size "$SIZE" --frames 5 --csv "$res/compare_engine.csv" --plot "$res/compare_engine.png"
@@ -101,15 +114,18 @@ elif [ "$part" = update ]; then
     section skip_bench 240 .device/bin/skip-bench --bench
 elif [ "$part" = study ]; then
     # docs/ACCURACY.md section 6: engine, vispy_mri_head, hydrogen orbital, headsq and an iso
-    # scene at 512x512. The CPU references are cached in .device/study-cache, kept between
-    # calls while the machine stays warm; a second call reuses them ("reference cache hit").
+    # scene at 512x512, one study each (a cut-off run keeps the scenes it finished). The CPU
+    # references are cached in .device/study-cache, kept between calls while the machine stays
+    # warm; a second call reuses them ("reference cache hit").
     I=.device/scenes
-    section study 540 $V study $I/engine.toml $S/vispy_mri_head.toml $I/hydrogen_orbital.toml $I/headsq.toml \
-        $I/engine_iso.toml --size 512x512 --frames "$FRAMES" --cache-dir .device/study-cache \
-        --csv "$res/study.csv" --plot "$res/study.png"
+    for sc in $I/engine.toml $S/vispy_mri_head.toml $I/hydrogen_orbital.toml $I/headsq.toml $I/engine_iso.toml; do
+        n=$(basename "$sc" .toml)
+        section "study_$n" 240 $V study "$sc" --size 512x512 --frames "$FRAMES" --cache-dir .device/study-cache \
+            --csv "$res/study_$n.csv" --plot "$res/study_$n.png"
+    done
 elif [ "$part" = limit ]; then
     # docs/BENCHMARKS.md section 11. The limit kernels run first, then the configurations.
-    section limit 300 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --limit \
+    section limit 150 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --limit \
         --skip none,ert,block,nn-omni,nn-octant --passes single,multi --limit-csv "$res/limit.csv" --csv "$res/limit_bench.csv"
     # nn-octant's map lookups in the same run: the atlas (default), the frame's map bound once
     # (where every ray shares its octant, else per probe), one of 8 per probe.
@@ -125,7 +141,7 @@ elif [ "$part" = limit ]; then
     done
     sed 's/^passes = "multi"/passes = "single"\nskip = "nn-octant"/' $S/engine.toml > $K/engine_octant.toml
     section octant_stats 40 $V render $K/engine_octant.toml -o "$res/octant.png" --size "$SIZE" --stats "$res/octant.json"
-    section octant_bind 280 $V bench $K/engine_atlas.toml $K/engine_frame.toml $K/engine_ray.toml \
+    section octant_bind 120 $V bench $K/engine_atlas.toml $K/engine_frame.toml $K/engine_ray.toml \
         $K/vispy_mri_head_atlas.toml $K/vispy_mri_head_frame.toml $K/vispy_mri_head_ray.toml \
         $K/engine_oneoctant_atlas.toml $K/engine_oneoctant_frame.toml $K/engine_oneoctant_ray.toml \
         $K/vispy_mri_head_oneoctant_atlas.toml $K/vispy_mri_head_oneoctant_frame.toml $K/vispy_mri_head_oneoctant_ray.toml \
@@ -160,4 +176,5 @@ else
     section render_bench 120 .device/bin/render-bench --bench
     section tiles_bench 120 .device/bin/tiles-bench --bench
 fi
+done
 ls -la "$out"

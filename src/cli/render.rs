@@ -52,16 +52,22 @@ pub fn demo(output: &Path, backend: BackendKind, size: Size) -> Result<()> {
     Ok(())
 }
 
-/// The demo: the 3-D Shepp-Logan phantom, skull faint, inner ellipsoids in colour.
+/// The demo: the 3-D Shepp-Logan phantom, skull faint, inner ellipsoids in colour. The
+/// wood-grain rings it once showed are partial volumes, not sampling (docs/ACCURACY.md section
+/// 6): voxels straddling the skull (1.0) and the brain (0.2) interpolate through 0.3, the
+/// inner ellipsoids' intensity, so the TF's band there paints the skull's voxel layers. No
+/// step, filter, integration or jitter removes them; averaged voxels (3^3 sub-samples) and a
+/// band of opacity 0.15 instead of 0.5 (the ellipsoids are thick, the skull's crossing thin)
+/// leave them faint.
 pub fn demo_scene(size: Size) -> crate::Result<Scene> {
-    let vol = procedural::phantom("shepp-logan", [128, 128, 128])?;
+    let vol = procedural::phantom_antialiased("shepp-logan", [128, 128, 128], 3)?;
     let mut sc = Scene::new(vol);
     sc.transfer = TransferFunction::new(vec![
         [0.0, 0.0, 0.0, 0.0, 0.0],
         [0.15, 0.2, 0.3, 0.8, 0.0],
         [0.2, 0.3, 0.45, 0.9, 0.015],
         [0.25, 0.9, 0.5, 0.2, 0.05],
-        [0.3, 1.0, 0.6, 0.2, 0.5],
+        [0.3, 1.0, 0.6, 0.2, 0.15],
         [0.35, 1.0, 0.8, 0.5, 0.0],
         [0.9, 1.0, 1.0, 1.0, 0.0],
         [1.0, 1.0, 0.95, 0.9, 0.04],

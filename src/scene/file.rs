@@ -114,6 +114,9 @@ pub struct VolumeSection {
     pub phantom: Option<String>,
     /// Phantom size: one number for a cube or [nx, ny, nz].
     pub size: Option<SizeSpec>,
+    /// Phantoms only: sub-samples per axis averaged into each voxel (1, the default: the voxel
+    /// centre; procedural::phantom_antialiased).
+    pub antialias: Option<u32>,
     /// Raw files only.
     pub dims: Option<[u32; 3]>,
     #[serde(rename = "type")]
@@ -368,7 +371,10 @@ impl VolumeSection {
                     Some(SizeSpec::Dims(d)) => d,
                     None => [64; 3],
                 };
-                procedural::phantom(name, size)?
+                procedural::phantom_antialiased(name, size, self.antialias.unwrap_or(1))?
+            }
+            (Some(_), None) if self.antialias.is_some() => {
+                return Err(Error::Scene("[volume] antialias is for phantoms, not files".into()));
             }
             (Some(p), None) => {
                 let path = dir.join(p);

@@ -18,13 +18,45 @@ const _: () = assert!(MAX_PHANTOM_VOXELS <= MAX_VOXELS);
 
 /// Builds phantom `name` with `size^3` voxels.
 pub fn phantom(name: &str, size: [u32; 3]) -> Result<Volume> {
+    phantom_antialiased(name, size, 1)
+}
+
+/// Largest `antialias` (sub-samples per axis and voxel).
+pub const MAX_ANTIALIAS: u32 = 8;
+
+/// Phantom `name` with each voxel the mean of `sub`^3 point samples spread evenly over the
+/// voxel (1: the voxel centre alone): the partial volumes a scanner records. Shepp-Logan is
+/// piecewise constant: point samples put its 2-voxel skull on a staircase, which a TF band
+/// between two of its intensities shows as concentric rings whatever the step or filter
+/// (docs/ACCURACY.md section 6); averaged voxels make the staircase a ramp and the rings faint.
+pub fn phantom_antialiased(name: &str, size: [u32; 3], sub: u32) -> Result<Volume> {
     let f: fn([f64; 3]) -> f64 = match name {
         "sphere" => sphere_field,
         "marschner-lobb" => marschner_lobb_field,
         "shepp-logan" => shepp_logan_field,
         _ => return Err(Error::Scene(format!("unknown phantom {name:?}; known phantoms: {}", PHANTOMS.join(", ")))),
     };
-    from_fn(name, size, f)
+    if !(1..=MAX_ANTIALIAS).contains(&sub) {
+        return Err(Error::Scene(format!("[volume] antialias = {sub}: give 1 to {MAX_ANTIALIAS} sub-samples per axis")));
+    }
+    if sub == 1 {
+        return from_fn(name, size, f);
+    }
+    // Voxel centre c, half a voxel h = 1 / n: sub-samples at c + h (2 a + 1 - sub) / sub.
+    let h = size.map(|n| 1.0 / n as f64);
+    let offs = |a: u32, axis: usize| h[axis] * (2.0 * a as f64 + 1.0 - sub as f64) / sub as f64;
+    let n3 = (sub * sub * sub) as f64;
+    from_fn(name, size, |p| {
+        let mut sum = 0.0;
+        for c in 0..sub {
+            for b in 0..sub {
+                for a in 0..sub {
+                    sum += f([p[0] + offs(a, 0), p[1] + offs(b, 1), p[2] + offs(c, 2)]).clamp(0.0, 1.0);
+                }
+            }
+        }
+        sum / n3
+    })
 }
 
 /// Samples `f` at voxel centres of `[-1, 1]^3`.
@@ -116,6 +148,24 @@ fn shepp_logan_field(p: [f64; 3]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn antialiased_phantom_averages_its_voxel_and_keeps_constant_regions() {
+        // A constant region stays exact; a voxel straddling the sphere's edge holds a value
+        // between its neighbours; sub = 1 is the point-sampled phantom.
+        let point = phantom("shepp-logan", [32, 32, 32]).unwrap();
+        let smooth = phantom_antialiased("shepp-logan", [32, 32, 32], 4).unwrap();
+        assert_eq!(phantom_antialiased("shepp-logan", [32, 32, 32], 1).unwrap().data, point.data);
+        let (VoxelData::F32(p), VoxelData::F32(s)) = (&point.data, &smooth.data) else { panic!("f32 phantoms") };
+        let centre = 16 + 32 * (16 + 32 * 16);
+        assert!((s[centre] - 0.2).abs() < 1e-6, "brain intensity at the centre: {}", s[centre]);
+        let mixed = s.iter().filter(|v| **v > 0.21 && **v < 0.99 && ((**v * 10.0).round() - **v * 10.0).abs() > 0.05).count();
+        let mixed_point =
+            p.iter().filter(|v| **v > 0.21 && **v < 0.99 && ((**v * 10.0).round() - **v * 10.0).abs() > 0.05).count();
+        assert!(mixed > 100 && mixed_point == 0, "partial volumes: {mixed} averaged, {mixed_point} point-sampled");
+        assert!(phantom_antialiased("sphere", [4, 4, 4], 0).is_err());
+        assert!(phantom_antialiased("sphere", [4, 4, 4], MAX_ANTIALIAS + 1).is_err());
+    }
 
     #[test]
     fn marschner_lobb_stays_in_unit_range_and_peaks_near_one() {

@@ -184,6 +184,22 @@ pub const PREINT_TABLE_TOL: f64 = 2e-3;
 /// lavapipe and PoCL at steps 0.5 and 2 on the sharp-ramp sphere of accuracy.rs.
 pub const PREINT_GPU_CPU_TOL: Tolerance = Tolerance { mean: 2e-3, max: 3e-2, p99: 1e-2 };
 
+/// A GPU backend with the smallest TF table (`tf_table = 256`) against the CPU's exact TF, exact
+/// filter, on hard_cases.rs's scenes (tests/common `soft_tf`): the table interpolates linearly
+/// between entries 1/255 apart, and soft_tf's kink at s = 0.5 falls halfway between entries 127
+/// and 128, where the line cuts the corner by at most |slope change| / (4 x 255): 2.4e-3 in red
+/// (slopes 2.67 and 0.2), hence `max`; the few samples near the kink keep mean and p99 small.
+pub const TF_TABLE_256_HARD_CASES_TOL: Tolerance = Tolerance { mean: 5e-5, max: 2.5e-3, p99: 1e-3 };
+
+/// A GPU backend pre-integrating at a 4-voxel step against the CPU's f64 segments, on
+/// hard_cases.rs's scenes. The GPUs look each segment up in the 256^2 table, bilinearly between
+/// entries 1/255 apart in front and back value; where a segment is nearly opaque (the thin slab's
+/// TF reaches 0.9 a reference length, and a 4-voxel segment of hashed values spans most of the
+/// TF), neighbouring entries differ by up to ~0.2 in premultiplied colour, and a lookup between
+/// them by up to a quarter of that: `max` 0.1 (5e-2 measured on the thin slab), p99 and mean
+/// from the same slab (3.8e-2 and 5.5e-3 measured). PREINT_GPU_CPU_TOL holds on ordinary scenes.
+pub const PREINT_HARD_CASES_TOL: Tolerance = Tolerance { mean: 1e-2, max: 0.1, p99: 5e-2 };
+
 // ------------------------------------------------------------ bench --limit's kernel
 
 /// The fetch-rate kernel at stage `+termination` (wgsl/limit.wgsl) against the single-pass ray

@@ -81,6 +81,9 @@ impl LimitRun {
     }
 }
 
+/// One timed frame of the limit kernel: GPU ms, samples taken, the output pixels.
+type TimedFrame = (f64, u64, Vec<[f32; 4]>);
+
 /// Begin/end timestamps of one pass, and where they are read.
 struct Timer {
     queries: wgpu::QuerySet,
@@ -274,7 +277,7 @@ pub fn run_limit(
     let cams = if cameras.is_empty() { &own[..] } else { cameras };
     // One frame: the camera's params, the timed dispatch, then (outside the timestamps) the
     // copy of the output that counts the samples.
-    let mut frame = |cam: &Camera, timed: bool| -> Result<Option<(f64, u64, Vec<[f32; 4]>)>> {
+    let mut frame = |cam: &Camera, timed: bool| -> Result<Option<TimedFrame>> {
         sc.camera = *cam;
         ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&RaycastParams::new(&sc, vol.texel_affine, tf.size)));
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("limit.frame") });
