@@ -5,6 +5,7 @@
 //! (wgsl/limit_copy.wgsl). Timed by timestamp queries around the one dispatch.
 
 use super::context::GpuContext;
+use super::peel::storage_entry;
 use super::shaders::compose;
 use super::upload::{upload_transfer, upload_volume_for};
 use crate::camera::Camera;
@@ -120,19 +121,6 @@ impl Timer {
     fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
         enc.resolve_query_set(&self.queries, 0..2, &self.resolve, 0);
         enc.copy_buffer_to_buffer(&self.resolve, 0, &self.read, 0, 16);
-    }
-}
-
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
     }
 }
 
