@@ -3,7 +3,7 @@
 //! checked against the CPU reference under the same setting on every GPU backend, against a
 //! known answer where the rule has one, for every skip mode's image, and in the scene file.
 
-mod common;
+use crate::common;
 use common::tolerance::*;
 use common::*;
 use volcast::backend::cpu::audit_skips;

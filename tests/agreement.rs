@@ -3,7 +3,7 @@
 //!
 //! Limits: small images (64^2 to 96^2) so the CPU reference stays fast in debug builds.
 
-mod common;
+use crate::common;
 use common::tolerance::{GPU_CPU_EXACT_TOL, GPU_CPU_HARDWARE_TOL};
 use common::*;
 use volcast::backend::BackendKind;

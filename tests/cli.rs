@@ -1,8 +1,9 @@
 //! The `volcast` binary as a user runs it: demo, render with stats, info, help, and clear
 //! errors (exit status 1, a message naming the file, no panic, no half-written output).
 
-mod common;
+use crate::common;
 // `volcast view`: --script, the watched file, and the window under Xvfb (tests/view/).
+#[path = "view/mod.rs"]
 mod view;
 use std::process::{Command, Output};
 

@@ -3,7 +3,7 @@
 //! geometry scene (engine with meshes and a clip) on cpu, wgpu and opencl, layer depths of both
 //! GPU peels included.
 
-mod common;
+use crate::common;
 use std::process::Command;
 
 #[test]

@@ -1,6 +1,6 @@
 //! Device limits are checked before any allocation and reported with the numbers involved.
 
-mod common;
+use crate::common;
 use volcast::backend::wgpu::WgpuBackend;
 use volcast::backend::Backend;
 use volcast::Error;

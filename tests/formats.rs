@@ -11,7 +11,7 @@
 //! Slope/Intercept or Dose Grid Scaling, as pydicom's `apply_modality_lut` would). Fixtures:
 //! the formula `value(x, y, z)` of their make.py.
 
-mod common;
+use crate::common;
 use common::tolerance::{GPU_CPU_EXACT_TOL, HARD_CASES_EXACT_TOL};
 use common::*;
 use std::path::{Path, PathBuf};

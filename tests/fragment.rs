@@ -4,7 +4,7 @@
 //! (Every claim against the CPU reference runs on the fragment path too, through
 //! `for_each_gpu_backend!` in agreement.rs, known_answers.rs, hard_cases.rs, skip_safety.rs.)
 
-mod common;
+use crate::common;
 use common::tolerance::FRAGMENT_COMPUTE_TOL;
 use common::*;
 use volcast::backend::wgpu::{Readback, WgpuBackend};

@@ -5,7 +5,7 @@
 //! Over 700 lines: one test binary for every CPU-side geometry claim (each test is short and
 //! stands alone; splitting by topic would add a link of wgpu and friends per file to CI's build).
 
-mod common;
+use crate::common;
 use common::tolerance::{CPU_ANALYTIC_TOL, LAYER_CONTINUITY_TOL};
 use common::*;
 use glam::DVec3;

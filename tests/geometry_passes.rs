@@ -4,7 +4,7 @@
 //! answers. One body per claim, run on the CPU reference, wgpu compute and OpenCL (the fragment
 //! path refuses geometry: tests/wgpu_geometry.rs).
 
-mod common;
+use crate::common;
 use common::tolerance::{GPU_CPU_EXACT_TOL, SKIP_VS_NONE_TOL};
 use common::*;
 use glam::DVec3;

@@ -14,7 +14,7 @@
 //! Runs on lavapipe (XDG_RUNTIME_DIR set) and PoCL here. Images are small (<= 64x64; the
 //! teapot's timing runs are 96x96 and 128x128) so the suite stays fast on a 2-core CPU device.
 
-mod common;
+use crate::common;
 use common::geometry::*;
 use common::tolerance::{GPU_PAIR_GEOMETRY_TOL, OPENCL_CPU_HARDWARE_TOL, PEEL_DEPTH_TOL, WGPU_GEOMETRY_HARDWARE_TOL};
 use common::*;

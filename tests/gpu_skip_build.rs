@@ -8,7 +8,7 @@
 //! Limits: runs on wgpu only (the OpenCL backend builds on the CPU). Volumes are small (at most
 //! 66^3) to keep lavapipe and the CPU reference quick.
 
-mod common;
+use crate::common;
 use common::tolerance::SKIP_VS_NONE_TOL;
 use common::*;
 use std::path::Path;

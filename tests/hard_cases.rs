@@ -6,7 +6,7 @@
 //! pre-integration at a 4-voxel step, jitter, the smallest TF table.
 //! (All-zero and all-opaque TFs are in known_answers.rs.)
 
-mod common;
+use crate::common;
 use common::tolerance::{HARD_CASES_EXACT_TOL, PREINT_HARD_CASES_TOL, TF_TABLE_256_HARD_CASES_TOL};
 use common::*;
 use volcast::backend::{BackendKind, Frame};

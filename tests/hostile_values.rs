@@ -13,9 +13,8 @@
 //! Over 700 lines: the corpus rules of every value class and the render checks they lead to,
 //! in one binary (one more link of wgpu per test file on CI's two cores otherwise).
 
-mod common;
-#[path = "common/hostile.rs"]
-mod hostile;
+use crate::common;
+use crate::common::hostile;
 
 use common::*;
 use hostile::*;

@@ -4,7 +4,7 @@
 //! backend, every skip mode rendering the `none` image, agreement with the CPU (colours and hit
 //! depths per pixel, counts) on shared volumes, and the brute-force audit of iso skipping.
 
-mod common;
+use crate::common;
 use common::tolerance::{
     ISO_DEPTH_ANALYTIC, ISO_GPU_CPU_EXACT_TOL, ISO_GPU_CPU_HARDWARE_TOL, ISO_SHADING_ANALYTIC, SKIP_VS_NONE_TOL,
 };

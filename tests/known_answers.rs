@@ -1,7 +1,7 @@
 //! Known-answer scenes: each states its analytic value and tolerance, and runs on every
 //! backend (CPU reference included).
 
-mod common;
+use crate::common;
 use common::*;
 use volcast::backend::BackendKind;
 use volcast::scene::{Filter, Mode};

@@ -4,7 +4,7 @@
 //! every skip mode rendering the `none` image, agreement with the CPU on shared volumes, and
 //! the scene file's errors.
 
-mod common;
+use crate::common;
 use common::tolerance::{CPU_ANALYTIC_TOL, LIT_GPU_CPU_EXACT_TOL, LIT_GPU_CPU_HARDWARE_TOL};
 use common::*;
 use glam::DVec3;

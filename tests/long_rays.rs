@@ -3,7 +3,7 @@
 //! the CPU reference's image. MIP and X-ray have no early termination, so every ray runs to the
 //! end of the box; a march cut short shows in the samples counted and in the X-ray image.
 
-mod common;
+use crate::common;
 use common::*;
 use volcast::backend::BackendKind;
 use volcast::compare::{compare, counters_within_bound, Tolerance};

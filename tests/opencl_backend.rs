@@ -11,7 +11,7 @@
 //! Over 700 lines: what only OpenCL has (device choice, program builds and their errors,
 //! layouts against the compiler, limits), each test short; one binary keeps CI's link count down.
 
-mod common;
+use crate::common;
 use common::tolerance::{OPENCL_CPU_EXACT_TOL, OPENCL_CPU_HARDWARE_TOL};
 use glam::DVec3;
 use std::sync::Arc;

@@ -8,7 +8,7 @@
 //! Needs an OpenCL platform (PoCL is enough). Images are small (<= 48x48) so the suite stays
 //! fast on a 2-core CPU device.
 
-mod common;
+use crate::common;
 use common::geometry::*;
 use common::tolerance::OPENCL_MULTI_VS_SINGLE_GEOMETRY_TOL;
 use common::*;

@@ -4,8 +4,7 @@
 //! [0, 1] and agrees with clamping s at the ends; the window and upload maps stay finite for
 //! every finite window, +-1e308 included. 256 cases a property, so CI stays fast.
 
-#[path = "common/hostile.rs"]
-mod hostile;
+use crate::common::hostile;
 
 use hostile::{bytes_of, guarded, gz, Outcome};
 use proptest::prelude::*;

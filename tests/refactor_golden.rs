@@ -13,7 +13,7 @@
 //! `VOLCAST_GOLDEN_RECORD=1 cargo test --test refactor_golden`. While working on one backend,
 //! `VOLCAST_GOLDEN_BACKENDS=cpu,opencl` checks only those (CI checks all four).
 
-mod common;
+use crate::common;
 use common::*;
 use glam::DVec3;
 use sha2::{Digest, Sha256};

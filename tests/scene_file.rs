@@ -1,7 +1,7 @@
 //! The TOML scene format: every section resolves, paths are relative to the scene file, and
 //! every mistake is an error that names the file and the problem.
 
-mod common;
+use crate::common;
 use std::path::Path;
 use volcast::scene::{Filter, Mode};
 use volcast::volume::ScalarType;

@@ -4,7 +4,7 @@
 //! overrides are the ones naga finds; the `#[repr(C)]` twins in layout.rs match the WGSL
 //! structs member by member; the device builds one pipeline per key.
 
-mod common;
+use crate::common;
 use std::mem::{offset_of, size_of};
 use volcast::backend::wgpu::shaders::{compose, Composition, Stage, MODULES};
 use volcast::backend::wgpu::WgpuBackend;

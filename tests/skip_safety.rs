@@ -2,7 +2,7 @@
 //! compaction, renders the `none` image to float rounding (same samples, same order), and the
 //! multi-pass counts obey the invariants of the algorithm.
 
-mod common;
+use crate::common;
 use common::tolerance::{SKIP_MULTIPASS_CPU_TOL, SKIP_VS_NONE_TOL};
 use common::*;
 use volcast::backend::{BackendKind, Frame};

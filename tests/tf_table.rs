@@ -3,7 +3,7 @@
 //! the TF is exact; one too coarse for a spike is not), every skip mode's image at a coarse
 //! table, the brute-force skip audit, and the scene file's errors.
 
-mod common;
+use crate::common;
 use common::tolerance::*;
 use common::*;
 use volcast::backend::cpu::audit_skips;

@@ -5,7 +5,7 @@
 //! `bench --limit` (wgsl/limit.wgsl) takes the ray caster's pixels and samples under every
 //! tile, and its copy kernel copies every word.
 
-mod common;
+use crate::common;
 use common::tolerance::LIMIT_KERNEL_RAYCAST_MAX_DIFF;
 use common::*;
 use volcast::backend::wgpu::context::GpuContext;

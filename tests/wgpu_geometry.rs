@@ -9,7 +9,7 @@
 //! Runs on lavapipe here (XDG_RUNTIME_DIR set). Images are small (<= 48x48) so the suite stays
 //! fast on a 2-core CPU device.
 
-mod common;
+use crate::common;
 use common::geometry::*;
 use common::tolerance::{GPU_CPU_EXACT_TOL, PEEL_DEPTH_TOL};
 use common::*;

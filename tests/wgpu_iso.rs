@@ -3,7 +3,7 @@
 //! counts (surfaces, shaded pixels) equal, and every skip mode, single and multi-pass,
 //! rendering the `none` image bit for bit (the iso skipping rule of section 3).
 
-mod common;
+use crate::common;
 use common::{look_from, scene};
 use volcast::backend::cpu::CpuBackend;
 use volcast::backend::wgpu::fragment::FragmentBackend;

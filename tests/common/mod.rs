@@ -12,6 +12,7 @@ use volcast::volume::{Volume, VoxelData};
 use volcast::Scene;
 
 pub mod geometry;
+pub mod hostile;
 pub mod tolerance;
 
 /// Runs each listed test body (a `fn(BackendKind)`) once per GPU backend, as
