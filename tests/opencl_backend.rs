@@ -384,8 +384,11 @@ fn cl_device_selects_by_index_and_by_name() {
 #[test]
 fn no_opencl_platform_error_names_the_packages() {
     let empty = tempfile::tempdir().unwrap();
+    // The child's name as libtest knows it: this module's path within the test crate.
+    let module = module_path!().split_once("::").map_or("", |(_, m)| m);
+    let child = format!("{module}::no_platform_child");
     let out = std::process::Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "no_platform_child", "--ignored", "--nocapture"])
+        .args(["--exact", &child, "--ignored", "--nocapture"])
         .env("OCL_ICD_VENDORS", empty.path())
         .env("OCL_ICD_FILENAMES", "")
         .env("VOLCAST_NO_PLATFORM_CHILD", "1")
