@@ -1,25 +1,28 @@
 //! Skip structures built on the GPU (`nn_build = "gpu"`, backend/wgpu/skip_build.rs) against
 //! the CPU's reference build (`nn_build = "fast"`): the visibility, the block grid and the omni
 //! and octant maps equal value for value on phantoms, synthetic volumes of every key type and
-//! the shared volumes under several TFs; every skip mode renders the `none` image with them; the
-//! brute-force audit finds no visible sample skipped over them; and a long-lived backend after a
-//! TF, volume or view change renders what a fresh one renders (no stale structure).
+//! the shared volumes under several TFs; nn-view's f32 map is never above the CPU's f64 map for
+//! the same cone and almost everywhere equal; every skip mode renders the `none` image with them;
+//! the brute-force audit finds no visible sample skipped over them (nn-view's also for a view
+//! turned inside the cone its map was built for); a small camera turn keeps nn-view's map and a
+//! large one rebuilds it; and a long-lived backend after a TF, volume or view change renders
+//! what a fresh one renders (no stale structure).
 //!
 //! Limits: runs on wgpu only (the OpenCL backend builds on the CPU). Volumes are small (at most
 //! 66^3) to keep lavapipe and the CPU reference quick.
 
 mod common;
-use common::tolerance::SKIP_VS_NONE_TOL;
+use common::tolerance::{SKIP_VS_NONE_TOL, VIEW_MAP_GPU_CPU_EQUAL_FRACTION};
 use common::*;
 use std::path::Path;
-use volcast::backend::wgpu::skip_build::gpu_skip_maps;
+use volcast::backend::wgpu::skip_build::{gpu_skip_maps, gpu_skip_maps_with};
 use volcast::backend::wgpu::WgpuBackend;
 use volcast::backend::{Backend, BackendKind};
 use volcast::scene::{Mode, NnBuild, SkipMode};
 use volcast::skip::block::BlockGrid;
 use volcast::skip::classify::{classify_with, VisibleRule};
 use volcast::skip::distance::DistanceMap;
-use volcast::skip::SkipData;
+use volcast::skip::{cone_holds, view_cone, SkipData, VIEW_CONE_MARGIN};
 use volcast::transfer::TransferFunction;
 use volcast::volume::{Volume, VoxelData, Window};
 use volcast::Scene;
@@ -241,7 +244,7 @@ fn long_lived_backend_renders_what_a_fresh_backend_renders() {
     let mut sc = scene(a, look_from([1.1, 0.7, 1.4], 40.0), 32);
     let tfs = tfs();
     let mut long = WgpuBackend::new().unwrap();
-    // nn-omni shares nn-octant's build path; nn-view builds on the CPU but caches by view.
+    // nn-omni shares nn-octant's build path; nn-view's map also depends on the view.
     for skip in [SkipMode::Block, SkipMode::NnOctant, SkipMode::NnView] {
         sc.skip = skip;
         let mut steps: Vec<(&str, Scene)> = Vec::new();
@@ -263,5 +266,120 @@ fn long_lived_backend_renders_what_a_fresh_backend_renders() {
             let d = volcast::compare::diff(&f, &fresh, &SKIP_VS_NONE_TOL);
             assert!(d.within(&SKIP_VS_NONE_TOL));
         }
+    }
+}
+
+/// `eye` turned by `deg` degrees about the y axis through the target (the origin).
+fn turned(eye: [f64; 3], deg: f64) -> [f64; 3] {
+    let (s, c) = deg.to_radians().sin_cos();
+    [c * eye[0] + s * eye[2], eye[1], -s * eye[0] + c * eye[2]]
+}
+
+/// The GPU's nn-view map of `sc` against the CPU's for the same cone (the view's own): at most
+/// it at every cell, equal at `VIEW_MAP_GPU_CPU_EQUAL_FRACTION` of them, and the CPU's tighter
+/// than omni somewhere (so the march is compared, not only the omni floor). Returns (equal, cells).
+fn assert_view_map_at_most_cpu(what: &str, sc: &Scene) -> (usize, usize) {
+    let mut s = sc.clone();
+    s.skip = SkipMode::NnView;
+    let gpu = gpu_skip_maps(&s).unwrap_or_else(|e| panic!("{what}: {e}"));
+    let vis = classify_with(&s.volume, s.window, &VisibleRule::of(&s));
+    let (axis, half) = view_cone(&s);
+    assert_eq!(gpu.cone, Some((axis, half)), "{what}: built for another cone");
+    let cpu = DistanceMap::view(&vis, axis, half);
+    let omni = DistanceMap::omni(&vis);
+    let g = &gpu.maps[0];
+    assert_eq!(g.len(), cpu.dist.len(), "{what}");
+    let above = g.iter().zip(&cpu.dist).position(|(a, b)| a > b);
+    assert_eq!(above, None, "{what}: GPU map above the CPU's at cell {above:?}: {:?}", above.map(|i| (g[i], cpu.dist[i])));
+    let equal = g.iter().zip(&cpu.dist).filter(|(a, b)| a == b).count();
+    let frac = equal as f64 / g.len() as f64;
+    assert!(frac >= VIEW_MAP_GPU_CPU_EQUAL_FRACTION, "{what}: only {frac:.5} of cells equal the CPU's");
+    let tighter = cpu.dist.iter().zip(&omni.dist).filter(|(v, o)| v > o).count();
+    assert!(tighter > 0, "{what}: the view map is the omni map everywhere (nothing compared)");
+    eprintln!("{what}: {equal} of {} cells equal ({frac:.5}), {tighter} above omni", g.len());
+    (equal, g.len())
+}
+
+#[test]
+fn gpu_view_maps_are_at_most_the_cpu_maps_and_almost_all_equal() {
+    // A cone inside one octant (the octant raise), one across two zero planes, an orthographic
+    // line; a u8 volume (GPU classification), a phantom (CPU classification), a shared volume.
+    let cams = [
+        ("octant cone", look_from([1.1, 0.7, 1.4], 15.0)),
+        ("cone across planes", look_from([1.6, 0.0, 0.0], 40.0)),
+        ("orthographic", ortho_from([-0.9, -1.2, 0.8], 0.7)),
+    ];
+    let mut vols = vec![
+        ("u8 blobs", blobs_of_type([33, 31, 29], "u8")),
+        ("marschner-lobb", volcast::volume::procedural::phantom("marschner-lobb", [29, 26, 31]).unwrap()),
+    ];
+    if let Some(dir) = shared_volumes() {
+        vols.push(("bucky", volcast::volume::open(&dir.join("bucky_32x32x32_uint8.nhdr"), &Default::default()).unwrap()));
+    }
+    let (mut equal, mut cells) = (0, 0);
+    for (vname, vol) in vols {
+        for (cname, cam) in &cams {
+            let mut sc = scene(vol.clone(), cam.clone(), 32);
+            sc.transfer = tfs()[0].1.clone();
+            let (e, n) = assert_view_map_at_most_cpu(&format!("{vname}, {cname}"), &sc);
+            equal += e;
+            cells += n;
+        }
+    }
+    eprintln!("all: {equal} of {cells} cells equal ({:.5})", equal as f64 / cells as f64);
+}
+
+#[test]
+fn no_sample_skipped_over_gpu_view_maps_is_visible_brute_force() {
+    // Each map is built for its view's cone widened by the backend's margin, and audited on that
+    // view and on one turned by 2 degrees, inside the built cone (a view the map is kept for).
+    let mut sc = scene(blobs_of_type([30, 28, 26], "u8"), look_from([1.1, 0.7, 1.4], 45.0), 32);
+    sc.transfer = tfs()[1].1.clone();
+    sc.skip = SkipMode::NnView;
+    let cells = volcast::skip::cell_dims(sc.volume.dims);
+    for eye in [[1.1, 0.7, 1.4], [-1.3, -0.4, -0.9]] {
+        sc.camera = look_from(eye, 45.0);
+        let gpu = gpu_skip_maps_with(&sc, VIEW_CONE_MARGIN).unwrap();
+        let built = gpu.cone.expect("nn-view has a cone");
+        let data = SkipData {
+            mode: SkipMode::NnView,
+            cells,
+            block: None,
+            maps: gpu.maps.into_iter().map(|dist| DistanceMap { cells, dist, build_ms: 0.0 }).collect(),
+            build_ms: 0.0,
+        };
+        for turn in [0.0, 2.0] {
+            let mut s = sc.clone();
+            s.camera = look_from(turned(eye, turn), 45.0);
+            assert!(cone_holds(built, view_cone(&s)), "a {turn} degree turn leaves the built cone");
+            let a = volcast::backend::cpu::audit_skips_with(&s, Some(data.clone()));
+            assert!(a.skipped > 500, "turn {turn}: the map must skip something ({a:?})");
+            assert_eq!(a.visible_skipped, 0, "turn {turn}: skipped visible samples ({a:?})");
+        }
+    }
+}
+
+#[test]
+fn nn_view_map_is_kept_for_a_small_turn_and_rebuilt_for_a_large_one() {
+    let eye = [1.1, 0.7, 1.4];
+    let mut sc = scene(blobs_of_type([33, 33, 33], "u8"), look_from(eye, 40.0), 40);
+    sc.transfer = tfs()[1].1.clone();
+    sc.skip = SkipMode::NnView;
+    let mut b = WgpuBackend::new().unwrap();
+    let mut none_backend = WgpuBackend::new().unwrap();
+    assert!(b.render(&sc).unwrap().skip_build_ms.is_some(), "the first frame builds");
+    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"));
+    // 1 degree stays inside the 3-degree margin; 30 leaves it (both from the built view).
+    for (turn, rebuilt) in [(1.0, false), (30.0, true)] {
+        let mut s = sc.clone();
+        s.camera = look_from(turned(eye, turn), 40.0);
+        let f = b.render(&s).unwrap();
+        assert_eq!(f.skip_build_ms.is_some(), rebuilt, "a {turn} degree turn: rebuilt {:?}", f.skip_build_ms);
+        let mut none = s.clone();
+        none.skip = SkipMode::None;
+        let reference = none_backend.render(&none).unwrap();
+        let d = volcast::compare::diff(&f, &reference, &SKIP_VS_NONE_TOL);
+        assert!(d.within(&SKIP_VS_NONE_TOL), "a {turn} degree turn: {d:?}");
+        assert!(f.counters.samples < reference.counters.samples, "a {turn} degree turn: nothing skipped");
     }
 }

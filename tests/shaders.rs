@@ -322,7 +322,7 @@ fn all_compositions() -> Vec<(String, Composition)> {
     v.push(("peel_raster".into(), compose("peel_raster", false)));
     v.push(("gradient".into(), compose("gradient", false)));
     v.push(("preint_build".into(), compose("preint_build", false)));
-    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"] {
+    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack", "skip_view"] {
         v.push((stage.into(), compose(stage, false)));
     }
     v
@@ -438,7 +438,7 @@ fn preint_build_validates_and_its_params_match_wgsl() {
 #[test]
 fn skip_build_stages_validate_and_their_params_match_wgsl() {
     use volcast::backend::wgpu::skip_build::{SkipBuildParams, CAP, MAX_LINE};
-    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"] {
+    for stage in ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack", "skip_view"] {
         let c = compose(stage, false);
         let (module, info) = parse_source(&format!("wgsl/{stage}.wgsl"), &c.source);
         let words = naga::back::spv::write_vec(&module, &info, &naga::back::spv::Options::default(), None)
@@ -451,6 +451,8 @@ fn skip_build_stages_validate_and_their_params_match_wgsl() {
             ("pass_info", offset_of!(SkipBuildParams, pass_info)),
             ("extra", offset_of!(SkipBuildParams, extra)),
             ("pack", offset_of!(SkipBuildParams, pack)),
+            ("cone", offset_of!(SkipBuildParams, cone)),
+            ("cone_margin", offset_of!(SkipBuildParams, cone_margin)),
         ]
         .iter()
         .map(|(n, o)| (n.to_string(), *o as u32))

@@ -19,6 +19,12 @@ struct SkipBuildParams {
     // xyz: the grid the pack stage packs (cells or blocks); w: 1 to pack raw values (blocks),
     // 0 to turn squared distances into floor(sqrt) bytes.
     pack: vec4<u32>,
+    // skip_view: xyz the cone's unit axis (index space), w its kappa = 2 sin(half-angle / 2)
+    // rounded up (skip_view.rs).
+    cone: vec4<f32>,
+    // skip_view: x the rounding margin mu in cells; y 1 when `vis` holds the cone's octant map
+    // (squared distances) to raise to; zw unused.
+    cone_margin: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> bp: SkipBuildParams;
@@ -28,7 +34,8 @@ struct SkipBuildParams {
 @group(0) @binding(2) var<storage, read_write> minmax: array<u32>;
 // Per key - table min: the smallest max key that makes a cell with that min visible.
 @group(0) @binding(3) var<storage, read_write> threshold: array<u32>;
-// Per cell: 0 where visible, CAP elsewhere (the distance transforms' input).
+// Per cell: 0 where visible, CAP elsewhere (the distance transforms' input). skip_view binds
+// the cone's octant map (squared distances) here instead.
 @group(0) @binding(4) var<storage, read_write> vis: array<u32>;
 @group(0) @binding(5) var<storage, read_write> src: array<u32>;
 @group(0) @binding(6) var<storage, read_write> dst: array<u32>;
@@ -44,4 +51,20 @@ const NEVER: u32 = 0xffffffffu;
 // The linear index of a 2-D dispatch folded past the per-dimension workgroup limit.
 fn folded_index(gid: vec3<u32>, groups: vec3<u32>, size: u32) -> u32 {
     return gid.x + gid.y * groups.x * size;
+}
+
+// floor(sqrt(d2)) clamped to 255 (distance.rs's `d2_to_u8`), exact: the f32 root is corrected
+// in integers.
+fn d2_to_u8(d2: u32) -> u32 {
+    if d2 >= CAP {
+        return 255u;
+    }
+    var r = u32(sqrt(f32(d2)));
+    while r * r > d2 {
+        r--;
+    }
+    while (r + 1u) * (r + 1u) <= d2 {
+        r++;
+    }
+    return r;
 }

@@ -1,20 +1,6 @@
 //! skip_pack.wgsl: a grid of u32 values (cells or blocks) to bytes, four to a word, rows padded
 //! to 256 bytes, for the copy into the renderer's R8Uint textures: squared box distances become
-//! floor(sqrt(d2)) clamped to 255 (distance.rs's `d2_to_u8`), block flags go as they are.
-
-fn d2_to_u8(d2: u32) -> u32 {
-    if d2 >= CAP {
-        return 255u;
-    }
-    var r = u32(sqrt(f32(d2)));
-    while r * r > d2 {
-        r--;
-    }
-    while (r + 1u) * (r + 1u) <= d2 {
-        r++;
-    }
-    return r;
-}
+//! floor(sqrt(d2)) clamped to 255 (`d2_to_u8`, skip_build.wgsl), block flags go as they are.
 
 @compute @workgroup_size(64)
 fn skip_pack(@builtin(global_invocation_id) id: vec3<u32>) {

@@ -144,13 +144,14 @@ elif [ "$part" = skip_build ]; then
         --tf-sweep --skip ert,block,nn-omni,nn-octant,nn-view --passes single --csv "$res/tf_sweep_256.csv"
     section tf_sweep_256_cpu 240 $V bench $K/engine_cpu.toml $K/vispy_mri_head_cpu.toml --size "$SIZE" --frames 5 --warmup 1 \
         --tf-sweep --skip ert,block,nn-omni,nn-octant --passes single --csv "$res/tf_sweep_256_cpu.csv"
-    # Static TF, rotating camera: nn-view rebuilds every frame inside the frame time.
+    # Static TF, rotating camera: nn-view builds on the GPU inside the frame when the view's cone
+    # leaves the map's (3 degrees wider than the view's): every third frame at this turn rate.
     section rotate_256 120 $V bench $K/engine.toml $K/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
         --skip ert,nn-octant,nn-view --passes single --csv "$res/rotate_256.csv"
     for f in 2 4; do
         scene=$(python3 benches/device/upsample.py .device/data/volumes/vispy_mri_head_256x256x256_uint8.nhdr $f /tmp $K/vispy_mri_head.toml)
         section tf_sweep_up$f 300 $V bench "$scene" --size "$SIZE" --frames 10 --warmup 2 \
-            --tf-sweep --skip ert,block,nn-omni,nn-octant --passes single --csv "$res/tf_sweep_up$f.csv"
+            --tf-sweep --skip ert,block,nn-omni,nn-octant,nn-view --passes single --csv "$res/tf_sweep_up$f.csv"
         sed 's/^passes = "single"/passes = "single"\nskip = "nn-octant"/' "$scene" > "${scene%.toml}_octant.toml"
         section stats_up$f 120 $V render "${scene%.toml}_octant.toml" -o "$res/up$f.png" --size 512x512 --stats "$res/stats_up$f.json"
         rm -f /tmp/upsampled_*.raw

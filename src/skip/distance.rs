@@ -184,7 +184,7 @@ impl DistanceMap {
 /// The octant holding every direction within `half_angle` of `axis`, if one does: a component
 /// whose size is at most sin(half_angle) lets the cone cross that axis's zero plane (a zero
 /// component with a zero angle stays on it, which both sides allow).
-fn cone_octant(axis: [f64; 3], half_angle: f64) -> Option<usize> {
+pub fn cone_octant(axis: [f64; 3], half_angle: f64) -> Option<usize> {
     let len = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
     let limit = half_angle.min(std::f64::consts::FRAC_PI_2).sin() + 1e-12;
     let fits = axis.iter().all(|&x| (x / len).abs() > limit || (x == 0.0 && half_angle == 0.0));

@@ -164,7 +164,9 @@ pub fn structure_bytes(dims: [u32; 3], mode: SkipMode) -> Vec<(&'static str, u64
 }
 
 /// What a backend's cached skip structures were built from (volume identity, window, TF, mode,
-/// and for nn-view the view cone): both GPU backends rebuild on exactly these changes.
+/// and for nn-view the cone of directions the map was built for): both GPU backends rebuild on
+/// exactly these changes, and nn-view also when the view's cone leaves the built one
+/// ([`cone_holds`]).
 #[derive(Clone)]
 pub struct SkipKey {
     volume: std::sync::Arc<crate::volume::Volume>,
@@ -172,7 +174,9 @@ pub struct SkipKey {
     tf: crate::transfer::TransferFunction,
     mode: SkipMode,
     build: NnBuild,
-    view: Option<[u64; 4]>,
+    /// nn-view: the cone (unit axis in index space, half-angle) of the map, or in a key made
+    /// for a scene, of the view.
+    view: Option<([f64; 3], f64)>,
     /// Iso mode: the iso values' bits (they, not the TF, decide visibility there); None in
     /// the other modes, whose rule is the TF's opacity.
     iso: Option<Vec<u64>>,
@@ -182,10 +186,7 @@ pub struct SkipKey {
 
 impl SkipKey {
     pub fn of(scene: &Scene) -> SkipKey {
-        let view = (scene.skip == SkipMode::NnView).then(|| {
-            let (a, h) = view_cone(scene);
-            [a[0].to_bits(), a[1].to_bits(), a[2].to_bits(), h.to_bits()]
-        });
+        let view = (scene.skip == SkipMode::NnView).then(|| view_cone(scene));
         SkipKey {
             volume: scene.volume.clone(),
             window: (scene.window.lo.to_bits(), scene.window.hi.to_bits()),
@@ -197,13 +198,28 @@ impl SkipKey {
             preint: scene.integration == crate::scene::Integration::Preintegrated,
         }
     }
+
+    /// The key of a map built for the cone `(axis, half)` instead of the scene's own (nn-view).
+    pub fn with_built_cone(mut self, cone: ([f64; 3], f64)) -> SkipKey {
+        if self.view.is_some() {
+            self.view = Some(cone);
+        }
+        self
+    }
+
+    /// Whether structures built for `self` serve a scene whose key is `o`: everything equal,
+    /// and for nn-view the scene's cone inside the built one.
     pub fn same(&self, o: &SkipKey) -> bool {
+        let view = match (self.view, o.view) {
+            (Some(built), Some(now)) => cone_holds(built, now),
+            (a, b) => a.is_none() && b.is_none(),
+        };
         std::sync::Arc::ptr_eq(&self.volume, &o.volume)
             && self.window == o.window
             && self.tf == o.tf
             && self.mode == o.mode
             && self.build == o.build
-            && self.view == o.view
+            && view
             && self.iso == o.iso
             && self.preint == o.preint
     }
@@ -213,6 +229,32 @@ impl SkipKey {
 /// f32 rounding on the GPU can only make a skip shorter than the structure allows.
 pub const SKIP_EPS_STEPS: f64 = 1e-3;
 pub const SKIP_EPS_CELLS: f64 = 1e-2;
+
+/// How much wider than the view's own cone the wgpu backend builds nn-view's map, in radians of
+/// half-angle (3 degrees): the map then serves every view whose cone stays inside the built one
+/// (a camera turn of up to about 3 degrees for an unchanged field of view) without a rebuild.
+/// A wider cone gives shorter distances (its cost in samples is not yet measured).
+pub const VIEW_CONE_MARGIN: f64 = 3.0 * std::f64::consts::PI / 180.0;
+
+/// The cone a GPU backend builds nn-view's map for: the view's axis, its half-angle plus
+/// `margin` (at most pi, the whole sphere).
+pub fn built_view_cone(scene: &Scene, margin: f64) -> ([f64; 3], f64) {
+    let (axis, half) = view_cone(scene);
+    (axis, (half + margin.max(0.0)).min(std::f64::consts::PI))
+}
+
+/// Whether the cone `built` (unit axis, half-angle) holds every direction of the cone `now`:
+/// the angle between their axes plus `now`'s half-angle at most `built`'s (bit-equal cones
+/// always hold, so a map built for the exact cone serves the same view again).
+pub fn cone_holds(built: ([f64; 3], f64), now: ([f64; 3], f64)) -> bool {
+    if built.0.map(f64::to_bits) == now.0.map(f64::to_bits) && now.1 <= built.1 {
+        return true;
+    }
+    let (a, b) = (DVec3::from_array(built.0).normalize(), DVec3::from_array(now.0).normalize());
+    // acos near 1 loses digits: the angle from the chord instead, 2 asin(|a - b| / 2).
+    let angle = 2.0 * ((a - b).length() / 2.0).min(1.0).asin();
+    angle + now.1 <= built.1
+}
 
 /// The view's cone of ray directions in voxel-index space: the unit axis (the view direction)
 /// and the largest angle to it of any pixel's ray. For orthographic views the cone is a line.

@@ -80,6 +80,14 @@ pub const FRAGMENT_COMPUTE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p
 /// of the 0..1 value.
 pub const SKIP_VS_NONE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-5, p99: 2e-6 };
 
+/// nn-view's map built on the GPU (f32 cone march with rounding margins, backend/wgpu/
+/// skip_view.rs) against the CPU's f64 map for the same cone (gpu_skip_build.rs): never above
+/// it, and equal at least at this fraction of cells. A GPU value falls one short where the
+/// CPU's march ends within the margin mu (~6e-4 cells at 33^3) above an integer, or where its
+/// shortened steps land in another cell; measured on lavapipe: 26878 of 26880 cells on a u8
+/// volume, all on the phantom and bucky (perspective cones).
+pub const VIEW_MAP_GPU_CPU_EQUAL_FRACTION: f64 = 0.99;
+
 /// OpenCL's multi-pass frame through layers and a clip against its single-pass frame, exact
 /// filter (opencl_geometry.rs): the same pieces and samples in other launches; only float
 /// rounding of the two kernels differs, ~1e-6 at a pixel.

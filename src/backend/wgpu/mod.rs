@@ -19,7 +19,9 @@ pub mod peel;
 pub mod preint;
 pub mod shaders;
 pub mod skip_build;
+mod skip_keys;
 pub mod skip_res;
+pub mod skip_view;
 pub mod upload;
 
 use super::{Backend, Counters, Frame};
@@ -240,6 +242,13 @@ impl WgpuBackend {
     /// Build time of the skip structures in the last frame, if they were rebuilt for it.
     pub fn skip_build_ms(&self) -> Option<f64> {
         self.skip.last_build_ms
+    }
+
+    /// nn-view: build GPU maps for the view's cone widened by `radians` of half-angle (default
+    /// `skip::VIEW_CONE_MARGIN`); a map is kept while the view's cone stays inside its cone.
+    /// 0 rebuilds on every view change. Takes effect at the next rebuild.
+    pub fn set_view_cone_margin(&mut self, radians: f64) {
+        self.skip.view_margin = radians.max(0.0);
     }
 
     fn ensure_volume(&mut self, scene: &Scene) -> Result<()> {

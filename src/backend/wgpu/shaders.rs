@@ -56,6 +56,7 @@ pub const MODULES: &[Module] = &[
     module!("skip_blocks", ["skip_build"], []),
     module!("skip_edt", ["skip_build"], []),
     module!("skip_pack", ["skip_build"], []),
+    module!("skip_view", ["skip_build"], []),
     module!("march", ["common", "skip", "shade", "iso", "preint", LAYERS], []),
     module!("cast", ["march"], []),
     module!("pixel_order", ["common"], ["WG_X", "WG_Y", "PIXEL_ORDER"]),

@@ -1,7 +1,9 @@
 //! Skip structures built on the GPU (`nn_build = "gpu"`): cell min/max once per volume, the
 //! visibility classification, the 8^3 empty blocks, and the omni and octant distance maps as
 //! exact separable distance transforms, equal value for value to the CPU's `nn_build = "fast"`
-//! (README "Skip structures built on the GPU"; wgsl/skip_*.wgsl, one file per stage).
+//! (README "Skip structures built on the GPU"; wgsl/skip_*.wgsl, one file per stage), and
+//! nn-view's map: the CPU's cone march over the omni map in f32, never above the CPU's f64 map
+//! where the marches agree on their cells (skip_view.rs says how it rounds).
 //!
 //! Exactness. Min/max runs on order-preserving integer keys of the raw voxels (u8 and u16 as
 //! they are, i8 and i16 offset by 128 and 32768), so a cell's min and max key are its min and
@@ -16,16 +18,17 @@
 //! Limits: classification on the GPU needs a volume of at most 16 bits per voxel; f32, 32-bit
 //! and f64 volumes are classified on the CPU (the same function) and their visibility uploaded,
 //! the rest still builds here. Lines of more than `MAX_LINE` cells and buffers past the
-//! device's storage binding size fall back to the CPU build (`fallback` says why). nn-view's
-//! cone march stays on the CPU. Scratch: 4 bytes a cell each for min/max, visibility and two
-//! transform buffers, plus the packed maps (`memory`).
+//! device's storage binding size fall back to the CPU build (`fallback` says why). Scratch: 4
+//! bytes a cell each for min/max, visibility and two transform buffers (nn-view: three), plus
+//! the packed maps (`memory`).
 
 use super::context::GpuContext;
+use super::skip_keys::{keys_of, threshold_table, KeyKind};
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
 use crate::skip::{cell_dims, BLOCK_SIZE};
-use crate::volume::{Volume, VoxelData, Window};
+use crate::volume::Volume;
 use bytemuck::{Pod, Zeroable};
 use std::sync::Arc;
 
@@ -38,6 +41,8 @@ pub struct SkipBuildParams {
     pub pass_info: [u32; 4],
     pub extra: [u32; 4],
     pub pack: [u32; 4],
+    pub cone: [f32; 4],
+    pub cone_margin: [f32; 4],
 }
 
 /// Longest line of cells the transform's private stack holds (twin of MAX_LINE in
@@ -45,72 +50,14 @@ pub struct SkipBuildParams {
 pub const MAX_LINE: u32 = 1024;
 /// Squared distances saturate here (twin of CAP in wgsl/skip_build.wgsl).
 pub const CAP: u32 = 255 * 255;
-const NEVER: u32 = u32::MAX;
 /// Voxel keys uploaded per min/max dispatch (a z slab).
 const SLAB_VOXELS: u64 = 16 << 20;
-/// Uniform slots: one per dispatch of a build (at most 1 + 2 + 8 * 4 + 4).
+/// Uniform slots: one per dispatch of a build (at most 1 + 8 * 4: classification, and per
+/// octant map three transform passes and the pack).
 const SLOTS: u64 = 48;
 
 /// The stages, in wgsl/ file order.
-const STAGES: [&str; 5] = ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"];
-
-/// How raw voxels become u32 keys.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum KeyKind {
-    U8,
-    I8,
-    U16,
-    I16,
-}
-
-impl KeyKind {
-    fn of(data: &VoxelData) -> Option<KeyKind> {
-        match data {
-            VoxelData::U8(_) => Some(KeyKind::U8),
-            VoxelData::I8(_) => Some(KeyKind::I8),
-            VoxelData::U16(_) => Some(KeyKind::U16),
-            VoxelData::I16(_) => Some(KeyKind::I16),
-            _ => None,
-        }
-    }
-    fn raw(self, k: u32) -> f64 {
-        match self {
-            KeyKind::U8 | KeyKind::U16 => k as f64,
-            KeyKind::I8 => k as f64 - 128.0,
-            KeyKind::I16 => k as f64 - 32768.0,
-        }
-    }
-}
-
-fn keys_of(data: &VoxelData, range: std::ops::Range<usize>) -> Vec<u32> {
-    match data {
-        VoxelData::U8(v) => v[range].iter().map(|&x| x as u32).collect(),
-        VoxelData::I8(v) => v[range].iter().map(|&x| (x as i32 + 128) as u32).collect(),
-        VoxelData::U16(v) => v[range].iter().map(|&x| x as u32).collect(),
-        VoxelData::I16(v) => v[range].iter().map(|&x| (x as i32 + 32768) as u32).collect(),
-        _ => unreachable!("keys only for 8- and 16-bit volumes"),
-    }
-}
-
-/// `H` of the module doc, for keys `kmin..=kmax`: entry `a - kmin` is the least max key that
-/// makes a cell of min key `a` visible (NEVER when none does).
-fn threshold_table(rule: &VisibleRule, window: Window, kind: KeyKind, kmin: u32, kmax: u32) -> Vec<u32> {
-    let len = (kmax - kmin + 1) as usize;
-    let s: Vec<f64> = (kmin..=kmax).map(|k| window.normalize(kind.raw(k))).collect();
-    let mut out = vec![NEVER; len];
-    let mut b = 0usize;
-    for a in 0..len {
-        b = b.max(a);
-        while b < len && !rule.can_be_visible(s[a], s[b]) {
-            b += 1;
-        }
-        if b == len {
-            break;
-        }
-        out[a] = kmin + b as u32;
-    }
-    out
-}
+const STAGES: [&str; 6] = ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack", "skip_view"];
 
 /// The bytes each GPU-build buffer takes for a volume of `dims` (names as their labels); none
 /// for the modes that build on the CPU.
@@ -121,12 +68,16 @@ pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
     let padded = |g: [u32; 3]| pitch(g) * g[1] as u64 * g[2] as u64;
     let (grid, count) = match mode {
         SkipMode::Block => (b, 1),
-        SkipMode::NnOmni => (c, 1),
+        SkipMode::NnOmni | SkipMode::NnView => (c, 1),
         SkipMode::NnOctant => (c, 8),
         _ => return Vec::new(),
     };
-    let mut v: Vec<(String, u64)> =
-        ["minmax", "vis", "work_a", "work_b"].iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
+    let work: &[&str] = if mode == SkipMode::NnView {
+        &["minmax", "vis", "work_a", "work_b", "work_c"]
+    } else {
+        &["minmax", "vis", "work_a", "work_b"]
+    };
+    let mut v: Vec<(String, u64)> = work.iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
     // One packed buffer per map: the storage binding limit holds for each.
     v.extend((0..count).map(|i| (format!("skip_build.packed{i}"), padded(grid))));
     v
@@ -136,8 +87,10 @@ pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
 pub struct Built {
     /// Block grid view and its dims (block mode).
     pub block: Option<(wgpu::TextureView, [u32; 3])>,
-    /// Distance maps (omni: one, octant: eight in `octant_of` order, or their atlas).
+    /// Distance maps (omni, view: one, octant: eight in `octant_of` order, or their atlas).
     pub maps: Vec<wgpu::TextureView>,
+    /// nn-view: the cone the map was built for (unit axis, half-angle).
+    pub cone: Option<([f64; 3], f64)>,
     /// `maps` is nn-octant's atlas (one texture, octant o at z offset o x cells).
     pub atlas: bool,
     /// GPU time of the build's compute pass (timestamps), ms.
@@ -162,6 +115,8 @@ struct Scratch {
     vis: wgpu::Buffer,
     a: wgpu::Buffer,
     b: wgpu::Buffer,
+    /// nn-view's third transform buffer (the octant map beside the omni map), made on demand.
+    c: Option<wgpu::Buffer>,
 }
 
 struct Timer {
@@ -311,7 +266,7 @@ impl GpuSkipBuilder {
 
     /// Whether `scene` builds here; Err names why not (it then builds on the CPU).
     pub fn check(ctx: &GpuContext, scene: &Scene) -> std::result::Result<(), String> {
-        if !matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant) {
+        if !matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView) {
             return Err(format!("skip mode {} builds on the CPU", scene.skip.name()));
         }
         let c = cell_dims(scene.volume.dims);
@@ -349,6 +304,7 @@ impl GpuSkipBuilder {
             vis: storage(d, "skip_build.vis", n, rw),
             a: storage(d, "skip_build.work_a", n, rw),
             b: storage(d, "skip_build.work_b", n, rw),
+            c: None,
         });
     }
 
@@ -421,8 +377,9 @@ impl GpuSkipBuilder {
 
     /// Builds `scene`'s structures; Ok(None) when it cannot build here (`fallback` says why).
     /// `atlas`: nn-octant's 8 maps go into one texture, octant o at z offset o x cells
-    /// (`skip_res::wants_atlas`), and `Built::maps` holds that one.
-    pub fn build(&mut self, ctx: &GpuContext, scene: &Scene, atlas: bool) -> Result<Option<Built>> {
+    /// (`skip_res::wants_atlas`), and `Built::maps` holds that one. `view_margin`: nn-view's map
+    /// is built for the view's cone widened by this half-angle (radians; `skip::built_view_cone`).
+    pub fn build(&mut self, ctx: &GpuContext, scene: &Scene, atlas: bool, view_margin: f64) -> Result<Option<Built>> {
         if let Err(why) = Self::check(ctx, scene) {
             self.fallback = Some(why);
             return Ok(None);
@@ -434,6 +391,13 @@ impl GpuSkipBuilder {
         let total = cells.iter().map(|&x| x as u64).product::<u64>();
         self.ensure_pipelines(ctx);
         self.ensure_scratch(ctx, cells);
+        let cone = (scene.skip == SkipMode::NnView).then(|| crate::skip::built_view_cone(scene, view_margin));
+        if cone.is_some() {
+            let s = self.scratch.as_mut().expect("made above");
+            if s.c.is_none() {
+                s.c = Some(storage(&ctx.device, "skip_build.work_c", total * 4, wgpu::BufferUsages::COPY_SRC));
+            }
+        }
         let rule = VisibleRule::of(scene);
         let kind = KeyKind::of(&vol.data);
         let minmax_ran = match kind {
@@ -463,7 +427,7 @@ impl GpuSkipBuilder {
         let blocks = cells.map(|c| c.div_ceil(BLOCK_SIZE));
         let grids: Vec<[u32; 3]> = match scene.skip {
             SkipMode::Block => vec![blocks],
-            SkipMode::NnOmni => vec![cells],
+            SkipMode::NnOmni | SkipMode::NnView => vec![cells],
             _ => vec![cells; 8],
         };
         if self.regions != grids {
@@ -505,6 +469,35 @@ impl GpuSkipBuilder {
             let groups = pack(&mut p, 0, true);
             let bind = self.bind(ctx, "skip_build.pack.bind", [None, None, None, None, Some(&s.a), None, Some(&self.packed[0])]);
             plan.push((4, p, bind, groups));
+        } else if let Some((axis, half)) = cone {
+            // omni: vis -> a -> b -> a; the cone's octant map: vis -> c -> b -> c; the march
+            // (a, c) -> b; b -> packed, raw.
+            let stage = super::skip_view::ViewStage::new(cells, axis, half);
+            let c = s.c.as_ref().expect("made above");
+            let mut edt = |octant: Option<usize>, steps: [(u32, &wgpu::Buffer, &wgpu::Buffer); 3]| {
+                for (axis, from, to) in steps {
+                    let mut p = base;
+                    let back = octant.is_some_and(|o| (o >> axis) & 1 == 0);
+                    p.pass_info = [axis, back as u32, octant.is_some() as u32, 0];
+                    let bind = self.bind(ctx, "skip_build.edt.bind", [None, None, None, None, Some(from), Some(to), None]);
+                    plan.push((3, p, bind, edt_groups(cells, axis)));
+                }
+            };
+            edt(None, [(0, &s.vis, &s.a), (1, &s.a, &s.b), (2, &s.b, &s.a)]);
+            if stage.octant.is_some() {
+                edt(stage.octant, [(0, &s.vis, c), (1, c, &s.b), (2, &s.b, c)]);
+            }
+            let mut p = base;
+            (p.cone, p.cone_margin) = stage.params();
+            let octant_map = stage.octant.map(|_| c);
+            let bind = self.bind(ctx, "skip_build.view.bind", [None, None, None, octant_map, Some(&s.a), Some(&s.b), None]);
+            let groups = total.div_ceil(64);
+            let x = groups.min(ctx.limits.max_compute_workgroups_per_dimension as u64);
+            plan.push((5, p, bind, [x as u32, groups.div_ceil(x) as u32, 1]));
+            let mut p = base;
+            let groups = pack(&mut p, 0, true);
+            let bind = self.bind(ctx, "skip_build.pack.bind", [None, None, None, None, Some(&s.b), None, Some(&self.packed[0])]);
+            plan.push((4, p, bind, groups));
         } else {
             let octant = scene.skip == SkipMode::NnOctant;
             for (region, _) in grids.iter().enumerate() {
@@ -515,12 +508,7 @@ impl GpuSkipBuilder {
                     let back = octant && (region >> axis) & 1 == 0;
                     p.pass_info = [axis, back as u32, octant as u32, 0];
                     let bind = self.bind(ctx, "skip_build.edt.bind", [None, None, None, None, Some(from), Some(to), None]);
-                    let (u, v) = match axis {
-                        0 => (cells[1], cells[2]),
-                        1 => (cells[0], cells[2]),
-                        _ => (cells[0], cells[1]),
-                    };
-                    plan.push((3, p, bind, [u.div_ceil(16), v.div_ceil(16), 1]));
+                    plan.push((3, p, bind, edt_groups(cells, axis)));
                 }
                 let mut p = base;
                 let groups = pack(&mut p, region, false);
@@ -600,6 +588,7 @@ impl GpuSkipBuilder {
         Ok(Some(Built {
             block,
             maps,
+            cone,
             atlas,
             gpu_ms,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -627,6 +616,16 @@ impl GpuSkipBuilder {
         }
         Ok((visible, grids))
     }
+}
+
+/// Workgroups of a transform pass along `axis`: one invocation per line, 16 x 16 a group.
+fn edt_groups(cells: [u32; 3], axis: u32) -> [u32; 3] {
+    let (u, v) = match axis {
+        0 => (cells[1], cells[2]),
+        1 => (cells[0], cells[2]),
+        _ => (cells[0], cells[1]),
+    };
+    [u.div_ceil(16), v.div_ceil(16), 1]
 }
 
 fn copy_out(ctx: &GpuContext, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
@@ -663,23 +662,31 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> Result<(wgpu::Te
 
 /// The GPU build of `scene`'s structures on the shared context, read back: the visibility and
 /// the block grid or distance maps as the CPU's `SkipData` holds them (tests compare the two).
+/// nn-view's map is built for the view's own cone (`skip::view_cone`), as the CPU's is.
 pub struct GpuMaps {
     pub visible: Vec<bool>,
     pub block: Option<Vec<u8>>,
     pub maps: Vec<Vec<u8>>,
     pub classified_on_gpu: bool,
+    /// nn-view: the cone the map was built for.
+    pub cone: Option<([f64; 3], f64)>,
 }
 
 pub fn gpu_skip_maps(scene: &Scene) -> Result<GpuMaps> {
+    gpu_skip_maps_with(scene, 0.0)
+}
+
+/// [`gpu_skip_maps`] with nn-view's cone widened by `view_margin` radians, as a backend builds it.
+pub fn gpu_skip_maps_with(scene: &Scene, view_margin: f64) -> Result<GpuMaps> {
     // One builder for the process: its pipelines compile once (seconds on lavapipe).
     static BUILDER: std::sync::Mutex<Option<GpuSkipBuilder>> = std::sync::Mutex::new(None);
     let ctx = GpuContext::shared()?;
     let mut guard = BUILDER.lock().unwrap_or_else(|p| p.into_inner());
     let b = guard.get_or_insert_with(|| GpuSkipBuilder::new(&ctx));
     let built = b
-        .build(&ctx, scene, false)?
+        .build(&ctx, scene, false, view_margin)?
         .ok_or_else(|| Error::Device(format!("no GPU build: {}", b.fallback.clone().unwrap_or_default())))?;
     let (visible, grids) = b.read_back(&ctx)?;
     let (block, maps) = if built.block.is_some() { (grids.into_iter().next(), Vec::new()) } else { (None, grids) };
-    Ok(GpuMaps { visible, block, maps, classified_on_gpu: built.classified_on_gpu })
+    Ok(GpuMaps { visible, block, maps, classified_on_gpu: built.classified_on_gpu, cone: built.cone })
 }

@@ -1,7 +1,9 @@
 //! Skip structures on the GPU: the block grid and distance maps as R8Uint 3-D textures, the
-//! `SkipParams` uniform, and a cache that rebuilds only what a changed volume, window, TF,
-//! skip mode (or, for nn-view, view) invalidates. With `nn_build = "gpu"` the structures are
-//! built in place by `skip_build` (min/max once per volume), else uploaded from the CPU build.
+//! `SkipParams` uniform, and a cache that rebuilds only what a changed volume, window, TF or
+//! skip mode invalidates. With `nn_build = "gpu"` the structures are built in place by
+//! `skip_build` (min/max once per volume), else uploaded from the CPU build. nn-view's GPU map
+//! is built for the view's cone widened by `view_margin` and kept while the view's cone stays
+//! inside that one (`skip::cone_holds`); a CPU-built one only serves its own cone.
 
 use super::context::GpuContext;
 use super::skip_build::GpuSkipBuilder;
@@ -35,6 +37,9 @@ pub struct SkipResources {
     /// Whether the cached structures were built for a scene asking for the atlas (a change
     /// of `nn_octant_bind` rebuilds).
     atlas_asked: bool,
+    /// nn-view: half-angle (radians) by which a GPU-built map's cone exceeds the view's
+    /// (`skip::VIEW_CONE_MARGIN` unless set).
+    pub view_margin: f64,
 }
 
 /// Whether `scene`'s nn-octant maps go into one atlas on `ctx`: asked for (`nn_octant_bind =
@@ -97,6 +102,7 @@ impl SkipResources {
             built_on: String::new(),
             atlas: false,
             atlas_asked: false,
+            view_margin: crate::skip::VIEW_CONE_MARGIN,
         })
     }
 
@@ -115,7 +121,7 @@ impl SkipResources {
         self.atlas = atlas;
         self.atlas_asked = atlas;
         if scene.nn_build == NnBuild::Gpu {
-            if let Some(built) = self.builder.build(ctx, scene, atlas)? {
+            if let Some(built) = self.builder.build(ctx, scene, atlas, self.view_margin)? {
                 self.has_block = built.block.is_some();
                 if let Some((view, blocks)) = built.block {
                     self.blocks = blocks;
@@ -126,7 +132,10 @@ impl SkipResources {
                 self.last_build_ms = Some(built.gpu_ms.unwrap_or(built.wall_ms));
                 self.built_on = if built.classified_on_gpu { "gpu".into() } else { "gpu (CPU classification)".into() };
                 self.data = None;
-                self.key = Some(key);
+                self.key = Some(match built.cone {
+                    Some(cone) => key.with_built_cone(cone),
+                    None => key,
+                });
                 return Ok(true);
             }
         }

@@ -1,0 +1,62 @@
+//! nn-view's map built on the GPU (wgsl/skip_view.wgsl, dispatched by skip_build.rs): the cone's
+//! parameters in f32, each rounded the safe way, and the margin mu that covers the march's f32
+//! rounding (README "Skip structures built on the GPU").
+//!
+//! Rounding. The CPU marches in f64 (distance.rs `cone_march`); a GPU value above the CPU's
+//! would skip samples the CPU's map keeps, so every f32 quantity errs towards a shorter skip:
+//! kappa = 2 sin(half / 2) is rounded up and widened by `KAPPA_MARGIN`, which covers the f32
+//! axis's direction error (at most 2^-23) and its length error (the axis point's distance from
+//! the exact one grows by at most that times t); and the march takes mu where rounding could
+//! lengthen a step (skip_view.wgsl's doc). Every value the march computes is at most about
+//! `M = max(cells) + 257` in size (positions, t < 255 plus a cell, radii), each f32 operation
+//! rounds by at most 2^-24 of its result, and a step's chain has fewer than 16 of them, of
+//! results up to 2M: mu = 32 * 2^-24 * M, plus 2^-14 for the constants, is at least twice the
+//! worst error (6e-4 cells at 33^3, 2.5e-3 at 1024^3). The result is floor(t - mu), so only a
+//! march that ends within mu of an integer loses a cell against the CPU's.
+
+use crate::skip::distance::cone_octant;
+
+/// Widening of kappa for the f32 axis (module doc).
+pub const KAPPA_MARGIN: f64 = 1e-6;
+
+/// The view stage's parameters for a cone (unit axis in index space, half-angle in radians) on
+/// a grid of `cells`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewStage {
+    pub axis: [f32; 3],
+    pub kappa: f32,
+    pub mu: f32,
+    /// The octant holding the whole cone, whose map raises the march's (distance.rs).
+    pub octant: Option<usize>,
+}
+
+/// The smallest f32 at least `x` (x >= 0).
+fn f32_up(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) < x {
+        f32::from_bits(f.to_bits() + 1)
+    } else {
+        f
+    }
+}
+
+impl ViewStage {
+    pub fn new(cells: [u32; 3], axis: [f64; 3], half: f64) -> ViewStage {
+        let len = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        let a = axis.map(|x| x / len);
+        let kappa = 2.0 * (half.min(std::f64::consts::PI) / 2.0).sin();
+        let m = *cells.iter().max().unwrap_or(&1) as f64 + 257.0;
+        ViewStage {
+            axis: a.map(|x| x as f32),
+            kappa: f32_up(kappa + KAPPA_MARGIN),
+            mu: f32_up(32.0 * m / (1u64 << 24) as f64 + 1.0 / 16384.0),
+            octant: cone_octant(a, half),
+        }
+    }
+
+    /// (cone, cone_margin) of `SkipBuildParams`.
+    pub fn params(&self) -> ([f32; 4], [f32; 4]) {
+        let [x, y, z] = self.axis;
+        ([x, y, z, self.kappa], [self.mu, self.octant.is_some() as u32 as f32, 0.0, 0.0])
+    }
+}
