@@ -5,6 +5,7 @@
 //! (wgsl/limit_copy.wgsl). Timed by timestamp queries around the one dispatch.
 
 use super::context::GpuContext;
+use super::peel::storage_entry;
 use super::shaders::compose;
 use super::upload::{upload_transfer, upload_volume_for};
 use crate::camera::Camera;
@@ -81,6 +82,9 @@ impl LimitRun {
     }
 }
 
+/// One timed frame of the limit kernel: GPU ms, samples taken, the output pixels.
+type TimedFrame = (f64, u64, Vec<[f32; 4]>);
+
 /// Begin/end timestamps of one pass, and where they are read.
 struct Timer {
     queries: wgpu::QuerySet,
@@ -117,19 +121,6 @@ impl Timer {
     fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
         enc.resolve_query_set(&self.queries, 0..2, &self.resolve, 0);
         enc.copy_buffer_to_buffer(&self.resolve, 0, &self.read, 0, 16);
-    }
-}
-
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
     }
 }
 
@@ -274,7 +265,7 @@ pub fn run_limit(
     let cams = if cameras.is_empty() { &own[..] } else { cameras };
     // One frame: the camera's params, the timed dispatch, then (outside the timestamps) the
     // copy of the output that counts the samples.
-    let mut frame = |cam: &Camera, timed: bool| -> Result<Option<(f64, u64, Vec<[f32; 4]>)>> {
+    let mut frame = |cam: &Camera, timed: bool| -> Result<Option<TimedFrame>> {
         sc.camera = *cam;
         ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&RaycastParams::new(&sc, vol.texel_affine, tf.size)));
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("limit.frame") });
