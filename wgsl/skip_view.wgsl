@@ -6,7 +6,8 @@
 //! mu, each certified radius and the distance out of the sampled region shrink by mu, each cell
 //! exit comes mu earlier, and the result is floor(t - mu). Each step so certifies a ball at least
 //! as wide as the exact one, so the map is safe on its own and at most the CPU's f64 value where
-//! the two marches visit the same cells (tests/gpu_skip_build.rs measures both).
+//! the two marches visit the same cells; at a cell face the walks can part (skip_view.rs), each
+//! valid (tests/gpu_skip_build.rs measures how often, and audits the maps).
 
 // Half-voxel shell between the outermost voxel centres and the volume's faces (distance.rs).
 const SHELL: f32 = 0.5;

@@ -2,8 +2,9 @@
 //! visibility classification, the 8^3 empty blocks, and the omni and octant distance maps as
 //! exact separable distance transforms, equal value for value to the CPU's `nn_build = "fast"`
 //! (README "Skip structures built on the GPU"; wgsl/skip_*.wgsl, one file per stage), and
-//! nn-view's map: the CPU's cone march over the omni map in f32, never above the CPU's f64 map
-//! where the marches agree on their cells (skip_view.rs says how it rounds).
+//! nn-view's map: the CPU's cone march over the omni map in f32, safe on its own and never above
+//! the CPU's f64 map where the marches visit the same cells (skip_view.rs says how it rounds,
+//! and why the walks can part at a cell face).
 //!
 //! Exactness. Min/max runs on order-preserving integer keys of the raw voxels (u8 and u16 as
 //! they are, i8 and i16 offset by 128 and 32768), so a cell's min and max key are its min and

@@ -12,7 +12,10 @@
 //! rounds by at most 2^-24 of its result, and a step's chain has fewer than 16 of them, of
 //! results up to 2M: mu = 32 * 2^-24 * M, plus 2^-14 for the constants, is at least twice the
 //! worst error (6e-4 cells at 33^3, 2.5e-3 at 1024^3). The result is floor(t - mu), so only a
-//! march that ends within mu of an integer loses a cell against the CPU's.
+//! march that ends within mu of an integer loses a cell against the CPU's, where both walk the
+//! same cells. The walks can part: a CPU axis point exactly on a cell face is a hair before it
+//! on the GPU, in the neighbouring cell, whose omni radius may be larger; the GPU's march is as
+//! valid from there and can go further (tests/gpu_skip_build.rs bounds how often, and audits).
 
 use crate::skip::distance::cone_octant;
 
