@@ -342,7 +342,7 @@ fn gpu_view_maps_almost_all_equal_the_cpu_maps_and_skip_no_visible_sample() {
     let (mut equal, mut above, mut cells) = (0, 0, 0);
     for (vname, vol) in vols {
         for (cname, cam) in &cams {
-            let mut sc = scene(vol.clone(), cam.clone(), 32);
+            let mut sc = scene(vol.clone(), *cam, 32);
             sc.transfer = tfs()[0].1.clone();
             let (e, a, n) = assert_view_map_agrees_with_cpu(&format!("{vname}, {cname}"), &sc);
             equal += e;
