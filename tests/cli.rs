@@ -42,6 +42,23 @@ fn demo_renders_the_same_picture_on_cpu_and_wgpu() {
 }
 
 #[test]
+fn a_missing_volume_is_named_once_with_its_scene_and_no_output_written() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = d.path().join("s.toml");
+    std::fs::write(&scene, "[volume]\npath = \"gone.nhdr\"\n").unwrap();
+    let out = d.path().join("o.png");
+    let o = volcast(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--backend", "cpu"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let line = err.lines().find(|l| l.starts_with("volcast: error:")).unwrap_or_else(|| panic!("no error line: {err}"));
+    assert!(line.contains("s.toml") && line.contains("gone.nhdr"), "{line}");
+    // Each cause said once: the library's messages already carry their sources.
+    assert_eq!(line.matches("volume file not found").count(), 1, "{line}");
+    assert_eq!(line.matches("gone.nhdr").count(), 1, "{line}");
+    assert!(!out.exists(), "no PNG for a failed render");
+}
+
+#[test]
 fn render_writes_png_and_stats() {
     let d = tempfile::tempdir().unwrap();
     let scene = d.path().join("s.toml");

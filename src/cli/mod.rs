@@ -284,10 +284,28 @@ pub fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("volcast: error: {e:#}");
+            eprintln!("volcast: error: {}", error_message(&e));
             ExitCode::from(1)
         }
     }
+}
+
+/// An error and its causes, each said once: the library's errors already print their source in
+/// their own message (`Error::Io`'s "path: reason"), so a cause that the message so far ends with
+/// is left out rather than repeated as anyhow's `{:#}` would.
+pub fn error_message(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if out.ends_with(&s) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&s);
+    }
+    out
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode> {

@@ -233,7 +233,7 @@ pub const SKIP_EPS_CELLS: f64 = 1e-2;
 /// How much wider than the view's own cone the wgpu backend builds nn-view's map, in radians of
 /// half-angle (3 degrees): the map then serves every view whose cone stays inside the built one
 /// (a camera turn of up to about 3 degrees for an unchanged field of view) without a rebuild.
-/// A wider cone gives shorter distances (its cost in samples is not yet measured).
+/// A wider cone gives shorter distances: +0.5-0.7 % samples on the counts scenes (README).
 pub const VIEW_CONE_MARGIN: f64 = 3.0 * std::f64::consts::PI / 180.0;
 
 /// The cone a GPU backend builds nn-view's map for: the view's axis, its half-angle plus

@@ -305,7 +305,7 @@ impl App {
                             println!("volcast view: window {}", path.display());
                             self.messages.push(format!("window {}", path.display()));
                         }
-                        Err(e) => self.state.error = Some(format!("{e:#}")),
+                        Err(e) => self.state.error = Some(crate::cli::error_message(&e)),
                     }
                 }
                 if !self.first_frame_told && self.stats.last_full.is_some() {
@@ -459,7 +459,7 @@ impl ApplicationHandler<Wake> for App {
             }
             WindowEvent::RedrawRequested => {
                 if let Err(e) = self.redraw(el) {
-                    self.state.error = Some(format!("{e:#}"));
+                    self.state.error = Some(crate::cli::error_message(&e));
                 }
             }
             _ => {
