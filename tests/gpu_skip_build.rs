@@ -1,28 +1,64 @@
-//! Skip structures built on the GPU (`nn_build = "gpu"`, backend/wgpu/skip_build.rs) against
-//! the CPU's reference build (`nn_build = "fast"`): the visibility, the block grid and the omni
-//! and octant maps equal value for value on phantoms, synthetic volumes of every key type and
-//! the shared volumes under several TFs; every skip mode renders the `none` image with them; the
-//! brute-force audit finds no visible sample skipped over them; and a long-lived backend after a
-//! TF, volume or view change renders what a fresh one renders (no stale structure).
+//! Skip structures built on the GPU (`nn_build = "gpu"`: backend/wgpu/skip_build.rs in WGSL,
+//! backend/opencl/skip_build.rs in OpenCL C) against the CPU's reference build (`nn_build =
+//! "fast"`): the visibility, the block grid and the omni and octant maps equal value for value
+//! on phantoms, synthetic volumes of every key type and the shared volumes under several TFs;
+//! every skip mode renders the `none` image with them; the brute-force audit finds no visible
+//! sample skipped over them; a long-lived backend after a TF, volume or view change renders
+//! what a fresh one renders (no stale structure); `--stats` says where they were built. Every
+//! test is written once and runs per GPU builder (`for_each_gpu_builder!`: wgpu, opencl), so
+//! the two builds are cross-checked against the CPU, and so against each other.
 //!
-//! Limits: runs on wgpu only (the OpenCL backend builds on the CPU). Volumes are small (at most
-//! 66^3) to keep lavapipe and the CPU reference quick.
+//! Limits: the fragment path shares wgpu's builder, so it is not run again here; nn-view
+//! builds on the CPU on both. Volumes are small (at most 41^3) to keep lavapipe, PoCL and the
+//! CPU reference quick.
 
 use crate::common;
 use common::tolerance::SKIP_VS_NONE_TOL;
 use common::*;
 use std::path::Path;
-use volcast::backend::wgpu::skip_build::gpu_skip_maps;
-use volcast::backend::wgpu::WgpuBackend;
-use volcast::backend::{Backend, BackendKind};
+use volcast::backend::BackendKind;
 use volcast::scene::{Mode, NnBuild, SkipMode};
 use volcast::skip::block::BlockGrid;
 use volcast::skip::classify::{classify_with, VisibleRule};
 use volcast::skip::distance::DistanceMap;
+use volcast::skip::gpu_build::GpuMaps;
 use volcast::skip::SkipData;
 use volcast::transfer::TransferFunction;
 use volcast::volume::{Volume, VoxelData, Window};
 use volcast::Scene;
+
+/// Runs each test body once per backend with a GPU skip-structure builder, as
+/// `gpu_skip_build::wgpu::NAME` and `gpu_skip_build::opencl::NAME`.
+macro_rules! for_each_gpu_builder {
+    ($($name:ident => $body:ident;)*) => {
+        mod wgpu {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Wgpu) } )*
+        }
+        mod opencl {
+            $( #[test] fn $name() { super::$body(volcast::backend::BackendKind::Opencl) } )*
+        }
+    };
+}
+
+for_each_gpu_builder! {
+    gpu_maps_equal_cpu_maps_on_every_key_type_and_tf => maps_equal_on_every_key_type_and_tf;
+    gpu_maps_equal_cpu_maps_under_a_narrow_window_and_in_iso_mode => maps_equal_under_a_narrow_window_and_in_iso_mode;
+    gpu_maps_equal_cpu_maps_on_phantoms_classified_on_the_cpu => maps_equal_on_phantoms_classified_on_the_cpu;
+    gpu_maps_equal_cpu_maps_on_the_shared_volumes => maps_equal_on_the_shared_volumes;
+    every_skip_mode_renders_none_with_gpu_built_maps => every_skip_mode_renders_none;
+    no_sample_skipped_over_gpu_maps_is_visible_brute_force => no_visible_sample_skipped;
+    long_lived_backend_renders_what_a_fresh_backend_renders => long_lived_renders_fresh;
+    stats_say_where_the_structures_were_built => stats_say_where_built;
+}
+
+/// The GPU build of `sc` on `kind`'s builder (one per process), read back.
+fn gpu_skip_maps(kind: BackendKind, sc: &Scene) -> volcast::Result<GpuMaps> {
+    match kind {
+        BackendKind::Wgpu => volcast::backend::wgpu::skip_build::gpu_skip_maps(sc),
+        BackendKind::Opencl => volcast::backend::opencl::skip_build::gpu_skip_maps(sc),
+        other => panic!("{} has no GPU skip build", other.name()),
+    }
+}
 
 const GPU_MODES: [SkipMode; 3] = [SkipMode::Block, SkipMode::NnOmni, SkipMode::NnOctant];
 
@@ -70,13 +106,14 @@ fn cpu_structures(sc: &Scene) -> (Vec<bool>, Option<BlockGrid>, Vec<DistanceMap>
 
 /// Asserts that the GPU build of `sc` equals the CPU's in every mode; returns whether the GPU
 /// classified (8- and 16-bit volumes) and how many cells were visible.
-fn assert_gpu_equals_cpu(what: &str, sc: &Scene) -> (bool, usize) {
+fn assert_gpu_equals_cpu(kind: BackendKind, what: &str, sc: &Scene) -> (bool, usize) {
+    let what = format!("{} {what}", kind.name());
     let mut on_gpu = false;
     let mut visible = 0;
     for skip in GPU_MODES {
         let mut s = sc.clone();
         s.skip = skip;
-        let gpu = gpu_skip_maps(&s).unwrap_or_else(|e| panic!("{what} {}: {e}", skip.name()));
+        let gpu = gpu_skip_maps(kind, &s).unwrap_or_else(|e| panic!("{what} {}: {e}", skip.name()));
         let (vis, block, maps) = cpu_structures(&s);
         let first = vis.iter().zip(&gpu.visible).position(|(a, b)| a != b);
         assert_eq!(first, None, "{what} {}: visibility differs first at cell {first:?}", skip.name());
@@ -141,76 +178,70 @@ fn blobs_of_type(dims: [u32; 3], ty: &str) -> Volume {
     Volume::new(Path::new(ty), dims, [1.0; 3], data).unwrap()
 }
 
-#[test]
-fn gpu_maps_equal_cpu_maps_on_every_key_type_and_tf() {
+fn maps_equal_on_every_key_type_and_tf(kind: BackendKind) {
     for ty in ["u8", "i8", "u16", "i16"] {
         for (name, tf) in tfs() {
             let vol = blobs_of_type([21, 17, 14], ty);
             let sc = with_tf(vol, None, &tf);
-            let (on_gpu, _) = assert_gpu_equals_cpu(&format!("{ty} blobs, {name}"), &sc);
+            let (on_gpu, _) = assert_gpu_equals_cpu(kind, &format!("{ty} blobs, {name}"), &sc);
             assert!(on_gpu, "{ty}: classified on the CPU");
         }
     }
 }
 
-#[test]
-fn gpu_maps_equal_cpu_maps_under_a_narrow_window_and_in_iso_mode() {
+fn maps_equal_under_a_narrow_window_and_in_iso_mode(kind: BackendKind) {
     let vol = blobs_of_type([19, 23, 16], "u16");
     let tf = &tfs()[0].1;
     // A window much narrower than the data: many keys clamp to s = 0 or 1.
     let sc = with_tf(vol.clone(), Some(Window { lo: 1500.0, hi: 1700.0 }), tf);
-    assert_gpu_equals_cpu("u16 narrow window", &sc);
+    assert_gpu_equals_cpu(kind, "u16 narrow window", &sc);
     let mut iso = with_tf(vol, None, tf);
     iso.mode = Mode::Iso;
     iso.iso = vec![volcast::scene::IsoSurface { value: 0.03, color: [1.0, 0.8, 0.6], opacity: 1.0 }];
-    let (_, visible) = assert_gpu_equals_cpu("u16 iso 0.03", &iso);
+    let (_, visible) = assert_gpu_equals_cpu(kind, "u16 iso 0.03", &iso);
     assert!(visible > 0);
 }
 
-#[test]
-fn gpu_maps_equal_cpu_maps_on_phantoms_classified_on_the_cpu() {
+fn maps_equal_on_phantoms_classified_on_the_cpu(kind: BackendKind) {
     // f32 phantoms: the CPU classifies (32-bit keys have no GPU table), the GPU builds the rest.
     for name in ["marschner-lobb", "sphere"] {
         let vol = volcast::volume::procedural::phantom(name, [29, 26, 31]).unwrap();
         let sc = with_tf(vol, None, &tfs()[0].1);
-        let (on_gpu, visible) = assert_gpu_equals_cpu(name, &sc);
+        let (on_gpu, visible) = assert_gpu_equals_cpu(kind, name, &sc);
         assert!(!on_gpu && visible > 0, "{name}: on_gpu {on_gpu}, {visible} visible");
     }
 }
 
-#[test]
-fn gpu_maps_equal_cpu_maps_on_the_shared_volumes() {
+fn maps_equal_on_the_shared_volumes(kind: BackendKind) {
     let Some(dir) = shared_volumes() else { return };
     // The two smallest (lavapipe runs the transforms' long lines slowly).
     for file in ["bucky_32x32x32_uint8.nhdr", "nucleon_41x41x41_uint8.nhdr"] {
         let vol = volcast::volume::open(&dir.join(file), &Default::default()).unwrap();
         for (name, tf) in tfs().into_iter().take(2) {
             let sc = with_tf(vol.clone(), None, &tf);
-            let (on_gpu, _) = assert_gpu_equals_cpu(&format!("{file}, {name}"), &sc);
+            let (on_gpu, _) = assert_gpu_equals_cpu(kind, &format!("{file}, {name}"), &sc);
             assert!(on_gpu);
         }
     }
 }
 
-#[test]
-fn every_skip_mode_renders_none_with_gpu_built_maps() {
+fn every_skip_mode_renders_none(kind: BackendKind) {
     // u8 so the GPU classifies too; sparse_scene's f32 phantom covers the CPU classification
     // (tests/skip_safety.rs runs it with the default build, which is gpu).
     let vol = blobs_of_type([33, 33, 33], "u8");
     let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), 40);
     sc.transfer = tfs()[1].1.clone();
     sc.nn_build = NnBuild::Gpu;
-    assert_skip_modes_render_the_none_image(BackendKind::Wgpu, &sc);
-    assert_skip_modes_render_the_none_image(BackendKind::Wgpu, &sparse_scene());
+    assert_skip_modes_render_the_none_image(kind, &sc);
+    assert_skip_modes_render_the_none_image(kind, &sparse_scene());
 }
 
-#[test]
-fn no_sample_skipped_over_gpu_maps_is_visible_brute_force() {
+fn no_visible_sample_skipped(kind: BackendKind) {
     let mut sc = scene(blobs_of_type([30, 28, 26], "u8"), look_from([1.1, 0.7, 1.4], 45.0), 32);
     sc.transfer = tfs()[1].1.clone();
     for skip in GPU_MODES {
         sc.skip = skip;
-        let gpu = gpu_skip_maps(&sc).unwrap();
+        let gpu = gpu_skip_maps(kind, &sc).unwrap();
         let cells = volcast::skip::cell_dims(sc.volume.dims);
         let data = SkipData {
             mode: skip,
@@ -234,13 +265,12 @@ fn no_sample_skipped_over_gpu_maps_is_visible_brute_force() {
 
 /// A TF change, a volume change and a view change on one backend: each frame equals a fresh
 /// backend's frame of the same scene bit for bit (the same maps, the same samples).
-#[test]
-fn long_lived_backend_renders_what_a_fresh_backend_renders() {
+fn long_lived_renders_fresh(kind: BackendKind) {
     let a = blobs_of_type([27, 25, 23], "u8");
     let b = blobs_of_type([25, 27, 21], "u16");
     let mut sc = scene(a, look_from([1.1, 0.7, 1.4], 40.0), 32);
     let tfs = tfs();
-    let mut long = WgpuBackend::new().unwrap();
+    let mut long = backend(kind);
     // nn-omni shares nn-octant's build path; nn-view builds on the CPU but caches by view.
     for skip in [SkipMode::Block, SkipMode::NnOctant, SkipMode::NnView] {
         sc.skip = skip;
@@ -257,11 +287,38 @@ fn long_lived_backend_renders_what_a_fresh_backend_renders() {
         steps.push(("view change", other));
         for (what, s) in steps {
             let f = long.render(&s).unwrap();
-            let fresh = WgpuBackend::new().unwrap().render(&s).unwrap();
+            let fresh = backend(kind).render(&s).unwrap();
             assert!(f.rgb == fresh.rgb, "{} after a {what}: the long-lived backend's image differs", skip.name());
             assert_eq!(f.counters, fresh.counters, "{} after a {what}", skip.name());
             let d = volcast::compare::diff(&f, &fresh, &SKIP_VS_NONE_TOL);
             assert!(d.within(&SKIP_VS_NONE_TOL));
         }
     }
+}
+
+/// `skip_built_on` (`--stats`): "gpu" for the modes the device builds (an 8-bit volume: the
+/// classification too), "gpu (CPU classification)" for an f32 one, and "cpu" with the reason
+/// for nn-view; `skip_build_ms` is reported with each rebuild.
+fn stats_say_where_built(kind: BackendKind) {
+    let u8vol = std::sync::Arc::new(blobs_of_type([12, 11, 10], "u8"));
+    let mut sc = scene((*u8vol).clone(), look_from([1.1, 0.7, 1.4], 40.0), 16);
+    sc.volume = u8vol;
+    sc.transfer = tfs()[1].1.clone();
+    let mut b = backend(kind);
+    for skip in GPU_MODES {
+        sc.skip = skip;
+        let f = b.render(&sc).unwrap();
+        assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{} {}", kind.name(), skip.name());
+        assert!(f.skip_build_ms.is_some_and(|ms| ms >= 0.0), "{} {}: {:?}", kind.name(), skip.name(), f.skip_build_ms);
+    }
+    let mut phantom = sparse_scene();
+    phantom.width = 16;
+    phantom.height = 16;
+    phantom.skip = SkipMode::NnOmni;
+    b.render(&phantom).unwrap();
+    assert_eq!(b.skip_built_on().as_deref(), Some("gpu (CPU classification)"), "{} f32", kind.name());
+    sc.skip = SkipMode::NnView;
+    b.render(&sc).unwrap();
+    let on = b.skip_built_on().unwrap_or_default();
+    assert!(on.starts_with("cpu (") && on.contains("nn-view"), "{} nn-view: {on:?}", kind.name());
 }

@@ -131,8 +131,11 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()
         "skip_build_ms": f.skip_build_ms,
         "skip_built_on": b.skip_built_on(),
         "skip_structure_bytes": byte_map(crate::skip::structure_bytes(sc.volume.dims, sc.skip)),
-        "skip_gpu_build_bytes": b.skip_built_on().is_some_and(|w| w.starts_with("gpu"))
-            .then(|| byte_map(crate::backend::wgpu::skip_build::memory(sc.volume.dims, sc.skip))),
+        "skip_gpu_build_bytes": b.skip_built_on().is_some_and(|w| w.starts_with("gpu")).then(|| byte_map(if b.name() == "opencl" {
+            crate::backend::opencl::skip_build::memory(sc.volume.dims, sc.skip)
+        } else {
+            crate::backend::wgpu::skip_build::memory(sc.volume.dims, sc.skip)
+        })),
     });
     let text = serde_json::to_string_pretty(&v)?;
     crate::output::write_text(path, &(text + "\n"))?;

@@ -104,8 +104,8 @@ impl SkipMode {
 /// (separable distance transforms on the CPU), `thesis` is the thesis's section 3.1
 /// construction with k-d trees (omni: identical values; octant: the sub-cube sweep, looser),
 /// much slower at 256^3; `gpu` (the default) builds classification, blocks and the omni and
-/// octant maps in compute shaders on wgpu with `fast`'s values exactly, and is `fast` on the
-/// backends without a GPU build (CPU reference, OpenCL) and for nn-view's cone march.
+/// octant maps on the device (compute shaders on wgpu, kernels on OpenCL) with `fast`'s values
+/// exactly, and is `fast` on the CPU reference and for nn-view's cone march.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum NnBuild {

@@ -19,6 +19,7 @@
 pub mod block;
 pub mod classify;
 pub mod distance;
+pub mod gpu_build;
 mod transform;
 
 pub use block::BlockGrid;

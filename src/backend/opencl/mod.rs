@@ -11,7 +11,9 @@
 //! directory. One program per `FeatureKey` (`-D MODE`, `-D EXACT_FILTER`, `-D SKIP_MODE`),
 //! holding every kernel, built on first use and cached. Volume and TF are uploaded once and
 //! again only when the scene's `Arc<Volume>` or `TransferFunction` changes; skip structures
-//! (`skip::SkipData`, built on the CPU) are cached under the key `backend::wgpu::skip_res` uses.
+//! are built on the device (`skip_build`, `nn_build = "gpu"`: block, nn-omni, nn-octant) or on
+//! the CPU (`skip::SkipData`: nn-view, the other builds, fallbacks) and cached under the key
+//! `backend::wgpu::skip_res` uses.
 //! GPU time is the sum of the frame's kernel event profiling intervals (not the gaps between).
 //! Scenes with meshes or clips build with `-D GEOMETRY=1` and run `peel` (`opencl/peel.cl`, the
 //! layers from the device's own ray/triangle crossings) then the single-pass kernel or the
@@ -25,7 +27,8 @@
 //! The parts, as in `backend::wgpu`: `device` (device and context selection, errors, launches),
 //! `upload` (volume, TF, skip structures, frame buffers), `program` (source, `-D` options,
 //! program cache, kernel arguments), `multipass` (the pass schedule), `peel` (the device
-//! peel and its layers) and `shade` (lighting and iso buffers, the gradient, `iso_shade`).
+//! peel and its layers), `shade` (lighting and iso buffers, the gradient, `iso_shade`) and
+//! `skip_build` (the skip structures built on the device).
 //!
 //! Limits: `Filter::Hardware` needs image support and a `CL_R` 3-D image format for the volume's
 //! texel type; without them the frame runs with the exact filter instead (`last_key` says
@@ -37,6 +40,7 @@ mod multipass;
 mod peel;
 mod program;
 mod shade;
+pub mod skip_build;
 mod upload;
 
 pub use device::list_devices;
@@ -88,6 +92,11 @@ pub struct OpenClBackend {
     skip: Option<SkipUpload>,
     /// Build time of the skip structures when the last frame rebuilt them.
     skip_build_ms: Option<f64>,
+    /// The device build of the skip structures (`nn_build = "gpu"`, opencl/skip_build.cl).
+    skip_builder: skip_build::ClSkipBuilder,
+    /// Where the cached skip structures were built, for `--stats` (as on wgpu): "gpu",
+    /// "gpu (CPU classification)", or "cpu" with why the device build was refused.
+    skip_built_on: String,
     mp: Option<MultiPassBuffers>,
     /// The flattened geometry last uploaded, by `FlatGeometry::fingerprint`: frames that move
     /// only the camera reuse it instead of rebuilding the hierarchies.
@@ -123,6 +132,8 @@ impl OpenClBackend {
             frame: None,
             skip: None,
             skip_build_ms: None,
+            skip_builder: Default::default(),
+            skip_built_on: String::new(),
             mp: None,
             geometry_upload: None,
             last_key: None,
@@ -174,6 +185,10 @@ impl Backend for OpenClBackend {
 
     fn last_layers(&self) -> Result<Option<GpuLayers>> {
         OpenClBackend::last_layers(self)
+    }
+
+    fn skip_built_on(&self) -> Option<String> {
+        (!self.skip_built_on.is_empty()).then(|| self.skip_built_on.clone())
     }
 
     /// Single pass: one kernel launch. Multi-pass: see `render_multipass`. With geometry the

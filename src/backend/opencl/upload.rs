@@ -288,8 +288,10 @@ impl OpenClBackend {
         Ok(())
     }
 
-    /// Builds (or reuses) the skip structures of `scene`; `skip_build_ms` is their build time
-    /// when this call rebuilt them, else None (as on the wgpu path).
+    /// Builds (or reuses) the skip structures of `scene`, on the device where `nn_build =
+    /// "gpu"` and `skip_build` can (else on the CPU); `skip_build_ms` is their build time when
+    /// this call rebuilt them (profiled kernel time of a device build), else None (as on the
+    /// wgpu path).
     pub(super) fn ensure_skip(&mut self, scene: &Scene) -> Result<()> {
         let key = SkipKey::of(scene);
         let iso =
@@ -299,7 +301,23 @@ impl OpenClBackend {
             return Ok(());
         }
         self.skip = None;
+        if scene.nn_build == crate::scene::NnBuild::Gpu {
+            let mut builder = std::mem::take(&mut self.skip_builder);
+            let built = builder.build(self, scene);
+            self.skip_builder = builder;
+            if let Some(b) = built? {
+                self.skip_built_on = if b.classified_on_gpu { "gpu".into() } else { "gpu (CPU classification)".into() };
+                self.skip_build_ms = Some(b.gpu_ms.unwrap_or(b.wall_ms));
+                let (block_empty, dist) = (b.block_empty, b.dist);
+                self.skip = Some(SkipUpload { key, iso, cells: b.cells, blocks: b.blocks, block_empty, dist });
+                return Ok(());
+            }
+        }
         let data = SkipData::build(scene);
+        self.skip_built_on = match (&self.skip_builder.fallback, scene.nn_build) {
+            (Some(why), crate::scene::NnBuild::Gpu) if data.structure_build_ms().is_some() => format!("cpu ({why})"),
+            _ => "cpu".into(),
+        };
         let mut blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));
         let block_bytes: Vec<u8> = match &data.block {
             Some(bg) => {

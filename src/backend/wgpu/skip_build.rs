@@ -25,7 +25,7 @@ use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
 use crate::skip::{cell_dims, BLOCK_SIZE};
-use crate::volume::{Volume, VoxelData, Window};
+use crate::volume::Volume;
 use bytemuck::{Pod, Zeroable};
 use std::sync::Arc;
 
@@ -40,77 +40,13 @@ pub struct SkipBuildParams {
     pub pack: [u32; 4],
 }
 
-/// Longest line of cells the transform's private stack holds (twin of MAX_LINE in
-/// wgsl/skip_edt.wgsl).
-pub const MAX_LINE: u32 = 1024;
-/// Squared distances saturate here (twin of CAP in wgsl/skip_build.wgsl).
-pub const CAP: u32 = 255 * 255;
-const NEVER: u32 = u32::MAX;
-/// Voxel keys uploaded per min/max dispatch (a z slab).
-const SLAB_VOXELS: u64 = 16 << 20;
+use crate::skip::gpu_build::{keys_of, threshold_table, KeyKind, SLAB_VOXELS};
+pub use crate::skip::gpu_build::{GpuMaps, CAP, MAX_LINE};
 /// Uniform slots: one per dispatch of a build (at most 1 + 2 + 8 * 4 + 4).
 const SLOTS: u64 = 48;
 
 /// The stages, in wgsl/ file order.
 const STAGES: [&str; 5] = ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack"];
-
-/// How raw voxels become u32 keys.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum KeyKind {
-    U8,
-    I8,
-    U16,
-    I16,
-}
-
-impl KeyKind {
-    fn of(data: &VoxelData) -> Option<KeyKind> {
-        match data {
-            VoxelData::U8(_) => Some(KeyKind::U8),
-            VoxelData::I8(_) => Some(KeyKind::I8),
-            VoxelData::U16(_) => Some(KeyKind::U16),
-            VoxelData::I16(_) => Some(KeyKind::I16),
-            _ => None,
-        }
-    }
-    fn raw(self, k: u32) -> f64 {
-        match self {
-            KeyKind::U8 | KeyKind::U16 => k as f64,
-            KeyKind::I8 => k as f64 - 128.0,
-            KeyKind::I16 => k as f64 - 32768.0,
-        }
-    }
-}
-
-fn keys_of(data: &VoxelData, range: std::ops::Range<usize>) -> Vec<u32> {
-    match data {
-        VoxelData::U8(v) => v[range].iter().map(|&x| x as u32).collect(),
-        VoxelData::I8(v) => v[range].iter().map(|&x| (x as i32 + 128) as u32).collect(),
-        VoxelData::U16(v) => v[range].iter().map(|&x| x as u32).collect(),
-        VoxelData::I16(v) => v[range].iter().map(|&x| (x as i32 + 32768) as u32).collect(),
-        _ => unreachable!("keys only for 8- and 16-bit volumes"),
-    }
-}
-
-/// `H` of the module doc, for keys `kmin..=kmax`: entry `a - kmin` is the least max key that
-/// makes a cell of min key `a` visible (NEVER when none does).
-fn threshold_table(rule: &VisibleRule, window: Window, kind: KeyKind, kmin: u32, kmax: u32) -> Vec<u32> {
-    let len = (kmax - kmin + 1) as usize;
-    let s: Vec<f64> = (kmin..=kmax).map(|k| window.normalize(kind.raw(k))).collect();
-    let mut out = vec![NEVER; len];
-    let mut b = 0usize;
-    for a in 0..len {
-        b = b.max(a);
-        while b < len && !rule.can_be_visible(s[a], s[b]) {
-            b += 1;
-        }
-        if b == len {
-            break;
-        }
-        out[a] = kmin + b as u32;
-    }
-    out
-}
 
 /// The bytes each GPU-build buffer takes for a volume of `dims` (names as their labels); none
 /// for the modes that build on the CPU.
@@ -311,13 +247,7 @@ impl GpuSkipBuilder {
 
     /// Whether `scene` builds here; Err names why not (it then builds on the CPU).
     pub fn check(ctx: &GpuContext, scene: &Scene) -> std::result::Result<(), String> {
-        if !matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant) {
-            return Err(format!("skip mode {} builds on the CPU", scene.skip.name()));
-        }
-        let c = cell_dims(scene.volume.dims);
-        if c.iter().any(|&n| n > MAX_LINE) {
-            return Err(format!("{c:?} cells: the GPU transform holds lines of at most {MAX_LINE} cells"));
-        }
+        crate::skip::gpu_build::check_scene(scene)?;
         let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
         if let Some((name, bytes)) = memory(scene.volume.dims, scene.skip).into_iter().find(|(_, b)| *b > max) {
             return Err(format!("{name} needs {bytes} bytes; {} binds at most {max}", ctx.info.name));
@@ -388,7 +318,7 @@ impl GpuSkipBuilder {
             let layers = per_slab.min(cells[2] - k0);
             let last = (k0 + layers).min(dims[2] - 1);
             let range = (k0 as u64 * slice) as usize..((last as u64 + 1) * slice) as usize;
-            let k = keys_of(&vol.data, range);
+            let k: Vec<u32> = keys_of(&vol.data, range);
             for &x in &k {
                 kmin = kmin.min(x);
                 kmax = kmax.max(x);
@@ -661,15 +591,7 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> Result<(wgpu::Te
     Ok((tex, view))
 }
 
-/// The GPU build of `scene`'s structures on the shared context, read back: the visibility and
-/// the block grid or distance maps as the CPU's `SkipData` holds them (tests compare the two).
-pub struct GpuMaps {
-    pub visible: Vec<bool>,
-    pub block: Option<Vec<u8>>,
-    pub maps: Vec<Vec<u8>>,
-    pub classified_on_gpu: bool,
-}
-
+/// The GPU build of `scene`'s structures on the shared context, read back.
 pub fn gpu_skip_maps(scene: &Scene) -> Result<GpuMaps> {
     // One builder for the process: its pipelines compile once (seconds on lavapipe).
     static BUILDER: std::sync::Mutex<Option<GpuSkipBuilder>> = std::sync::Mutex::new(None);

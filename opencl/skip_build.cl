@@ -1,0 +1,251 @@
+//! skip_build.cl: the GPU build of the skip structures on OpenCL (`nn_build = "gpu"`,
+//! src/backend/opencl/skip_build.rs), twin of wgsl/skip_{minmax,classify,blocks,edt,pack}.wgsl
+//! kernel for kernel: the same integer algorithms, so the maps equal the CPU's `nn_build =
+//! "fast"` value for value (the exactness argument is backend/wgpu/skip_build.rs's module doc).
+//! A program of its own (no `-D` options; it needs none of common.h). Cells are x fastest, as in
+//! src/skip. Differences from the WGSL that change no value: keys are ushort (OpenCL has 16-bit
+//! storage), each stage takes scalar arguments instead of a params uniform, and the block and
+//! pack stages store bytes straight into the buffers opencl/skip.h reads (no padded rows).
+
+// 255^2: every squared distance at or above it stores 255, so the transforms saturate there.
+#define CAP 65025u
+// A threshold-table entry for a min key that no max key makes visible.
+#define NEVER 0xffffffffu
+// Longest line a transform pass can hold (the stack lives in private memory).
+#define MAX_LINE 1024u
+
+// Per cell, the min and max key over its eight corner voxels (indices clamped to the grid, so a
+// one-voxel axis has one cell using voxel 0), packed min | max << 16; one z slab of keys whose
+// first voxel slice is z0, cell layers k0.. of it. Global size: cells x, cells y, layers.
+__kernel void skip_minmax(__global const ushort* keys, __global uint* minmax, uint cx, uint cy, uint cz, uint dx,
+                          uint dy, uint dz, uint z0, uint k0) {
+    uint i = get_global_id(0);
+    uint j = get_global_id(1);
+    uint k = get_global_id(2) + k0;
+    if (i >= cx || j >= cy || k >= cz) {
+        return;
+    }
+    uint i1 = min(i + 1u, dx - 1u);
+    uint j1 = min(j + 1u, dy - 1u);
+    uint k1 = min(k + 1u, dz - 1u);
+    uint mn = 0xffffffffu;
+    uint mx = 0u;
+    for (uint n = 0u; n < 8u; n++) {
+        uint x = (n & 1u) ? i1 : i;
+        uint y = (n & 2u) ? j1 : j;
+        uint z = ((n & 4u) ? k1 : k) - z0;
+        uint v = (uint)keys[x + dx * (y + dy * z)];
+        mn = min(mn, v);
+        mx = max(mx, v);
+    }
+    minmax[i + cx * (j + cy * k)] = mn | (mx << 16u);
+}
+
+// Per cell, visible (0) iff its max key reaches the threshold of its min key, else CAP: the
+// distance transforms' input. The table is the CPU's own rule tabulated per TF
+// (skip::gpu_build::threshold_table), so the answer is the CPU's bit for bit.
+__kernel void skip_classify(__global const uint* minmax, __global const uint* threshold, __global uint* vis, uint total,
+                            uint tmin, uint tlen) {
+    uint c = get_global_id(0);
+    if (c >= total) {
+        return;
+    }
+    uint mm = minmax[c];
+    uint a = mm & 0xffffu;
+    uint b = mm >> 16u;
+    uint t = threshold[min(a - tmin, tlen - 1u)];
+    vis[c] = (t != NEVER && b >= t) ? 0u : CAP;
+}
+
+// The empty-block grid of src/skip/block.rs: a block of 8^3 cells (fewer at the far faces) is
+// empty (1) iff none of its cells is visible. Global size: blocks per axis.
+__kernel void skip_blocks(__global const uint* vis, __global uchar* block_empty, uint cx, uint cy, uint cz, uint bx,
+                          uint by, uint bz) {
+    uint3 id = (uint3)(get_global_id(0), get_global_id(1), get_global_id(2));
+    if (id.x >= bx || id.y >= by || id.z >= bz) {
+        return;
+    }
+    uint3 lo = id * 8u;
+    uint3 hi = min(lo + 8u, (uint3)(cx, cy, cz));
+    uchar empty = 1;
+    for (uint z = lo.z; z < hi.z && empty == 1; z++) {
+        for (uint y = lo.y; y < hi.y; y++) {
+            uint row = cx * (y + cy * z);
+            for (uint x = lo.x; x < hi.x; x++) {
+                if (vis[row + x] == 0u) {
+                    empty = 0;
+                }
+            }
+        }
+    }
+    block_empty[id.x + bx * (id.y + by * id.z)] = empty;
+}
+
+// One line of a transform pass (twin of skip_edt.wgsl's private variables).
+struct Line {
+    __global const uint* src;
+    uint base;
+    uint stride;
+    uint n;
+    bool back;
+    bool one_sided;
+};
+
+// Index of the line's t-th cell (in the line's own order).
+uint at(const struct Line* l, uint t) {
+    uint g = l->back ? l->n - 1u - t : t;
+    return l->base + g * l->stride;
+}
+
+// The min filter: the reach of a box distance of one cell ({v - 1, v} one-sided).
+uint g_of(const struct Line* l, uint u) {
+    uint m = l->src[at(l, u)];
+    if (u > 0u) {
+        m = min(m, l->src[at(l, u - 1u)]);
+    }
+    if (!l->one_sided && u + 1u < l->n) {
+        m = min(m, l->src[at(l, u + 1u)]);
+    }
+    return m;
+}
+
+int key_of(uint u, uint g) {
+    return (int)(g + u * u);
+}
+
+// ceil(num / den) for den > 0 (C's `/` truncates towards zero).
+int ceil_div(int num, int den) {
+    if (num > 0) {
+        return (num + den - 1) / den;
+    }
+    return num / den;
+}
+
+uint vertex(uint e) {
+    return e & 0x7ffu;
+}
+
+int start_of(uint e) {
+    return (int)(e >> 11u);
+}
+
+// Pushes parabola q onto the envelope of `len` entries (vertex in bits 0..10, first cell it
+// wins in bits 11..); returns the new length. Integers only: a breakpoint is the ceiling of
+// its exact rational value, the first integer cell where the later parabola is no worse.
+uint push(const struct Line* l, uint* stack, uint q, uint len) {
+    int kq = key_of(q, g_of(l, q));
+    for (;;) {
+        if (len == 0u) {
+            stack[0] = q;
+            return 1u;
+        }
+        uint top = stack[len - 1u];
+        uint p = vertex(top);
+        int s = ceil_div(kq - key_of(p, g_of(l, p)), 2 * ((int)q - (int)p));
+        int z = clamp(s, 0, (int)l->n);
+        if (z <= start_of(top)) {
+            len -= 1u;
+        } else {
+            stack[len] = q | ((uint)z << 11u);
+            return len + 1u;
+        }
+    }
+}
+
+uint value_at(const struct Line* l, uint c, uint e) {
+    uint u = vertex(e);
+    uint d = max(c, u) - min(c, u);
+    return min(d * d + g_of(l, u), CAP);
+}
+
+// One separable pass of the exact squared box-distance transform of src/skip/transform.rs,
+// one work-item per line along `axis`: the min filter, then the lower envelope of the parabolas
+// `(c - u)^2 + g[u]` (Felzenszwalb and Huttenlocher), saturating at CAP. `back` runs the line
+// backwards (the octant maps' local coordinates), `one_sided` is the octant transform. Global
+// size: the line's two other axes, in increasing axis order.
+__kernel void skip_edt(__global const uint* src, __global uint* dst, uint cx, uint cy, uint cz, uint axis, uint back,
+                       uint one_sided) {
+    uint a = get_global_id(0);
+    uint b = get_global_id(1);
+    struct Line l;
+    l.src = src;
+    if (axis == 0u) {
+        if (a >= cy || b >= cz) {
+            return;
+        }
+        l.base = cx * (a + cy * b);
+        l.stride = 1u;
+        l.n = cx;
+    } else if (axis == 1u) {
+        if (a >= cx || b >= cz) {
+            return;
+        }
+        l.base = a + cx * cy * b;
+        l.stride = cx;
+        l.n = cy;
+    } else {
+        if (a >= cx || b >= cy) {
+            return;
+        }
+        l.base = a + cx * b;
+        l.stride = cx * cy;
+        l.n = cz;
+    }
+    l.back = back != 0u;
+    l.one_sided = one_sided != 0u;
+    uint stack[MAX_LINE];
+    if (!l.one_sided) {
+        uint len = 0u;
+        for (uint q = 0u; q < l.n; q++) {
+            len = push(&l, stack, q, len);
+        }
+        uint k = 0u;
+        for (uint c = 0u; c < l.n; c++) {
+            while (k + 1u < len && start_of(stack[k + 1u]) <= (int)c) {
+                k++;
+            }
+            dst[at(&l, c)] = value_at(&l, c, stack[k]);
+        }
+    } else {
+        // Queried as built: every parabola on the envelope then has u <= c.
+        uint len = 0u;
+        uint k = 0u;
+        for (uint c = 0u; c < l.n; c++) {
+            len = push(&l, stack, c, len);
+            k = min(k, len - 1u);
+            while (k > 0u && start_of(stack[k]) > (int)c) {
+                k--;
+            }
+            while (k + 1u < len && start_of(stack[k + 1u]) <= (int)c) {
+                k++;
+            }
+            dst[at(&l, c)] = value_at(&l, c, stack[k]);
+        }
+    }
+}
+
+// floor(sqrt(d2)) clamped to 255 (distance.rs's `d2_to_u8`): the float root, then corrected
+// in integers, so the device's sqrt rounding changes nothing.
+uint d2_to_u8(uint d2) {
+    if (d2 >= CAP) {
+        return 255u;
+    }
+    uint r = (uint)sqrt((float)d2);
+    while (r * r > d2) {
+        r--;
+    }
+    while ((r + 1u) * (r + 1u) <= d2) {
+        r++;
+    }
+    return r;
+}
+
+// Squared distances to the map's bytes, at `offset` in the buffer of all maps (nn-octant's
+// eight one after another, in skip::octant_of order, as opencl/skip.h reads them).
+__kernel void skip_pack(__global const uint* d2, __global uchar* dist, ulong offset, uint total) {
+    uint c = get_global_id(0);
+    if (c >= total) {
+        return;
+    }
+    dist[offset + (ulong)c] = (uchar)d2_to_u8(d2[c]);
+}

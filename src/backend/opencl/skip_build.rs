@@ -1,0 +1,377 @@
+//! Skip structures built on the OpenCL device (`nn_build = "gpu"`): cell min/max once per
+//! volume, the visibility classification, the 8^3 empty blocks, and the omni and octant
+//! distance maps as exact separable distance transforms (opencl/skip_build.cl, one kernel per
+//! stage), twin of `backend::wgpu::skip_build` and equal value for value to the CPU's
+//! `nn_build = "fast"` (README "Skip structures built on the GPU").
+//!
+//! Exactness carries over from the WGSL build unchanged: the kernels are the same integer
+//! algorithms (order-preserving 16-bit keys, the CPU-tabulated threshold table
+//! `skip::gpu_build::threshold_table` so that classification is `max >= H(min)`, integer-only
+//! transforms saturating at 255^2, an integer-corrected square root); nothing in them depends
+//! on the device's float rounding. The block grid and the maps are written straight into the
+//! buffers opencl/skip.h reads (nn-octant's eight maps one after another in one buffer).
+//!
+//! Limits: as on wgpu, f32, 32-bit and f64 volumes are classified on the CPU and their
+//! visibility uploaded; lines of more than `MAX_LINE` cells, buffers past the device's
+//! CL_DEVICE_MAX_MEM_ALLOC_SIZE and nn-view (the cone march) build on the CPU (`fallback` says
+//! why). Build time is the sum of the per-TF kernels' profiled run times (min/max excluded: it
+//! runs once per volume), or the wall time where the queue has no profiling info.
+
+use super::device::{cl_err, kernel_time_ms};
+use super::OpenClBackend;
+use crate::error::{Error, Result};
+use crate::scene::{Scene, SkipMode};
+use crate::skip::classify::{classify_with, VisibleRule};
+use crate::skip::gpu_build::{check_scene, keys_of, threshold_table, GpuMaps, KeyKind, CAP, SLAB_VOXELS};
+use crate::skip::{cell_dims, BLOCK_SIZE};
+use crate::volume::Volume;
+use ocl::flags::MemFlags;
+use ocl::{Buffer, Event, Kernel, Program};
+use std::sync::Arc;
+
+/// The build's kernels (twin of wgsl/skip_*.wgsl).
+pub const SKIP_BUILD_CL: &str = include_str!("../../../opencl/skip_build.cl");
+
+/// The bytes each buffer of the build takes for a volume of `dims` (names as the errors call
+/// them); none for the modes that build on the CPU. The block grid and maps are the renderer's
+/// own buffers (`skip::structure_bytes`): OpenCL packs into them, so there is no packed copy.
+pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
+    if !matches!(mode, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant) {
+        return Vec::new();
+    }
+    let cells = cell_dims(dims).iter().map(|&x| x as u64).product::<u64>();
+    let mut v: Vec<(String, u64)> =
+        ["minmax", "vis", "work_a", "work_b"].iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
+    v.push(("skip_build.keys".into(), 2 * slab(dims).1));
+    v
+}
+
+/// Cell layers per min/max slab, and the voxels of the slab's key buffer.
+fn slab(dims: [u32; 3]) -> (u32, u64) {
+    let slice = dims[0] as u64 * dims[1] as u64;
+    let per_slab = ((SLAB_VOXELS / slice.max(1)).saturating_sub(1)).max(1) as u32;
+    (per_slab, (per_slab + 1).min(dims[2]) as u64 * slice)
+}
+
+/// What a build made: the buffers opencl/skip.h reads, and the times.
+pub(super) struct ClBuilt {
+    /// 1 per empty block (block mode), else one 0 byte.
+    pub(super) block_empty: Buffer<u8>,
+    /// The mode's maps one after another (octant: eight), else one 0 byte.
+    pub(super) dist: Buffer<u8>,
+    pub(super) blocks: [u32; 3],
+    pub(super) cells: [u32; 3],
+    /// Profiled kernel time of the per-TF stages, ms (None without profiling info).
+    pub(super) gpu_ms: Option<f64>,
+    /// Host time of the whole build (table, uploads, launches, wait), ms.
+    pub(super) wall_ms: f64,
+    pub(super) classified_on_gpu: bool,
+}
+
+struct MinMax {
+    source: Arc<Volume>,
+    kind: KeyKind,
+    kmin: u32,
+    kmax: u32,
+}
+
+struct Scratch {
+    cells: [u32; 3],
+    minmax: Buffer<u32>,
+    vis: Buffer<u32>,
+    a: Buffer<u32>,
+    b: Buffer<u32>,
+}
+
+/// The build's state across frames: the program (built on first use), the scratch buffers
+/// (kept while the cell dims hold) and the min/max of the last volume.
+#[derive(Default)]
+pub(super) struct ClSkipBuilder {
+    program: Option<Program>,
+    scratch: Option<Scratch>,
+    minmax: Option<MinMax>,
+    /// Why the last scene could not build here (it built on the CPU), if it could not.
+    pub(super) fallback: Option<String>,
+}
+
+/// A work-item count as the global size of a launch.
+fn gws(n: [u32; 3]) -> [usize; 3] {
+    n.map(|x| x as usize)
+}
+
+/// Enqueues `kernel` and keeps its event (`what` names it in errors).
+fn enqueue(kernel: &Kernel, events: &mut Vec<Event>, what: &str) -> Result<()> {
+    let mut event = Event::empty();
+    // SAFETY: every kernel of skip_build.cl bounds-checks its global id against the grid it
+    // writes, and every buffer passed is sized for that grid (`Scratch`, `ClBuilt`).
+    unsafe { kernel.cmd().enew(&mut event).enq() }.map_err(cl_err(&format!("kernel launch ({what})")))?;
+    events.push(event);
+    Ok(())
+}
+
+impl ClSkipBuilder {
+    /// Whether `scene` builds on `be`'s device; Err names why not (it then builds on the CPU).
+    pub(super) fn check(be: &OpenClBackend, scene: &Scene) -> std::result::Result<(), String> {
+        check_scene(scene)?;
+        let cells = cell_dims(scene.volume.dims).iter().map(|&x| x as u64).product::<u64>();
+        let maps = if scene.skip == SkipMode::NnOctant { 8 } else { 1 };
+        let mut bufs = memory(scene.volume.dims, scene.skip);
+        bufs.push(("skip.distance".into(), maps * cells));
+        let max = be.limits.max_alloc;
+        if let Some((name, bytes)) = bufs.into_iter().find(|(_, b)| *b > max) {
+            return Err(format!("{name} needs {bytes} bytes; {} allows {max} in one allocation", be.label));
+        }
+        Ok(())
+    }
+
+    fn buffer<T: ocl::traits::OclPrm>(be: &OpenClBackend, name: &str, len: u64) -> Result<Buffer<T>> {
+        let bytes = len * std::mem::size_of::<T>() as u64;
+        be.check_alloc(bytes, || format!("{name} needs {bytes} bytes"))?;
+        be.device_buffer(name, len.max(1) as usize, MemFlags::new().read_write())
+    }
+
+    fn ensure_scratch(&mut self, be: &OpenClBackend, cells: [u32; 3]) -> Result<()> {
+        if self.scratch.as_ref().is_some_and(|s| s.cells == cells) {
+            return Ok(());
+        }
+        self.scratch = None;
+        self.minmax = None;
+        let n = cells.iter().map(|&x| x as u64).product::<u64>();
+        self.scratch = Some(Scratch {
+            cells,
+            minmax: Self::buffer(be, "skip_build.minmax", n)?,
+            vis: Self::buffer(be, "skip_build.vis", n)?,
+            a: Self::buffer(be, "skip_build.work_a", n)?,
+            b: Self::buffer(be, "skip_build.work_b", n)?,
+        });
+        Ok(())
+    }
+
+    fn kernel(&self, be: &OpenClBackend, name: &str) -> ocl::builders::KernelBuilder<'_> {
+        let mut kb = Kernel::builder();
+        kb.program(self.program.as_ref().expect("program built first")).name(name).queue(be.queue.clone());
+        kb
+    }
+
+    /// Min/max of every cell, once per volume (8- and 16-bit volumes), in z slabs of keys;
+    /// returns whether it ran.
+    fn ensure_minmax(&mut self, be: &OpenClBackend, vol: &Arc<Volume>, kind: KeyKind) -> Result<bool> {
+        if self.minmax.as_ref().is_some_and(|m| Arc::ptr_eq(&m.source, vol)) {
+            return Ok(false);
+        }
+        let dims = vol.dims;
+        let cells = cell_dims(dims);
+        let slice = dims[0] as u64 * dims[1] as u64;
+        let (per_slab, slab_voxels) = slab(dims);
+        let keys = Self::buffer::<u16>(be, "skip_build.keys", slab_voxels)?;
+        let s = self.scratch.as_ref().expect("scratch made first");
+        let (mut kmin, mut kmax) = (u32::MAX, 0u32);
+        let mut k0 = 0u32;
+        let mut events = Vec::new();
+        while k0 < cells[2] {
+            let layers = per_slab.min(cells[2] - k0);
+            let last = (k0 + layers).min(dims[2] - 1);
+            let range = (k0 as u64 * slice) as usize..((last as u64 + 1) * slice) as usize;
+            let k: Vec<u16> = keys_of(&vol.data, range);
+            for &x in &k {
+                kmin = kmin.min(x as u32);
+                kmax = kmax.max(x as u32);
+            }
+            // Blocking: the host slab is reused by the next iteration.
+            keys.write(&k[..]).queue(&be.queue).enq().map_err(cl_err("skip_build.keys upload"))?;
+            let kernel = self
+                .kernel(be, "skip_minmax")
+                .global_work_size(gws([cells[0], cells[1], layers]))
+                .arg(&keys)
+                .arg(&s.minmax)
+                .arg(cells[0])
+                .arg(cells[1])
+                .arg(cells[2])
+                .arg(dims[0])
+                .arg(dims[1])
+                .arg(dims[2])
+                .arg(k0)
+                .arg(k0)
+                .build()
+                .map_err(cl_err("kernel creation (skip_minmax)"))?;
+            enqueue(&kernel, &mut events, "skip_minmax")?;
+            be.queue.finish().map_err(cl_err("skip_minmax"))?;
+            k0 += layers;
+        }
+        self.minmax = Some(MinMax { source: vol.clone(), kind, kmin, kmax });
+        Ok(true)
+    }
+
+    /// Builds `scene`'s structures on `be`'s device; Ok(None) when it cannot build there
+    /// (`fallback` says why).
+    pub(super) fn build(&mut self, be: &OpenClBackend, scene: &Scene) -> Result<Option<ClBuilt>> {
+        if let Err(why) = Self::check(be, scene) {
+            self.fallback = Some(why);
+            return Ok(None);
+        }
+        self.fallback = None;
+        let start = std::time::Instant::now();
+        if self.program.is_none() {
+            let source = format!("#line 1 \"opencl/skip_build.cl\"\n{SKIP_BUILD_CL}\n");
+            self.program = Some(be.build_source(&source, "", "skip_build")?);
+        }
+        let vol = &scene.volume;
+        let cells = cell_dims(vol.dims);
+        let total = cells.iter().map(|&x| x as u64).product::<u64>();
+        self.ensure_scratch(be, cells)?;
+        let rule = VisibleRule::of(scene);
+        let kind = KeyKind::of(&vol.data);
+        if let Some(k) = kind {
+            self.ensure_minmax(be, vol, k)?;
+        }
+        let s = self.scratch.as_ref().expect("made above");
+        let mut events = Vec::new();
+        // The threshold table (GPU classification) or the CPU's visibility.
+        let classified_on_gpu = match (&self.minmax, kind) {
+            (Some(m), Some(_)) => {
+                let table = threshold_table(&rule, scene.window, m.kind, m.kmin, m.kmax);
+                let t = be.upload("skip_build.threshold", &table)?;
+                let kernel = self
+                    .kernel(be, "skip_classify")
+                    .global_work_size(total as usize)
+                    .arg(&s.minmax)
+                    .arg(&t)
+                    .arg(&s.vis)
+                    .arg(total as u32)
+                    .arg(m.kmin)
+                    .arg(table.len() as u32)
+                    .build()
+                    .map_err(cl_err("kernel creation (skip_classify)"))?;
+                enqueue(&kernel, &mut events, "skip_classify")?;
+                true
+            }
+            _ => {
+                let v = classify_with(vol, scene.window, &rule);
+                let f: Vec<u32> = v.visible.iter().map(|&x| if x { 0 } else { CAP }).collect();
+                s.vis.write(&f[..]).queue(&be.queue).enq().map_err(cl_err("skip_build.vis upload"))?;
+                false
+            }
+        };
+        let blocks = cells.map(|c| c.div_ceil(BLOCK_SIZE));
+        let one_byte = || Self::buffer::<u8>(be, "skip.none", 1);
+        let (block_empty, dist) = if scene.skip == SkipMode::Block {
+            let nb = blocks.iter().map(|&x| x as u64).product::<u64>();
+            let out = Self::buffer::<u8>(be, "skip.blocks", nb)?;
+            let kernel = self
+                .kernel(be, "skip_blocks")
+                .global_work_size(gws(blocks))
+                .arg(&s.vis)
+                .arg(&out)
+                .arg(cells[0])
+                .arg(cells[1])
+                .arg(cells[2])
+                .arg(blocks[0])
+                .arg(blocks[1])
+                .arg(blocks[2])
+                .build()
+                .map_err(cl_err("kernel creation (skip_blocks)"))?;
+            enqueue(&kernel, &mut events, "skip_blocks")?;
+            (out, one_byte()?)
+        } else {
+            let octant = scene.skip == SkipMode::NnOctant;
+            let maps = if octant { 8u64 } else { 1 };
+            let out = Self::buffer::<u8>(be, "skip.distance", maps * total)?;
+            for region in 0..maps {
+                // vis -> a (x), a -> b (y), b -> a (z), a -> the map's bytes.
+                for (axis, from, to) in [(0u32, &s.vis, &s.a), (1, &s.a, &s.b), (2, &s.b, &s.a)] {
+                    let back = octant && (region >> axis) & 1 == 0;
+                    let (u, v) = match axis {
+                        0 => (cells[1], cells[2]),
+                        1 => (cells[0], cells[2]),
+                        _ => (cells[0], cells[1]),
+                    };
+                    let kernel = self
+                        .kernel(be, "skip_edt")
+                        .global_work_size([u as usize, v as usize])
+                        .arg(from)
+                        .arg(to)
+                        .arg(cells[0])
+                        .arg(cells[1])
+                        .arg(cells[2])
+                        .arg(axis)
+                        .arg(back as u32)
+                        .arg(octant as u32)
+                        .build()
+                        .map_err(cl_err("kernel creation (skip_edt)"))?;
+                    enqueue(&kernel, &mut events, "skip_edt")?;
+                }
+                let kernel = self
+                    .kernel(be, "skip_pack")
+                    .global_work_size(total as usize)
+                    .arg(&s.a)
+                    .arg(&out)
+                    .arg(region * total)
+                    .arg(total as u32)
+                    .build()
+                    .map_err(cl_err("kernel creation (skip_pack)"))?;
+                enqueue(&kernel, &mut events, "skip_pack")?;
+            }
+            (one_byte()?, out)
+        };
+        be.queue.finish().map_err(cl_err("skip_build"))?;
+        Ok(Some(ClBuilt {
+            block_empty,
+            dist,
+            blocks,
+            cells,
+            gpu_ms: kernel_time_ms(&events),
+            wall_ms: start.elapsed().as_secs_f64() * 1e3,
+            classified_on_gpu,
+        }))
+    }
+
+    /// The last build's visibility (per cell), read back.
+    fn read_visibility(&self, be: &OpenClBackend) -> Result<Vec<bool>> {
+        let s = self.scratch.as_ref().ok_or_else(|| Error::Device("skip_build: nothing built yet".into()))?;
+        let mut vis = vec![0u32; s.vis.len()];
+        s.vis.read(&mut vis).queue(&be.queue).enq().map_err(cl_err("skip_build.vis readback"))?;
+        Ok(vis.iter().map(|&v| v == 0).collect())
+    }
+}
+
+fn read_bytes(be: &OpenClBackend, buf: &Buffer<u8>, what: &str) -> Result<Vec<u8>> {
+    let mut out = vec![0u8; buf.len()];
+    buf.read(&mut out).queue(&be.queue).enq().map_err(cl_err(what))?;
+    Ok(out)
+}
+
+impl OpenClBackend {
+    /// The device build of `scene`'s structures, read back (tests compare it with the CPU's);
+    /// an error where the scene does not build on the device.
+    pub fn gpu_skip_maps(&mut self, scene: &Scene) -> Result<GpuMaps> {
+        let mut builder = std::mem::take(&mut self.skip_builder);
+        let built = builder.build(self, scene);
+        let out = match built {
+            Ok(Some(b)) => (|| {
+                let visible = builder.read_visibility(self)?;
+                let (block, maps) = if scene.skip == SkipMode::Block {
+                    (Some(read_bytes(self, &b.block_empty, "skip.blocks readback")?), Vec::new())
+                } else {
+                    let all = read_bytes(self, &b.dist, "skip.distance readback")?;
+                    let n = b.cells.iter().map(|&x| x as usize).product::<usize>();
+                    (None, all.chunks(n).map(<[u8]>::to_vec).collect())
+                };
+                Ok(GpuMaps { visible, block, maps, classified_on_gpu: b.classified_on_gpu })
+            })(),
+            Ok(None) => Err(Error::Device(format!("no GPU build: {}", builder.fallback.clone().unwrap_or_default()))),
+            Err(e) => Err(e),
+        };
+        self.skip_builder = builder;
+        out
+    }
+}
+
+/// `OpenClBackend::gpu_skip_maps` on one backend for the process (its program builds once).
+pub fn gpu_skip_maps(scene: &Scene) -> Result<GpuMaps> {
+    static BACKEND: std::sync::Mutex<Option<OpenClBackend>> = std::sync::Mutex::new(None);
+    let mut guard = BACKEND.lock().unwrap_or_else(|p| p.into_inner());
+    if guard.is_none() {
+        *guard = Some(OpenClBackend::new(None)?);
+    }
+    guard.as_mut().expect("made above").gpu_skip_maps(scene)
+}
