@@ -83,11 +83,13 @@ pub fn threshold_table(rule: &VisibleRule, window: Window, kind: KeyKind, kmin: 
     out
 }
 
-/// Whether a GPU builder builds `scene`'s mode at all, and its lines fit the transform's
+/// Whether a GPU builder builds `scene`'s mode at all (`view`: the builder has nn-view's cone
+/// march, as wgpu does; OpenCL's builds it on the CPU), and its lines fit the transform's
 /// stack; Err says why not (the structures then build on the CPU). Device limits are each
 /// builder's own check on top of this.
-pub fn check_scene(scene: &Scene) -> std::result::Result<(), String> {
-    if !matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant) {
+pub fn check_scene(scene: &Scene, view: bool) -> std::result::Result<(), String> {
+    let modes = matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant);
+    if !(modes || view && scene.skip == SkipMode::NnView) {
         return Err(format!("skip mode {} builds on the CPU", scene.skip.name()));
     }
     let c = super::cell_dims(scene.volume.dims);
@@ -98,10 +100,13 @@ pub fn check_scene(scene: &Scene) -> std::result::Result<(), String> {
 }
 
 /// A GPU build of a scene's structures, read back: the visibility and the block grid or
-/// distance maps as the CPU's `SkipData` holds them (tests compare the two).
+/// distance maps as the CPU's `SkipData` holds them (tests compare the two). nn-view's map
+/// (wgpu) is built for the view's own cone (`skip::view_cone`), as the CPU's is.
 pub struct GpuMaps {
     pub visible: Vec<bool>,
     pub block: Option<Vec<u8>>,
     pub maps: Vec<Vec<u8>>,
     pub classified_on_gpu: bool,
+    /// nn-view: the cone the map was built for.
+    pub cone: Option<([f64; 3], f64)>,
 }

@@ -112,7 +112,7 @@ fn enqueue(kernel: &Kernel, events: &mut Vec<Event>, what: &str) -> Result<()> {
 impl ClSkipBuilder {
     /// Whether `scene` builds on `be`'s device; Err names why not (it then builds on the CPU).
     pub(super) fn check(be: &OpenClBackend, scene: &Scene) -> std::result::Result<(), String> {
-        check_scene(scene)?;
+        check_scene(scene, false)?;
         let cells = cell_dims(scene.volume.dims).iter().map(|&x| x as u64).product::<u64>();
         let maps = if scene.skip == SkipMode::NnOctant { 8 } else { 1 };
         let mut bufs = memory(scene.volume.dims, scene.skip);
@@ -356,7 +356,7 @@ impl OpenClBackend {
                     let n = b.cells.iter().map(|&x| x as usize).product::<usize>();
                     (None, all.chunks(n).map(<[u8]>::to_vec).collect())
                 };
-                Ok(GpuMaps { visible, block, maps, classified_on_gpu: b.classified_on_gpu })
+                Ok(GpuMaps { visible, block, maps, classified_on_gpu: b.classified_on_gpu, cone: None })
             })(),
             Ok(None) => Err(Error::Device(format!("no GPU build: {}", builder.fallback.clone().unwrap_or_default()))),
             Err(e) => Err(e),
