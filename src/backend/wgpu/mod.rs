@@ -19,7 +19,6 @@ pub mod peel;
 pub mod preint;
 pub mod shaders;
 pub mod skip_build;
-mod skip_keys;
 pub mod skip_res;
 pub mod skip_view;
 pub mod upload;

@@ -24,10 +24,11 @@
 //! the packed maps (`memory`).
 
 use super::context::GpuContext;
-use super::skip_keys::{keys_of, threshold_table, KeyKind};
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
+use crate::skip::gpu_build::{keys_of, threshold_table, KeyKind, SLAB_VOXELS};
+pub use crate::skip::gpu_build::{GpuMaps, CAP, MAX_LINE};
 use crate::skip::{cell_dims, BLOCK_SIZE};
 use crate::volume::Volume;
 use bytemuck::{Pod, Zeroable};
@@ -46,13 +47,6 @@ pub struct SkipBuildParams {
     pub cone_margin: [f32; 4],
 }
 
-/// Longest line of cells the transform's private stack holds (twin of MAX_LINE in
-/// wgsl/skip_edt.wgsl).
-pub const MAX_LINE: u32 = 1024;
-/// Squared distances saturate here (twin of CAP in wgsl/skip_build.wgsl).
-pub const CAP: u32 = 255 * 255;
-/// Voxel keys uploaded per min/max dispatch (a z slab).
-const SLAB_VOXELS: u64 = 16 << 20;
 /// Uniform slots: one per dispatch of a build (at most 1 + 8 * 4: classification, and per
 /// octant map three transform passes and the pack).
 const SLOTS: u64 = 48;
@@ -267,13 +261,7 @@ impl GpuSkipBuilder {
 
     /// Whether `scene` builds here; Err names why not (it then builds on the CPU).
     pub fn check(ctx: &GpuContext, scene: &Scene) -> std::result::Result<(), String> {
-        if !matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView) {
-            return Err(format!("skip mode {} builds on the CPU", scene.skip.name()));
-        }
-        let c = cell_dims(scene.volume.dims);
-        if c.iter().any(|&n| n > MAX_LINE) {
-            return Err(format!("{c:?} cells: the GPU transform holds lines of at most {MAX_LINE} cells"));
-        }
+        crate::skip::gpu_build::check_scene(scene, true)?;
         let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
         if let Some((name, bytes)) = memory(scene.volume.dims, scene.skip).into_iter().find(|(_, b)| *b > max) {
             return Err(format!("{name} needs {bytes} bytes; {} binds at most {max}", ctx.info.name));
@@ -345,7 +333,7 @@ impl GpuSkipBuilder {
             let layers = per_slab.min(cells[2] - k0);
             let last = (k0 + layers).min(dims[2] - 1);
             let range = (k0 as u64 * slice) as usize..((last as u64 + 1) * slice) as usize;
-            let k = keys_of(&vol.data, range);
+            let k: Vec<u32> = keys_of(&vol.data, range);
             for &x in &k {
                 kmin = kmin.min(x);
                 kmax = kmax.max(x);
@@ -661,18 +649,7 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> Result<(wgpu::Te
     Ok((tex, view))
 }
 
-/// The GPU build of `scene`'s structures on the shared context, read back: the visibility and
-/// the block grid or distance maps as the CPU's `SkipData` holds them (tests compare the two).
-/// nn-view's map is built for the view's own cone (`skip::view_cone`), as the CPU's is.
-pub struct GpuMaps {
-    pub visible: Vec<bool>,
-    pub block: Option<Vec<u8>>,
-    pub maps: Vec<Vec<u8>>,
-    pub classified_on_gpu: bool,
-    /// nn-view: the cone the map was built for.
-    pub cone: Option<([f64; 3], f64)>,
-}
-
+/// The GPU build of `scene`'s structures on the shared context, read back.
 pub fn gpu_skip_maps(scene: &Scene) -> Result<GpuMaps> {
     gpu_skip_maps_with(scene, 0.0)
 }
