@@ -7,7 +7,8 @@
 
 use super::classify::VisibleRule;
 use crate::scene::{Scene, SkipMode};
-use crate::volume::{VoxelData, Window};
+use crate::volume::{Volume, VoxelData, Window};
+use std::sync::Arc;
 
 /// Longest line of cells the transform's private stack holds (twin of MAX_LINE in
 /// wgsl/skip_edt.wgsl and opencl/skip_build.cl).
@@ -48,6 +49,23 @@ impl KeyKind {
             KeyKind::I8 => k as f64 - 128.0,
             KeyKind::I16 => k as f64 - 32768.0,
         }
+    }
+}
+
+/// A volume's key range, as a builder's min/max pass found it (kept across TF changes: min/max
+/// runs once per volume).
+pub struct MinMax {
+    /// The volume it was computed for (compared by identity).
+    pub source: Arc<Volume>,
+    pub kind: KeyKind,
+    pub kmin: u32,
+    pub kmax: u32,
+}
+
+impl MinMax {
+    /// Whether this is `vol`'s (the same volume object, so its min/max need not run again).
+    pub fn is_of(&self, vol: &Arc<Volume>) -> bool {
+        Arc::ptr_eq(&self.source, vol)
     }
 }
 

@@ -22,7 +22,7 @@ use super::OpenClBackend;
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
-use crate::skip::gpu_build::{check_scene, keys_of, threshold_table, GpuMaps, KeyKind, CAP, SLAB_VOXELS};
+use crate::skip::gpu_build::{check_scene, keys_of, threshold_table, GpuMaps, KeyKind, MinMax, CAP, SLAB_VOXELS};
 use crate::skip::{cell_dims, BLOCK_SIZE};
 use crate::volume::Volume;
 use ocl::flags::MemFlags;
@@ -66,13 +66,6 @@ pub(super) struct ClBuilt {
     /// Host time of the whole build (table, uploads, launches, wait), ms.
     pub(super) wall_ms: f64,
     pub(super) classified_on_gpu: bool,
-}
-
-struct MinMax {
-    source: Arc<Volume>,
-    kind: KeyKind,
-    kmin: u32,
-    kmax: u32,
 }
 
 struct Scratch {
@@ -156,7 +149,7 @@ impl ClSkipBuilder {
     /// Min/max of every cell, once per volume (8- and 16-bit volumes), in z slabs of keys;
     /// returns whether it ran.
     fn ensure_minmax(&mut self, be: &OpenClBackend, vol: &Arc<Volume>, kind: KeyKind) -> Result<bool> {
-        if self.minmax.as_ref().is_some_and(|m| Arc::ptr_eq(&m.source, vol)) {
+        if self.minmax.as_ref().is_some_and(|m| m.is_of(vol)) {
             return Ok(false);
         }
         let dims = vol.dims;

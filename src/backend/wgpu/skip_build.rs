@@ -27,7 +27,7 @@ use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
-use crate::skip::gpu_build::{keys_of, threshold_table, KeyKind, SLAB_VOXELS};
+use crate::skip::gpu_build::{keys_of, threshold_table, KeyKind, MinMax, SLAB_VOXELS};
 pub use crate::skip::gpu_build::{GpuMaps, CAP, MAX_LINE};
 use crate::skip::{cell_dims, BLOCK_SIZE};
 use crate::volume::Volume;
@@ -95,13 +95,6 @@ pub struct Built {
     /// Whether the min/max pass ran for this build (a new volume).
     pub minmax_ran: bool,
     pub classified_on_gpu: bool,
-}
-
-struct MinMax {
-    source: Arc<Volume>,
-    kind: KeyKind,
-    kmin: u32,
-    kmax: u32,
 }
 
 struct Scratch {
@@ -316,7 +309,7 @@ impl GpuSkipBuilder {
 
     /// Min/max of every cell, once per volume (8- and 16-bit volumes), in z slabs of keys.
     fn ensure_minmax(&mut self, ctx: &GpuContext, vol: &Arc<Volume>, kind: KeyKind) -> bool {
-        if self.minmax.as_ref().is_some_and(|m| Arc::ptr_eq(&m.source, vol)) {
+        if self.minmax.as_ref().is_some_and(|m| m.is_of(vol)) {
             return false;
         }
         let dims = vol.dims;
