@@ -6,8 +6,9 @@
 //! stage's march is march.h's march_window over the pass's window. Needs common.h, skip.h,
 //! multipass.h and march.h in front.
 //!
-//! How this differs from the wgpu path, and why: OpenCL 1.2 has no indirect dispatch, so there
-//! are no begin_pass / list_args / main_args kernels. The host writes the pass index and the two
+//! How this differs from the wgpu path, and why: OpenCL 1.2 has no indirect dispatch, so the
+//! appends cannot size the next launch as wgpu's do (its per-pass arguments, grown by
+//! atomicMax in multipass.wgsl). The host writes the pass index and the two
 //! list lengths into `frame` at the start of a pass and, with compaction, reads back list_len
 //! after cull and main_len after intermediate (small blocking reads) to size the next launch;
 //! an empty list launches nothing. Launches are rounded up to whole work-groups of

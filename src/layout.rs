@@ -5,7 +5,7 @@
 //! sizes and offsets against the WGSL (naga's struct layout) and
 //! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
 //! `SkipParams` is twinned in `wgsl/skip.wgsl` and `opencl/skip.h`, `RayState` and `PassFrame`
-//! in `wgsl/multipass.wgsl` and `opencl/multipass.h`, `DispatchArgs` in `wgsl/pass_control.wgsl`,
+//! in `wgsl/multipass.wgsl` and `opencl/multipass.h`,
 //! `FragPass` in `wgsl/fragment.wgsl`, `PeelParams` in `wgsl/peel_params.wgsl`, `RasterPass` in `wgsl/peel_raster.wgsl`,
 //! `ShadeParams` (with `GpuLight`, `GpuIso`) in `wgsl/shade.wgsl` and `opencl/shade.h`.
 //! Members are 16-byte vectors or 4-byte scalars in groups of four, so std430, std140 and
@@ -168,20 +168,12 @@ pub struct RayState {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
 pub struct PassFrame {
-    /// Incremented by `begin_pass`; starts at u32::MAX so the first pass is 0.
+    /// The pass being run, written by the OpenCL host (wgpu's passes read theirs from a
+    /// per-pass uniform slot and use only `terminated`: wgsl/multipass.wgsl).
     pub pass_index: u32,
     pub list_len: u32,
     pub main_len: u32,
     pub terminated: u32,
-}
-
-/// Indirect dispatch arguments of the two work lists. Twin: `DispatchArgs` in
-/// wgsl/pass_control.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
-pub struct DispatchArgs {
-    pub list_args: [u32; 4],
-    pub main_args: [u32; 4],
 }
 
 /// Per-pass uniform of the raster path, one 256-byte slot per pass of a dynamic-offset buffer.

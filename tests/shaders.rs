@@ -202,7 +202,7 @@ fn check_layout(stage: Stage, wgsl_name: &str, rust: &[(&str, usize)], size: usi
 
 #[test]
 fn multipass_layouts_match_wgsl() {
-    use volcast::layout::{DispatchArgs, PassFrame, RayState, SkipParams};
+    use volcast::layout::{PassFrame, RayState, SkipParams};
     check_layout(
         Stage::Intermediate,
         "SkipParams",
@@ -239,12 +239,6 @@ fn multipass_layouts_match_wgsl() {
             ("terminated", offset_of!(PassFrame, terminated)),
         ],
         size_of::<PassFrame>(),
-    );
-    check_layout(
-        Stage::ListArgs,
-        "DispatchArgs",
-        &[("list_args", offset_of!(DispatchArgs, list_args)), ("main_args", offset_of!(DispatchArgs, main_args))],
-        size_of::<DispatchArgs>(),
     );
 }
 
@@ -401,12 +395,12 @@ fn only_the_marching_stages_of_a_geometry_frame_read_the_layers() {
             let names: Vec<&str> = stage.composition(geometry).modules.iter().map(|m| m.name).collect();
             let tex = names.contains(&"layers_tex");
             assert_eq!(tex, geometry && stage.marches(), "{} geometry={geometry}: {names:?}", stage.entry_point());
-            // A plain composition binds nothing in group 3 but the control stages' arguments.
+            // A plain composition binds nothing in group 3 but the cull's list arguments.
             if !tex {
                 let (module, _) = parse_source(&stage.file(), &stage.source(geometry));
                 let in_group3 =
                     module.global_variables.iter().filter(|(_, g)| g.binding.as_ref().is_some_and(|b| b.group == 3)).count();
-                let control = matches!(stage, Stage::BeginPass | Stage::ListArgs | Stage::MainArgs);
+                let control = matches!(stage, Stage::Cull);
                 assert_eq!(in_group3, usize::from(control), "{} geometry={geometry}", stage.entry_point());
             }
         }

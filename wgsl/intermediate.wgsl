@@ -5,7 +5,7 @@
 //! finished here.
 //!
 //! Needs stages.wgsl (the per-ray body) and finished_rays.wgsl in front. Over
-//! `lists[0, list_len)`, or with naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
+//! the pass's candidate list (`lists[0, len)`), or with naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
 
 // The workgroup's counts, added to the pass's (pass_counts), to the frame's terminations and
 // to the finished rays once per workgroup, not once per ray.
@@ -22,13 +22,13 @@ fn intermediate(
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
     let k = linear_id(gid, nwg);
-    let pass_index = frame.pass_index;
+    let pass_index = pass_ctl.x;
     var id = 0xffffffffu;
     if (skip.misc.z == 1u) {
         if (k < skip.misc.y && eligible_flags(states[k].flags, states[k].resume, pass_index)) {
             id = k;
         }
-    } else if (k < atomicLoad(&frame.list_len)) {
+    } else if (k < atomicLoad(&pass_counts[PASS_WORDS * pass_index + 3u])) {
         id = lists[k];
     }
     if (id != 0xffffffffu) {
@@ -43,7 +43,7 @@ fn intermediate(
             atomicAdd(&wg_terminated, 1u);
         }
         if (o.resume == pass_index) {
-            lists[skip.misc.y + atomicAdd(&frame.main_len, 1u)] = id;
+            append_main(id, pass_index);
         } else if (o.resume == RESUME_FINISHED) {
             atomicAdd(&wg_finished, 1u);
         }
@@ -62,7 +62,7 @@ fn intermediate(
         }
         let taken = atomicLoad(&wg_taken);
         if (taken > 0u) {
-            atomicAdd(&pass_counts[3u * pass_index], taken);
+            atomicAdd(&pass_counts[PASS_WORDS * pass_index], taken);
         }
         let f = atomicLoad(&wg_finished);
         if (f > 0u) {

@@ -3,7 +3,7 @@
 //! rendering, and composites them front to back into its state.
 //!
 //! Needs stages.wgsl (the per-ray body) and finished_rays.wgsl in front. Over
-//! `lists[rays, rays + main_len)`, or with naive dispatch over every ray, each checking
+//! the pass's main list (`lists[rays, rays + len)`), or with naive dispatch over every ray, each checking
 //! `main_pass` for itself.
 
 // Rays and samples of the workgroup, added to the pass's (pass_counts) once per workgroup;
@@ -22,13 +22,13 @@ fn march_pass(
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
     let k = linear_id(gid, nwg);
-    let pass_index = frame.pass_index;
+    let pass_index = pass_ctl.x;
     var id = 0xffffffffu;
     if (skip.misc.z == 1u) {
         if (k < skip.misc.y && states[k].main_pass == pass_index && (states[k].flags & FLAG_FINISHED) == 0u) {
             id = k;
         }
-    } else if (k < atomicLoad(&frame.main_len)) {
+    } else if (k < atomicLoad(&pass_counts[PASS_WORDS * pass_index + 4u])) {
         id = lists[skip.misc.y + k];
     }
     if (id != 0xffffffffu) {
@@ -63,8 +63,8 @@ fn march_pass(
     if (lid == 0u) {
         let r = atomicLoad(&wg_rays);
         if (r > 0u) {
-            atomicAdd(&pass_counts[3u * pass_index + 1u], r);
-            atomicAdd(&pass_counts[3u * pass_index + 2u], atomicLoad(&wg_samples));
+            atomicAdd(&pass_counts[PASS_WORDS * pass_index + 1u], r);
+            atomicAdd(&pass_counts[PASS_WORDS * pass_index + 2u], atomicLoad(&wg_samples));
         }
         let t = atomicLoad(&wg_terminated);
         if (t > 0u) {

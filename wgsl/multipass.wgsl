@@ -1,6 +1,12 @@
 //! multipass.wgsl: per-ray state and work lists shared by the multi-pass stages (ray_setup,
-//! cull, intermediate, march_pass, pass_control): the thesis's main/intermediate passes, with
-//! per-ray resume passes standing in for the depth-bounds test.
+//! cull, intermediate, march_pass): the thesis's main/intermediate passes, with per-ray resume
+//! passes standing in for the depth-bounds test.
+//!
+//! The schedule has no single-thread control stages: each pass reads its index from its own
+//! slot of `pass_ctl` (a dynamic offset), keeps its two list lengths in its own words of
+//! `pass_counts`, and the appends themselves grow the indirect arguments of its lists
+//! (`list_args`, `main_args`), all zeroed once per frame, so a compacted pass is three
+//! dispatches (cull, intermediate, main) and a naive one two (multipass.rs).
 //!
 //! Needs common.wgsl and skip.wgsl in front; the per-ray bodies of the stages are in
 //! stages.wgsl. Twins: layout::{RayState, PassFrame}.
@@ -24,9 +30,9 @@ struct RayState {
     main_pass: u32,
 }
 
-// Twin of layout::PassFrame: the pass index, the two work lists' lengths, and the rays that
-// terminated this frame. (The indirect arguments live in their own buffer, group 3, because a
-// dispatch may not read a buffer as INDIRECT that it also binds as writable storage.)
+// Twin of layout::PassFrame. This path uses only `terminated` (the rays that terminated this
+// frame): its passes take their index from `pass_ctl` and keep their list lengths per pass in
+// `pass_counts`; the OpenCL host, which drives its passes itself, uses the other three.
 struct PassFrame {
     pass_index: u32,
     list_len: atomic<u32>,
@@ -44,8 +50,19 @@ const LINEAR_WG: u32 = 64u;
 // Two lists of ray ids: [0, rays) the pass's candidates, [rays, 2 rays) its main-stage rays.
 @group(2) @binding(1) var<storage, read_write> lists: array<u32>;
 @group(2) @binding(2) var<storage, read_write> frame: PassFrame;
-// Per pass: rays taken by the intermediate stage, rays taken by the main stage, samples.
+// Per pass, PASS_WORDS words: rays taken by the intermediate stage, rays taken by the main
+// stage, samples (read back as layout::PassCounts), then the lengths of the pass's candidate
+// and main lists (the slots handed out by the appends).
 @group(2) @binding(3) var<storage, read_write> pass_counts: array<atomic<u32>>;
+const PASS_WORDS: u32 = 5u;
+// The pass this dispatch runs: x of the pass's 256-byte slot (a dynamic offset per pass,
+// written once when the buffers are made; multipass.rs).
+@group(2) @binding(6) var<uniform> pass_ctl: vec4<u32>;
+// The indirect arguments of every pass's main list, 4 words a pass (x, y, z groups, unused),
+// grown by the intermediate stage's appends (grow_args). The main stage, dispatched from this
+// buffer, binds a stand-in here: a dispatch may not read a buffer as INDIRECT that it also
+// binds as writable storage. The candidate lists' arguments are the cull's (cull.wgsl).
+@group(2) @binding(7) var<storage, read_write> main_args: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> out_rgba: array<vec4<f32>>;
 // Geometry: per layer section, rays taken by the intermediate stage and by the main stage
 // (compute only; twin of backend::LayerCounts, read by multipass.rs).
@@ -79,4 +96,26 @@ fn eligible_flags(flags: u32, resume: u32, pass_index: u32) -> bool {
         return false;
     }
     return SKIP_MODE == 0u || (flags & FLAG_TERMINATED) == 0u;
+}
+
+// The indirect arguments that cover list slot `slot` (x groups, folded into y past the
+// per-dimension limit as linear_id unfolds it): every append that opens a workgroup raises
+// its list's arguments to these by atomicMax, so once the stage is done they are exactly
+// ceil(len / LINEAR_WG) groups folded as linear_groups (multipass.rs) folds them, and an
+// empty list's stay at the frame's zeros: no groups.
+fn args_for_slot(slot: u32) -> vec2<u32> {
+    let g = slot / LINEAR_WG + 1u;
+    return vec2<u32>(min(g, 65535u), (g + 65534u) / 65535u);
+}
+
+// Appends ray `id` to pass `pass_index`'s main list (after the candidates, at [rays, 2 rays)).
+fn append_main(id: u32, pass_index: u32) {
+    let slot = atomicAdd(&pass_counts[PASS_WORDS * pass_index + 4u], 1u);
+    lists[skip.misc.y + slot] = id;
+    if (slot % LINEAR_WG == 0u) {
+        let a = args_for_slot(slot);
+        atomicMax(&main_args[4u * pass_index], a.x);
+        atomicMax(&main_args[4u * pass_index + 1u], a.y);
+        atomicMax(&main_args[4u * pass_index + 2u], 1u);
+    }
 }

@@ -146,6 +146,9 @@ elif [ "$part" = limit ]; then
         $K/engine_oneoctant_atlas.toml $K/engine_oneoctant_frame.toml $K/engine_oneoctant_ray.toml \
         $K/vispy_mri_head_oneoctant_atlas.toml $K/vispy_mri_head_oneoctant_frame.toml $K/vispy_mri_head_oneoctant_ray.toml \
         --size "$SIZE" --frames "$FRAMES" --warmup 3 --skip none,nn-octant --passes single,multi --csv "$res/octant_bind.csv"
+    # Item 3: the compacted multi-pass schedule against launching every ray, same run.
+    section compaction 90 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
+        --skip ert,block,nn-omni,nn-octant --passes multi --compaction true,false --csv "$res/compaction.csv"
 elif [ "$part" = skip_build ]; then
     K=.device/scenes/skipbuild
     mkdir -p $K

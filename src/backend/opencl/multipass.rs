@@ -65,7 +65,8 @@ impl OpenClBackend {
 /// How this differs from wgpu's indirect dispatch: OpenCL 1.2 cannot size a launch from a
 /// device buffer, so the host runs the pass loop. At the start of each pass it writes
 /// `PassFrame { pass_index, list_len: 0, main_len: 0 }` (non-blocking, from `headers`, which
-/// outlives the queue's work) in place of wgpu's `begin_pass` kernel. With compaction it reads
+/// outlives the queue's work), where wgpu's passes read their index from a per-pass uniform
+/// slot and keep their list lengths per pass. With compaction it reads
 /// back `list_len` after `cull` and `main_len` after `intermediate` (one-word blocking reads:
 /// two host round trips per pass, which wgpu avoids) and launches `intermediate` /
 /// `march_pass` over exactly those lists, rounded up to whole work-groups, or not at all when a

@@ -125,9 +125,9 @@ impl WgpuBackend {
 
     pub fn with_context(ctx: Arc<GpuContext>) -> Result<WgpuBackend> {
         let device = &ctx.device;
-        // The multi-pass control stages bind the most storage buffers: group 0's four (image,
-        // counters, iso hits, iso list), the state group's six and the arguments.
-        let need = 4 + 6 + 1;
+        // The multi-pass cull binds the most storage buffers: group 0's four (image, counters,
+        // iso hits, iso list), the state group's seven and the candidate lists' arguments.
+        let need = 4 + 7 + 1;
         if ctx.limits.max_storage_buffers_per_shader_stage < need {
             return Err(Error::DeviceLimit(format!(
                 "{} allows {} storage buffers per shader stage; the ray caster binds {need}",
@@ -467,7 +467,7 @@ impl WgpuBackend {
                         Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
                 }
                 let mp = self.mp.as_ref().expect("made above");
-                mp.reset(&self.ctx.queue, &mut enc);
+                mp.reset(&mut enc);
                 let layouts = &self.pipeline_layouts;
                 let geo_layout = &self.peel.multi_layouts[filterable as usize];
                 // A geometry frame's setup / intermediate / main stages march through the layers
@@ -479,11 +479,8 @@ impl WgpuBackend {
                 };
                 let stages = multipass::Pipelines {
                     setup: pipe(Stage::RaySetup),
-                    begin: pipe(Stage::BeginPass),
                     cull: pipe(Stage::Cull),
-                    list_args: pipe(Stage::ListArgs),
                     intermediate: pipe(Stage::Intermediate),
-                    main_args: pipe(Stage::MainArgs),
                     march: pipe(Stage::MarchPass),
                 };
                 let binds = [&bind0, &bind1];

@@ -1,5 +1,13 @@
-//! The multi-pass ray caster on wgpu: setup, then per pass begin / cull / intermediate / main,
-//! with the work lists compacted and the heavy stages dispatched indirectly over them.
+//! The multi-pass ray caster on wgpu: setup, then per pass cull / intermediate / main, with the
+//! work lists compacted and the heavy stages dispatched indirectly over them.
+//!
+//! No single-thread control stage runs between them (issue 19, item 3): a pass reads its index
+//! from its own 256-byte slot of `pass_ctl` (bound at a dynamic offset), its list lengths are its
+//! own words of `pass_counts`, and each append that opens a workgroup raises the list's indirect
+//! arguments by atomicMax (wgsl/multipass.wgsl `args_for_slot`), in per-pass slots of
+//! `list_args` and `main_args` zeroed once a frame. The compacted pass is three dispatches and
+//! the naive one (`compaction = false`) two, where they were six and three: on a GPU each
+//! dependent dispatch costs a few microseconds even with nothing to do.
 //!
 //! Passes go into compute passes of `BATCH_PASSES` passes each. After each batch the host reads
 //! one counter, the rays finished so far, and stops the frame once every ray is: the pass count
@@ -9,8 +17,9 @@
 use super::context::GpuContext;
 use crate::backend::{LayerCounts, PassCounts};
 use crate::error::{Error, Result};
-use crate::layout::{DispatchArgs, PassFrame, RayState, LINEAR_WORKGROUP};
+use crate::layout::{PassFrame, RayState, LINEAR_WORKGROUP};
 use crate::scene::Scene;
+use wgpu::util::DeviceExt;
 
 /// Layer sections the section counters hold: `geometry::MAX_LAYERS + 1` (MAX_SECTIONS in
 /// wgsl/multipass.wgsl).
@@ -25,13 +34,17 @@ pub fn pass_count(scene: &Scene) -> u32 {
     scene.pass_count()
 }
 
+/// Words of `pass_counts` per pass (PASS_WORDS in wgsl/multipass.wgsl): the three counts read
+/// back as `PassCounts`, then the candidate and main list lengths.
+pub const PASS_WORDS: u64 = 5;
+
+/// Bytes of one pass's indirect arguments in `list_args` / `main_args` (x, y, z, unused).
+const ARGS_STRIDE: u64 = 16;
+
 pub struct Pipelines {
     pub setup: wgpu::ComputePipeline,
-    pub begin: wgpu::ComputePipeline,
     pub cull: wgpu::ComputePipeline,
-    pub list_args: wgpu::ComputePipeline,
     pub intermediate: wgpu::ComputePipeline,
-    pub main_args: wgpu::ComputePipeline,
     pub march: wgpu::ComputePipeline,
 }
 
@@ -40,7 +53,11 @@ pub struct MultiPassBuffers {
     passes: u32,
     frame: wgpu::Buffer,
     pass_counts: wgpu::Buffer,
-    args: wgpu::Buffer,
+    /// Per pass: the candidate list's and the main list's indirect arguments.
+    list_args: wgpu::Buffer,
+    main_args: wgpu::Buffer,
+    /// Bytes between two passes' slots of `pass_ctl` (the adapter's uniform offset alignment).
+    ctl_stride: u32,
     frame_read: wgpu::Buffer,
     counts_read: wgpu::Buffer,
     /// Rays finished so far (one u32), and its readback between batches of passes.
@@ -50,7 +67,10 @@ pub struct MultiPassBuffers {
     /// sections as in multipass.wgsl), and its readback.
     section_counts: wgpu::Buffer,
     sections_read: wgpu::Buffer,
+    /// Group 2 with `main_args` writable (setup, cull, intermediate), and with a stand-in there
+    /// for the main stage, which is dispatched from `main_args`.
     state_group: wgpu::BindGroup,
+    state_group_march: wgpu::BindGroup,
     args_group: wgpu::BindGroup,
 }
 
@@ -69,9 +89,29 @@ pub(super) fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
 }
 
 pub fn state_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    // The pass's slot of `pass_ctl`: one vec4<u32> at a dynamic offset.
+    let pass_ctl = wgpu::BindGroupLayoutEntry {
+        binding: 6,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: true,
+            min_binding_size: std::num::NonZeroU64::new(16),
+        },
+        count: None,
+    };
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("multipass.state.bgl"),
-        entries: &[storage_entry(0), storage_entry(1), storage_entry(2), storage_entry(3), storage_entry(4), storage_entry(5)],
+        entries: &[
+            storage_entry(0),
+            storage_entry(1),
+            storage_entry(2),
+            storage_entry(3),
+            storage_entry(4),
+            storage_entry(5),
+            pass_ctl,
+            storage_entry(7),
+        ],
     })
 }
 
@@ -114,9 +154,24 @@ impl MultiPassBuffers {
         let states = buf("multipass.states", state_size, U::STORAGE);
         let lists = buf("multipass.lists", list_size, U::STORAGE);
         let frame = buf("multipass.frame", std::mem::size_of::<PassFrame>() as u64, U::STORAGE | U::COPY_DST | U::COPY_SRC);
-        let counts_size = passes as u64 * 3 * 4;
+        let counts_size = passes as u64 * PASS_WORDS * 4;
         let pass_counts = buf("multipass.pass_counts", counts_size, U::STORAGE | U::COPY_DST | U::COPY_SRC);
-        let args = buf("multipass.args", std::mem::size_of::<DispatchArgs>() as u64, U::STORAGE | U::INDIRECT);
+        let args_size = passes as u64 * ARGS_STRIDE;
+        let list_args = buf("multipass.list_args", args_size, U::STORAGE | U::INDIRECT | U::COPY_DST);
+        let main_args = buf("multipass.main_args", args_size, U::STORAGE | U::INDIRECT | U::COPY_DST);
+        let main_args_stand_in = buf("multipass.main_args.stand_in", ARGS_STRIDE, U::STORAGE);
+        // Pass k's index at byte k * ctl_stride, written once: the passes never change it.
+        let ctl_stride = ctx.limits.min_uniform_buffer_offset_alignment.max(16);
+        let ctl_words = ctl_stride as usize / 4;
+        let mut ctl = vec![0u32; passes.max(1) as usize * ctl_words];
+        for k in 0..passes as usize {
+            ctl[k * ctl_words] = k as u32;
+        }
+        let pass_ctl = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("multipass.pass_ctl"),
+            contents: bytemuck::cast_slice(&ctl),
+            usage: U::UNIFORM,
+        });
         let frame_read = buf("multipass.frame.read", std::mem::size_of::<PassFrame>() as u64, U::MAP_READ | U::COPY_DST);
         let counts_read = buf("multipass.pass_counts.read", counts_size, U::MAP_READ | U::COPY_DST);
         let finished = buf("multipass.finished", 4, U::STORAGE | U::COPY_DST | U::COPY_SRC);
@@ -124,29 +179,44 @@ impl MultiPassBuffers {
         let sections_size = 2 * MAX_SECTIONS as u64 * 4;
         let section_counts = buf("multipass.section_counts", sections_size, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let sections_read = buf("multipass.section_counts.read", sections_size, U::MAP_READ | U::COPY_DST);
-        let state_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("multipass.state"),
-            layout: state_layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: states.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: lists.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: frame.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: pass_counts.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 4, resource: finished.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 5, resource: section_counts.as_entire_binding() },
-            ],
-        });
+        let state = |label, main_args: &wgpu::Buffer| {
+            d.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: state_layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: states.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: lists.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 2, resource: frame.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 3, resource: pass_counts.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 4, resource: finished.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 5, resource: section_counts.as_entire_binding() },
+                    wgpu::BindGroupEntry {
+                        binding: 6,
+                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                            buffer: &pass_ctl,
+                            offset: 0,
+                            size: std::num::NonZeroU64::new(16),
+                        }),
+                    },
+                    wgpu::BindGroupEntry { binding: 7, resource: main_args.as_entire_binding() },
+                ],
+            })
+        };
+        let state_group = state("multipass.state", &main_args);
+        let state_group_march = state("multipass.state.march", &main_args_stand_in);
         let args_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("multipass.args"),
             layout: args_layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() }],
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: list_args.as_entire_binding() }],
         });
         Ok(MultiPassBuffers {
             rays,
             passes,
             frame,
             pass_counts,
-            args,
+            list_args,
+            main_args,
+            ctl_stride,
             frame_read,
             counts_read,
             finished,
@@ -154,6 +224,7 @@ impl MultiPassBuffers {
             section_counts,
             sections_read,
             state_group,
+            state_group_march,
             args_group,
         })
     }
@@ -162,13 +233,14 @@ impl MultiPassBuffers {
         self.rays == rays && self.passes == passes
     }
 
-    /// Resets the control block (pass index to u32::MAX so `begin_pass` makes it 0) and the
-    /// per-pass counts.
-    pub fn reset(&self, queue: &wgpu::Queue, enc: &mut wgpu::CommandEncoder) {
-        let f = PassFrame { pass_index: u32::MAX, ..Default::default() };
-        queue.write_buffer(&self.frame, 0, bytemuck::bytes_of(&f));
+    /// Resets the control block, the per-pass counts and list lengths, and every pass's
+    /// indirect arguments (zero groups until an append raises them).
+    pub fn reset(&self, enc: &mut wgpu::CommandEncoder) {
         // Cleared on the GPU: no per-frame host allocation or upload of zeros.
+        enc.clear_buffer(&self.frame, 0, None);
         enc.clear_buffer(&self.pass_counts, 0, None);
+        enc.clear_buffer(&self.list_args, 0, None);
+        enc.clear_buffer(&self.main_args, 0, None);
         enc.clear_buffer(&self.finished, 0, None);
         enc.clear_buffer(&self.section_counts, 0, None);
     }
@@ -203,38 +275,31 @@ impl MultiPassBuffers {
         let (gx, gy) = linear_groups(rays);
         pass.set_bind_group(0, frame_group, &[]);
         pass.set_bind_group(1, skip_group, &[]);
-        pass.set_bind_group(2, &self.state_group, &[]);
         let ray_stages = |pass: &mut wgpu::ComputePass<'_>| {
             if let Some(l) = layers {
                 pass.set_bind_group(3, l, &[]);
             }
         };
-        let control_stages = |pass: &mut wgpu::ComputePass<'_>| pass.set_bind_group(3, &self.args_group, &[]);
         if setup {
+            pass.set_bind_group(2, &self.state_group, &[0]);
             ray_stages(pass);
             pass.set_pipeline(&p.setup);
             pass.dispatch_workgroups(gx, gy, 1);
         }
-        let list_offset = 0;
-        let main_offset = 16;
-        for _ in passes {
-            control_stages(pass);
-            pass.set_pipeline(&p.begin);
-            pass.dispatch_workgroups(1, 1, 1);
+        for k in passes {
+            let ctl = [k * self.ctl_stride];
+            let args = k as u64 * ARGS_STRIDE;
+            pass.set_bind_group(2, &self.state_group, &ctl);
             if compaction {
+                pass.set_bind_group(3, &self.args_group, &[]);
                 pass.set_pipeline(&p.cull);
                 pass.dispatch_workgroups(gx, gy, 1);
-                pass.set_pipeline(&p.list_args);
-                pass.dispatch_workgroups(1, 1, 1);
                 ray_stages(pass);
                 pass.set_pipeline(&p.intermediate);
-                pass.dispatch_workgroups_indirect(&self.args, list_offset);
-                control_stages(pass);
-                pass.set_pipeline(&p.main_args);
-                pass.dispatch_workgroups(1, 1, 1);
-                ray_stages(pass);
+                pass.dispatch_workgroups_indirect(&self.list_args, args);
+                pass.set_bind_group(2, &self.state_group_march, &ctl);
                 pass.set_pipeline(&p.march);
-                pass.dispatch_workgroups_indirect(&self.args, main_offset);
+                pass.dispatch_workgroups_indirect(&self.main_args, args);
             } else {
                 ray_stages(pass);
                 pass.set_pipeline(&p.intermediate);
@@ -267,11 +332,8 @@ impl MultiPassBuffers {
         let c = ctx.read_buffer(&self.counts_read)?;
         let words: &[u32] = bytemuck::cast_slice(&c);
         let mut out: Vec<PassCounts> = (0..passes as usize)
-            .map(|p| PassCounts {
-                intermediate: words[3 * p] as u64,
-                main: words[3 * p + 1] as u64,
-                samples: words[3 * p + 2] as u64,
-            })
+            .map(|p| p * PASS_WORDS as usize)
+            .map(|w| PassCounts { intermediate: words[w] as u64, main: words[w + 1] as u64, samples: words[w + 2] as u64 })
             .collect();
         while out.last().is_some_and(|p| *p == PassCounts::default()) {
             out.pop();

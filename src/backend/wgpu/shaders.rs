@@ -68,7 +68,6 @@ pub const MODULES: &[Module] = &[
     module!("cull", ["multipass"], []),
     module!("intermediate", ["stages", "finished_rays"], []),
     module!("march_pass", ["stages", "finished_rays"], []),
-    module!("pass_control", ["multipass"], []),
     module!("project", ["common"], []),
     module!("fragment", ["cast", "stages", "project"], ["FRAG_COUNTERS"]),
     module!("fragment_march", ["fragment"], []),
@@ -147,16 +146,10 @@ pub enum Stage {
     Raycast,
     /// Multi-pass: per-ray setup, `wgsl/ray_setup.wgsl`.
     RaySetup,
-    /// Multi-pass: start of a pass, `wgsl/pass_control.wgsl`.
-    BeginPass,
-    /// Multi-pass: candidate list of the pass, `wgsl/cull.wgsl`.
+    /// Multi-pass: candidate list of the pass and its indirect arguments, `wgsl/cull.wgsl`.
     Cull,
-    /// Multi-pass: indirect arguments of the candidate list, `wgsl/pass_control.wgsl`.
-    ListArgs,
     /// Multi-pass: the thesis's intermediate pass, `wgsl/intermediate.wgsl`.
     Intermediate,
-    /// Multi-pass: indirect arguments of the main list, `wgsl/pass_control.wgsl`.
-    MainArgs,
     /// Multi-pass: the thesis's main pass, `wgsl/march_pass.wgsl`.
     MarchPass,
     /// Geometry: the depth peel, `wgsl/peel.wgsl` (scenes with meshes or clips only).
@@ -172,16 +165,7 @@ pub enum Stage {
 
 impl Stage {
     /// The stages every frame without geometry may run, validated over `FeatureKey::all()`.
-    pub const ALL: [Stage; 8] = [
-        Stage::Raycast,
-        Stage::RaySetup,
-        Stage::BeginPass,
-        Stage::Cull,
-        Stage::ListArgs,
-        Stage::Intermediate,
-        Stage::MainArgs,
-        Stage::MarchPass,
-    ];
+    pub const ALL: [Stage; 5] = [Stage::Raycast, Stage::RaySetup, Stage::Cull, Stage::Intermediate, Stage::MarchPass];
 
     /// The stages that differ in a geometry frame (`FeatureKey::geometry`), validated over
     /// `FeatureKey::all_geometry()`: the peel, and the stages that march through its layers.
@@ -196,11 +180,8 @@ impl Stage {
             Stage::Peel => "peel",
             Stage::Raycast => "raycast",
             Stage::RaySetup => "ray_setup",
-            Stage::BeginPass => "begin_pass",
             Stage::Cull => "cull",
-            Stage::ListArgs => "list_args",
             Stage::Intermediate => "intermediate",
-            Stage::MainArgs => "main_args",
             Stage::MarchPass => "march_pass",
             Stage::IsoArgs => "iso_args",
             Stage::IsoShade => "iso_shade",
@@ -212,7 +193,6 @@ impl Stage {
         match self {
             Stage::Raycast => "raycast",
             Stage::RaySetup => "ray_setup",
-            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => "pass_control",
             Stage::Cull => "cull",
             Stage::Intermediate => "intermediate",
             Stage::MarchPass => "march_pass",
@@ -228,7 +208,7 @@ impl Stage {
         matches!(self, Stage::Raycast | Stage::RaySetup | Stage::Intermediate | Stage::MarchPass)
     }
     /// Bind groups the stage's pipeline layout has without geometry: 0 frame, 1 skip, 2
-    /// multi-pass state, 3 indirect arguments (only the control stages write those). With
+    /// multi-pass state, 3 the candidate lists' indirect arguments (only the cull writes those). With
     /// geometry the marching stages read the layers in group 3 (`peel::PeelResources`' layouts;
     /// the single-pass caster leaves group 2 empty) and the peel has its own 3 groups. The iso
     /// shading pass has group 0 only, its arguments stage group 1 (`iso::IsoResources`).
@@ -238,7 +218,7 @@ impl Stage {
             Stage::IsoArgs => 2,
             Stage::Raycast => 2,
             Stage::Peel => 3,
-            Stage::BeginPass | Stage::ListArgs | Stage::MainArgs => 4,
+            Stage::Cull => 4,
             _ => 3,
         }
     }
