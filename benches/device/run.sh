@@ -147,8 +147,14 @@ elif [ "$part" = limit ]; then
         $K/vispy_mri_head_oneoctant_atlas.toml $K/vispy_mri_head_oneoctant_frame.toml $K/vispy_mri_head_oneoctant_ray.toml \
         --size "$SIZE" --frames "$FRAMES" --warmup 3 --skip none,nn-octant --passes single,multi --csv "$res/octant_bind.csv"
     # Item 3: the compacted multi-pass schedule against launching every ray, same run.
-    section compaction 90 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
-        --skip ert,block,nn-omni,nn-octant --passes multi --compaction true,false --csv "$res/compaction.csv"
+    # With .device/bin/volcast-base (an earlier commit's binary, staged by hand), the same
+    # protocol on it first, in the same run: the before and after of a schedule change.
+    for b in base ""; do
+        bin=$V${b:+-$b}
+        [ -x "$bin" ] || continue
+        section compaction${b:+_$b} 90 $bin bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" \
+            --warmup 3 --skip ert,block,nn-omni,nn-octant --passes multi --compaction true,false --csv "$res/compaction${b:+_$b}.csv"
+    done
 elif [ "$part" = skip_build ]; then
     K=.device/scenes/skipbuild
     mkdir -p $K
