@@ -114,11 +114,12 @@ fn each_feature_key_compiles_one_cached_pipeline() {
             }
         }
         if round == 0 {
-            // One single-pass pipeline and seven multi-pass stages per key, and an iso key's
-            // two shading stages (the same for single and multi-pass).
+            // One single-pass pipeline and the multi-pass stages (setup, cull, intermediate,
+            // main) per key, and an iso key's two shading stages (the same for single and
+            // multi-pass).
             after_first = b.pipeline_count();
             let iso = keys.iter().filter(|k| k.mode == volcast::scene::Mode::Iso).count();
-            assert_eq!(after_first, keys.len() * 8 + iso * 2);
+            assert_eq!(after_first, keys.len() * Stage::ALL.len() + iso * 2);
         } else {
             assert_eq!(b.pipeline_count(), after_first, "the second round must reuse every pipeline");
         }

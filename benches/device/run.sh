@@ -20,9 +20,9 @@
 #                                         # format and fetch, the loop's stages, the copy bandwidth,
 #                                         # and every skip mode's samples/s against it, 1024^2
 #   bash benches/device/run.sh skip_build # GPU-built skip structures (issue 15): build times per
-#                                         # mode at 256^3 (engine, vispy) and vispy upsampled to
-#                                         # 512^3 and 1024^3, GPU against CPU build, --tf-sweep
-#                                         # against ert (docs/BENCHMARKS.md section 10)
+#                                         # mode at 256^3 (engine, vispy), GPU against CPU build,
+#                                         # --tf-sweep against ert (docs/BENCHMARKS.md section 10)
+#   bash benches/device/run.sh skip_build_large  # the same for vispy upsampled to 512^3, 1024^3
 set -uo pipefail
 parts=("${@:-protocol}")
 for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -173,6 +173,10 @@ elif [ "$part" = skip_build ]; then
     # leaves the map's (3 degrees wider than the view's): every third frame at this turn rate.
     section rotate_256 120 $V bench $K/engine.toml $K/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 \
         --skip ert,nn-octant,nn-view --passes single --csv "$res/rotate_256.csv"
+elif [ "$part" = skip_build_large ]; then
+    K=.device/scenes/skipbuild
+    mkdir -p $K
+    sed 's/^passes = "multi"/passes = "single"/' $S/vispy_mri_head.toml > $K/vispy_mri_head.toml
     for f in 2 4; do
         scene=$(python3 benches/device/upsample.py .device/data/volumes/vispy_mri_head_256x256x256_uint8.nhdr $f /tmp $K/vispy_mri_head.toml)
         section tf_sweep_up$f 300 $V bench "$scene" --size "$SIZE" --frames 10 --warmup 2 \
