@@ -1,11 +1,18 @@
 //! skip_build.cl: the GPU build of the skip structures on OpenCL (`nn_build = "gpu"`,
-//! src/backend/opencl/skip_build.rs), twin of wgsl/skip_{minmax,classify,blocks,edt,pack}.wgsl
+//! src/backend/opencl/skip_build.rs), twin of wgsl/skip_{minmax,classify,blocks,edt,pack,view}.wgsl
 //! kernel for kernel: the same integer algorithms, so the maps equal the CPU's `nn_build =
-//! "fast"` value for value (the exactness argument is backend/wgpu/skip_build.rs's module doc).
-//! A program of its own (no `-D` options; it needs none of common.h). Cells are x fastest, as in
-//! src/skip. Differences from the WGSL that change no value: keys are ushort (OpenCL has 16-bit
-//! storage), each stage takes scalar arguments instead of a params uniform, and the block and
-//! pack stages store bytes straight into the buffers opencl/skip.h reads (no padded rows).
+//! "fast"` value for value (the exactness argument is backend/wgpu/skip_build.rs's module doc),
+//! and nn-view's cone march in f32, the WGSL's operation for operation (src/skip/gpu_view.rs
+//! sizes its margins). A program of its own (no `-D` options; it needs none of common.h; no
+//! fast-math options either, and contraction off below, so no float step is fused or relaxed).
+//! Cells are x fastest, as in src/skip. Differences from the WGSL that change no value: keys are
+//! ushort (OpenCL has 16-bit storage), each stage takes scalar arguments instead of a params
+//! uniform, and the block, pack and view stages store bytes straight into the buffers
+//! opencl/skip.h reads (no padded rows).
+
+// Contraction to fma would round the view march differently from the WGSL and from the margins
+// src/skip/gpu_view.rs sizes (clang's OpenCL default allows it).
+#pragma OPENCL FP_CONTRACT OFF
 
 // 255^2: every squared distance at or above it stores 255, so the transforms saturate there.
 #define CAP 65025u
@@ -248,4 +255,127 @@ __kernel void skip_pack(__global const uint* d2, __global uchar* dist, ulong off
         return;
     }
     dist[offset + (ulong)c] = (uchar)d2_to_u8(d2[c]);
+}
+
+// Half-voxel shell between the outermost voxel centres and the volume's faces (distance.rs).
+#define SHELL 0.5f
+// The CPU's guard against float stalls.
+#define MARCH_STEPS 4096u
+// Stands for "no bound" (as in the WGSL, which may assume no infinities).
+#define FAR 1.0e9f
+
+// |(x, y, z)| as WGSL's `length`: sqrt((x x + y y) + z z), written out (a builtin may scale).
+float len3(float x, float y, float z) {
+    return sqrt(x * x + y * y + z * z);
+}
+
+// Distance from x to the box [b0, b1] (b0 <= b1 per axis).
+float box_dist(const float* x, const float* b0, const float* b1) {
+    float d[3];
+    for (int i = 0; i < 3; i++) {
+        d[i] = fmax(fmax(b0[i] - x[i], x[i] - b1[i]), 0.0f);
+    }
+    return len3(d[0], d[1], d[2]);
+}
+
+// The cone march of src/skip/distance.rs (`cone_march`) from cell c over the omni map's squared
+// distances, twin of skip_view.wgsl's `cone_march` step for step (the margin mu wherever a
+// rounding could lengthen a step; that file's doc says where).
+uint cone_march(__global const uint* omni, const uint* n, const uint* c, const float* a, float kappa, float mu, uint own) {
+    float nf[3];
+    float lo[3];
+    float hi[3];
+    float m[3];
+    float zero[3];
+    float shell_lo[3];
+    float shell_hi[3];
+    for (int i = 0; i < 3; i++) {
+        nf[i] = (float)n[i];
+        float cf = (float)c[i];
+        // The cell's box, widened over the shell on the volume's faces.
+        lo[i] = c[i] == 0u ? -SHELL : cf;
+        hi[i] = c[i] + 1u == n[i] ? nf[i] + SHELL : cf + 1.0f;
+        m[i] = 0.5f * (lo[i] + hi[i]);
+        zero[i] = 0.0f;
+        shell_lo[i] = -SHELL;
+        shell_hi[i] = nf[i] + SHELL;
+    }
+    float rho0 = 0.5f * len3(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) + mu;
+    float t = 0.0f;
+    for (uint s = 0u; s < MARCH_STEPS; s++) {
+        if (t >= 255.0f) {
+            break;
+        }
+        float x[3];
+        uint u[3];
+        bool inside = true;
+        for (int i = 0; i < 3; i++) {
+            x[i] = m[i] + t * a[i];
+            // The cell holding the axis point's clamp (ties go the way the axis runs).
+            float xc = clamp(x[i], 0.0f, nf[i]);
+            float f = a[i] >= 0.0f ? floor(xc) : ceil(xc) - 1.0f;
+            u[i] = min((uint)fmax(f, 0.0f), n[i] - 1u);
+            inside = inside && x[i] >= 0.0f && x[i] <= nf[i];
+        }
+        float r = (float)d2_to_u8(omni[u[0] + n[0] * (u[1] + n[1] * u[2])]) - mu;
+        float ball = rho0 + kappa * t;
+        float via_cell;
+        if (inside) {
+            float dt_exit = FAR;
+            for (int i = 0; i < 3; i++) {
+                if (a[i] > 0.0f) {
+                    dt_exit = fmin(dt_exit, ((float)u[i] + 1.0f - x[i]) / a[i]);
+                } else if (a[i] < 0.0f) {
+                    dt_exit = fmin(dt_exit, ((float)u[i] - x[i]) / a[i]);
+                }
+            }
+            float t_exit = t + fmax(dt_exit, 0.0f) - mu;
+            if (ball >= r) {
+                via_cell = t;
+            } else if (rho0 + kappa * t_exit <= r) {
+                via_cell = (r - rho0 + t_exit) / (1.0f + kappa);
+            } else if (kappa > 0.0f) {
+                via_cell = (r - rho0) / kappa;
+            } else {
+                via_cell = FAR;
+            }
+        } else {
+            float e = box_dist(x, zero, nf);
+            via_cell = (r - e - rho0 + t) / (1.0f + kappa);
+        }
+        // How far the ball stays out of the sampled region altogether.
+        float out = box_dist(x, shell_lo, shell_hi) - mu;
+        float via_outside = (out - rho0 + t) / (1.0f + kappa);
+        float t_new = fmax(via_cell, via_outside);
+        if (t_new <= t) {
+            break;
+        }
+        t = t_new;
+    }
+    uint marched = (uint)fmax(floor(fmin(t, 255.0f) - mu), 0.0f);
+    return max(marched, own);
+}
+
+// nn-view's map, one work-item per cell (twin of skip_view.wgsl): the cone march over the omni
+// map's squared distances, raised to the cone's octant map when `raise` (the cone lies in one
+// octant), stored as the map's bytes. The cone is (ax, ay, az) with kappa, mu its margin, all
+// rounded by src/skip/gpu_view.rs's `ViewStage`.
+__kernel void skip_view(__global const uint* omni, __global const uint* octant, __global uchar* dist, uint cx, uint cy,
+                        uint cz, uint total, float ax, float ay, float az, float kappa, float mu, uint raise) {
+    uint i = get_global_id(0);
+    if (i >= total) {
+        return;
+    }
+    uint n[3] = {cx, cy, cz};
+    uint c[3] = {i % cx, (i / cx) % cy, i / (cx * cy)};
+    float a[3] = {ax, ay, az};
+    uint own = d2_to_u8(omni[i]);
+    uint d = 0u;
+    if (own > 0u) {
+        d = cone_march(omni, n, c, a, kappa, mu, own);
+    }
+    if (raise != 0u) {
+        d = max(d, d2_to_u8(octant[i]));
+    }
+    dist[i] = (uchar)d;
 }

@@ -3,25 +3,22 @@
 //! "fast"`): the visibility, the block grid and the omni and octant maps equal value for value
 //! on phantoms, synthetic volumes of every key type and the shared volumes under several TFs;
 //! every skip mode renders the `none` image with them; the brute-force audit finds no visible
-//! sample skipped over them; nn-view's f32 map (wgpu) almost everywhere equals the CPU's f64
-//! map for the same cone, above it at very few cells, skips no visible sample (also for a view
+//! sample skipped over them; nn-view's f32 map almost everywhere equals the CPU's f64 map for
+//! the same cone, above it at very few cells, skips no visible sample (also for a view
 //! turned inside the cone it was built for), and is kept for a small camera turn and rebuilt
 //! for a large one; a long-lived backend after a TF, volume or view change renders what a
 //! fresh one renders (no stale structure); `--stats` says where they were built. Every
 //! test is written once and runs per GPU builder (`for_each_gpu_builder!`: wgpu, opencl), so
 //! the two builds are cross-checked against the CPU, and so against each other.
 //!
-//! Limits: the fragment path shares wgpu's builder, so it is not run again here; nn-view's
-//! GPU map is wgpu's only (OpenCL builds it on the CPU), so its tests run on wgpu. Volumes are
+//! Limits: the fragment path shares wgpu's builder, so it is not run again here. Volumes are
 //! small (at most 41^3) to keep lavapipe, PoCL and the CPU reference quick.
 
 use crate::common;
 use common::tolerance::{SKIP_VS_NONE_TOL, VIEW_MAP_GPU_ABOVE_CPU_FRACTION, VIEW_MAP_GPU_CPU_EQUAL_FRACTION};
 use common::*;
 use std::path::Path;
-use volcast::backend::wgpu::skip_build::gpu_skip_maps_with;
-use volcast::backend::wgpu::WgpuBackend;
-use volcast::backend::{Backend, BackendKind};
+use volcast::backend::BackendKind;
 use volcast::scene::{Mode, NnBuild, SkipMode};
 use volcast::skip::block::BlockGrid;
 use volcast::skip::classify::{classify_with, VisibleRule};
@@ -54,13 +51,21 @@ for_each_gpu_builder! {
     no_sample_skipped_over_gpu_maps_is_visible_brute_force => no_visible_sample_skipped;
     long_lived_backend_renders_what_a_fresh_backend_renders => long_lived_renders_fresh;
     stats_say_where_the_structures_were_built => stats_say_where_built;
+    gpu_view_maps_almost_all_equal_the_cpu_maps_and_skip_no_visible_sample => view_maps_agree_with_cpu;
+    no_sample_skipped_over_gpu_view_maps_is_visible_brute_force => no_visible_sample_skipped_over_view_maps;
+    nn_view_map_is_kept_for_a_small_turn_and_rebuilt_for_a_large_one => view_map_kept_for_a_small_turn;
 }
 
 /// The GPU build of `sc` on `kind`'s builder (one per process), read back.
 fn gpu_skip_maps(kind: BackendKind, sc: &Scene) -> volcast::Result<GpuMaps> {
+    gpu_skip_maps_with(kind, sc, 0.0)
+}
+
+/// [`gpu_skip_maps`] with nn-view's cone widened by `view_margin` radians, as a backend builds it.
+fn gpu_skip_maps_with(kind: BackendKind, sc: &Scene, view_margin: f64) -> volcast::Result<GpuMaps> {
     match kind {
-        BackendKind::Wgpu => volcast::backend::wgpu::skip_build::gpu_skip_maps(sc),
-        BackendKind::Opencl => volcast::backend::opencl::skip_build::gpu_skip_maps(sc),
+        BackendKind::Wgpu => volcast::backend::wgpu::skip_build::gpu_skip_maps_with(sc, view_margin),
+        BackendKind::Opencl => volcast::backend::opencl::skip_build::gpu_skip_maps_with(sc, view_margin),
         other => panic!("{} has no GPU skip build", other.name()),
     }
 }
@@ -302,8 +307,8 @@ fn long_lived_renders_fresh(kind: BackendKind) {
 }
 
 /// `skip_built_on` (`--stats`): "gpu" for the modes the device builds (an 8-bit volume: the
-/// classification too), "gpu (CPU classification)" for an f32 one, and for nn-view "gpu" on
-/// wgpu, "cpu" with the reason on OpenCL; `skip_build_ms` is reported with each rebuild.
+/// classification too), "gpu (CPU classification)" for an f32 one, and "gpu" for nn-view too
+/// (both builders march its cone); `skip_build_ms` is reported with each rebuild.
 fn stats_say_where_built(kind: BackendKind) {
     let u8vol = std::sync::Arc::new(blobs_of_type([12, 11, 10], "u8"));
     let mut sc = scene((*u8vol).clone(), look_from([1.1, 0.7, 1.4], 40.0), 16);
@@ -323,13 +328,9 @@ fn stats_say_where_built(kind: BackendKind) {
     b.render(&phantom).unwrap();
     assert_eq!(b.skip_built_on().as_deref(), Some("gpu (CPU classification)"), "{} f32", kind.name());
     sc.skip = SkipMode::NnView;
-    b.render(&sc).unwrap();
-    let on = b.skip_built_on().unwrap_or_default();
-    if kind == BackendKind::Wgpu {
-        assert_eq!(on, "gpu", "wgpu nn-view");
-    } else {
-        assert!(on.starts_with("cpu (") && on.contains("nn-view"), "{} nn-view: {on:?}", kind.name());
-    }
+    let f = b.render(&sc).unwrap();
+    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{} nn-view", kind.name());
+    assert!(f.skip_build_ms.is_some_and(|ms| ms >= 0.0), "{} nn-view: {:?}", kind.name(), f.skip_build_ms);
 }
 
 /// `eye` turned by `deg` degrees about the y axis through the target (the origin).
@@ -343,10 +344,11 @@ fn turned(eye: [f64; 3], deg: f64) -> [f64; 3] {
 /// `VIEW_MAP_GPU_ABOVE_CPU_FRACTION`, the CPU's tighter than omni somewhere (so the march is
 /// compared, not only the omni floor), and safe where it differs: the brute-force audit of the
 /// view over the GPU's map finds no visible sample skipped. Returns (equal, above, cells).
-fn assert_view_map_agrees_with_cpu(what: &str, sc: &Scene) -> (usize, usize, usize) {
+fn assert_view_map_agrees_with_cpu(kind: BackendKind, what: &str, sc: &Scene) -> (usize, usize, usize) {
+    let what = format!("{} {what}", kind.name());
     let mut s = sc.clone();
     s.skip = SkipMode::NnView;
-    let gpu = gpu_skip_maps(BackendKind::Wgpu, &s).unwrap_or_else(|e| panic!("{what}: {e}"));
+    let gpu = gpu_skip_maps(kind, &s).unwrap_or_else(|e| panic!("{what}: {e}"));
     let vis = classify_with(&s.volume, s.window, &VisibleRule::of(&s));
     let (axis, half) = view_cone(&s);
     assert_eq!(gpu.cone, Some((axis, half)), "{what}: built for another cone");
@@ -386,8 +388,7 @@ fn assert_view_map_agrees_with_cpu(what: &str, sc: &Scene) -> (usize, usize, usi
     (equal, above.len(), g.len())
 }
 
-#[test]
-fn gpu_view_maps_almost_all_equal_the_cpu_maps_and_skip_no_visible_sample() {
+fn view_maps_agree_with_cpu(kind: BackendKind) {
     // A cone inside one octant (the octant raise), one across two zero planes, an orthographic
     // line; a u8 volume (GPU classification), a phantom (CPU classification), a shared volume.
     let cams = [
@@ -407,17 +408,17 @@ fn gpu_view_maps_almost_all_equal_the_cpu_maps_and_skip_no_visible_sample() {
         for (cname, cam) in &cams {
             let mut sc = scene(vol.clone(), *cam, 32);
             sc.transfer = tfs()[0].1.clone();
-            let (e, a, n) = assert_view_map_agrees_with_cpu(&format!("{vname}, {cname}"), &sc);
+            let (e, a, n) = assert_view_map_agrees_with_cpu(kind, &format!("{vname}, {cname}"), &sc);
             equal += e;
             above += a;
             cells += n;
         }
     }
-    eprintln!("all: {equal} of {cells} cells equal ({:.5}), {above} above the CPU's", equal as f64 / cells as f64);
+    let frac = equal as f64 / cells as f64;
+    eprintln!("{} all: {equal} of {cells} cells equal ({frac:.5}), {above} above the CPU's", kind.name());
 }
 
-#[test]
-fn no_sample_skipped_over_gpu_view_maps_is_visible_brute_force() {
+fn no_visible_sample_skipped_over_view_maps(kind: BackendKind) {
     // Each map is built for its view's cone widened by the backend's margin, and audited on that
     // view and on one turned by 2 degrees, inside the built cone (a view the map is kept for).
     let mut sc = scene(blobs_of_type([30, 28, 26], "u8"), look_from([1.1, 0.7, 1.4], 45.0), 32);
@@ -426,7 +427,7 @@ fn no_sample_skipped_over_gpu_view_maps_is_visible_brute_force() {
     let cells = volcast::skip::cell_dims(sc.volume.dims);
     for eye in [[1.1, 0.7, 1.4], [-1.3, -0.4, -0.9]] {
         sc.camera = look_from(eye, 45.0);
-        let gpu = gpu_skip_maps_with(&sc, VIEW_CONE_MARGIN).unwrap();
+        let gpu = gpu_skip_maps_with(kind, &sc, VIEW_CONE_MARGIN).unwrap();
         let built = gpu.cone.expect("nn-view has a cone");
         let data = SkipData {
             mode: SkipMode::NnView,
@@ -440,33 +441,33 @@ fn no_sample_skipped_over_gpu_view_maps_is_visible_brute_force() {
             s.camera = look_from(turned(eye, turn), 45.0);
             assert!(cone_holds(built, view_cone(&s)), "a {turn} degree turn leaves the built cone");
             let a = volcast::backend::cpu::audit_skips_with(&s, Some(data.clone()));
-            assert!(a.skipped > 500, "turn {turn}: the map must skip something ({a:?})");
-            assert_eq!(a.visible_skipped, 0, "turn {turn}: skipped visible samples ({a:?})");
+            assert!(a.skipped > 500, "{} turn {turn}: the map must skip something ({a:?})", kind.name());
+            assert_eq!(a.visible_skipped, 0, "{} turn {turn}: skipped visible samples ({a:?})", kind.name());
         }
     }
 }
 
-#[test]
-fn nn_view_map_is_kept_for_a_small_turn_and_rebuilt_for_a_large_one() {
+fn view_map_kept_for_a_small_turn(kind: BackendKind) {
     let eye = [1.1, 0.7, 1.4];
     let mut sc = scene(blobs_of_type([33, 33, 33], "u8"), look_from(eye, 40.0), 40);
     sc.transfer = tfs()[1].1.clone();
     sc.skip = SkipMode::NnView;
-    let mut b = WgpuBackend::new().unwrap();
-    let mut none_backend = WgpuBackend::new().unwrap();
-    assert!(b.render(&sc).unwrap().skip_build_ms.is_some(), "the first frame builds");
-    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"));
+    let mut b = backend(kind);
+    let mut none_backend = backend(kind);
+    let k = kind.name();
+    assert!(b.render(&sc).unwrap().skip_build_ms.is_some(), "{k}: the first frame builds");
+    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{k}");
     // 1 degree stays inside the 3-degree margin; 30 leaves it (both from the built view).
     for (turn, rebuilt) in [(1.0, false), (30.0, true)] {
         let mut s = sc.clone();
         s.camera = look_from(turned(eye, turn), 40.0);
         let f = b.render(&s).unwrap();
-        assert_eq!(f.skip_build_ms.is_some(), rebuilt, "a {turn} degree turn: rebuilt {:?}", f.skip_build_ms);
+        assert_eq!(f.skip_build_ms.is_some(), rebuilt, "{k}: a {turn} degree turn: rebuilt {:?}", f.skip_build_ms);
         let mut none = s.clone();
         none.skip = SkipMode::None;
         let reference = none_backend.render(&none).unwrap();
         let d = volcast::compare::diff(&f, &reference, &SKIP_VS_NONE_TOL);
-        assert!(d.within(&SKIP_VS_NONE_TOL), "a {turn} degree turn: {d:?}");
-        assert!(f.counters.samples < reference.counters.samples, "a {turn} degree turn: nothing skipped");
+        assert!(d.within(&SKIP_VS_NONE_TOL), "{k}: a {turn} degree turn: {d:?}");
+        assert!(f.counters.samples < reference.counters.samples, "{k}: a {turn} degree turn: nothing skipped");
     }
 }

@@ -20,7 +20,7 @@ struct SkipBuildParams {
     // 0 to turn squared distances into floor(sqrt) bytes.
     pack: vec4<u32>,
     // skip_view: xyz the cone's unit axis (index space), w its kappa = 2 sin(half-angle / 2)
-    // rounded up (skip_view.rs).
+    // rounded up (src/skip/gpu_view.rs).
     cone: vec4<f32>,
     // skip_view: x the rounding margin mu in cells; y 1 when `vis` holds the cone's octant map
     // (squared distances) to raise to; zw unused.

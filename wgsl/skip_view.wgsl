@@ -2,12 +2,13 @@
 //! (`cone_march`) over the omni map's squared distances in `src`, raised to the cone's octant
 //! map (in `vis`) when the cone lies in one octant, written to `dst` as bytes for skip_pack's
 //! raw mode. The march is the CPU's step for step, in f32 with the margin mu (`cone_margin.x`,
-//! sized in skip_view.rs) taken where every rounding could lengthen a step: the ball grows by
-//! mu, each certified radius and the distance out of the sampled region shrink by mu, each cell
-//! exit comes mu earlier, and the result is floor(t - mu). Each step so certifies a ball at least
-//! as wide as the exact one, so the map is safe on its own and at most the CPU's f64 value where
-//! the two marches visit the same cells; at a cell face the walks can part (skip_view.rs), each
-//! valid (tests/gpu_skip_build.rs measures how often, and audits the maps).
+//! sized in src/skip/gpu_view.rs) taken where every rounding could lengthen a step: the ball
+//! grows by mu, each certified radius and the distance out of the sampled region shrink by mu,
+//! each cell exit comes mu earlier, and the result is floor(t - mu). Each step so certifies a
+//! ball at least as wide as the exact one, so the map is safe on its own and at most the CPU's
+//! f64 value where the two marches visit the same cells; at a cell face the walks can part
+//! (src/skip/gpu_view.rs), each valid (tests/gpu_skip_build.rs measures how often, and audits
+//! the maps). Twin: `skip_view` in opencl/skip_build.cl, the same march operation for operation.
 
 // Half-voxel shell between the outermost voxel centres and the volume's faces (distance.rs).
 const SHELL: f32 = 0.5;

@@ -101,13 +101,12 @@ pub fn threshold_table(rule: &VisibleRule, window: Window, kind: KeyKind, kmin: 
     out
 }
 
-/// Whether a GPU builder builds `scene`'s mode at all (`view`: the builder has nn-view's cone
-/// march, as wgpu does; OpenCL's builds it on the CPU), and its lines fit the transform's
-/// stack; Err says why not (the structures then build on the CPU). Device limits are each
-/// builder's own check on top of this.
-pub fn check_scene(scene: &Scene, view: bool) -> std::result::Result<(), String> {
-    let modes = matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant);
-    if !(modes || view && scene.skip == SkipMode::NnView) {
+/// Whether the GPU builders build `scene`'s mode at all (block, nn-omni, nn-octant and
+/// nn-view: both have every stage, nn-view's cone march included), and its lines fit the
+/// transform's stack; Err says why not (the structures then build on the CPU). Device limits
+/// are each builder's own check on top of this.
+pub fn check_scene(scene: &Scene) -> std::result::Result<(), String> {
+    if !matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView) {
         return Err(format!("skip mode {} builds on the CPU", scene.skip.name()));
     }
     let c = super::cell_dims(scene.volume.dims);
@@ -118,8 +117,9 @@ pub fn check_scene(scene: &Scene, view: bool) -> std::result::Result<(), String>
 }
 
 /// A GPU build of a scene's structures, read back: the visibility and the block grid or
-/// distance maps as the CPU's `SkipData` holds them (tests compare the two). nn-view's map
-/// (wgpu) is built for the view's own cone (`skip::view_cone`), as the CPU's is.
+/// distance maps as the CPU's `SkipData` holds them (tests compare the two). nn-view's map is
+/// built for the view's cone widened by the margin asked for (none: the view's own cone,
+/// `skip::view_cone`, as the CPU's is).
 pub struct GpuMaps {
     pub visible: Vec<bool>,
     pub block: Option<Vec<u8>>,

@@ -20,6 +20,7 @@ pub mod block;
 pub mod classify;
 pub mod distance;
 pub mod gpu_build;
+pub mod gpu_view;
 mod transform;
 
 pub use block::BlockGrid;
@@ -231,9 +232,10 @@ impl SkipKey {
 pub const SKIP_EPS_STEPS: f64 = 1e-3;
 pub const SKIP_EPS_CELLS: f64 = 1e-2;
 
-/// How much wider than the view's own cone the wgpu backend builds nn-view's map, in radians of
-/// half-angle (3 degrees): the map then serves every view whose cone stays inside the built one
-/// (a camera turn of up to about 3 degrees for an unchanged field of view) without a rebuild.
+/// How much wider than the view's own cone the GPU builders (wgpu, OpenCL) build nn-view's map,
+/// in radians of half-angle (3 degrees): the map then serves every view whose cone stays inside
+/// the built one (a camera turn of up to about 3 degrees for an unchanged field of view) without
+/// a rebuild.
 /// A wider cone gives shorter distances: +0.5-0.7 % samples on the counts scenes (README).
 pub const VIEW_CONE_MARGIN: f64 = 3.0 * std::f64::consts::PI / 180.0;
 

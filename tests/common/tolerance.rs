@@ -80,12 +80,12 @@ pub const FRAGMENT_COMPUTE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-4, p
 /// of the 0..1 value.
 pub const SKIP_VS_NONE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-5, p99: 2e-6 };
 
-/// nn-view's map built on the GPU (f32 cone march with rounding margins, backend/wgpu/
-/// skip_view.rs) against the CPU's f64 map for the same cone (gpu_skip_build.rs): equal at
+/// nn-view's map built on the GPU (f32 cone march with rounding margins, src/skip/gpu_view.rs;
+/// wgpu and OpenCL) against the CPU's f64 map for the same cone (gpu_skip_build.rs): equal at
 /// least at this fraction of cells. A GPU value falls one short where the CPU's march ends
 /// within the margin mu (~6e-4 cells at 33^3) above an integer, or where its shortened steps
-/// land in another cell; measured on lavapipe: 26878 of 26880 cells on a u8 volume, all on the
-/// phantom and bucky (perspective cones).
+/// land in another cell; measured on lavapipe and PoCL alike: 26878 of 26880 cells on a u8
+/// volume, all on the phantom and bucky (perspective cones).
 pub const VIEW_MAP_GPU_CPU_EQUAL_FRACTION: f64 = 0.99;
 
 /// The fraction of cells where the GPU's nn-view map may exceed the CPU's (gpu_skip_build.rs),
@@ -93,8 +93,9 @@ pub const VIEW_MAP_GPU_CPU_EQUAL_FRACTION: f64 = 0.99;
 /// but not the same walk. The GPU's steps are shortened by mu, so where the CPU's axis point
 /// lands exactly on a cell face the GPU's lies a hair before it, in the neighbouring cell, whose
 /// omni radius can be larger, and from there the march may go on where the CPU's stalled
-/// (measured on lavapipe: bucky, orthographic view, 9 cells of 29791 (3e-4), e.g. one where the ray
-/// leaves the volume: GPU 254, CPU 18, both safe; none on the other 8 scenes). Bounded so a systematic overshoot still fails.
+/// (measured on lavapipe and PoCL alike: bucky, orthographic view, 9 cells of 29791 (3e-4),
+/// e.g. one where the ray leaves the volume: GPU 254, CPU 18, both safe; none on the other 8
+/// scenes). Bounded so a systematic overshoot still fails.
 pub const VIEW_MAP_GPU_ABOVE_CPU_FRACTION: f64 = 1e-3;
 
 /// OpenCL's multi-pass frame through layers and a clip against its single-pass frame, exact

@@ -11,9 +11,10 @@
 //! directory. One program per `FeatureKey` (`-D MODE`, `-D EXACT_FILTER`, `-D SKIP_MODE`),
 //! holding every kernel, built on first use and cached. Volume and TF are uploaded once and
 //! again only when the scene's `Arc<Volume>` or `TransferFunction` changes; skip structures
-//! are built on the device (`skip_build`, `nn_build = "gpu"`: block, nn-omni, nn-octant) or on
-//! the CPU (`skip::SkipData`: nn-view, the other builds, fallbacks) and cached under the key
-//! `backend::wgpu::skip_res` uses.
+//! are built on the device (`skip_build`, `nn_build = "gpu"`: block, nn-omni, nn-octant,
+//! nn-view) or on the CPU (`skip::SkipData`: the other builds and modes, fallbacks) and cached
+//! under the key `backend::wgpu::skip_res` uses (a device-built nn-view map is kept while the
+//! view's cone stays inside the cone it was built for, `skip::VIEW_CONE_MARGIN` wider).
 //! GPU time is the sum of the frame's kernel event profiling intervals (not the gaps between).
 //! Scenes with meshes or clips build with `-D GEOMETRY=1` and run `peel` (`opencl/peel.cl`, the
 //! layers from the device's own ray/triangle crossings) then the single-pass kernel or the
@@ -94,6 +95,9 @@ pub struct OpenClBackend {
     skip_build_ms: Option<f64>,
     /// The device build of the skip structures (`nn_build = "gpu"`, opencl/skip_build.cl).
     skip_builder: skip_build::ClSkipBuilder,
+    /// nn-view: half-angle (radians) by which a device-built map's cone exceeds the view's
+    /// (`skip::VIEW_CONE_MARGIN` unless set).
+    view_margin: f64,
     /// Where the cached skip structures were built, for `--stats` (as on wgpu): "gpu",
     /// "gpu (CPU classification)", or "cpu" with why the device build was refused.
     skip_built_on: String,
@@ -133,6 +137,7 @@ impl OpenClBackend {
             skip: None,
             skip_build_ms: None,
             skip_builder: Default::default(),
+            view_margin: crate::skip::VIEW_CONE_MARGIN,
             skip_built_on: String::new(),
             mp: None,
             geometry_upload: None,
@@ -150,6 +155,13 @@ impl OpenClBackend {
         } else {
             "float"
         }
+    }
+
+    /// nn-view: build device maps for the view's cone widened by `radians` of half-angle
+    /// (default `skip::VIEW_CONE_MARGIN`); a map is kept while the view's cone stays inside its
+    /// cone. 0 rebuilds on every view change. Takes effect at the next rebuild (as on wgpu).
+    pub fn set_view_cone_margin(&mut self, radians: f64) {
+        self.view_margin = radians.max(0.0);
     }
 
     /// Number of programs built so far (each feature key compiles once).

@@ -1,21 +1,27 @@
 //! Skip structures built on the OpenCL device (`nn_build = "gpu"`): cell min/max once per
-//! volume, the visibility classification, the 8^3 empty blocks, and the omni and octant
-//! distance maps as exact separable distance transforms (opencl/skip_build.cl, one kernel per
-//! stage), twin of `backend::wgpu::skip_build` and equal value for value to the CPU's
-//! `nn_build = "fast"` (README "Skip structures built on the GPU").
+//! volume, the visibility classification, the 8^3 empty blocks, the omni and octant distance
+//! maps as exact separable distance transforms, and nn-view's map, the cone march over the omni
+//! map in f32 (opencl/skip_build.cl, one kernel per stage), twin of `backend::wgpu::skip_build`
+//! stage for stage (README "Skip structures built on the GPU").
 //!
 //! Exactness carries over from the WGSL build unchanged: the kernels are the same integer
 //! algorithms (order-preserving 16-bit keys, the CPU-tabulated threshold table
 //! `skip::gpu_build::threshold_table` so that classification is `max >= H(min)`, integer-only
-//! transforms saturating at 255^2, an integer-corrected square root); nothing in them depends
-//! on the device's float rounding. The block grid and the maps are written straight into the
-//! buffers opencl/skip.h reads (nn-octant's eight maps one after another in one buffer).
+//! transforms saturating at 255^2, an integer-corrected square root), so the block grid and the
+//! omni and octant maps equal the CPU's `nn_build = "fast"` value for value. nn-view's march is
+//! the WGSL's f32 operation for operation (no fast-math options, contraction off), with the
+//! cone's parameters and the margin mu from the one `skip::gpu_view::ViewStage`: safe on its
+//! own, and almost everywhere the CPU's f64 map. It is built for the view's cone widened by
+//! `view_margin` (`skip::VIEW_CONE_MARGIN` unless set) and kept while the view's cone stays
+//! inside that one (`skip::cone_holds`, through the key `ClBuilt::cone` gives), as on wgpu. The
+//! block grid and the maps are written straight into the buffers opencl/skip.h reads
+//! (nn-octant's eight maps one after another in one buffer).
 //!
 //! Limits: as on wgpu, f32, 32-bit and f64 volumes are classified on the CPU and their
-//! visibility uploaded; lines of more than `MAX_LINE` cells, buffers past the device's
-//! CL_DEVICE_MAX_MEM_ALLOC_SIZE and nn-view (the cone march) build on the CPU (`fallback` says
-//! why). Build time is the sum of the per-TF kernels' profiled run times (min/max excluded: it
-//! runs once per volume), or the wall time where the queue has no profiling info.
+//! visibility uploaded; lines of more than `MAX_LINE` cells and buffers past the device's
+//! CL_DEVICE_MAX_MEM_ALLOC_SIZE build on the CPU (`fallback` says why). Build time is the sum of
+//! the per-TF kernels' profiled run times (min/max excluded: it runs once per volume; nn-view's
+//! transforms and march included), or the wall time where the queue has no profiling info.
 
 use super::device::{cl_err, kernel_time_ms};
 use super::OpenClBackend;
@@ -23,6 +29,7 @@ use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
 use crate::skip::gpu_build::{check_scene, keys_of, threshold_table, GpuMaps, KeyKind, MinMax, CAP, SLAB_VOXELS};
+use crate::skip::gpu_view::ViewStage;
 use crate::skip::{cell_dims, BLOCK_SIZE};
 use crate::volume::Volume;
 use ocl::flags::MemFlags;
@@ -36,12 +43,14 @@ pub const SKIP_BUILD_CL: &str = include_str!("../../../opencl/skip_build.cl");
 /// them); none for the modes that build on the CPU. The block grid and maps are the renderer's
 /// own buffers (`skip::structure_bytes`): OpenCL packs into them, so there is no packed copy.
 pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
-    if !matches!(mode, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant) {
-        return Vec::new();
-    }
+    let work: &[&str] = match mode {
+        SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant => &["minmax", "vis", "work_a", "work_b"],
+        // The cone's octant map beside the omni map.
+        SkipMode::NnView => &["minmax", "vis", "work_a", "work_b", "work_c"],
+        _ => return Vec::new(),
+    };
     let cells = cell_dims(dims).iter().map(|&x| x as u64).product::<u64>();
-    let mut v: Vec<(String, u64)> =
-        ["minmax", "vis", "work_a", "work_b"].iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
+    let mut v: Vec<(String, u64)> = work.iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
     v.push(("skip_build.keys".into(), 2 * slab(dims).1));
     v
 }
@@ -61,6 +70,8 @@ pub(super) struct ClBuilt {
     pub(super) dist: Buffer<u8>,
     pub(super) blocks: [u32; 3],
     pub(super) cells: [u32; 3],
+    /// nn-view: the cone the map was built for (unit axis, half-angle).
+    pub(super) cone: Option<([f64; 3], f64)>,
     /// Profiled kernel time of the per-TF stages, ms (None without profiling info).
     pub(super) gpu_ms: Option<f64>,
     /// Host time of the whole build (table, uploads, launches, wait), ms.
@@ -74,6 +85,8 @@ struct Scratch {
     vis: Buffer<u32>,
     a: Buffer<u32>,
     b: Buffer<u32>,
+    /// nn-view's third transform buffer (the octant map beside the omni map), made on demand.
+    c: Option<Buffer<u32>>,
 }
 
 /// The build's state across frames: the program (built on first use), the scratch buffers
@@ -105,7 +118,7 @@ fn enqueue(kernel: &Kernel, events: &mut Vec<Event>, what: &str) -> Result<()> {
 impl ClSkipBuilder {
     /// Whether `scene` builds on `be`'s device; Err names why not (it then builds on the CPU).
     pub(super) fn check(be: &OpenClBackend, scene: &Scene) -> std::result::Result<(), String> {
-        check_scene(scene, false)?;
+        check_scene(scene)?;
         let cells = cell_dims(scene.volume.dims).iter().map(|&x| x as u64).product::<u64>();
         let maps = if scene.skip == SkipMode::NnOctant { 8 } else { 1 };
         let mut bufs = memory(scene.volume.dims, scene.skip);
@@ -136,6 +149,7 @@ impl ClSkipBuilder {
             vis: Self::buffer(be, "skip_build.vis", n)?,
             a: Self::buffer(be, "skip_build.work_a", n)?,
             b: Self::buffer(be, "skip_build.work_b", n)?,
+            c: None,
         });
         Ok(())
     }
@@ -195,9 +209,85 @@ impl ClSkipBuilder {
         Ok(true)
     }
 
+    /// The three passes of one distance transform (`steps`: axis, source, destination), the
+    /// omni map's (`octant` None) or an octant map's (its local coordinates run backwards on
+    /// the axes where the octant's sign is negative).
+    fn edt(
+        &self,
+        be: &OpenClBackend,
+        events: &mut Vec<Event>,
+        cells: [u32; 3],
+        octant: Option<u64>,
+        steps: [(u32, &Buffer<u32>, &Buffer<u32>); 3],
+    ) -> Result<()> {
+        for (axis, from, to) in steps {
+            let back = octant.is_some_and(|o| (o >> axis) & 1 == 0);
+            let (u, v) = match axis {
+                0 => (cells[1], cells[2]),
+                1 => (cells[0], cells[2]),
+                _ => (cells[0], cells[1]),
+            };
+            let kernel = self
+                .kernel(be, "skip_edt")
+                .global_work_size([u as usize, v as usize])
+                .arg(from)
+                .arg(to)
+                .arg(cells[0])
+                .arg(cells[1])
+                .arg(cells[2])
+                .arg(axis)
+                .arg(back as u32)
+                .arg(octant.is_some() as u32)
+                .build()
+                .map_err(cl_err("kernel creation (skip_edt)"))?;
+            enqueue(&kernel, events, "skip_edt")?;
+        }
+        Ok(())
+    }
+
+    /// nn-view's map into `out`: the omni transform (vis -> a -> b -> a), the cone's octant map
+    /// where the cone lies in one octant (vis -> c -> b -> c), then the march over (a, c).
+    fn view(
+        &self,
+        be: &OpenClBackend,
+        events: &mut Vec<Event>,
+        cells: [u32; 3],
+        stage: &ViewStage,
+        out: &Buffer<u8>,
+    ) -> Result<()> {
+        let s = self.scratch.as_ref().expect("scratch made first");
+        let c = s.c.as_ref().expect("made with the cone");
+        self.edt(be, events, cells, None, [(0, &s.vis, &s.a), (1, &s.a, &s.b), (2, &s.b, &s.a)])?;
+        if let Some(o) = stage.octant {
+            self.edt(be, events, cells, Some(o as u64), [(0, &s.vis, c), (1, c, &s.b), (2, &s.b, c)])?;
+        }
+        let total = cells.iter().map(|&x| x as u64).product::<u64>();
+        let [ax, ay, az] = stage.axis;
+        let kernel = self
+            .kernel(be, "skip_view")
+            .global_work_size(total as usize)
+            .arg(&s.a)
+            .arg(c)
+            .arg(out)
+            .arg(cells[0])
+            .arg(cells[1])
+            .arg(cells[2])
+            .arg(total as u32)
+            .arg(ax)
+            .arg(ay)
+            .arg(az)
+            .arg(stage.kappa)
+            .arg(stage.mu)
+            .arg(stage.octant.is_some() as u32)
+            .build()
+            .map_err(cl_err("kernel creation (skip_view)"))?;
+        enqueue(&kernel, events, "skip_view")
+    }
+
     /// Builds `scene`'s structures on `be`'s device; Ok(None) when it cannot build there
-    /// (`fallback` says why).
-    pub(super) fn build(&mut self, be: &OpenClBackend, scene: &Scene) -> Result<Option<ClBuilt>> {
+    /// (`fallback` says why). `view_margin`: nn-view's map is built for the view's cone widened
+    /// by this half-angle (radians; `skip::built_view_cone`), as wgpu's builder does.
+    pub(super) fn build(&mut self, be: &OpenClBackend, scene: &Scene, view_margin: f64) -> Result<Option<ClBuilt>> {
         if let Err(why) = Self::check(be, scene) {
             self.fallback = Some(why);
             return Ok(None);
@@ -212,6 +302,13 @@ impl ClSkipBuilder {
         let cells = cell_dims(vol.dims);
         let total = cells.iter().map(|&x| x as u64).product::<u64>();
         self.ensure_scratch(be, cells)?;
+        let cone = (scene.skip == SkipMode::NnView).then(|| crate::skip::built_view_cone(scene, view_margin));
+        if cone.is_some() {
+            let s = self.scratch.as_mut().expect("made above");
+            if s.c.is_none() {
+                s.c = Some(Self::buffer(be, "skip_build.work_c", total)?);
+            }
+        }
         let rule = VisibleRule::of(scene);
         let kind = KeyKind::of(&vol.data);
         if let Some(k) = kind {
@@ -265,34 +362,18 @@ impl ClSkipBuilder {
                 .map_err(cl_err("kernel creation (skip_blocks)"))?;
             enqueue(&kernel, &mut events, "skip_blocks")?;
             (out, one_byte()?)
+        } else if let Some((axis, half)) = cone {
+            let out = Self::buffer::<u8>(be, "skip.distance", total)?;
+            self.view(be, &mut events, cells, &ViewStage::new(cells, axis, half), &out)?;
+            (one_byte()?, out)
         } else {
             let octant = scene.skip == SkipMode::NnOctant;
             let maps = if octant { 8u64 } else { 1 };
             let out = Self::buffer::<u8>(be, "skip.distance", maps * total)?;
             for region in 0..maps {
                 // vis -> a (x), a -> b (y), b -> a (z), a -> the map's bytes.
-                for (axis, from, to) in [(0u32, &s.vis, &s.a), (1, &s.a, &s.b), (2, &s.b, &s.a)] {
-                    let back = octant && (region >> axis) & 1 == 0;
-                    let (u, v) = match axis {
-                        0 => (cells[1], cells[2]),
-                        1 => (cells[0], cells[2]),
-                        _ => (cells[0], cells[1]),
-                    };
-                    let kernel = self
-                        .kernel(be, "skip_edt")
-                        .global_work_size([u as usize, v as usize])
-                        .arg(from)
-                        .arg(to)
-                        .arg(cells[0])
-                        .arg(cells[1])
-                        .arg(cells[2])
-                        .arg(axis)
-                        .arg(back as u32)
-                        .arg(octant as u32)
-                        .build()
-                        .map_err(cl_err("kernel creation (skip_edt)"))?;
-                    enqueue(&kernel, &mut events, "skip_edt")?;
-                }
+                let steps = [(0u32, &s.vis, &s.a), (1, &s.a, &s.b), (2, &s.b, &s.a)];
+                self.edt(be, &mut events, cells, octant.then_some(region), steps)?;
                 let kernel = self
                     .kernel(be, "skip_pack")
                     .global_work_size(total as usize)
@@ -312,6 +393,7 @@ impl ClSkipBuilder {
             dist,
             blocks,
             cells,
+            cone,
             gpu_ms: kernel_time_ms(&events),
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
             classified_on_gpu,
@@ -337,8 +419,14 @@ impl OpenClBackend {
     /// The device build of `scene`'s structures, read back (tests compare it with the CPU's);
     /// an error where the scene does not build on the device.
     pub fn gpu_skip_maps(&mut self, scene: &Scene) -> Result<GpuMaps> {
+        self.gpu_skip_maps_with(scene, 0.0)
+    }
+
+    /// [`Self::gpu_skip_maps`] with nn-view's cone widened by `view_margin` radians, as a
+    /// frame builds it (`set_view_cone_margin`).
+    pub fn gpu_skip_maps_with(&mut self, scene: &Scene, view_margin: f64) -> Result<GpuMaps> {
         let mut builder = std::mem::take(&mut self.skip_builder);
-        let built = builder.build(self, scene);
+        let built = builder.build(self, scene, view_margin);
         let out = match built {
             Ok(Some(b)) => (|| {
                 let visible = builder.read_visibility(self)?;
@@ -349,7 +437,7 @@ impl OpenClBackend {
                     let n = b.cells.iter().map(|&x| x as usize).product::<usize>();
                     (None, all.chunks(n).map(<[u8]>::to_vec).collect())
                 };
-                Ok(GpuMaps { visible, block, maps, classified_on_gpu: b.classified_on_gpu, cone: None })
+                Ok(GpuMaps { visible, block, maps, classified_on_gpu: b.classified_on_gpu, cone: b.cone })
             })(),
             Ok(None) => Err(Error::Device(format!("no GPU build: {}", builder.fallback.clone().unwrap_or_default()))),
             Err(e) => Err(e),
@@ -361,10 +449,15 @@ impl OpenClBackend {
 
 /// `OpenClBackend::gpu_skip_maps` on one backend for the process (its program builds once).
 pub fn gpu_skip_maps(scene: &Scene) -> Result<GpuMaps> {
+    gpu_skip_maps_with(scene, 0.0)
+}
+
+/// [`gpu_skip_maps`] with nn-view's cone widened by `view_margin` radians, as a backend builds it.
+pub fn gpu_skip_maps_with(scene: &Scene, view_margin: f64) -> Result<GpuMaps> {
     static BACKEND: std::sync::Mutex<Option<OpenClBackend>> = std::sync::Mutex::new(None);
     let mut guard = BACKEND.lock().unwrap_or_else(|p| p.into_inner());
     if guard.is_none() {
         *guard = Some(OpenClBackend::new(None)?);
     }
-    guard.as_mut().expect("made above").gpu_skip_maps(scene)
+    guard.as_mut().expect("made above").gpu_skip_maps_with(scene, view_margin)
 }

@@ -291,7 +291,9 @@ impl OpenClBackend {
     /// Builds (or reuses) the skip structures of `scene`, on the device where `nn_build =
     /// "gpu"` and `skip_build` can (else on the CPU); `skip_build_ms` is their build time when
     /// this call rebuilt them (profiled kernel time of a device build), else None (as on the
-    /// wgpu path).
+    /// wgpu path). A device-built nn-view map is built for the view's cone widened by
+    /// `view_margin` and kept while the view's cone stays inside it; a CPU-built one only
+    /// serves its own cone.
     pub(super) fn ensure_skip(&mut self, scene: &Scene) -> Result<()> {
         let key = SkipKey::of(scene);
         let iso =
@@ -303,11 +305,17 @@ impl OpenClBackend {
         self.skip = None;
         if scene.nn_build == crate::scene::NnBuild::Gpu {
             let mut builder = std::mem::take(&mut self.skip_builder);
-            let built = builder.build(self, scene);
+            let built = builder.build(self, scene, self.view_margin);
             self.skip_builder = builder;
             if let Some(b) = built? {
                 self.skip_built_on = if b.classified_on_gpu { "gpu".into() } else { "gpu (CPU classification)".into() };
                 self.skip_build_ms = Some(b.gpu_ms.unwrap_or(b.wall_ms));
+                // nn-view: keyed by the cone the map was built for, so it serves every view
+                // whose cone stays inside (`SkipKey::same`), as on wgpu.
+                let key = match b.cone {
+                    Some(cone) => key.with_built_cone(cone),
+                    None => key,
+                };
                 let (block_empty, dist) = (b.block_empty, b.dist);
                 self.skip = Some(SkipUpload { key, iso, cells: b.cells, blocks: b.blocks, block_empty, dist });
                 return Ok(());

@@ -20,7 +20,6 @@ pub mod preint;
 pub mod shaders;
 pub mod skip_build;
 pub mod skip_res;
-pub mod skip_view;
 pub mod upload;
 
 use super::{Backend, Counters, Frame};

@@ -3,8 +3,8 @@
 //! exact separable distance transforms, equal value for value to the CPU's `nn_build = "fast"`
 //! (README "Skip structures built on the GPU"; wgsl/skip_*.wgsl, one file per stage), and
 //! nn-view's map: the CPU's cone march over the omni map in f32, safe on its own and never above
-//! the CPU's f64 map where the marches visit the same cells (skip_view.rs says how it rounds,
-//! and why the walks can part at a cell face).
+//! the CPU's f64 map where the marches visit the same cells (`skip::gpu_view` says how it
+//! rounds, and why the walks can part at a cell face).
 //!
 //! Exactness. Min/max runs on order-preserving integer keys of the raw voxels (u8 and u16 as
 //! they are, i8 and i16 offset by 128 and 32768), so a cell's min and max key are its min and
@@ -254,7 +254,7 @@ impl GpuSkipBuilder {
 
     /// Whether `scene` builds here; Err names why not (it then builds on the CPU).
     pub fn check(ctx: &GpuContext, scene: &Scene) -> std::result::Result<(), String> {
-        crate::skip::gpu_build::check_scene(scene, true)?;
+        crate::skip::gpu_build::check_scene(scene)?;
         let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
         if let Some((name, bytes)) = memory(scene.volume.dims, scene.skip).into_iter().find(|(_, b)| *b > max) {
             return Err(format!("{name} needs {bytes} bytes; {} binds at most {max}", ctx.info.name));
@@ -454,7 +454,7 @@ impl GpuSkipBuilder {
         } else if let Some((axis, half)) = cone {
             // omni: vis -> a -> b -> a; the cone's octant map: vis -> c -> b -> c; the march
             // (a, c) -> b; b -> packed, raw.
-            let stage = super::skip_view::ViewStage::new(cells, axis, half);
+            let stage = crate::skip::gpu_view::ViewStage::new(cells, axis, half);
             let c = s.c.as_ref().expect("made above");
             let mut edt = |octant: Option<usize>, steps: [(u32, &wgpu::Buffer, &wgpu::Buffer); 3]| {
                 for (axis, from, to) in steps {

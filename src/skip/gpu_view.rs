@@ -1,6 +1,8 @@
-//! nn-view's map built on the GPU (wgsl/skip_view.wgsl, dispatched by skip_build.rs): the cone's
-//! parameters in f32, each rounded the safe way, and the margin mu that covers the march's f32
-//! rounding (README "Skip structures built on the GPU").
+//! nn-view's map built on the GPU, the host side both builders share (wgsl/skip_view.wgsl
+//! dispatched by `backend::wgpu::skip_build`, and its twin `skip_view` in opencl/skip_build.cl
+//! dispatched by `backend::opencl::skip_build`): the cone's parameters in f32, each rounded the
+//! safe way, and the margin mu that covers the march's f32 rounding (README "Skip structures
+//! built on the GPU"). Both kernels are the same march, f32 operation for f32 operation.
 //!
 //! Rounding. The CPU marches in f64 (distance.rs `cone_march`); a GPU value above the CPU's
 //! would skip samples the CPU's map keeps, so every f32 quantity errs towards a shorter skip:
@@ -16,6 +18,9 @@
 //! same cells. The walks can part: a CPU axis point exactly on a cell face is a hair before it
 //! on the GPU, in the neighbouring cell, whose omni radius may be larger; the GPU's march is as
 //! valid from there and can go further (tests/gpu_skip_build.rs bounds how often, and audits).
+//!
+//! Limits: the bound takes correctly rounded f32 operations (as lavapipe and PoCL give); the
+//! OpenCL kernel compiles with `FP_CONTRACT OFF` and no fast-math option, so no step is fused.
 
 use crate::skip::distance::cone_octant;
 
@@ -57,7 +62,8 @@ impl ViewStage {
         }
     }
 
-    /// (cone, cone_margin) of `SkipBuildParams`.
+    /// (cone, cone_margin) of wgpu's `SkipBuildParams` (the OpenCL kernel takes the fields as
+    /// scalar arguments).
     pub fn params(&self) -> ([f32; 4], [f32; 4]) {
         let [x, y, z] = self.axis;
         ([x, y, z, self.kappa], [self.mu, self.octant.is_some() as u32 as f32, 0.0, 0.0])
