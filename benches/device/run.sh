@@ -127,6 +127,15 @@ elif [ "$part" = limit ]; then
     # docs/BENCHMARKS.md section 11. The limit kernels run first, then the configurations.
     section limit 150 $V bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" --warmup 3 --limit \
         --skip none,ert,block,nn-omni,nn-octant --passes single,multi --limit-csv "$res/limit.csv" --csv "$res/limit_bench.csv"
+    # Item 3: the compacted multi-pass schedule against launching every ray, same run.
+    # With .device/bin/volcast-base (an earlier commit's binary, staged by hand), the same
+    # protocol on it first, in the same run: the before and after of a schedule change.
+    for b in base ""; do
+        bin=$V${b:+-$b}
+        [ -x "$bin" ] || continue
+        section compaction${b:+_$b} 90 $bin bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" \
+            --warmup 3 --skip ert,block,nn-omni,nn-octant --passes multi --compaction true,false --csv "$res/compaction${b:+_$b}.csv"
+    done
     # nn-octant's map lookups in the same run: the atlas (default), the frame's map bound once
     # (where every ray shares its octant, else per probe), one of 8 per probe.
     K=.device/scenes/octant
@@ -146,15 +155,6 @@ elif [ "$part" = limit ]; then
         $K/engine_oneoctant_atlas.toml $K/engine_oneoctant_frame.toml $K/engine_oneoctant_ray.toml \
         $K/vispy_mri_head_oneoctant_atlas.toml $K/vispy_mri_head_oneoctant_frame.toml $K/vispy_mri_head_oneoctant_ray.toml \
         --size "$SIZE" --frames "$FRAMES" --warmup 3 --skip none,nn-octant --passes single,multi --csv "$res/octant_bind.csv"
-    # Item 3: the compacted multi-pass schedule against launching every ray, same run.
-    # With .device/bin/volcast-base (an earlier commit's binary, staged by hand), the same
-    # protocol on it first, in the same run: the before and after of a schedule change.
-    for b in base ""; do
-        bin=$V${b:+-$b}
-        [ -x "$bin" ] || continue
-        section compaction${b:+_$b} 90 $bin bench $S/engine.toml $S/vispy_mri_head.toml --size "$SIZE" --frames "$FRAMES" \
-            --warmup 3 --skip ert,block,nn-omni,nn-octant --passes multi --compaction true,false --csv "$res/compaction${b:+_$b}.csv"
-    done
 elif [ "$part" = skip_build ]; then
     K=.device/scenes/skipbuild
     mkdir -p $K
