@@ -48,6 +48,59 @@ __kernel void skip_minmax(__global const ushort* keys, __global uint* minmax, ui
     minmax[i + cx * (j + cy * k)] = mn | (mx << 16u);
 }
 
+// skip_minmax for 32-bit keys (u32, i32, f32 volumes): full keys, two words a cell (min, max).
+__kernel void skip_minmax32(__global const uint* keys, __global uint* minmax, uint cx, uint cy, uint cz, uint dx,
+                            uint dy, uint dz, uint z0, uint k0) {
+    uint i = get_global_id(0);
+    uint j = get_global_id(1);
+    uint k = get_global_id(2) + k0;
+    if (i >= cx || j >= cy || k >= cz) {
+        return;
+    }
+    uint i1 = min(i + 1u, dx - 1u);
+    uint j1 = min(j + 1u, dy - 1u);
+    uint k1 = min(k + 1u, dz - 1u);
+    uint mn = 0xffffffffu;
+    uint mx = 0u;
+    for (uint n = 0u; n < 8u; n++) {
+        uint x = (n & 1u) ? i1 : i;
+        uint y = (n & 2u) ? j1 : j;
+        uint z = ((n & 4u) ? k1 : k) - z0;
+        uint v = keys[x + dx * (y + dy * z)];
+        mn = min(mn, v);
+        mx = max(mx, v);
+    }
+    uint c = i + cx * (j + cy * k);
+    minmax[2u * c] = mn;
+    minmax[2u * c + 1u] = mx;
+}
+
+// skip_classify for 32-bit keys: `steps` holds (start, threshold) pairs of H's steps
+// (skip::gpu_build::threshold_steps), starts increasing from the volume's min key; a cell takes
+// the last step starting at or below its min key (binary search) and is visible iff its max
+// key reaches that threshold.
+__kernel void skip_classify_steps(__global const uint* minmax, __global const uint* steps, __global uint* vis,
+                                  uint total, uint nsteps) {
+    uint c = get_global_id(0);
+    if (c >= total) {
+        return;
+    }
+    uint a = minmax[2u * c];
+    uint b = minmax[2u * c + 1u];
+    uint lo = 0u;
+    uint hi = nsteps;
+    while (hi - lo > 1u) {
+        uint mid = (lo + hi) / 2u;
+        if (steps[2u * mid] <= a) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    uint t = steps[2u * lo + 1u];
+    vis[c] = (t != NEVER && b >= t) ? 0u : CAP;
+}
+
 // Per cell, visible (0) iff its max key reaches the threshold of its min key, else CAP: the
 // distance transforms' input. The table is the CPU's own rule tabulated per TF
 // (skip::gpu_build::threshold_table), so the answer is the CPU's bit for bit.

@@ -45,7 +45,8 @@ macro_rules! for_each_gpu_builder {
 for_each_gpu_builder! {
     gpu_maps_equal_cpu_maps_on_every_key_type_and_tf => maps_equal_on_every_key_type_and_tf;
     gpu_maps_equal_cpu_maps_under_a_narrow_window_and_in_iso_mode => maps_equal_under_a_narrow_window_and_in_iso_mode;
-    gpu_maps_equal_cpu_maps_on_phantoms_classified_on_the_cpu => maps_equal_on_phantoms_classified_on_the_cpu;
+    gpu_maps_equal_cpu_maps_on_32_bit_volumes_classified_on_the_gpu => maps_equal_on_32_bit_volumes;
+    gpu_maps_equal_cpu_maps_on_f32_phantoms_and_f64_classified_on_the_cpu => maps_equal_on_phantoms_and_f64;
     gpu_maps_equal_cpu_maps_on_the_shared_volumes => maps_equal_on_the_shared_volumes;
     every_skip_mode_renders_none_with_gpu_built_maps => every_skip_mode_renders_none;
     no_sample_skipped_over_gpu_maps_is_visible_brute_force => no_visible_sample_skipped;
@@ -165,7 +166,8 @@ fn mix(i: u32, seed: u32) -> u32 {
     x ^ (x >> 13)
 }
 
-/// Smooth blobs plus noise, as u8 / i8 / u16 / i16 (every key type the GPU classifies).
+/// Smooth blobs plus noise, as u8 / i8 / u16 / i16 / u32 / i32 / f32 (every key type the GPU
+/// classifies; the signed and float ones reach below zero) or f64 (classified on the CPU).
 fn blobs_of_type(dims: [u32; 3], ty: &str) -> Volume {
     let f = |n: u32| -> Vec<f64> {
         (0..n)
@@ -183,7 +185,12 @@ fn blobs_of_type(dims: [u32; 3], ty: &str) -> Volume {
         "u8" => VoxelData::U8(v.iter().map(|&x| (x * 255.0) as u8).collect()),
         "i8" => VoxelData::I8(v.iter().map(|&x| (x * 255.0 - 128.0) as i8).collect()),
         "u16" => VoxelData::U16(v.iter().map(|&x| (x * 4000.0) as u16).collect()),
-        _ => VoxelData::I16(v.iter().map(|&x| (x * 60000.0 - 30000.0) as i16).collect()),
+        "i16" => VoxelData::I16(v.iter().map(|&x| (x * 60000.0 - 30000.0) as i16).collect()),
+        "u32" => VoxelData::U32(v.iter().map(|&x| (x * 4.0e9) as u32).collect()),
+        "i32" => VoxelData::I32(v.iter().map(|&x| (x * 4.0e9 - 2.0e9) as i32).collect()),
+        "f32" => VoxelData::F32(v.iter().map(|&x| (x * 3.0 - 1.2) as f32).collect()),
+        "f64" => VoxelData::F64(v.iter().map(|&x| x * 3.0 - 1.2).collect()),
+        other => panic!("no blobs of type {other}"),
     };
     Volume::new(Path::new(ty), dims, [1.0; 3], data).unwrap()
 }
@@ -212,14 +219,51 @@ fn maps_equal_under_a_narrow_window_and_in_iso_mode(kind: BackendKind) {
     assert!(visible > 0);
 }
 
-fn maps_equal_on_phantoms_classified_on_the_cpu(kind: BackendKind) {
-    // f32 phantoms: the CPU classifies (32-bit keys have no GPU table), the GPU builds the rest.
+/// 32-bit volumes (u32, i32 and f32 blobs reaching below zero): classified on the GPU by the
+/// steps of `H` (`skip::gpu_build::threshold_steps`), equal to the CPU value for value under
+/// every TF, a spike three table bins wide, a narrow window and iso mode. A spike inside one
+/// table bin makes a value visible through the exact TF, which the steps do not take: the CPU
+/// classifies then (its reason in `skip_built_on`), and the maps still equal.
+fn maps_equal_on_32_bit_volumes(kind: BackendKind) {
+    let tf = |p: Vec<[f64; 5]>| TransferFunction::new(p).unwrap();
+    let (c, w) = (0.45, 1.5 / 4095.0);
+    let spike =
+        tf(vec![[0.0, 0.0, 0.0, 0.0, 0.0], [c - w, 0.0, 0.0, 0.0, 0.0], [c, 1.0, 1.0, 1.0, 1.0], [c + w, 0.0, 0.0, 0.0, 0.0]]);
+    let mut all = tfs();
+    all.push(("3-bin spike", spike));
+    for ty in ["u32", "i32", "f32"] {
+        let vol = blobs_of_type([21, 17, 14], ty);
+        for (name, tf) in &all {
+            let sc = with_tf(vol.clone(), None, tf);
+            let (on_gpu, _) = assert_gpu_equals_cpu(kind, &format!("{ty} blobs, {name}"), &sc);
+            assert!(on_gpu || *name == "sub-bin spike", "{ty} {name}: classified on the CPU");
+        }
+        // A window much narrower than the data (most keys clamp to s = 0 or 1), then iso mode.
+        let (lo, hi) = (vol.natural_window.lo, vol.natural_window.hi);
+        let narrow = Window { lo: lo + 0.3 * (hi - lo), hi: lo + 0.32 * (hi - lo) };
+        let sc = with_tf(vol.clone(), Some(narrow), &all[0].1);
+        let (on_gpu, visible) = assert_gpu_equals_cpu(kind, &format!("{ty} narrow window"), &sc);
+        assert!(on_gpu && visible > 0, "{ty} narrow window: on_gpu {on_gpu}, {visible} visible");
+        let mut iso = with_tf(vol, None, &all[0].1);
+        iso.mode = Mode::Iso;
+        iso.iso = [0.03, 0.5].map(|value| volcast::scene::IsoSurface { value, color: [1.0, 0.8, 0.6], opacity: 1.0 }).to_vec();
+        let (on_gpu, visible) = assert_gpu_equals_cpu(kind, &format!("{ty} iso"), &iso);
+        assert!(on_gpu && visible > 0, "{ty} iso: on_gpu {on_gpu}, {visible} visible");
+    }
+}
+
+fn maps_equal_on_phantoms_and_f64(kind: BackendKind) {
+    // f32 phantoms: 32-bit keys, classified on the GPU.
     for name in ["marschner-lobb", "sphere"] {
         let vol = volcast::volume::procedural::phantom(name, [29, 26, 31]).unwrap();
         let sc = with_tf(vol, None, &tfs()[0].1);
         let (on_gpu, visible) = assert_gpu_equals_cpu(kind, name, &sc);
-        assert!(!on_gpu && visible > 0, "{name}: on_gpu {on_gpu}, {visible} visible");
+        assert!(on_gpu && visible > 0, "{name}: on_gpu {on_gpu}, {visible} visible");
     }
+    // f64: no 32-bit order-preserving key; the CPU classifies, the GPU builds the rest.
+    let sc = with_tf(blobs_of_type([19, 15, 13], "f64"), None, &tfs()[1].1);
+    let (on_gpu, visible) = assert_gpu_equals_cpu(kind, "f64 blobs", &sc);
+    assert!(!on_gpu && visible > 0, "f64: on_gpu {on_gpu}, {visible} visible");
 }
 
 fn maps_equal_on_the_shared_volumes(kind: BackendKind) {
@@ -232,6 +276,14 @@ fn maps_equal_on_the_shared_volumes(kind: BackendKind) {
             let (on_gpu, _) = assert_gpu_equals_cpu(kind, &format!("{file}, {name}"), &sc);
             assert!(on_gpu);
         }
+    }
+    // The float32 orbital (32-bit keys, negative lobes).
+    let file = "hydrogen_orbital_3d_64x64x64_float32.nhdr";
+    let vol = volcast::volume::open(&dir.join(file), &Default::default()).unwrap();
+    for (name, tf) in tfs().into_iter().take(2) {
+        let sc = with_tf(vol.clone(), None, &tf);
+        let (on_gpu, visible) = assert_gpu_equals_cpu(kind, &format!("{file}, {name}"), &sc);
+        assert!(on_gpu && visible > 0, "{file} {name}: on_gpu {on_gpu}, {visible} visible");
     }
 }
 
@@ -307,7 +359,8 @@ fn long_lived_renders_fresh(kind: BackendKind) {
 }
 
 /// `skip_built_on` (`--stats`): "gpu" for the modes the device builds (an 8-bit volume: the
-/// classification too), "gpu (CPU classification)" for an f32 one, and "gpu" for nn-view too
+/// classification too; an f32 one too), "gpu (CPU classification: why)" for an f64 one, and
+/// "gpu" for nn-view too
 /// (both builders march its cone); `skip_build_ms` is reported with each rebuild.
 fn stats_say_where_built(kind: BackendKind) {
     let u8vol = std::sync::Arc::new(blobs_of_type([12, 11, 10], "u8"));
@@ -326,7 +379,13 @@ fn stats_say_where_built(kind: BackendKind) {
     phantom.height = 16;
     phantom.skip = SkipMode::NnOmni;
     b.render(&phantom).unwrap();
-    assert_eq!(b.skip_built_on().as_deref(), Some("gpu (CPU classification)"), "{} f32", kind.name());
+    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{} f32", kind.name());
+    let mut f64_scene = phantom.clone();
+    f64_scene.volume = std::sync::Arc::new(blobs_of_type([12, 11, 10], "f64"));
+    f64_scene.window = f64_scene.volume.natural_window;
+    b.render(&f64_scene).unwrap();
+    let on = b.skip_built_on().unwrap_or_default();
+    assert!(on.starts_with("gpu (CPU classification: f64"), "{} f64: {on}", kind.name());
     sc.skip = SkipMode::NnView;
     let f = b.render(&sc).unwrap();
     assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{} nn-view", kind.name());
@@ -470,4 +529,60 @@ fn view_map_kept_for_a_small_turn(kind: BackendKind) {
         assert!(d.within(&SKIP_VS_NONE_TOL), "{k}: a {turn} degree turn: {d:?}");
         assert!(f.counters.samples < reference.counters.samples, "{k}: a {turn} degree turn: nothing skipped");
     }
+}
+
+/// The 32-bit keys preserve the order of the raw values and `KeyKind::raw` inverts them,
+/// across zero and the extremes.
+#[test]
+fn wide_keys_preserve_order_and_invert() {
+    use volcast::skip::gpu_build::{wide_keys_of, KeyKind};
+    let f = vec![-f32::MAX, -1e30, -1.5, -f32::MIN_POSITIVE, -1e-45, -0.0, 0.0, 1e-45, f32::MIN_POSITIVE, 0.25, 3.0, f32::MAX];
+    let i = vec![i32::MIN, -70000, -1, 0, 1, 123456, i32::MAX];
+    let u = vec![0u32, 1, 65536, 0x8000_0000, u32::MAX - 1, u32::MAX];
+    let cases: [(VoxelData, KeyKind, Vec<f64>); 3] = [
+        (VoxelData::F32(f.clone()), KeyKind::F32, f.iter().map(|&x| x as f64).collect()),
+        (VoxelData::I32(i.clone()), KeyKind::I32, i.iter().map(|&x| x as f64).collect()),
+        (VoxelData::U32(u.clone()), KeyKind::U32, u.iter().map(|&x| x as f64).collect()),
+    ];
+    for (data, kind, raw) in cases {
+        let keys = wide_keys_of(&data, 0..raw.len());
+        assert!(keys.windows(2).all(|w| w[0] < w[1]), "{kind:?}: keys not increasing: {keys:x?}");
+        for (k, r) in keys.iter().zip(&raw) {
+            assert_eq!(kind.raw(*k), *r, "{kind:?} key {k:#x}");
+        }
+    }
+}
+
+/// The steps of `H` answer every (min, max) key pair of a small u32 key range as the CPU's rule
+/// does, for every test TF and iso mode: the lookup the kernels do, checked on the host.
+#[test]
+fn threshold_steps_answer_every_key_pair_as_the_cpu_rule() {
+    use volcast::skip::classify::OpacityBound;
+    use volcast::skip::gpu_build::{step_visible, threshold_steps, KeyKind};
+    let window = Window { lo: 0.0, hi: 600.0 };
+    let mut rules: Vec<(String, VisibleRule)> =
+        tfs().into_iter().map(|(n, tf)| (n.to_string(), VisibleRule::Opacity(OpacityBound::new(&tf)))).collect();
+    rules.push(("iso".into(), VisibleRule::Iso(vec![0.2, 0.21, 0.7])));
+    let (kmin, kmax) = (40u32, 640u32);
+    let mut most = 0;
+    for (name, rule) in &rules {
+        let steps = match threshold_steps(rule, window, KeyKind::U32, kmin, kmax) {
+            Ok(s) => s,
+            // A visible value through a spike inside one bin: the CPU classifies.
+            Err(why) => {
+                assert_eq!(name, "sub-bin spike", "{name}: {why}");
+                continue;
+            }
+        };
+        most = most.max(steps.len());
+        assert_eq!(steps[0][0], kmin, "{name}: the first step starts at the min key");
+        for a in kmin..=kmax {
+            for b in a..=kmax {
+                let s = |k: u32| window.normalize(k as f64);
+                let want = rule.can_be_visible(s(a), s(b));
+                assert_eq!(step_visible(&steps, a, b), want, "{name}: keys ({a}, {b}); steps {steps:?}");
+            }
+        }
+    }
+    assert!(most >= 2, "the TFs make steps ({most})");
 }

@@ -13,8 +13,9 @@ struct SkipBuildParams {
     // x: the line axis (skip_edt); y: 1 when the line runs backwards (octant local
     // coordinates); z: 1 for the one-sided transform; w: the first cell layer of the slab.
     pass_info: vec4<u32>,
-    // x: the smallest key of the threshold table; y: the table's length; z: words per padded
-    // row of the packed output; w: unused.
+    // x: the smallest key of the threshold table; y: the table's length (32-bit keys: its
+    // steps); z: words per padded row of the packed output; w: 1 for 32-bit keys (skip_minmax,
+    // skip_classify).
     extra: vec4<u32>,
     // xyz: the grid the pack stage packs (cells or blocks); w: 1 to pack raw values (blocks),
     // 0 to turn squared distances into floor(sqrt) bytes.
@@ -30,9 +31,10 @@ struct SkipBuildParams {
 @group(0) @binding(0) var<uniform> bp: SkipBuildParams;
 // Voxel keys of one z slab (order-preserving integers of the raw values).
 @group(0) @binding(1) var<storage, read_write> keys: array<u32>;
-// Per cell: min key | max key << 16.
+// Per cell: min key | max key << 16 (32-bit keys: two words, min then max).
 @group(0) @binding(2) var<storage, read_write> minmax: array<u32>;
-// Per key - table min: the smallest max key that makes a cell with that min visible.
+// Per key - table min: the smallest max key that makes a cell with that min visible (32-bit
+// keys: (start, threshold) pairs of its steps).
 @group(0) @binding(3) var<storage, read_write> threshold: array<u32>;
 // Per cell: 0 where visible, CAP elsewhere (the distance transforms' input). skip_view binds
 // the cone's octant map (squared distances) here instead.

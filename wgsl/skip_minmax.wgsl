@@ -1,6 +1,7 @@
 //! skip_minmax.wgsl: per cell, the min and max key over its eight corner voxels (indices clamped
 //! to the grid, so a one-voxel axis has one cell using voxel 0), as src/skip/classify.rs takes
-//! them; once per volume, one z slab of voxel keys at a time.
+//! them; once per volume, one z slab of voxel keys at a time. 16-bit keys pack into one word a
+//! cell (min | max << 16); 32-bit keys (bp.extra.w = 1) take two (min, max).
 
 @compute @workgroup_size(8, 8, 4)
 fn skip_minmax(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -24,5 +25,11 @@ fn skip_minmax(@builtin(global_invocation_id) id: vec3<u32>) {
         mn = min(mn, v);
         mx = max(mx, v);
     }
-    minmax[id.x + c.x * (id.y + c.y * k)] = mn | (mx << 16u);
+    let cell = id.x + c.x * (id.y + c.y * k);
+    if bp.extra.w != 0u {
+        minmax[2u * cell] = mn;
+        minmax[2u * cell + 1u] = mx;
+    } else {
+        minmax[cell] = mn | (mx << 16u);
+    }
 }

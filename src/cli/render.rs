@@ -91,6 +91,10 @@ fn byte_map<S: ToString>(v: Vec<(S, u64)>) -> serde_json::Value {
 
 /// `--stats`: the frame's backend, adapter, scene facts, times and counters as JSON.
 fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()> {
+    // 32-bit keys (u32, i32, f32 volumes whose classification ran on the device) take wider
+    // min/max buffers.
+    let wide = crate::skip::gpu_build::KeyKind::of(&sc.volume.data).is_some_and(|k| k.wide())
+        && b.skip_built_on().as_deref() == Some("gpu");
     let v = serde_json::json!({
         "backend": b.name(),
         "adapter": b.device_name(),
@@ -132,9 +136,9 @@ fn write_stats(path: &Path, sc: &Scene, b: &dyn Backend, f: &Frame) -> Result<()
         "skip_built_on": b.skip_built_on(),
         "skip_structure_bytes": byte_map(crate::skip::structure_bytes(sc.volume.dims, sc.skip)),
         "skip_gpu_build_bytes": b.skip_built_on().is_some_and(|w| w.starts_with("gpu")).then(|| byte_map(if b.name() == "opencl" {
-            crate::backend::opencl::skip_build::memory(sc.volume.dims, sc.skip)
+            crate::backend::opencl::skip_build::memory(sc.volume.dims, sc.skip, wide)
         } else {
-            crate::backend::wgpu::skip_build::memory(sc.volume.dims, sc.skip)
+            crate::backend::wgpu::skip_build::memory(sc.volume.dims, sc.skip, wide)
         })),
     });
     let text = serde_json::to_string_pretty(&v)?;

@@ -121,6 +121,26 @@ impl OpacityBound {
     /// True when some s in [lo, hi] (widened by [`S_MARGIN`], clamped to [0, 1]) can get a
     /// non-zero alpha from the exact TF or from the baked table's interpolation.
     pub fn can_be_visible(&self, lo: f64, hi: f64) -> bool {
+        let (lo, hi, il, ih) = self.bins(lo, hi);
+        if self.zero_run_end[il] < ih as i64 {
+            return true;
+        }
+        if self.spike_prefix[ih] == self.spike_prefix[il] {
+            return false;
+        }
+        self.exact_positive(lo, hi)
+    }
+
+    /// What a one-point range `[s, s]` is decided by, when the table alone decides it: its
+    /// first and last table entry, each non-decreasing in s, so every s of one signature gets
+    /// one answer. None where the exact TF decides (a spike inside one table bin).
+    pub fn point_signature(&self, s: f64) -> Option<[u32; 2]> {
+        let (_, _, il, ih) = self.bins(s, s);
+        (self.zero_run_end[il] < ih as i64 || self.spike_prefix[ih] == self.spike_prefix[il]).then_some([il as u32, ih as u32])
+    }
+
+    /// The widened (and pre-integration snapped) range and its first and last table entry.
+    fn bins(&self, lo: f64, hi: f64) -> (f64, f64, usize, usize) {
         let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
         let mut lo = (lo - S_MARGIN).clamp(0.0, 1.0);
         let mut hi = (hi + S_MARGIN).clamp(0.0, 1.0);
@@ -133,13 +153,7 @@ impl OpacityBound {
         let step = (n - 1) as f64;
         let il = ((lo * step).floor() as usize).min(n - 1);
         let ih = ((hi * step).ceil() as usize).clamp(il, n - 1);
-        if self.zero_run_end[il] < ih as i64 {
-            return true;
-        }
-        if self.spike_prefix[ih] == self.spike_prefix[il] {
-            return false;
-        }
-        self.exact_positive(lo, hi)
+        (lo, hi, il, ih)
     }
 
     /// Max of a piecewise-linear function over an interval is at its ends or at a control point
@@ -171,6 +185,22 @@ impl VisibleRule {
                 VisibleRule::Opacity(OpacityBound::new(&scene.transfer).on_preint_grid(crate::transfer::preint::PREINT_SIDE))
             }
             _ => VisibleRule::Opacity(OpacityBound::new(&scene.transfer)),
+        }
+    }
+
+    /// What a one-point range `[s, s]` is decided by: values each monotone in s, so that every
+    /// s of one signature gets the same answer (`skip::gpu_build::threshold_steps` walks runs of
+    /// visible keys by them). Opacity: the table entries it reads (None where the exact TF
+    /// decides); iso: how many values lie below `s - S_MARGIN` and how many at or below
+    /// `s + S_MARGIN` (visible iff the second is larger).
+    pub fn point_signature(&self, s: f64) -> Option<[u32; 2]> {
+        match self {
+            VisibleRule::Opacity(b) => b.point_signature(s),
+            VisibleRule::Iso(values) => {
+                let below = values.iter().filter(|&&v| v < s - S_MARGIN).count() as u32;
+                let upto = values.iter().filter(|&&v| v <= s + S_MARGIN).count() as u32;
+                Some([below, upto])
+            }
         }
     }
 

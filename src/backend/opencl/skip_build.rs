@@ -5,8 +5,11 @@
 //! stage for stage (README "Skip structures built on the GPU").
 //!
 //! Exactness carries over from the WGSL build unchanged: the kernels are the same integer
-//! algorithms (order-preserving 16-bit keys, the CPU-tabulated threshold table
-//! `skip::gpu_build::threshold_table` so that classification is `max >= H(min)`, integer-only
+//! algorithms (order-preserving 16-bit keys and the CPU-tabulated threshold table
+//! `skip::gpu_build::threshold_table`, or for u32, i32 and f32 volumes 32-bit keys in `uint`
+//! slabs, two min/max words a cell (`skip_minmax32`) and `H`'s steps
+//! `skip::gpu_build::threshold_steps` searched per cell (`skip_classify_steps`), so that
+//! classification is `max >= H(min)`; integer-only
 //! transforms saturating at 255^2, an integer-corrected square root), so the block grid and the
 //! omni and octant maps equal the CPU's `nn_build = "fast"` value for value. nn-view's march is
 //! the WGSL's f32 operation for operation (no fast-math options, contraction off), with the
@@ -17,8 +20,10 @@
 //! block grid and the maps are written straight into the buffers opencl/skip.h reads
 //! (nn-octant's eight maps one after another in one buffer).
 //!
-//! Limits: as on wgpu, f32, 32-bit and f64 volumes are classified on the CPU and their
-//! visibility uploaded; lines of more than `MAX_LINE` cells and buffers past the device's
+//! Limits: as on wgpu, f64 volumes (and 32-bit ones whose TF makes too many steps or a value
+//! visible only through a spike inside one table bin, or whose two-word min/max exceeds one
+//! allocation) are classified on the CPU and their visibility uploaded (`ClBuilt::
+//! cpu_classified_why` says why); lines of more than `MAX_LINE` cells and buffers past the device's
 //! CL_DEVICE_MAX_MEM_ALLOC_SIZE build on the CPU (`fallback` says why). Build time is the sum of
 //! the per-TF kernels' profiled run times (min/max excluded: it runs once per volume; nn-view's
 //! transforms and march included), or the wall time where the queue has no profiling info.
@@ -28,7 +33,9 @@ use super::OpenClBackend;
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
-use crate::skip::gpu_build::{check_scene, keys_of, threshold_table, GpuMaps, KeyKind, MinMax, CAP, SLAB_VOXELS};
+use crate::skip::gpu_build::{
+    check_scene, keys_of, threshold_steps, threshold_table, wide_keys_of, GpuMaps, KeyKind, MinMax, CAP, SLAB_VOXELS,
+};
 use crate::skip::gpu_view::ViewStage;
 use crate::skip::{cell_dims, BLOCK_SIZE};
 use crate::volume::Volume;
@@ -42,7 +49,8 @@ pub const SKIP_BUILD_CL: &str = include_str!("../../../opencl/skip_build.cl");
 /// The bytes each buffer of the build takes for a volume of `dims` (names as the errors call
 /// them); none for the modes that build on the CPU. The block grid and maps are the renderer's
 /// own buffers (`skip::structure_bytes`): OpenCL packs into them, so there is no packed copy.
-pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
+/// `wide`: 32-bit keys (two min/max words a cell, four key bytes a voxel).
+pub fn memory(dims: [u32; 3], mode: SkipMode, wide: bool) -> Vec<(String, u64)> {
     let work: &[&str] = match mode {
         SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant => &["minmax", "vis", "work_a", "work_b"],
         // The cone's octant map beside the omni map.
@@ -50,8 +58,9 @@ pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
         _ => return Vec::new(),
     };
     let cells = cell_dims(dims).iter().map(|&x| x as u64).product::<u64>();
-    let mut v: Vec<(String, u64)> = work.iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
-    v.push(("skip_build.keys".into(), 2 * slab(dims).1));
+    let mut v: Vec<(String, u64)> =
+        work.iter().map(|&n| (format!("skip_build.{n}"), if n == "minmax" && wide { 8 * cells } else { 4 * cells })).collect();
+    v.push(("skip_build.keys".into(), if wide { 4 } else { 2 } * slab(dims).1));
     v
 }
 
@@ -77,10 +86,14 @@ pub(super) struct ClBuilt {
     /// Host time of the whole build (table, uploads, launches, wait), ms.
     pub(super) wall_ms: f64,
     pub(super) classified_on_gpu: bool,
+    /// Why the CPU classified (the visibility uploaded), when it did.
+    pub(super) cpu_classified_why: Option<String>,
 }
 
 struct Scratch {
     cells: [u32; 3],
+    /// `minmax` holds two words a cell (32-bit keys).
+    wide: bool,
     minmax: Buffer<u32>,
     vis: Buffer<u32>,
     a: Buffer<u32>,
@@ -101,6 +114,10 @@ pub(super) struct ClSkipBuilder {
 }
 
 /// A work-item count as the global size of a launch.
+/// Lines per work-group side of a transform pass (twin of wgsl/skip_edt.wgsl's 16 x 16, kept
+/// smaller for PoCL's per-work-group stacks).
+const EDT_GROUP: u32 = 8;
+
 fn gws(n: [u32; 3]) -> [usize; 3] {
     n.map(|x| x as usize)
 }
@@ -121,7 +138,8 @@ impl ClSkipBuilder {
         check_scene(scene)?;
         let cells = cell_dims(scene.volume.dims).iter().map(|&x| x as u64).product::<u64>();
         let maps = if scene.skip == SkipMode::NnOctant { 8 } else { 1 };
-        let mut bufs = memory(scene.volume.dims, scene.skip);
+        // 32-bit keys' wider buffers are checked at build: over the limit, the CPU classifies.
+        let mut bufs = memory(scene.volume.dims, scene.skip, false);
         bufs.push(("skip.distance".into(), maps * cells));
         let max = be.limits.max_alloc;
         if let Some((name, bytes)) = bufs.into_iter().find(|(_, b)| *b > max) {
@@ -136,8 +154,8 @@ impl ClSkipBuilder {
         be.device_buffer(name, len.max(1) as usize, MemFlags::new().read_write())
     }
 
-    fn ensure_scratch(&mut self, be: &OpenClBackend, cells: [u32; 3]) -> Result<()> {
-        if self.scratch.as_ref().is_some_and(|s| s.cells == cells) {
+    fn ensure_scratch(&mut self, be: &OpenClBackend, cells: [u32; 3], wide: bool) -> Result<()> {
+        if self.scratch.as_ref().is_some_and(|s| s.cells == cells && s.wide == wide) {
             return Ok(());
         }
         self.scratch = None;
@@ -145,7 +163,8 @@ impl ClSkipBuilder {
         let n = cells.iter().map(|&x| x as u64).product::<u64>();
         self.scratch = Some(Scratch {
             cells,
-            minmax: Self::buffer(be, "skip_build.minmax", n)?,
+            wide,
+            minmax: Self::buffer(be, "skip_build.minmax", if wide { 2 * n } else { n })?,
             vis: Self::buffer(be, "skip_build.vis", n)?,
             a: Self::buffer(be, "skip_build.work_a", n)?,
             b: Self::buffer(be, "skip_build.work_b", n)?,
@@ -160,7 +179,7 @@ impl ClSkipBuilder {
         kb
     }
 
-    /// Min/max of every cell, once per volume (8- and 16-bit volumes), in z slabs of keys;
+    /// Min/max of every cell, once per volume (all but f64 volumes), in z slabs of keys;
     /// returns whether it ran.
     fn ensure_minmax(&mut self, be: &OpenClBackend, vol: &Arc<Volume>, kind: KeyKind) -> Result<bool> {
         if self.minmax.as_ref().is_some_and(|m| m.is_of(vol)) {
@@ -170,7 +189,12 @@ impl ClSkipBuilder {
         let cells = cell_dims(dims);
         let slice = dims[0] as u64 * dims[1] as u64;
         let (per_slab, slab_voxels) = slab(dims);
-        let keys = Self::buffer::<u16>(be, "skip_build.keys", slab_voxels)?;
+        // 16-bit keys as ushort, 32-bit keys as uint (skip_minmax32).
+        let (keys16, keys32) = if kind.wide() {
+            (None, Some(Self::buffer::<u32>(be, "skip_build.keys", slab_voxels)?))
+        } else {
+            (Some(Self::buffer::<u16>(be, "skip_build.keys", slab_voxels)?), None)
+        };
         let s = self.scratch.as_ref().expect("scratch made first");
         let (mut kmin, mut kmax) = (u32::MAX, 0u32);
         let mut k0 = 0u32;
@@ -179,17 +203,34 @@ impl ClSkipBuilder {
             let layers = per_slab.min(cells[2] - k0);
             let last = (k0 + layers).min(dims[2] - 1);
             let range = (k0 as u64 * slice) as usize..((last as u64 + 1) * slice) as usize;
-            let k: Vec<u16> = keys_of(&vol.data, range);
-            for &x in &k {
-                kmin = kmin.min(x as u32);
-                kmax = kmax.max(x as u32);
-            }
             // Blocking: the host slab is reused by the next iteration.
-            keys.write(&k[..]).queue(&be.queue).enq().map_err(cl_err("skip_build.keys upload"))?;
-            let kernel = self
-                .kernel(be, "skip_minmax")
+            let mut kb = match (&keys16, &keys32) {
+                (Some(keys), _) => {
+                    let k: Vec<u16> = keys_of(&vol.data, range);
+                    for &x in &k {
+                        kmin = kmin.min(x as u32);
+                        kmax = kmax.max(x as u32);
+                    }
+                    keys.write(&k[..]).queue(&be.queue).enq().map_err(cl_err("skip_build.keys upload"))?;
+                    let mut kb = self.kernel(be, "skip_minmax");
+                    kb.arg(keys);
+                    kb
+                }
+                (None, Some(keys)) => {
+                    let k = wide_keys_of(&vol.data, range);
+                    for &x in &k {
+                        kmin = kmin.min(x);
+                        kmax = kmax.max(x);
+                    }
+                    keys.write(&k[..]).queue(&be.queue).enq().map_err(cl_err("skip_build.keys upload"))?;
+                    let mut kb = self.kernel(be, "skip_minmax32");
+                    kb.arg(keys);
+                    kb
+                }
+                (None, None) => unreachable!("one key buffer made above"),
+            };
+            let kernel = kb
                 .global_work_size(gws([cells[0], cells[1], layers]))
-                .arg(&keys)
                 .arg(&s.minmax)
                 .arg(cells[0])
                 .arg(cells[1])
@@ -227,9 +268,14 @@ impl ClSkipBuilder {
                 1 => (cells[0], cells[2]),
                 _ => (cells[0], cells[1]),
             };
+            // Work-groups of EDT_GROUP^2 lines, the grid rounded up (the kernel bounds-checks):
+            // left to itself PoCL takes the whole grid as one work-group (63 x 63 lines at 64^3
+            // voxels), whose lines' private stacks (MAX_LINE words each) overflow its thread.
+            let g = |n: u32| n.next_multiple_of(EDT_GROUP) as usize;
             let kernel = self
                 .kernel(be, "skip_edt")
-                .global_work_size([u as usize, v as usize])
+                .global_work_size([g(u), g(v)])
+                .local_work_size([EDT_GROUP as usize, EDT_GROUP as usize])
                 .arg(from)
                 .arg(to)
                 .arg(cells[0])
@@ -301,7 +347,20 @@ impl ClSkipBuilder {
         let vol = &scene.volume;
         let cells = cell_dims(vol.dims);
         let total = cells.iter().map(|&x| x as u64).product::<u64>();
-        self.ensure_scratch(be, cells)?;
+        let rule = VisibleRule::of(scene);
+        // The key kind the device classifies by, or why the CPU does.
+        let kind = match KeyKind::of(&vol.data) {
+            None => Err("f64 voxels have no 32-bit order-preserving key".to_string()),
+            Some(k) if k.wide() => match memory(vol.dims, scene.skip, true).into_iter().find(|(_, b)| *b > be.limits.max_alloc) {
+                Some((name, bytes)) => Err(format!(
+                    "{name} needs {bytes} bytes for 32-bit keys; {} allows {} in one allocation",
+                    be.label, be.limits.max_alloc
+                )),
+                None => Ok(k),
+            },
+            Some(k) => Ok(k),
+        };
+        self.ensure_scratch(be, cells, kind.as_ref().is_ok_and(|k| k.wide()))?;
         let cone = (scene.skip == SkipMode::NnView).then(|| crate::skip::built_view_cone(scene, view_margin));
         if cone.is_some() {
             let s = self.scratch.as_mut().expect("made above");
@@ -309,16 +368,34 @@ impl ClSkipBuilder {
                 s.c = Some(Self::buffer(be, "skip_build.work_c", total)?);
             }
         }
-        let rule = VisibleRule::of(scene);
-        let kind = KeyKind::of(&vol.data);
-        if let Some(k) = kind {
-            self.ensure_minmax(be, vol, k)?;
+        if let Ok(k) = &kind {
+            self.ensure_minmax(be, vol, *k)?;
         }
         let s = self.scratch.as_ref().expect("made above");
         let mut events = Vec::new();
         // The threshold table (GPU classification) or the CPU's visibility.
-        let classified_on_gpu = match (&self.minmax, kind) {
-            (Some(m), Some(_)) => {
+        let steps = match (&self.minmax, &kind) {
+            (Some(m), Ok(k)) if k.wide() => Some(threshold_steps(&rule, scene.window, m.kind, m.kmin, m.kmax)),
+            _ => None,
+        };
+        let cpu_classified_why = match (&self.minmax, &kind, &steps) {
+            (Some(_), Ok(_), Some(Ok(st))) => {
+                let flat: Vec<u32> = st.iter().flatten().copied().collect();
+                let t = be.upload("skip_build.threshold", &flat)?;
+                let kernel = self
+                    .kernel(be, "skip_classify_steps")
+                    .global_work_size(total as usize)
+                    .arg(&s.minmax)
+                    .arg(&t)
+                    .arg(&s.vis)
+                    .arg(total as u32)
+                    .arg(st.len() as u32)
+                    .build()
+                    .map_err(cl_err("kernel creation (skip_classify_steps)"))?;
+                enqueue(&kernel, &mut events, "skip_classify_steps")?;
+                None
+            }
+            (Some(m), Ok(_), None) => {
                 let table = threshold_table(&rule, scene.window, m.kind, m.kmin, m.kmax);
                 let t = be.upload("skip_build.threshold", &table)?;
                 let kernel = self
@@ -333,15 +410,17 @@ impl ClSkipBuilder {
                     .build()
                     .map_err(cl_err("kernel creation (skip_classify)"))?;
                 enqueue(&kernel, &mut events, "skip_classify")?;
-                true
+                None
             }
-            _ => {
+            (_, Err(why), _) | (_, _, Some(Err(why))) => {
                 let v = classify_with(vol, scene.window, &rule);
                 let f: Vec<u32> = v.visible.iter().map(|&x| if x { 0 } else { CAP }).collect();
                 s.vis.write(&f[..]).queue(&be.queue).enq().map_err(cl_err("skip_build.vis upload"))?;
-                false
+                Some(why.clone())
             }
+            (None, Ok(_), _) => unreachable!("min/max made above"),
         };
+        let classified_on_gpu = cpu_classified_why.is_none();
         let blocks = cells.map(|c| c.div_ceil(BLOCK_SIZE));
         let one_byte = || Self::buffer::<u8>(be, "skip.none", 1);
         let (block_empty, dist) = if scene.skip == SkipMode::Block {
@@ -397,6 +476,7 @@ impl ClSkipBuilder {
             gpu_ms: kernel_time_ms(&events),
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
             classified_on_gpu,
+            cpu_classified_why,
         }))
     }
 

@@ -308,7 +308,10 @@ impl OpenClBackend {
             let built = builder.build(self, scene, self.view_margin);
             self.skip_builder = builder;
             if let Some(b) = built? {
-                self.skip_built_on = if b.classified_on_gpu { "gpu".into() } else { "gpu (CPU classification)".into() };
+                self.skip_built_on = match &b.cpu_classified_why {
+                    None => "gpu".into(),
+                    Some(why) => format!("gpu (CPU classification: {why})"),
+                };
                 self.skip_build_ms = Some(b.gpu_ms.unwrap_or(b.wall_ms));
                 // nn-view: keyed by the cone the map was built for, so it serves every view
                 // whose cone stays inside (`SkipKey::same`), as on wgpu.

@@ -16,18 +16,40 @@
 //! and saturate at 255^2, where the CPU's u8 maps store 255 anyway: squared distances are
 //! `min(d2, CAP)` of the CPU's on every pass (a saturated input only feeds values >= CAP).
 //!
-//! Limits: classification on the GPU needs a volume of at most 16 bits per voxel; f32, 32-bit
-//! and f64 volumes are classified on the CPU (the same function) and their visibility uploaded,
-//! the rest still builds here. Lines of more than `MAX_LINE` cells and buffers past the
+//! 32-bit volumes (u32 as they are, i32 with the sign bit flipped, f32's sign-magnitude bits
+//! made order-preserving: negatives flipped whole, positives' sign bit set) have 2^32 keys, too
+//! many for a table, so min/max keeps both full keys (two words a cell) and `H` is uploaded as
+//! its steps (`skip::gpu_build::threshold_steps`), found on the CPU with the same f64 rule over
+//! the volume's `[kmin, kmax]`. Write `R(a, b)` for the rule on keys `a <= b`; widening holds it,
+//! so it is monotone in `b` (up) and in `a` (down). (1) A key `a` that is invisible on its own:
+//! `H(a) = h > a` is found by bisection over `b`, and the step is `[a, e]` with `e` the last
+//! `a' < h` with `R(a', h)`, by bisection over `a'`; every `a'` there has `H(a') <= h` (`R(a',
+//! h)`) and `>= h` (`H` does not decrease), and every later min has `H > h`. (2) A key visible
+//! on its own: any max works (threshold 0), but `H(a') = a'` there, one step per key, so the
+//! run is found another way: the rule's answer on a one-key range depends on its *point
+//! signature* alone (`VisibleRule::point_signature`: the first and last TF table entry the
+//! widened range reads, or iso mode's counts of values below and at the widened range), each
+//! part monotone in the key, so the keys of one signature are an interval (bisection) of one
+//! answer. Not decided by a signature: a one-key range that reaches the exact TF (a spike
+//! inside one table bin); the CPU classifies then, and when a TF makes more than `MAX_STEPS`
+//! steps. The kernel binary searches the last step starting at or below a cell's min key and
+//! compares its max with the threshold: the CPU's answer for every (min, max) pair the volume
+//! can produce, bit for bit. Volumes hold no NaN or infinity (`Volume::new` refuses them), so
+//! every key of the range is a finite value.
+//!
+//! Limits: f64 volumes are classified on the CPU (no 32-bit order-preserving key; the same
+//! function) and their visibility uploaded, the rest still builds here; so are 32-bit volumes
+//! in the cases above and where their two-word min/max exceeds the storage binding size
+//! (`Built::cpu_classified_why` says why). Lines of more than `MAX_LINE` cells and buffers past the
 //! device's storage binding size fall back to the CPU build (`fallback` says why). Scratch: 4
-//! bytes a cell each for min/max, visibility and two transform buffers (nn-view: three), plus
+//! bytes a cell each (min/max of 32-bit keys: 8) for min/max, visibility and two transform buffers (nn-view: three), plus
 //! the packed maps (`memory`).
 
 use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
-use crate::skip::gpu_build::{keys_of, threshold_table, KeyKind, MinMax, SLAB_VOXELS};
+use crate::skip::gpu_build::{keys_of, threshold_steps, threshold_table, wide_keys_of, KeyKind, MinMax, SLAB_VOXELS};
 pub use crate::skip::gpu_build::{GpuMaps, CAP, MAX_LINE};
 use crate::skip::{cell_dims, BLOCK_SIZE};
 use crate::volume::Volume;
@@ -55,8 +77,8 @@ const SLOTS: u64 = 48;
 const STAGES: [&str; 6] = ["skip_minmax", "skip_classify", "skip_blocks", "skip_edt", "skip_pack", "skip_view"];
 
 /// The bytes each GPU-build buffer takes for a volume of `dims` (names as their labels); none
-/// for the modes that build on the CPU.
-pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
+/// for the modes that build on the CPU. `wide`: 32-bit keys, two min/max words a cell.
+pub fn memory(dims: [u32; 3], mode: SkipMode, wide: bool) -> Vec<(String, u64)> {
     let c = cell_dims(dims);
     let cells = c.iter().map(|&x| x as u64).product::<u64>();
     let b = c.map(|x| x.div_ceil(BLOCK_SIZE));
@@ -72,7 +94,8 @@ pub fn memory(dims: [u32; 3], mode: SkipMode) -> Vec<(String, u64)> {
     } else {
         &["minmax", "vis", "work_a", "work_b"]
     };
-    let mut v: Vec<(String, u64)> = work.iter().map(|n| (format!("skip_build.{n}"), 4 * cells)).collect();
+    let mut v: Vec<(String, u64)> =
+        work.iter().map(|&n| (format!("skip_build.{n}"), if n == "minmax" && wide { 8 * cells } else { 4 * cells })).collect();
     // One packed buffer per map: the storage binding limit holds for each.
     v.extend((0..count).map(|i| (format!("skip_build.packed{i}"), padded(grid))));
     v
@@ -95,10 +118,14 @@ pub struct Built {
     /// Whether the min/max pass ran for this build (a new volume).
     pub minmax_ran: bool,
     pub classified_on_gpu: bool,
+    /// Why the CPU classified (the visibility uploaded), when it did.
+    pub cpu_classified_why: Option<String>,
 }
 
 struct Scratch {
     cells: [u32; 3],
+    /// `minmax` holds two words a cell (32-bit keys).
+    wide: bool,
     minmax: wgpu::Buffer,
     vis: wgpu::Buffer,
     a: wgpu::Buffer,
@@ -256,7 +283,8 @@ impl GpuSkipBuilder {
     pub fn check(ctx: &GpuContext, scene: &Scene) -> std::result::Result<(), String> {
         crate::skip::gpu_build::check_scene(scene)?;
         let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
-        if let Some((name, bytes)) = memory(scene.volume.dims, scene.skip).into_iter().find(|(_, b)| *b > max) {
+        // 32-bit keys' wider min/max is checked apart: over the limit, the CPU classifies.
+        if let Some((name, bytes)) = memory(scene.volume.dims, scene.skip, false).into_iter().find(|(_, b)| *b > max) {
             return Err(format!("{name} needs {bytes} bytes; {} binds at most {max}", ctx.info.name));
         }
         if ctx.limits.max_storage_buffers_per_shader_stage < 7 {
@@ -271,8 +299,8 @@ impl GpuSkipBuilder {
         }
     }
 
-    fn ensure_scratch(&mut self, ctx: &GpuContext, cells: [u32; 3]) {
-        if self.scratch.as_ref().is_some_and(|s| s.cells == cells) {
+    fn ensure_scratch(&mut self, ctx: &GpuContext, cells: [u32; 3], wide: bool) {
+        if self.scratch.as_ref().is_some_and(|s| s.cells == cells && s.wide == wide) {
             return;
         }
         self.scratch = None;
@@ -282,7 +310,8 @@ impl GpuSkipBuilder {
         let rw = wgpu::BufferUsages::COPY_SRC;
         self.scratch = Some(Scratch {
             cells,
-            minmax: storage(d, "skip_build.minmax", n, rw),
+            wide,
+            minmax: storage(d, "skip_build.minmax", if wide { 2 * n } else { n }, rw),
             vis: storage(d, "skip_build.vis", n, rw),
             a: storage(d, "skip_build.work_a", n, rw),
             b: storage(d, "skip_build.work_b", n, rw),
@@ -307,7 +336,7 @@ impl GpuSkipBuilder {
         ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout, entries: &entries })
     }
 
-    /// Min/max of every cell, once per volume (8- and 16-bit volumes), in z slabs of keys.
+    /// Min/max of every cell, once per volume (all but f64 volumes), in z slabs of keys.
     fn ensure_minmax(&mut self, ctx: &GpuContext, vol: &Arc<Volume>, kind: KeyKind) -> bool {
         if self.minmax.as_ref().is_some_and(|m| m.is_of(vol)) {
             return false;
@@ -326,7 +355,7 @@ impl GpuSkipBuilder {
             let layers = per_slab.min(cells[2] - k0);
             let last = (k0 + layers).min(dims[2] - 1);
             let range = (k0 as u64 * slice) as usize..((last as u64 + 1) * slice) as usize;
-            let k: Vec<u32> = keys_of(&vol.data, range);
+            let k: Vec<u32> = if kind.wide() { wide_keys_of(&vol.data, range) } else { keys_of(&vol.data, range) };
             for &x in &k {
                 kmin = kmin.min(x);
                 kmax = kmax.max(x);
@@ -336,6 +365,7 @@ impl GpuSkipBuilder {
                 cells: [cells[0], cells[1], cells[2], 0],
                 dims: [dims[0], dims[1], dims[2], k0],
                 pass_info: [0, 0, 0, k0],
+                extra: [0, 0, 0, kind.wide() as u32],
                 ..Default::default()
             };
             ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
@@ -372,7 +402,17 @@ impl GpuSkipBuilder {
         let cells = cell_dims(vol.dims);
         let total = cells.iter().map(|&x| x as u64).product::<u64>();
         self.ensure_pipelines(ctx);
-        self.ensure_scratch(ctx, cells);
+        let rule = VisibleRule::of(scene);
+        // The key kind the GPU classifies by, or why the CPU does.
+        let max = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
+        let kind = match KeyKind::of(&vol.data) {
+            None => Err("f64 voxels have no 32-bit order-preserving key".to_string()),
+            Some(k) if k.wide() && 8 * total > max => {
+                Err(format!("skip_build.minmax needs {} bytes for 32-bit keys; {} binds at most {max}", 8 * total, ctx.info.name))
+            }
+            Some(k) => Ok(k),
+        };
+        self.ensure_scratch(ctx, cells, kind.as_ref().is_ok_and(|k| k.wide()));
         let cone = (scene.skip == SkipMode::NnView).then(|| crate::skip::built_view_cone(scene, view_margin));
         if cone.is_some() {
             let s = self.scratch.as_mut().expect("made above");
@@ -380,25 +420,31 @@ impl GpuSkipBuilder {
                 s.c = Some(storage(&ctx.device, "skip_build.work_c", total * 4, wgpu::BufferUsages::COPY_SRC));
             }
         }
-        let rule = VisibleRule::of(scene);
-        let kind = KeyKind::of(&vol.data);
-        let minmax_ran = match kind {
-            Some(k) => self.ensure_minmax(ctx, vol, k),
-            None => false,
+        let minmax_ran = match &kind {
+            Ok(k) => self.ensure_minmax(ctx, vol, *k),
+            Err(_) => false,
         };
-        // The threshold table (GPU classification) or the CPU's visibility.
-        let table = match (&self.minmax, kind) {
-            (Some(m), Some(_)) => Some(threshold_table(&rule, scene.window, m.kind, m.kmin, m.kmax)),
-            _ => None,
+        // The threshold table or its steps (GPU classification: words, entries, 32-bit keys),
+        // or why the CPU classifies.
+        let table = match (&self.minmax, &kind) {
+            (Some(m), Ok(k)) if k.wide() => threshold_steps(&rule, scene.window, m.kind, m.kmin, m.kmax)
+                .map(|st| (st.iter().flatten().copied().collect::<Vec<u32>>(), st.len() as u32, true)),
+            (Some(m), Ok(_)) => {
+                let t = threshold_table(&rule, scene.window, m.kind, m.kmin, m.kmax);
+                let n = t.len() as u32;
+                Ok((t, n, false))
+            }
+            (_, Err(why)) => Err(why.clone()),
+            (None, Ok(_)) => unreachable!("min/max made above"),
         };
         let scratch = self.scratch.as_ref().expect("made above");
         let table_buf = match &table {
-            Some(t) => {
+            Ok((t, _, _)) => {
                 let b = storage(&ctx.device, "skip_build.threshold", t.len() as u64 * 4, wgpu::BufferUsages::empty());
                 ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(t));
                 Some(b)
             }
-            None => {
+            Err(_) => {
                 let v = classify_with(vol, scene.window, &rule);
                 let f: Vec<u32> = v.visible.iter().map(|&x| if x { 0 } else { CAP }).collect();
                 ctx.queue.write_buffer(&scratch.vis, 0, bytemuck::cast_slice(&f));
@@ -427,9 +473,9 @@ impl GpuSkipBuilder {
         let base = SkipBuildParams { cells: [cells[0], cells[1], cells[2], total as u32], ..Default::default() };
         let mut plan: Vec<(usize, SkipBuildParams, wgpu::BindGroup, [u32; 3])> = Vec::new();
         let s = scratch;
-        if let (Some(t), Some(m)) = (&table_buf, &self.minmax) {
+        if let (Some(t), Some(m), Ok((_, len, wide))) = (&table_buf, &self.minmax, &table) {
             let mut p = base;
-            p.extra = [m.kmin, m.kmax - m.kmin + 1, 0, 0];
+            p.extra = [m.kmin, *len, 0, *wide as u32];
             let groups = total.div_ceil(256);
             let x = groups.min(ctx.limits.max_compute_workgroups_per_dimension as u64);
             let bind =
@@ -575,7 +621,8 @@ impl GpuSkipBuilder {
             gpu_ms,
             wall_ms: start.elapsed().as_secs_f64() * 1e3,
             minmax_ran,
-            classified_on_gpu: table.is_some(),
+            classified_on_gpu: table.is_ok(),
+            cpu_classified_why: table.err(),
         }))
     }
 

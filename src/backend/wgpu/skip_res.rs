@@ -130,7 +130,10 @@ impl SkipResources {
                 self.atlas = built.atlas;
                 self.views.extend(built.maps);
                 self.last_build_ms = Some(built.gpu_ms.unwrap_or(built.wall_ms));
-                self.built_on = if built.classified_on_gpu { "gpu".into() } else { "gpu (CPU classification)".into() };
+                self.built_on = match &built.cpu_classified_why {
+                    None => "gpu".into(),
+                    Some(why) => format!("gpu (CPU classification: {why})"),
+                };
                 self.data = None;
                 self.key = Some(match built.cone {
                     Some(cone) => key.with_built_cone(cone),
