@@ -187,7 +187,9 @@ fn blobs_of_type(dims: [u32; 3], ty: &str) -> Volume {
         "u16" => VoxelData::U16(v.iter().map(|&x| (x * 4000.0) as u16).collect()),
         "i16" => VoxelData::I16(v.iter().map(|&x| (x * 60000.0 - 30000.0) as i16).collect()),
         "u32" => VoxelData::U32(v.iter().map(|&x| (x * 4.0e9) as u32).collect()),
-        "i32" => VoxelData::I32(v.iter().map(|&x| (x * 4.0e9 - 2.0e9) as i32).collect()),
+        // Consecutive integers (as u8's): cells whose max is exactly the threshold are common,
+        // so an off-by-one in the steps shows.
+        "i32" => VoxelData::I32(v.iter().map(|&x| (x * 255.0 - 128.0) as i32).collect()),
         "f32" => VoxelData::F32(v.iter().map(|&x| (x * 3.0 - 1.2) as f32).collect()),
         "f64" => VoxelData::F64(v.iter().map(|&x| x * 3.0 - 1.2).collect()),
         other => panic!("no blobs of type {other}"),
@@ -219,7 +221,7 @@ fn maps_equal_under_a_narrow_window_and_in_iso_mode(kind: BackendKind) {
     assert!(visible > 0);
 }
 
-/// 32-bit volumes (u32, i32 and f32 blobs reaching below zero): classified on the GPU by the
+/// 32-bit volumes (u32 blobs over 4e9, i32 over -128..127, f32 reaching below zero): classified on the GPU by the
 /// steps of `H` (`skip::gpu_build::threshold_steps`), equal to the CPU value for value under
 /// every TF, a spike three table bins wide, a narrow window and iso mode. A spike inside one
 /// table bin makes a value visible through the exact TF, which the steps do not take: the CPU
