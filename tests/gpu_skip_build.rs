@@ -3,10 +3,10 @@
 //! "fast"`): the visibility, the block grid and the omni and octant maps equal value for value
 //! on phantoms, synthetic volumes of every key type and the shared volumes under several TFs;
 //! every skip mode renders the `none` image with them; the brute-force audit finds no visible
-//! sample skipped over them; nn-view's f32 map almost everywhere equals the CPU's f64 map for
-//! the same cone, above it at very few cells, skips no visible sample (also for a view
-//! turned inside the cone it was built for), and is kept for a small camera turn and rebuilt
-//! for a large one; a long-lived backend after a TF, volume or view change renders what a
+//! sample skipped over them; nn-view's f32 map mostly equals the CPU's f64 map for the same
+//! cone, is one short where its rounding margin says, further below or above it at very few
+//! cells, skips no visible sample (also for a view turned inside the cone it was built for),
+//! and is kept for a small camera turn and rebuilt for a large one; a long-lived backend after a TF, volume or view change renders what a
 //! fresh one renders (no stale structure); `--stats` says where they were built. Every
 //! test is written once and runs per GPU builder (`for_each_gpu_builder!`: wgpu, opencl), so
 //! the two builds are cross-checked against the CPU, and so against each other.
@@ -15,7 +15,9 @@
 //! small (at most 41^3) to keep lavapipe, PoCL and the CPU reference quick.
 
 use crate::common;
-use common::tolerance::{SKIP_VS_NONE_TOL, VIEW_MAP_GPU_ABOVE_CPU_FRACTION, VIEW_MAP_GPU_CPU_EQUAL_FRACTION};
+use common::tolerance::{
+    SKIP_VS_NONE_TOL, VIEW_MAP_GPU_ABOVE_CPU_FRACTION, VIEW_MAP_GPU_CPU_EQUAL_FRACTION, VIEW_MAP_GPU_FAR_BELOW_CPU_FRACTION,
+};
 use common::*;
 use std::path::Path;
 use volcast::backend::BackendKind;
@@ -401,7 +403,8 @@ fn turned(eye: [f64; 3], deg: f64) -> [f64; 3] {
 }
 
 /// The GPU's nn-view map of `sc` against the CPU's for the same cone (the view's own): equal at
-/// `VIEW_MAP_GPU_CPU_EQUAL_FRACTION` of the cells, above it at no more than
+/// `VIEW_MAP_GPU_CPU_EQUAL_FRACTION` of the cells, more than one below it at no more than
+/// `VIEW_MAP_GPU_FAR_BELOW_CPU_FRACTION`, above it at no more than
 /// `VIEW_MAP_GPU_ABOVE_CPU_FRACTION`, the CPU's tighter than omni somewhere (so the march is
 /// compared, not only the omni floor), and safe where it differs: the brute-force audit of the
 /// view over the GPU's map finds no visible sample skipped. Returns (equal, above, cells).
@@ -421,6 +424,14 @@ fn assert_view_map_agrees_with_cpu(kind: BackendKind, what: &str, sc: &Scene) ->
     let above: Vec<usize> = (0..g.len()).filter(|&i| g[i] > cpu.dist[i]).collect();
     let frac = equal as f64 / g.len() as f64;
     assert!(frac >= VIEW_MAP_GPU_CPU_EQUAL_FRACTION, "{what}: only {frac:.5} of cells equal the CPU's");
+    let far_below: Vec<usize> = (0..g.len()).filter(|&i| u16::from(g[i]) + 1 < u16::from(cpu.dist[i])).collect();
+    let far_frac = far_below.len() as f64 / g.len() as f64;
+    assert!(
+        far_frac <= VIEW_MAP_GPU_FAR_BELOW_CPU_FRACTION,
+        "{what}: {} cells more than one below the CPU's ({far_frac:.5}), first {:?}",
+        far_below.len(),
+        far_below.first().map(|&i| (i, g[i], cpu.dist[i]))
+    );
     let above_frac = above.len() as f64 / g.len() as f64;
     assert!(
         above_frac <= VIEW_MAP_GPU_ABOVE_CPU_FRACTION,
@@ -442,8 +453,9 @@ fn assert_view_map_agrees_with_cpu(kind: BackendKind, what: &str, sc: &Scene) ->
     assert!(a.skipped > 0, "{what}: the audit must see the map skip something ({a:?})");
     assert_eq!(a.visible_skipped, 0, "{what}: the GPU's map skipped visible samples ({a:?})");
     eprintln!(
-        "{what}: {equal} of {} cells equal ({frac:.5}), {} above the CPU's, {tighter} above omni; audit {a:?}",
+        "{what}: {equal} of {} cells equal ({frac:.5}), {} more than one below the CPU's, {} above it, {tighter} above omni; audit {a:?}",
         g.len(),
+        far_below.len(),
         above.len()
     );
     (equal, above.len(), g.len())

@@ -10,22 +10,40 @@
 //! axis's direction error (at most 2^-23) and its length error (the axis point's distance from
 //! the exact one grows by at most that times t); and the march takes mu where rounding could
 //! lengthen a step (skip_view.wgsl's doc). Every value the march computes is at most about
-//! `M = max(cells) + 257` in size (positions, t < 255 plus a cell, radii), each f32 operation
-//! rounds by at most 2^-24 of its result, and a step's chain has fewer than 16 of them, of
-//! results up to 2M: mu = 32 * 2^-24 * M, plus 2^-14 for the constants, is at least twice the
-//! worst error (6e-4 cells at 33^3, 2.5e-3 at 1024^3). The result is floor(t - mu), so only a
-//! march that ends within mu of an integer loses a cell against the CPU's, where both walk the
-//! same cells. The walks can part: a CPU axis point exactly on a cell face is a hair before it
-//! on the GPU, in the neighbouring cell, whose omni radius may be larger; the GPU's march is as
-//! valid from there and can go further (tests/gpu_skip_build.rs bounds how often, and audits).
+//! `M = max(cells) + 257` in size (positions, t < 255 plus a cell, radii), and a step's chain
+//! has at most 15 operations, of results up to 2M; at most 3 of them are a division or a
+//! length (the longest chain: rho0's length, the cell exit's division and the certified
+//! step's). +, -, * are correctly rounded (2^-24 of the result) in WGSL, Vulkan and OpenCL
+//! alike, and a fused a * b + c rounds once. Division and sqrt need not be: WGSL and Vulkan allow
+//! 2.5 ulp for division (5 x 2^-24), sqrt "inherited from 1 / inverseSqrt" (2 ulp, then a
+//! 2.5-ulp division: 9 x 2^-24) and length that of the dot product beneath it (10.5 x 2^-24),
+//! OpenCL 1.2 2.5 and 3 ulp without `-cl-fp32-correctly-rounded-divide-sqrt` (not asked for);
+//! `APPROX_OP_ERROR` = 2^-20 covers each. So a step errs by at most
+//! (12 x 2^-24 + 3 x 2^-20) x 2M = 122 x 2^-24 x M on any conformant device, and
+//! mu = 244 x 2^-24 x M, plus 2^-14 for the constants and the subnormals a device may flush, is
+//! twice that (0.0042 cells at 33^3, 0.018 at 1024^3). What it costs: a cell where a march ends
+//! within mu above an integer. The result is floor(t - mu), so only such a march loses a cell
+//! against the CPU's, where both walk the same cells. The walks can part: a CPU axis point
+//! exactly on a cell face is a hair before it on the GPU, in the neighbouring cell, whose omni
+//! radius may be larger or smaller; the GPU's march is as valid from there and can go further or
+//! stop sooner (tests/gpu_skip_build.rs bounds how often, and audits).
 //!
-//! Limits: the bound takes correctly rounded f32 operations (as lavapipe and PoCL give); the
-//! OpenCL kernel compiles with `FP_CONTRACT OFF` and no fast-math option, so no step is fused.
+//! lavapipe and PoCL round division and sqrt correctly too, so there the margin is about 8
+//! times what they need: it is sized for the GPUs the maps are built on in use, whose division
+//! and sqrt are approximations. The OpenCL kernel compiles with `FP_CONTRACT OFF` and no
+//! fast-math option.
 
 use crate::skip::distance::cone_octant;
 
 /// Widening of kappa for the f32 axis (module doc).
 pub const KAPPA_MARGIN: f64 = 1e-6;
+
+/// How far a correctly rounded f32 operation (+, -, *) errs, relative to its result.
+const EXACT_OP_ERROR: f64 = 1.0 / (1u64 << 24) as f64;
+
+/// The most a division or a length may err, relative to its result, on a conformant WGSL,
+/// Vulkan or OpenCL 1.2 device, where neither need be correctly rounded (module doc).
+const APPROX_OP_ERROR: f64 = 1.0 / (1u64 << 20) as f64;
 
 /// The view stage's parameters for a cone (unit axis in index space, half-angle in radians) on
 /// a grid of `cells`.
@@ -57,7 +75,8 @@ impl ViewStage {
         ViewStage {
             axis: a.map(|x| x as f32),
             kappa: f32_up(kappa + KAPPA_MARGIN),
-            mu: f32_up(32.0 * m / (1u64 << 24) as f64 + 1.0 / 16384.0),
+            // Twice the worst step error, (12 exact + 3 approximate operations) x 2M (module doc).
+            mu: f32_up(2.0 * (12.0 * EXACT_OP_ERROR + 3.0 * APPROX_OP_ERROR) * 2.0 * m + 1.0 / 16384.0),
             octant: cone_octant(a, half),
         }
     }

@@ -83,20 +83,28 @@ pub const SKIP_VS_NONE_TOL: Tolerance = Tolerance { mean: 1e-6, max: 1e-5, p99: 
 /// nn-view's map built on the GPU (f32 cone march with rounding margins, src/skip/gpu_view.rs;
 /// wgpu and OpenCL) against the CPU's f64 map for the same cone (gpu_skip_build.rs): equal at
 /// least at this fraction of cells. A GPU value falls one short where the CPU's march ends
-/// within the margin mu (~6e-4 cells at 33^3) above an integer, or where its shortened steps
-/// land in another cell; measured on lavapipe and PoCL alike: 26878 of 26880 cells on a u8
-/// volume, all on the phantom and bucky (perspective cones).
-pub const VIEW_MAP_GPU_CPU_EQUAL_FRACTION: f64 = 0.99;
+/// within the margin mu (0.0042 cells at 33^3, sized for devices whose division and sqrt err by
+/// a few ulp) above an integer, or where its shortened steps land in another cell. Measured on
+/// lavapipe and PoCL alike (the same maps), over 3 volumes x 3 cones: 0.958 at the least (u8
+/// blobs, a cone across two zero planes, whose marches often end just above an integer), all
+/// cells on the phantom's octant cone, 0.990 over all 233013 cells.
+pub const VIEW_MAP_GPU_CPU_EQUAL_FRACTION: f64 = 0.95;
+
+/// The fraction of cells where the GPU's nn-view map may fall more than one short of the CPU's
+/// (gpu_skip_build.rs): where the two walks part (see the next constant) the GPU's may stall
+/// sooner. Measured on lavapipe and PoCL alike: 3.6e-3 at the most (bucky, octant cone, 107 of
+/// 29791), none on 5 of the 9 cases. Bounded so a march that stalls systematically fails.
+pub const VIEW_MAP_GPU_FAR_BELOW_CPU_FRACTION: f64 = 8e-3;
 
 /// The fraction of cells where the GPU's nn-view map may exceed the CPU's (gpu_skip_build.rs),
 /// each such map also passing the brute-force audit. Why any: the two marches are equally valid
 /// but not the same walk. The GPU's steps are shortened by mu, so where the CPU's axis point
 /// lands exactly on a cell face the GPU's lies a hair before it, in the neighbouring cell, whose
 /// omni radius can be larger, and from there the march may go on where the CPU's stalled
-/// (measured on lavapipe and PoCL alike: bucky, orthographic view, 9 cells of 29791 (3e-4),
-/// e.g. one where the ray leaves the volume: GPU 254, CPU 18, both safe; none on the other 8
-/// scenes). Bounded so a systematic overshoot still fails.
-pub const VIEW_MAP_GPU_ABOVE_CPU_FRACTION: f64 = 1e-3;
+/// (measured on lavapipe and PoCL alike: 3.0e-3 at the most, bucky, orthographic view, 89 cells
+/// of 29791; 1.7e-3 on the phantom's orthographic view; none on 4 of the 9 cases). Bounded so a
+/// systematic overshoot still fails.
+pub const VIEW_MAP_GPU_ABOVE_CPU_FRACTION: f64 = 6e-3;
 
 /// OpenCL's multi-pass frame through layers and a clip against its single-pass frame, exact
 /// filter (opencl_geometry.rs): the same pieces and samples in other launches; only float
