@@ -3,6 +3,7 @@
 //! the volume upload: rebuilt only for another volume or another window (the gradient is of
 //! the windowed, normalised values). Other frames bind a 1x1x1 dummy at group 0 binding 7.
 
+use super::bindings as bind;
 use super::context::GpuContext;
 use super::shaders::compose;
 use super::upload::VolumeTexture;
@@ -54,35 +55,13 @@ impl GradientResources {
                 view_formats: &[],
             })
             .create_view(&wgpu::TextureViewDescriptor { label: Some("gradient.dummy.view"), ..Default::default() });
-        let entry =
-            |binding, ty| wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::COMPUTE, ty, count: None };
+        use wgpu::TextureViewDimension::D3;
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("gradient.bgl"),
             entries: &[
-                entry(
-                    0,
-                    wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                ),
-                entry(
-                    1,
-                    wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D3,
-                        multisampled: false,
-                    },
-                ),
-                entry(
-                    2,
-                    wgpu::BindingType::StorageTexture {
-                        access: wgpu::StorageTextureAccess::WriteOnly,
-                        format: GRADIENT_FORMAT,
-                        view_dimension: wgpu::TextureViewDimension::D3,
-                    },
-                ),
+                bind::compute(0, bind::uniform()),
+                bind::compute(1, bind::float_texture(D3, false)),
+                bind::compute(2, bind::storage_texture_write(GRADIENT_FORMAT, D3)),
             ],
         });
         GradientResources { dummy, built: None, layout, pipeline: None, last_build_ms: None }

@@ -4,8 +4,8 @@
 //! back up to the ray caster's loop, and the memory bandwidth of a plain copy
 //! (wgsl/limit_copy.wgsl). Timed by timestamp queries around the one dispatch.
 
+use super::bindings as bind;
 use super::context::GpuContext;
-use super::peel::storage_entry;
 use super::shaders::compose;
 use super::upload::{upload_transfer, upload_volume_for};
 use crate::camera::Camera;
@@ -157,47 +157,11 @@ pub fn run_limit(
     let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("limit.bgl"),
         entries: &[
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            },
-            wgpu::BindGroupLayoutEntry {
-                binding: 1,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable },
-                    view_dimension: wgpu::TextureViewDimension::D3,
-                    multisampled: false,
-                },
-                count: None,
-            },
-            wgpu::BindGroupLayoutEntry {
-                binding: 2,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Sampler(if filterable {
-                    wgpu::SamplerBindingType::Filtering
-                } else {
-                    wgpu::SamplerBindingType::NonFiltering
-                }),
-                count: None,
-            },
-            wgpu::BindGroupLayoutEntry {
-                binding: 3,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D1,
-                    multisampled: false,
-                },
-                count: None,
-            },
-            storage_entry(4, false),
+            bind::compute(0, bind::uniform()),
+            bind::compute(1, bind::float_texture(wgpu::TextureViewDimension::D3, filterable)),
+            bind::compute(2, bind::sampler(filterable)),
+            bind::compute(3, bind::float_texture(wgpu::TextureViewDimension::D1, false)),
+            bind::compute(4, bind::storage(false)),
         ],
     });
     let comp = compose("limit", false);
@@ -343,7 +307,7 @@ pub fn copy_bandwidth(ctx: &GpuContext, bytes: u64, repeats: usize, read_back: b
     }
     let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("limit.copy.bgl"),
-        entries: &[storage_entry(0, true), storage_entry(1, false)],
+        entries: &[bind::compute(0, bind::storage(true)), bind::compute(1, bind::storage(false))],
     });
     let comp = compose("limit_copy", false);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {

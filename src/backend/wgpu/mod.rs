@@ -8,6 +8,7 @@
 //! `raycast.wgsl` or multi-pass stages then march through its layers, composed with
 //! `wgsl/layers_tex.wgsl` as the layer source (`shaders.rs`; docs/GEOMETRY.md, "wgpu").
 
+mod bindings;
 pub mod context;
 pub mod fragment;
 mod frame;
@@ -26,6 +27,7 @@ use super::{Backend, Counters, Frame};
 use crate::error::{Error, Result};
 use crate::layout::{FeatureKey, OctantLookup, RaycastParams, ShadeParams, WgCounters};
 use crate::scene::{Filter, Gradient, Mode, Passes, Scene};
+use bindings as bind;
 use context::GpuContext;
 use frame::{encode_multi, encode_single, FramePlan, Spans};
 use shaders::{PipelineCache, Stage};
@@ -658,15 +660,10 @@ impl WgpuBackend {
 /// Group 0 (frame) layout. `stages`: COMPUTE for the compute path, FRAGMENT for the raster path
 /// (whose vertex stage also reads the parameters, binding 0).
 fn bind_group_layout(device: &wgpu::Device, filterable: bool, stages: wgpu::ShaderStages) -> wgpu::BindGroupLayout {
-    use wgpu::{BindingType as B, ShaderStages as S};
+    use wgpu::{ShaderStages as S, TextureViewDimension as Dim};
     let entry = |binding, ty| {
         let visibility = if binding == 0 && stages.contains(S::FRAGMENT) { stages | S::VERTEX } else { stages };
-        wgpu::BindGroupLayoutEntry { binding, visibility, ty, count: None }
-    };
-    let storage = |read_only| B::Buffer {
-        ty: wgpu::BufferBindingType::Storage { read_only },
-        has_dynamic_offset: false,
-        min_binding_size: None,
+        bind::visible(binding, visibility, ty)
     };
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some(match (filterable, stages.contains(S::FRAGMENT)) {
@@ -676,74 +673,27 @@ fn bind_group_layout(device: &wgpu::Device, filterable: bool, stages: wgpu::Shad
             (true, true) => "fragment.bgl.filtering",
         }),
         entries: &[
-            entry(0, B::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None }),
-            entry(
-                1,
-                B::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable },
-                    view_dimension: wgpu::TextureViewDimension::D3,
-                    multisampled: false,
-                },
-            ),
-            entry(
-                2,
-                B::Sampler(if filterable { wgpu::SamplerBindingType::Filtering } else { wgpu::SamplerBindingType::NonFiltering }),
-            ),
-            entry(
-                3,
-                B::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D1,
-                    multisampled: false,
-                },
-            ),
-            entry(4, storage(false)),
-            entry(5, storage(false)),
+            entry(0, bind::uniform()),
+            entry(1, bind::float_texture(Dim::D3, filterable)),
+            entry(2, bind::sampler(filterable)),
+            entry(3, bind::float_texture(Dim::D1, false)),
+            entry(4, bind::storage(false)),
+            entry(5, bind::storage(false)),
             // ShadeParams (wgsl/shade.wgsl), the precomputed gradient texture (filtered like the
             // volume), and iso mode's hit records and shading list (wgsl/iso.wgsl).
-            entry(6, B::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None }),
-            entry(
-                7,
-                B::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable },
-                    view_dimension: wgpu::TextureViewDimension::D3,
-                    multisampled: false,
-                },
-            ),
-            entry(8, storage(false)),
-            entry(9, storage(false)),
+            entry(6, bind::uniform()),
+            entry(7, bind::float_texture(Dim::D3, filterable)),
+            entry(8, bind::storage(false)),
+            entry(9, bind::storage(false)),
             // The pre-integration table (wgsl/preint.wgsl), read by textureLoad.
-            entry(
-                10,
-                B::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-            ),
+            entry(10, bind::float_texture(Dim::D2, false)),
         ],
     })
 }
 
 fn skip_group_layout(device: &wgpu::Device, stages: wgpu::ShaderStages) -> wgpu::BindGroupLayout {
-    let mut entries = vec![wgpu::BindGroupLayoutEntry {
-        binding: 0,
-        visibility: stages,
-        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-        count: None,
-    }];
-    for b in 1..10 {
-        entries.push(wgpu::BindGroupLayoutEntry {
-            binding: b,
-            visibility: stages,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Uint,
-                view_dimension: wgpu::TextureViewDimension::D3,
-                multisampled: false,
-            },
-            count: None,
-        });
-    }
+    let mut entries = vec![bind::visible(0, stages, bind::uniform())];
+    entries.extend((1..10).map(|b| bind::visible(b, stages, bind::uint_texture(wgpu::TextureViewDimension::D3))));
     let label = if stages.contains(wgpu::ShaderStages::FRAGMENT) { "fragment.skip.bgl" } else { "skip.bgl" };
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries })
 }

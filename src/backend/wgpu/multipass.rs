@@ -14,6 +14,7 @@
 //! is fixed up front from the longest chord the box allows, but most rays end well before it,
 //! and on a GPU a pass costs tens of microseconds of dispatches even when it has nothing to do.
 
+use super::bindings as bind;
 use super::context::GpuContext;
 use crate::backend::{LayerCounts, PassCounts};
 use crate::error::{Error, Result};
@@ -76,30 +77,12 @@ pub struct MultiPassBuffers {
 
 /// A read-write storage buffer visible to compute (the multi-pass state and the iso arguments).
 pub(super) fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: false },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
+    bind::compute(binding, bind::storage(false))
 }
 
 pub fn state_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     // The pass's slot of `pass_ctl`: one vec4<u32> at a dynamic offset.
-    let pass_ctl = wgpu::BindGroupLayoutEntry {
-        binding: 6,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: true,
-            min_binding_size: std::num::NonZeroU64::new(16),
-        },
-        count: None,
-    };
+    let pass_ctl = bind::compute(6, bind::uniform_dynamic(std::num::NonZeroU64::new(16)));
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("multipass.state.bgl"),
         entries: &[

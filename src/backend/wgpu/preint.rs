@@ -3,6 +3,7 @@
 //! pre-integrated scene's TF or step changes, and read by `wgsl/preint.wgsl` at group 0
 //! binding 10. Other frames bind a 2x2 placeholder.
 
+use super::bindings as bind;
 use super::context::GpuContext;
 use super::shaders::compose;
 use super::upload::TfTexture;
@@ -60,35 +61,13 @@ impl PreintResources {
         let device = &ctx.device;
         let dummy = table_texture(device, "preint.dummy", 2, wgpu::TextureUsages::TEXTURE_BINDING)
             .create_view(&wgpu::TextureViewDescriptor { label: Some("preint.dummy.view"), ..Default::default() });
-        let entry =
-            |binding, ty| wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::COMPUTE, ty, count: None };
+        use wgpu::TextureViewDimension as Dim;
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("preint.bgl"),
             entries: &[
-                entry(
-                    0,
-                    wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                ),
-                entry(
-                    1,
-                    wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D1,
-                        multisampled: false,
-                    },
-                ),
-                entry(
-                    2,
-                    wgpu::BindingType::StorageTexture {
-                        access: wgpu::StorageTextureAccess::WriteOnly,
-                        format: PREINT_FORMAT,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                    },
-                ),
+                bind::compute(0, bind::uniform()),
+                bind::compute(1, bind::float_texture(Dim::D1, false)),
+                bind::compute(2, bind::storage_texture_write(PREINT_FORMAT, Dim::D2)),
             ],
         });
         PreintResources { dummy, built: None, layout, pipeline: None, last_build_ms: None }

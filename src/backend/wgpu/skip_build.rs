@@ -45,6 +45,7 @@
 //! bytes a cell each (min/max of 32-bit keys: 8) for min/max, visibility and two transform buffers (nn-view: three), plus
 //! the packed maps (`memory`).
 
+use super::bindings as bind;
 use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
@@ -186,24 +187,8 @@ fn compiled(ctx: &GpuContext) -> Arc<Compiled> {
         return c.clone();
     }
     let device = &ctx.device;
-    let mut entries = vec![wgpu::BindGroupLayoutEntry {
-        binding: 0,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: true, min_binding_size: None },
-        count: None,
-    }];
-    for binding in 1..8 {
-        entries.push(wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: false },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        });
-    }
+    let mut entries = vec![bind::compute(0, bind::uniform_dynamic(None))];
+    entries.extend((1..8).map(|binding| bind::compute(binding, bind::storage(false))));
     let layout =
         device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("skip_build.bgl"), entries: &entries });
     let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

@@ -4,6 +4,7 @@
 //! the device's limits checked first. Split from `fragment/mod.rs`, which encodes the frames.
 
 use super::{constants, source, FragStage};
+use crate::backend::wgpu::bindings as bind;
 use crate::backend::wgpu::context::GpuContext;
 use crate::backend::wgpu::{bind_group_layout, skip_group_layout};
 use crate::error::{Error, Result};
@@ -69,31 +70,17 @@ impl FragmentResources {
         let device = &ctx.device;
         let group0 = [false, true].map(|f| bind_group_layout(device, f, wgpu::ShaderStages::FRAGMENT));
         let group_skip = skip_group_layout(device, wgpu::ShaderStages::FRAGMENT);
-        let storage = |binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: false },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
+        let storage = |binding| bind::visible(binding, wgpu::ShaderStages::FRAGMENT, bind::storage(false));
         let group_frag = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("fragment.state.bgl"),
             entries: &[
                 storage(0),
                 storage(4),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 5,
-                    visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: true,
-                        min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<FragPass>() as u64),
-                    },
-                    count: None,
-                },
+                bind::visible(
+                    5,
+                    wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                    bind::uniform_dynamic(wgpu::BufferSize::new(std::mem::size_of::<FragPass>() as u64)),
+                ),
             ],
         });
         let layouts = [0usize, 1].map(|f| {

@@ -11,6 +11,7 @@
 //! (`flat::MAX_CLIPS` clips, 16 layers); the raster peel's coverage is the rasteriser's
 //! (docs/GEOMETRY.md section 10 and "wgpu: status").
 
+use super::bindings as bind;
 use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::geometry::flat::FlatGeometry;
@@ -55,32 +56,6 @@ struct LayerTexture {
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
 const RGBA_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
 
-fn storage_texture_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::StorageTexture {
-            access: wgpu::StorageTextureAccess::WriteOnly,
-            format,
-            view_dimension: wgpu::TextureViewDimension::D2Array,
-        },
-        count: None,
-    }
-}
-
-fn sampled_texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: false },
-            view_dimension: wgpu::TextureViewDimension::D2Array,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
 /// Layouts, the uniform and the output buffers of the geometry stages.
 pub struct PeelResources {
     /// Group 0 of the peel: the frame parameters only.
@@ -119,29 +94,6 @@ struct UploadedGeometry {
     group: wgpu::BindGroup,
 }
 
-/// A compute-visible storage buffer entry (also the limit kernels', backend::wgpu::limit).
-pub(super) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-        count: None,
-    }
-}
-
 /// A pipeline layout of these bind groups (None: an empty slot), for the peel's and the
 /// geometry ray casters' pipelines and the raster peel's.
 pub(super) fn pipeline_layout(d: &wgpu::Device, label: &str, groups: &[Option<&wgpu::BindGroupLayout>]) -> wgpu::PipelineLayout {
@@ -161,25 +113,31 @@ impl PeelResources {
         group_skip: &wgpu::BindGroupLayout,
         group_state: &wgpu::BindGroupLayout,
     ) -> PeelResources {
+        use wgpu::TextureViewDimension::D2Array;
         let d = &ctx.device;
         let bgl = |label, entries: &[wgpu::BindGroupLayoutEntry]| {
             d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
         };
-        let bgl_frame = bgl("peel.bgl.frame", &[uniform_entry(0)]);
-        let bgl_inputs = bgl("peel.bgl.inputs", &(0..5).map(|b| storage_entry(b, true)).collect::<Vec<_>>());
+        let bgl_frame = bgl("peel.bgl.frame", &[bind::compute(0, bind::uniform())]);
+        let bgl_inputs = bgl("peel.bgl.inputs", &(0..5).map(|b| bind::compute(b, bind::storage(true))).collect::<Vec<_>>());
         let bgl_layers = bgl(
             "peel.bgl.layers",
             &[
-                storage_texture_entry(0, DEPTH_FORMAT),
-                storage_texture_entry(1, RGBA_FORMAT),
-                storage_texture_entry(2, DEPTH_FORMAT),
-                uniform_entry(3),
-                storage_entry(4, false),
+                bind::compute(0, bind::storage_texture_write(DEPTH_FORMAT, D2Array)),
+                bind::compute(1, bind::storage_texture_write(RGBA_FORMAT, D2Array)),
+                bind::compute(2, bind::storage_texture_write(DEPTH_FORMAT, D2Array)),
+                bind::compute(3, bind::uniform()),
+                bind::compute(4, bind::storage(false)),
             ],
         );
         let bgl_cast = bgl(
             "peel.bgl.cast",
-            &[sampled_texture_entry(0), sampled_texture_entry(1), sampled_texture_entry(2), uniform_entry(3)],
+            &[
+                bind::compute(0, bind::float_texture(D2Array, false)),
+                bind::compute(1, bind::float_texture(D2Array, false)),
+                bind::compute(2, bind::float_texture(D2Array, false)),
+                bind::compute(3, bind::uniform()),
+            ],
         );
         let peel_layout = pipeline_layout(d, "peel.layout", &[Some(&bgl_frame), Some(&bgl_inputs), Some(&bgl_layers)]);
         // Group 2 of the single-pass caster stays empty: the layers are group 3 in every marching

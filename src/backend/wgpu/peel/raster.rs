@@ -5,6 +5,7 @@
 //! flips. Split from `peel/mod.rs`, whose resources (layouts, outputs) it draws into.
 
 use super::{pipeline_layout, PeelResources, PEEL_WORKGROUP};
+use crate::backend::wgpu::bindings as bind;
 use crate::backend::wgpu::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::layout::{PeelParams, RasterPass};
@@ -31,17 +32,10 @@ impl PeelResources {
     fn make_raster(&self, ctx: &GpuContext) -> Raster {
         use wgpu::ShaderStages as S;
         let d = &ctx.device;
-        let entry = |binding, visibility, ty| wgpu::BindGroupLayoutEntry { binding, visibility, ty, count: None };
-        let storage = |read_only| wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        };
-        let uniform =
-            wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None };
+        use bind::{storage, uniform, visible as entry};
         let bgl_frame = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("peel.raster.bgl.frame"),
-            entries: &[entry(0, S::VERTEX | S::FRAGMENT | S::COMPUTE, uniform)],
+            entries: &[entry(0, S::VERTEX | S::FRAGMENT | S::COMPUTE, uniform())],
         });
         // Writable storage is not allowed in the vertex stage: only the corners are read there.
         let bgl_raster = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -49,7 +43,7 @@ impl PeelResources {
             entries: &[
                 entry(0, S::VERTEX | S::FRAGMENT, storage(true)),
                 entry(1, S::FRAGMENT | S::COMPUTE, storage(false)),
-                entry(2, S::FRAGMENT | S::COMPUTE, uniform),
+                entry(2, S::FRAGMENT | S::COMPUTE, uniform()),
                 entry(3, S::COMPUTE, storage(true)),
             ],
         });
