@@ -294,20 +294,7 @@ mod tests {
     use crate::backend::{Counters, Frame};
 
     fn frame(v: f32) -> Frame {
-        Frame {
-            width: 10,
-            height: 10,
-            rgb: vec![[v; 3]; 100],
-            counters: Counters::default(),
-            passes: Vec::new(),
-            layers: Vec::new(),
-            skip_build_ms: None,
-            fragment: None,
-            iso: None,
-            depth: None,
-            gpu_time_ms: None,
-            wall_time_ms: 0.0,
-        }
+        Frame::image(10, 10, vec![[v; 3]; 100])
     }
 
     #[test]

@@ -54,20 +54,7 @@ fn layers_of(sc: &Scene) -> LayerImage {
 }
 
 fn frame_of(w: u32, h: u32, rgb: Vec<[f64; 3]>) -> Frame {
-    Frame {
-        width: w,
-        height: h,
-        rgb: rgb.into_iter().map(|p| p.map(|c| c as f32)).collect(),
-        counters: Default::default(),
-        passes: vec![],
-        layers: vec![],
-        skip_build_ms: None,
-        fragment: None,
-        iso: None,
-        depth: None,
-        gpu_time_ms: None,
-        wall_time_ms: 0.0,
-    }
+    Frame::image(w, h, rgb.into_iter().map(|p| p.map(|c| c as f32)).collect())
 }
 
 fn assert_within(what: &str, got: &Frame, want: &Frame, tol: Tolerance) {

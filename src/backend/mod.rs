@@ -138,6 +138,25 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// A frame that is only an image (a cached reference read back, a test's): no counts, no
+    /// depth, no timings.
+    pub fn image(width: u32, height: u32, rgb: Vec<[f32; 3]>) -> Frame {
+        Frame {
+            width,
+            height,
+            rgb,
+            counters: Counters::default(),
+            passes: Vec::new(),
+            layers: Vec::new(),
+            skip_build_ms: None,
+            fragment: None,
+            iso: None,
+            depth: None,
+            gpu_time_ms: None,
+            wall_time_ms: 0.0,
+        }
+    }
+
     pub fn pixel(&self, x: u32, y: u32) -> [f32; 3] {
         self.rgb[(y * self.width + x) as usize]
     }

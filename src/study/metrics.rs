@@ -94,28 +94,7 @@ mod tests {
     use super::*;
 
     fn flat(w: u32, h: u32, v: f32) -> Frame {
-        let mut f = blank();
-        f.width = w;
-        f.height = h;
-        f.rgb = vec![[v; 3]; (w * h) as usize];
-        f
-    }
-
-    fn blank() -> Frame {
-        Frame {
-            width: 0,
-            height: 0,
-            rgb: Vec::new(),
-            counters: Default::default(),
-            passes: Vec::new(),
-            layers: Vec::new(),
-            skip_build_ms: None,
-            fragment: None,
-            iso: None,
-            depth: None,
-            gpu_time_ms: None,
-            wall_time_ms: 0.0,
-        }
+        Frame::image(w, h, vec![[v; 3]; (w * h) as usize])
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! and re-rendered (with a message), never trusted. Written through `output::write_atomic`.
 
 use crate::backend::cpu::CpuBackend;
-use crate::backend::{Backend, Counters, Frame};
+use crate::backend::{Backend, Frame};
 use crate::error::{Error, Result};
 use crate::geometry::{ClipShape, Mesh};
 use crate::scene::{Filter, Gradient, Integration, Jitter, Passes, Precision, Scene, SkipMode};
@@ -165,20 +165,7 @@ pub fn decode(b: &[u8], key: &[u8; 32], width: u32, height: u32) -> std::result:
     let floats: Vec<f32> = body[HEADER..].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     let rgb = floats[..n * 3].chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let depth = with_depth.then(|| floats[n * 3..].to_vec());
-    let frame = Frame {
-        width: w,
-        height: h,
-        rgb,
-        counters: Counters::default(),
-        passes: Vec::new(),
-        layers: Vec::new(),
-        skip_build_ms: None,
-        fragment: None,
-        iso: None,
-        depth,
-        gpu_time_ms: None,
-        wall_time_ms: render_ms,
-    };
+    let frame = Frame { depth, wall_time_ms: render_ms, ..Frame::image(w, h, rgb) };
     Ok((frame, render_ms))
 }
 
@@ -269,20 +256,8 @@ mod tests {
     use super::*;
 
     fn frame(depth: bool) -> Frame {
-        Frame {
-            width: 3,
-            height: 2,
-            rgb: (0..6).map(|i| [i as f32 / 6.0, 0.5, 1.0 - i as f32 / 7.0]).collect(),
-            counters: Counters::default(),
-            passes: Vec::new(),
-            layers: Vec::new(),
-            skip_build_ms: None,
-            fragment: None,
-            iso: None,
-            depth: depth.then(|| vec![1.5, f32::INFINITY, 2.0, 3.0, 4.0, 5.0]),
-            gpu_time_ms: None,
-            wall_time_ms: 0.0,
-        }
+        let rgb = (0..6).map(|i| [i as f32 / 6.0, 0.5, 1.0 - i as f32 / 7.0]).collect();
+        Frame { depth: depth.then(|| vec![1.5, f32::INFINITY, 2.0, 3.0, 4.0, 5.0]), ..Frame::image(3, 2, rgb) }
     }
 
     #[test]
