@@ -205,10 +205,13 @@ pub const VIEWER_SKIP_CHANGE_PNG_FRACTION: f64 = 0.01;
 pub const PREINT_TABLE_TOL: f64 = 2e-3;
 
 /// A pre-integrated GPU frame against the CPU's f64 integral of the same segments: the GPUs
-/// interpolate the 256^2 table bilinearly (a TF kink is smeared over one entry, 1/255 in s)
-/// and rescale the last, shorter segment of a ray at the entry's mean colour; measured on
-/// lavapipe and PoCL at steps 0.5 and 2 on the sharp-ramp sphere of accuracy.rs.
-pub const PREINT_GPU_CPU_TOL: Tolerance = Tolerance { mean: 2e-3, max: 3e-2, p99: 1e-2 };
+/// interpolate the 256^2 table bilinearly (a TF kink is smeared over one entry, 1/255 in s),
+/// whose f32 entries are off by up to ~1e-3 (`PREINT_TABLE_TOL`), and rescale the last,
+/// shorter segment of a ray at the entry's mean colour. Measured on lavapipe, the fragment
+/// path and PoCL alike at steps 0.5 and 2, single and multi-pass, on the sharp-ramp sphere of
+/// accuracy.rs: mean 1.6e-5, max 5.2e-4, p99 3.7e-4 at the worst (step 0.5); about 4x that.
+/// (It was mean 2e-3, max 3e-2, p99 1e-2, set from the table's resolution before measuring.)
+pub const PREINT_GPU_CPU_TOL: Tolerance = Tolerance { mean: 6e-5, max: 2e-3, p99: 1.5e-3 };
 
 /// A GPU backend with the smallest TF table (`tf_table = 256`) against the CPU's exact TF, exact
 /// filter, on hard_cases.rs's scenes (tests/common `soft_tf`): the table interpolates linearly
