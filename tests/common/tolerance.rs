@@ -20,7 +20,9 @@ pub const GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 2e-6, max: 1e-4, p99:
 
 /// Any GPU backend against the CPU reference, hardware filter: the texture unit's trilinear
 /// weights are fixed point (8 fractional bits on lavapipe and NVIDIA), which moves each sample
-/// by up to 1/512 voxel. agreement.rs.
+/// by up to 1/512 voxel. agreement.rs. Measured on lavapipe (compute and fragment) and PoCL, the
+/// phantoms and the shared volumes at 64^2: mean 2.1e-4 (bucky), max 3.3e-3 and p99 1.7e-3
+/// (engine) at the worst, so the bound is 3-5x what the fixed-point weights did there.
 pub const GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-3, max: 1e-2, p99: 5e-3 };
 
 /// A GPU backend against the CPU reference, exact filter, on the numerically hard cases of
