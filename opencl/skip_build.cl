@@ -21,55 +21,44 @@
 // Longest line a transform pass can hold (the stack lives in private memory).
 #define MAX_LINE 1024u
 
-// Per cell, the min and max key over its eight corner voxels (indices clamped to the grid, so a
-// one-voxel axis has one cell using voxel 0), packed min | max << 16; one z slab of keys whose
-// first voxel slice is z0, cell layers k0.. of it. Global size: cells x, cells y, layers.
+// The min and max key over cell (i, j, k)'s eight corner voxels (indices clamped to the grid,
+// so a one-voxel axis has one cell using voxel 0), of a z slab of keys whose first voxel slice
+// is z0: the one body of skip_minmax (ushort keys) and skip_minmax32 (uint keys), which differ
+// only in the keys' type and how the pair is stored. Declares the cell's i, j, k and its mn,
+// mx; leaves the kernel for threads past the grid (cells x, cells y, layers k0..).
+#define CELL_MIN_MAX(keys)                                                                          \
+    uint i = get_global_id(0);                                                                      \
+    uint j = get_global_id(1);                                                                      \
+    uint k = get_global_id(2) + k0;                                                                 \
+    if (i >= cx || j >= cy || k >= cz) {                                                            \
+        return;                                                                                     \
+    }                                                                                               \
+    uint i1 = min(i + 1u, dx - 1u);                                                                 \
+    uint j1 = min(j + 1u, dy - 1u);                                                                 \
+    uint k1 = min(k + 1u, dz - 1u);                                                                 \
+    uint mn = 0xffffffffu;                                                                          \
+    uint mx = 0u;                                                                                   \
+    for (uint n = 0u; n < 8u; n++) {                                                                \
+        uint x = (n & 1u) ? i1 : i;                                                                 \
+        uint y = (n & 2u) ? j1 : j;                                                                 \
+        uint z = ((n & 4u) ? k1 : k) - z0;                                                          \
+        uint v = (uint)keys[x + dx * (y + dy * z)];                                                 \
+        mn = min(mn, v);                                                                            \
+        mx = max(mx, v);                                                                            \
+    }
+
+// Per cell, the min and max 16-bit key, packed min | max << 16. Global size: cells x, cells y,
+// layers.
 __kernel void skip_minmax(__global const ushort* keys, __global uint* minmax, uint cx, uint cy, uint cz, uint dx,
                           uint dy, uint dz, uint z0, uint k0) {
-    uint i = get_global_id(0);
-    uint j = get_global_id(1);
-    uint k = get_global_id(2) + k0;
-    if (i >= cx || j >= cy || k >= cz) {
-        return;
-    }
-    uint i1 = min(i + 1u, dx - 1u);
-    uint j1 = min(j + 1u, dy - 1u);
-    uint k1 = min(k + 1u, dz - 1u);
-    uint mn = 0xffffffffu;
-    uint mx = 0u;
-    for (uint n = 0u; n < 8u; n++) {
-        uint x = (n & 1u) ? i1 : i;
-        uint y = (n & 2u) ? j1 : j;
-        uint z = ((n & 4u) ? k1 : k) - z0;
-        uint v = (uint)keys[x + dx * (y + dy * z)];
-        mn = min(mn, v);
-        mx = max(mx, v);
-    }
+    CELL_MIN_MAX(keys)
     minmax[i + cx * (j + cy * k)] = mn | (mx << 16u);
 }
 
 // skip_minmax for 32-bit keys (u32, i32, f32 volumes): full keys, two words a cell (min, max).
 __kernel void skip_minmax32(__global const uint* keys, __global uint* minmax, uint cx, uint cy, uint cz, uint dx,
                             uint dy, uint dz, uint z0, uint k0) {
-    uint i = get_global_id(0);
-    uint j = get_global_id(1);
-    uint k = get_global_id(2) + k0;
-    if (i >= cx || j >= cy || k >= cz) {
-        return;
-    }
-    uint i1 = min(i + 1u, dx - 1u);
-    uint j1 = min(j + 1u, dy - 1u);
-    uint k1 = min(k + 1u, dz - 1u);
-    uint mn = 0xffffffffu;
-    uint mx = 0u;
-    for (uint n = 0u; n < 8u; n++) {
-        uint x = (n & 1u) ? i1 : i;
-        uint y = (n & 2u) ? j1 : j;
-        uint z = ((n & 4u) ? k1 : k) - z0;
-        uint v = keys[x + dx * (y + dy * z)];
-        mn = min(mn, v);
-        mx = max(mx, v);
-    }
+    CELL_MIN_MAX(keys)
     uint c = i + cx * (j + cy * k);
     minmax[2u * c] = mn;
     minmax[2u * c + 1u] = mx;
