@@ -6,10 +6,11 @@
 //! sample skipped over them; nn-view's f32 map mostly equals the CPU's f64 map for the same
 //! cone, is one short where its rounding margin says, further below or above it at very few
 //! cells, skips no visible sample (also for a view turned inside the cone it was built for),
-//! and is kept for a small camera turn and rebuilt for a large one; a long-lived backend after a TF, volume or view change renders what a
-//! fresh one renders (no stale structure); `--stats` says where they were built. Every
-//! test is written once and runs per GPU builder (`for_each_gpu_builder!`: wgpu, opencl), so
-//! the two builds are cross-checked against the CPU, and so against each other.
+//! and is kept for a small camera turn and rebuilt for a large one; a long-lived backend after
+//! a TF, volume or view change renders what a fresh one renders (no stale structure);
+//! `--stats` says where they were built. Every test is written once and runs per GPU builder
+//! (`for_each_gpu_builder!`: wgpu, opencl), so the two builds are cross-checked against the
+//! CPU, and so against each other.
 //!
 //! Limits: the fragment path shares wgpu's builder, so it is not run again here. Volumes are
 //! small (at most 41^3) to keep lavapipe, PoCL and the CPU reference quick.
@@ -421,24 +422,18 @@ fn assert_view_map_agrees_with_cpu(kind: BackendKind, what: &str, sc: &Scene) ->
     let g = &gpu.maps[0];
     assert_eq!(g.len(), cpu.dist.len(), "{what}");
     let equal = g.iter().zip(&cpu.dist).filter(|(a, b)| a == b).count();
-    let above: Vec<usize> = (0..g.len()).filter(|&i| g[i] > cpu.dist[i]).collect();
     let frac = equal as f64 / g.len() as f64;
     assert!(frac >= VIEW_MAP_GPU_CPU_EQUAL_FRACTION, "{what}: only {frac:.5} of cells equal the CPU's");
-    let far_below: Vec<usize> = (0..g.len()).filter(|&i| u16::from(g[i]) + 1 < u16::from(cpu.dist[i])).collect();
-    let far_frac = far_below.len() as f64 / g.len() as f64;
-    assert!(
-        far_frac <= VIEW_MAP_GPU_FAR_BELOW_CPU_FRACTION,
-        "{what}: {} cells more than one below the CPU's ({far_frac:.5}), first {:?}",
-        far_below.len(),
-        far_below.first().map(|&i| (i, g[i], cpu.dist[i]))
-    );
-    let above_frac = above.len() as f64 / g.len() as f64;
-    assert!(
-        above_frac <= VIEW_MAP_GPU_ABOVE_CPU_FRACTION,
-        "{what}: {} cells above the CPU's ({above_frac:.5}), first {:?}",
-        above.len(),
-        above.first().map(|&i| (i, g[i], cpu.dist[i]))
-    );
+    // How many cells `differs` (GPU value, CPU value) holds at: at most the fraction `bound`.
+    let at_most = |bound: f64, how: &str, differs: fn(u16, u16) -> bool| {
+        let cells: Vec<usize> = (0..g.len()).filter(|&i| differs(g[i].into(), cpu.dist[i].into())).collect();
+        let f = cells.len() as f64 / g.len() as f64;
+        let first = cells.first().map(|&i| (i, g[i], cpu.dist[i]));
+        assert!(f <= bound, "{what}: {} cells {how} the CPU's ({f:.5}), first {first:?}", cells.len());
+        cells.len()
+    };
+    let far_below = at_most(VIEW_MAP_GPU_FAR_BELOW_CPU_FRACTION, "more than one below", |g, c| g + 1 < c);
+    let above = at_most(VIEW_MAP_GPU_ABOVE_CPU_FRACTION, "above", |g, c| g > c);
     let tighter = cpu.dist.iter().zip(&omni.dist).filter(|(v, o)| v > o).count();
     assert!(tighter > 0, "{what}: the view map is the omni map everywhere (nothing compared)");
     let cells = volcast::skip::cell_dims(s.volume.dims);
@@ -453,12 +448,11 @@ fn assert_view_map_agrees_with_cpu(kind: BackendKind, what: &str, sc: &Scene) ->
     assert!(a.skipped > 0, "{what}: the audit must see the map skip something ({a:?})");
     assert_eq!(a.visible_skipped, 0, "{what}: the GPU's map skipped visible samples ({a:?})");
     eprintln!(
-        "{what}: {equal} of {} cells equal ({frac:.5}), {} more than one below the CPU's, {} above it, {tighter} above omni; audit {a:?}",
+        "{what}: {equal} of {} cells equal ({frac:.5}), {far_below} more than one below the CPU's, {above} above it, \
+         {tighter} above omni; audit {a:?}",
         g.len(),
-        far_below.len(),
-        above.len()
     );
-    (equal, above.len(), g.len())
+    (equal, above, g.len())
 }
 
 fn view_maps_agree_with_cpu(kind: BackendKind) {

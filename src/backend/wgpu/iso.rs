@@ -6,6 +6,7 @@
 //! Frames that are not iso bind small dummies, so the group-0 layout stays fixed and no frame
 //! pays for a per-pixel buffer it does not use.
 
+use super::bindings as bind;
 use super::context::GpuContext;
 use super::shaders::{PipelineCache, Stage};
 use crate::backend::IsoCounts;
@@ -64,7 +65,7 @@ impl IsoResources {
         let device = &ctx.device;
         let args_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("iso.args.bgl"),
-            entries: &[super::multipass::storage_entry(0)],
+            entries: &[bind::compute(0, bind::storage(false))],
         });
         let args = buffer(ctx, "iso.args", 16, U::STORAGE | U::INDIRECT);
         let args_group = device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -75,33 +75,20 @@ pub struct MultiPassBuffers {
     args_group: wgpu::BindGroup,
 }
 
-/// A read-write storage buffer visible to compute (the multi-pass state and the iso arguments).
-pub(super) fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    bind::compute(binding, bind::storage(false))
-}
-
 pub fn state_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let rw = |binding| bind::compute(binding, bind::storage(false));
     // The pass's slot of `pass_ctl`: one vec4<u32> at a dynamic offset.
     let pass_ctl = bind::compute(6, bind::uniform_dynamic(std::num::NonZeroU64::new(16)));
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("multipass.state.bgl"),
-        entries: &[
-            storage_entry(0),
-            storage_entry(1),
-            storage_entry(2),
-            storage_entry(3),
-            storage_entry(4),
-            storage_entry(5),
-            pass_ctl,
-            storage_entry(7),
-        ],
+        entries: &[rw(0), rw(1), rw(2), rw(3), rw(4), rw(5), pass_ctl, rw(7)],
     })
 }
 
 pub fn args_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("multipass.args.bgl"),
-        entries: &[storage_entry(0)],
+        entries: &[bind::compute(0, bind::storage(false))],
     })
 }
 
