@@ -45,3 +45,22 @@ impl Error {
         Error::Format { path: path.as_ref().to_path_buf(), msg: msg.into() }
     }
 }
+
+/// An error and its causes, each said once, as the command line and the viewer print them: the
+/// library's errors already print their source in their own message (`Error::Io`'s "path:
+/// reason"), so a cause that the message so far ends with is left out rather than repeated as
+/// anyhow's `{:#}` would.
+pub fn report(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if out.ends_with(&s) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&s);
+    }
+    out
+}

@@ -17,11 +17,8 @@ use bytemuck::{Pod, Zeroable};
 /// Work-group shape of the OpenCL single-pass kernel.
 pub const WORKGROUP: [u32; 2] = [8, 8];
 
-/// Default workgroup shape of the single-pass compute ray caster (a scene's `tile` overrides
-/// it); the key passes the shape to `@workgroup_size` as override constants and the dispatch is
-/// sized from the same key, so the two cannot drift apart. 16x8 won the tile sweep on an H100
-/// (docs/BENCHMARKS.md section 5), by 1-5 % over 8x8.
-pub const DEFAULT_TILE: [u32; 2] = [16, 8];
+/// The scene's default workgroup shape (defined with the scene's other defaults).
+pub use crate::scene::DEFAULT_TILE;
 
 /// Threads per workgroup of the 1-D multi-pass stages (`LINEAR_WG` in wgsl/multipass.wgsl).
 pub const LINEAR_WORKGROUP: u32 = 64;

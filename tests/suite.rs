@@ -12,6 +12,7 @@ mod common;
 
 mod accuracy;
 mod agreement;
+mod auto_scene;
 mod cli;
 mod cli_support;
 mod crosscheck;

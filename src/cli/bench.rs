@@ -96,9 +96,13 @@ impl Lighting {
 /// `volcast bench`'s options (clap parses them straight into this).
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
-    /// Scene files.
+    /// Scene files, or volumes (each with its automatic scene).
     #[arg(required = true)]
     pub scenes: Vec<PathBuf>,
+    /// For a volume (a file or folder given instead of a scene): the automatic scene's TF
+    /// preset (docs/AUTO_SCENE.md); default: a ramp placed from the volume's histogram.
+    #[arg(long, value_parser = enum_arg::<crate::scene::auto::Preset>("preset"))]
+    pub preset: Option<crate::scene::auto::Preset>,
     /// Timed frames per configuration.
     #[arg(long, default_value_t = 50)]
     pub frames: usize,
@@ -239,7 +243,7 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
     let device = b.device_name();
     let mut scenes = Vec::new();
     for p in &args.scenes {
-        let mut sc = super::load_scene(p, args.size)?;
+        let mut sc = super::load_scene(p, args.size, args.preset)?;
         if let Some(m) = args.mode {
             sc.mode = m;
         }
@@ -270,7 +274,7 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
     // The limit first, on a GPU not yet warmed by the configurations (each kernel warms up).
     let limits = if args.limit {
         let named: Vec<(String, Scene)> = scenes.iter().map(|(_, stem, sc)| (stem.clone(), sc.clone())).collect();
-        Some(super::limit::measure(args, b.context(), &named, &bar)?)
+        Some(super::limit::measure(args.frames, args.limit_copy_mib, b.context(), &named, &bar)?)
     } else {
         None
     };

@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 /// What `counts` was asked for.
 pub struct CountsArgs<'a> {
     pub scenes: &'a [PathBuf],
+    pub preset: Option<crate::scene::auto::Preset>,
     pub modes: &'a [SkipMode],
     pub size: Option<Size>,
     pub samples_per_pass: u32,
@@ -47,7 +48,7 @@ pub fn run(args: &CountsArgs, b: &mut dyn Backend) -> Result<()> {
     let mut cols = Vec::new();
     let bar = indicatif::ProgressBar::new((args.scenes.len() * modes.len()) as u64);
     for path in args.scenes {
-        let mut sc = super::load_scene(path, args.size)?;
+        let mut sc = super::load_scene(path, args.size, args.preset)?;
         sc.passes = Passes::Multi;
         sc.samples_per_pass = samples_per_pass;
         let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();

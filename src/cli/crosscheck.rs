@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 /// What `crosscheck` was asked for.
 pub struct CrosscheckArgs {
     pub scenes: Vec<PathBuf>,
+    pub preset: Option<crate::scene::auto::Preset>,
     pub backends: Vec<BackendKind>,
     pub size: Option<Size>,
     pub save: Option<PathBuf>,
@@ -35,7 +36,7 @@ pub fn run(args: &CrosscheckArgs) -> Result<bool> {
     }
     let mut ok = true;
     for path in &args.scenes {
-        let sc = super::load_scene(path, args.size)?;
+        let sc = super::load_scene(path, args.size, args.preset)?;
         ok &= crosscheck(path, &sc, &mut made, args.save.as_deref())?;
     }
     Ok(ok)

@@ -79,3 +79,16 @@ pub fn describe(vol: &Volume, window: Window, bins: usize) -> String {
     out += &Table::new(2, cols).render(&rows);
     out
 }
+
+/// `volcast info VOLUME --scene`: the automatic scene as the TOML file `--save-scene` writes
+/// (paths as given, relative to the current folder).
+pub fn print_scene(path: &Path, opts: &crate::scene::input::InputOptions) -> Result<()> {
+    let loaded = crate::scene::input::load(path, opts)?;
+    if !loaded.is_volume() {
+        anyhow::bail!("{}: --scene prints the automatic scene of a volume; this is a scene file already", path.display());
+    }
+    let here = Path::new(".");
+    let header = loaded.header(path, "volcast info --scene");
+    print!("{}", crate::scene::save::scene_text(&loaded.file, &loaded.dir, here, &loaded.scene, &header)?);
+    Ok(())
+}

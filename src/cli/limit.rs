@@ -2,7 +2,6 @@
 //! texture unit and as eight loads, then the ray caster's loop rebuilt stage by stage), the
 //! copy bandwidth, and each timed configuration's samples a second as a fraction of the limit.
 
-use super::bench::BenchArgs;
 use super::table::{Column, Table};
 use crate::backend::wgpu::context::GpuContext;
 use crate::backend::wgpu::limit::{copy_bandwidth, run_limit, Bandwidth, Fetch, LimitRun, Stage};
@@ -41,8 +40,11 @@ fn fetch_of(sc: &Scene) -> Fetch {
 }
 
 /// Runs the limit kernels of every scene and the copy; `bar` counts frames.
+/// `frames` timed frames a run (bench's `--frames`), `copy_mib` MiB copied for the bandwidth
+/// (`--limit-copy-mib`).
 pub fn measure(
-    args: &BenchArgs,
+    frames: usize,
+    copy_mib: u64,
     ctx: &GpuContext,
     scenes: &[(String, Scene)],
     bar: &indicatif::ProgressBar,
@@ -50,7 +52,7 @@ pub fn measure(
     let mut out = Vec::new();
     let mut first = true;
     for (stem, sc) in scenes {
-        let cameras = protocol_cameras(&sc.camera, args.frames.max(1));
+        let cameras = protocol_cameras(&sc.camera, frames.max(1));
         let mut runs = Vec::new();
         let mut own = None;
         // The scene's own format at the later stages first: the fetch-stage run in that format
@@ -86,7 +88,7 @@ pub fn measure(
         out.push(SceneLimit { scene: stem.clone(), runs, own });
     }
     bar.set_message("copy bandwidth");
-    let bw = copy_bandwidth(ctx, args.limit_copy_mib << 20, COPY_REPEATS, false).context("copy bandwidth")?.0;
+    let bw = copy_bandwidth(ctx, copy_mib << 20, COPY_REPEATS, false).context("copy bandwidth")?.0;
     Ok((out, Some(bw)))
 }
 

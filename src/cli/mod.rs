@@ -19,6 +19,8 @@ pub mod values;
 pub mod view;
 
 use crate::backend::{self, BackendKind, BackendOptions};
+use crate::scene::auto::Preset;
+use crate::scene::input::{self, InputOptions};
 use crate::scene::{Passes, Scene, SkipMode};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -47,9 +49,22 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Render a scene file to a PNG.
+    /// Render a scene file, or a volume with its automatic scene, to a PNG.
+    ///
+    /// SCENE is a TOML scene file, or a volume file or folder in any format `volcast info`
+    /// reads: then the scene is built from the volume (window from the DICOM Window
+    /// Center/Width or the 0.5-99.5 percentiles, a TF ramp from its histogram or --preset, the
+    /// whole box framed from anterior or +x+y+z, 512x512; docs/AUTO_SCENE.md), and
+    /// --save-scene writes it as a file that states every choice.
+    ///
+    /// Examples:
+    ///   volcast render scan.nii.gz -o scan.png
+    ///   volcast render dicom_folder/ -o ct.png --preset ct-bone --save-scene ct.toml
+    ///   volcast render scenes/engine.toml -o engine.png --stats engine.json
+    #[command(verbatim_doc_comment)]
     Render {
-        /// The scene (TOML); volume paths in it are relative to this file.
+        /// The scene (TOML; volume paths in it are relative to this file), or a volume file or
+        /// folder.
         scene: PathBuf,
         /// Output PNG (8-bit, linear values, as the model's section 6 says).
         #[arg(short, long)]
@@ -63,6 +78,14 @@ pub enum Command {
         /// Write frame statistics (backend, adapter, GPU time, counters) as JSON.
         #[arg(long)]
         stats: Option<PathBuf>,
+        /// Write the scene rendered as a scene file (every setting explicit; `volcast render`
+        /// of it renders the same image).
+        #[arg(long)]
+        save_scene: Option<PathBuf>,
+        /// For a volume (a file or folder given instead of a scene): the automatic scene's TF
+        /// preset (docs/AUTO_SCENE.md); default: a ramp placed from the volume's histogram.
+        #[arg(long, value_parser = enum_arg::<Preset>("preset"))]
+        preset: Option<Preset>,
         /// OpenCL device: `PLATFORM:DEVICE` indices, or part of the device or platform name
         /// (e.g. `NVIDIA`); an unknown one lists the devices there are.
         #[arg(long)]
@@ -86,9 +109,14 @@ pub enum Command {
     /// |a - b| over r, g, b, linear 0..1 units), the pixels over the p99 tolerance, and every
     /// counter side by side. Exits with status 2 when a pair is over its tolerance.
     Crosscheck {
-        /// Scene files (each is checked in turn).
+        /// Scene files or volumes (each is checked in turn).
         #[arg(required = true)]
         scenes: Vec<PathBuf>,
+        /// For a volume (a file or folder given instead of a scene): the automatic scene's TF
+        /// preset (docs/AUTO_SCENE.md); default: a ramp placed from the volume's histogram.
+        #[arg(long, value_parser = enum_arg::<Preset>("preset"))]
+        preset: Option<Preset>,
+
         /// Backends to compare, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "cpu,wgpu,opencl", value_parser = enum_arg::<BackendKind>("backend"))]
         backends: Vec<BackendKind>,
@@ -112,9 +140,14 @@ pub enum Command {
     /// intermediate counts per layer section (layer 0 = from the eye to the first transparent
     /// layer), one row per skip mode.
     Counts {
-        /// Scene files (columns).
+        /// Scene files or volumes (columns).
         #[arg(required = true)]
         scenes: Vec<PathBuf>,
+        /// For a volume (a file or folder given instead of a scene): the automatic scene's TF
+        /// preset (docs/AUTO_SCENE.md); default: a ramp placed from the volume's histogram.
+        #[arg(long, value_parser = enum_arg::<Preset>("preset"))]
+        preset: Option<Preset>,
+
         /// Skip modes (rows), comma-separated.
         #[arg(long, value_delimiter = ',', default_value = ALL_SKIP_MODES, value_parser = enum_arg::<SkipMode>("skip mode"))]
         skip: Vec<SkipMode>,
@@ -148,8 +181,13 @@ pub enum Command {
     ///
     /// Example: volcast compare scenes/engine.toml --skip none,ert,nn-octant --csv cmp.csv --plot cmp.png
     Compare {
-        /// The scene (TOML).
+        /// The scene (TOML), or a volume.
         scene: PathBuf,
+        /// For a volume (a file or folder given instead of a scene): the automatic scene's TF
+        /// preset (docs/AUTO_SCENE.md); default: a ramp placed from the volume's histogram.
+        #[arg(long, value_parser = enum_arg::<Preset>("preset"))]
+        preset: Option<Preset>,
+
         /// Skip modes, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = ALL_SKIP_MODES, value_parser = enum_arg::<SkipMode>("skip mode"))]
         skip: Vec<SkipMode>,
@@ -255,19 +293,32 @@ pub enum Command {
         /// The Series Instance UID to describe, of a DICOM directory holding several.
         #[arg(long)]
         series: Option<String>,
+        /// Print the volume's automatic scene as TOML instead (what `volcast render VOLUME`
+        /// renders; docs/AUTO_SCENE.md).
+        #[arg(long)]
+        scene: bool,
+        /// For a volume (a file or folder given instead of a scene): the automatic scene's TF
+        /// preset (docs/AUTO_SCENE.md); default: a ramp placed from the volume's histogram.
+        #[arg(long, value_parser = enum_arg::<Preset>("preset"))]
+        preset: Option<Preset>,
+        /// With --scene: the image size written, e.g. 1024x768 (default 512x512).
+        #[arg(long)]
+        size: Option<Size>,
     },
 }
 
 /// `--skip`'s default: every skip mode, in `SkipMode::ALL`'s order.
 const ALL_SKIP_MODES: &str = "none,ert,block,nn-omni,nn-octant,nn-view";
 
-/// Reads a scene file and applies the command's `--size`, the one place a size override is applied.
-pub fn load_scene(path: &Path, size: Option<Size>) -> crate::Result<Scene> {
-    let mut sc = Scene::from_file(path)?;
-    if let Some(s) = size {
-        s.apply(&mut sc);
-    }
-    Ok(sc)
+/// The command line's `--size` and `--preset` as the scene loader takes them.
+pub fn input_options(size: Option<Size>, preset: Option<Preset>) -> InputOptions {
+    InputOptions { preset, size: size.map(|s| [s.width, s.height]) }
+}
+
+/// Reads a scene file, or a volume with its automatic scene, with the command's `--size` (the
+/// one place a size override is applied) and `--preset`.
+pub fn load_scene(path: &Path, size: Option<Size>, preset: Option<Preset>) -> crate::Result<Scene> {
+    Ok(input::load(path, &input_options(size, preset))?.scene)
 }
 
 /// Entry point of the binary; returns the process exit code.
@@ -290,52 +341,49 @@ pub fn main() -> ExitCode {
     }
 }
 
-/// An error and its causes, each said once: the library's errors already print their source in
-/// their own message (`Error::Io`'s "path: reason"), so a cause that the message so far ends with
-/// is left out rather than repeated as anyhow's `{:#}` would.
+/// An error and its causes, each said once (`error::report`).
 pub fn error_message(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for cause in e.chain() {
-        let s = cause.to_string();
-        if out.ends_with(&s) {
-            continue;
-        }
-        if !out.is_empty() {
-            out.push_str(": ");
-        }
-        out.push_str(&s);
-    }
-    out
+    crate::error::report(e)
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Render { scene, output, backend, size, stats, cl_device } => {
-            crate::output::check_outputs(&[Some(output.as_path()), stats.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
-            let args = render::RenderArgs { scene: &scene, output: &output, backend, size, stats: stats.as_deref(), cl_device };
+        Command::Render { scene, output, backend, size, stats, save_scene, preset, cl_device } => {
+            let outs = [Some(output.as_path()), stats.as_deref(), save_scene.as_deref()];
+            crate::output::check_outputs(&outs.into_iter().flatten().collect::<Vec<_>>())?;
+            let args = render::RenderArgs {
+                scene: &scene,
+                output: &output,
+                backend,
+                size,
+                stats: stats.as_deref(),
+                save_scene: save_scene.as_deref(),
+                preset,
+                cl_device,
+            };
             render::render(&args)?;
         }
         Command::Demo { output, backend, size } => {
             crate::output::check_outputs(&[output.as_path()])?;
             render::demo(&output, backend, size)?
         }
-        Command::Crosscheck { scenes, backends, size, save, cl_device } => {
-            if !crosscheck::run(&crosscheck::CrosscheckArgs { scenes, backends, size, save, cl_device })? {
+        Command::Crosscheck { scenes, preset, backends, size, save, cl_device } => {
+            if !crosscheck::run(&crosscheck::CrosscheckArgs { scenes, preset, backends, size, save, cl_device })? {
                 eprintln!("volcast: crosscheck: some pairs are over tolerance");
                 return Ok(ExitCode::from(2));
             }
         }
-        Command::Counts { scenes, skip, backend, size, samples_per_pass, csv, cl_device } => {
+        Command::Counts { scenes, preset, skip, backend, size, samples_per_pass, csv, cl_device } => {
             crate::output::check_outputs(&csv.as_deref().into_iter().collect::<Vec<_>>())?;
             let mut b = backend::create(backend, &BackendOptions { cl_device })?;
-            let args = counts::CountsArgs { scenes: &scenes, modes: &skip, size, samples_per_pass, csv: csv.as_deref() };
+            let args = counts::CountsArgs { scenes: &scenes, preset, modes: &skip, size, samples_per_pass, csv: csv.as_deref() };
             counts::run(&args, b.as_mut())?;
         }
-        Command::Compare { scene, skip, passes, size, frames, warmup, csv, plot, save, no_fragment_counters } => {
+        Command::Compare { scene, preset, skip, passes, size, frames, warmup, csv, plot, save, no_fragment_counters } => {
             crate::output::check_outputs(&[csv.as_deref(), plot.as_deref()].into_iter().flatten().collect::<Vec<_>>())?;
             let args = compare::CompareArgs {
                 scene_path: &scene,
-                scene: load_scene(&scene, size)?,
+                scene: load_scene(&scene, size, preset)?,
                 modes: skip,
                 passes,
                 frames: frames.max(1),
@@ -359,7 +407,20 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Study(args) => {
             study::run(&args)?;
         }
-        Command::Info { volume, bins, frame, series } => info::run(&volume, bins, frame, series)?,
+        Command::Info { volume, bins, frame, series, scene, preset, size } => {
+            if !scene {
+                if preset.is_some() || size.is_some() {
+                    anyhow::bail!("--preset and --size shape the automatic scene that --scene prints");
+                }
+                info::run(&volume, bins, frame, series)?
+            } else if frame.is_some() || series.is_some() {
+                anyhow::bail!(
+                    "--scene prints the automatic scene of frame 0 / the only series; for another, write [volume] frame or series into the scene it prints"
+                );
+            } else {
+                info::print_scene(&volume, &input_options(size, preset))?
+            }
+        }
         Command::View(args) => view::run(&args)?,
     }
     Ok(ExitCode::SUCCESS)

@@ -1,5 +1,6 @@
-//! `volcast render` (a scene file to a PNG, optionally with frame statistics as JSON) and
-//! `volcast demo` (the built-in Shepp-Logan phantom scene, no data files needed).
+//! `volcast render` (a scene file, or a volume with its automatic scene, to a PNG, optionally
+//! with frame statistics as JSON and the scene as a file) and `volcast demo` (the built-in
+//! Shepp-Logan phantom scene, no data files needed).
 
 use super::values::Size;
 use crate::backend::{self, Backend, BackendKind, BackendOptions, Frame};
@@ -18,17 +19,28 @@ pub struct RenderArgs<'a> {
     pub backend: BackendKind,
     pub size: Option<Size>,
     pub stats: Option<&'a Path>,
+    pub save_scene: Option<&'a Path>,
+    pub preset: Option<crate::scene::auto::Preset>,
     pub cl_device: Option<String>,
 }
 
 pub fn render(args: &RenderArgs) -> Result<()> {
-    let sc = super::load_scene(args.scene, args.size)?;
+    let loaded = crate::scene::input::load(args.scene, &super::input_options(args.size, args.preset))?;
+    for n in &loaded.notes {
+        eprintln!("{}: {n}", args.scene.display());
+    }
+    let sc = &loaded.scene;
     let opts = BackendOptions { cl_device: args.cl_device.clone() };
     let mut b = backend::create(args.backend, &opts)?;
-    let frame = b.render(&sc).with_context(|| format!("rendering {}", args.scene.display()))?;
+    let frame = b.render(sc).with_context(|| format!("rendering {}", args.scene.display()))?;
     frame.save_png(args.output)?;
     if let Some(p) = args.stats {
-        write_stats(p, &sc, b.as_ref(), &frame)?;
+        write_stats(p, sc, b.as_ref(), &frame)?;
+    }
+    if let Some(p) = args.save_scene {
+        let header = loaded.header(args.scene, "volcast render");
+        crate::scene::save::write_scene(p, &loaded.file, &loaded.dir, sc, &header)?;
+        eprintln!("{}: the scene rendered", p.display());
     }
     eprintln!(
         "{}: {}x{} with {} on {}{}",

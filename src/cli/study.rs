@@ -22,7 +22,7 @@ reference_ms,backend,device";
 /// `volcast study`'s options (clap parses them straight into this).
 #[derive(Debug, clap::Args)]
 pub struct StudyArgs {
-    /// Scene files; each gets its own reference, sweep, table and chart panel.
+    /// Scene files or volumes (each with its automatic scene); each gets its own reference, sweep, table and chart panel.
     #[arg(required = true)]
     pub scenes: Vec<PathBuf>,
     /// Axes to sweep around each scene's own settings, comma-separated; one axis varies at a
@@ -33,6 +33,10 @@ pub struct StudyArgs {
     /// The GPU backend timed: wgpu (compute), fragment (raster) or opencl.
     #[arg(long, value_parser = enum_arg::<BackendKind>("backend"), default_value = "wgpu")]
     pub backend: BackendKind,
+    /// For a volume (a file or folder given instead of a scene): the automatic scene's TF
+    /// preset (docs/AUTO_SCENE.md); default: a ramp placed from the volume's histogram.
+    #[arg(long, value_parser = enum_arg::<crate::scene::auto::Preset>("preset"))]
+    pub preset: Option<crate::scene::auto::Preset>,
     /// Override the scenes' image size, e.g. 512x512.
     #[arg(long)]
     pub size: Option<Size>,
@@ -68,6 +72,7 @@ pub fn run(args: &StudyArgs) -> Result<Vec<SceneStudy>> {
     let opts = Options {
         axes,
         size: args.size.map(|s| (s.width, s.height)),
+        preset: args.preset,
         frames: args.frames.max(1),
         warmup: args.warmup,
         reference_step: args.reference_step,

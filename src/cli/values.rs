@@ -2,7 +2,7 @@
 //! WxH[-ORDER]`, and the enum options, parsed by clap with errors that name the value and list
 //! the allowed ones (which `--help` lists too, from the same `ValueEnum`).
 
-use crate::scene::{PixelOrder, Scene, Tile};
+use crate::scene::{Scene, Tile};
 use clap::builder::{PossibleValue, TypedValueParser};
 use clap::error::ErrorKind;
 use clap::ValueEnum;
@@ -48,10 +48,7 @@ impl std::fmt::Display for Size {
 /// `--tile 16x8` or `--tile 32x4-morton`: a workgroup shape (powers of two, at most 1024
 /// invocations) and pixel order.
 pub fn parse_tile(s: &str) -> Result<Tile, String> {
-    let orders = names::<PixelOrder>().join(", ");
-    let tile = Tile::parse(s).ok_or_else(|| format!("tile {s:?}: expected WxH or WxH-ORDER ({orders}), e.g. 16x8-morton"))?;
-    tile.validate().map_err(|e| e.to_string())?;
-    Ok(tile)
+    Tile::parse_arg(s)
 }
 
 /// The names a `ValueEnum` accepts, in declaration order.

@@ -9,8 +9,13 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct ViewArgs {
-    /// The scene (TOML); it is watched, and an edit on disk reloads it.
+    /// The scene (TOML), or a volume file or folder with its automatic scene
+    /// (docs/AUTO_SCENE.md); it is watched, and an edit on disk reloads it.
     pub scene: PathBuf,
+    /// For a volume: the automatic scene's TF preset (docs/AUTO_SCENE.md); default: a ramp
+    /// placed from the volume's histogram.
+    #[arg(long, value_parser = super::values::enum_arg::<crate::scene::auto::Preset>("preset"))]
+    pub preset: Option<crate::scene::auto::Preset>,
     /// Override the scene's image size (the full resolution of frames and screenshots).
     #[arg(long)]
     pub size: Option<Size>,
@@ -22,7 +27,8 @@ pub struct ViewArgs {
     /// print-camera; README "volcast view").
     #[arg(long)]
     pub script: Option<PathBuf>,
-    /// Where Ctrl+S writes the scene (default: SCENE's folder, `<stem>.view.toml`).
+    /// Where Ctrl+S writes the scene (default: `<stem>.view.toml` in SCENE's folder, or in the
+    /// current folder for a volume).
     #[arg(long)]
     pub save_scene: Option<PathBuf>,
     /// Folder of the S screenshots and F12 window PNGs (default: the current folder).
@@ -40,13 +46,14 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     if let Some(dir) = &a.shots {
         std::fs::create_dir_all(dir).with_context(|| format!("creating the screenshot folder {}", dir.display()))?;
     }
-    let mut state = ViewState::load(&a.scene, a.size, a.save_scene.clone(), a.shots.clone())?;
+    let opts = super::input_options(a.size, a.preset);
+    let mut state = ViewState::load(&a.scene, opts, a.save_scene.clone(), a.shots.clone())?;
     match &a.script {
         Some(file) => {
             let mut backend = crate::backend::create(a.backend, &Default::default())?;
             script::run(&mut state, backend.as_mut(), file)?;
             if a.print_camera {
-                print!("{}", crate::view::save::camera_toml(&state.scene.camera));
+                print!("{}", crate::scene::save::camera_toml(&state.scene.camera));
             }
             Ok(())
         }

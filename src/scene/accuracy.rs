@@ -32,36 +32,8 @@ impl Integration {
     }
 }
 
-/// The format the volume is stored in on the GPU (and, for the reference, the values it holds):
-/// docs/ACCURACY.md section 4.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Precision {
-    /// As loaded: u8 as r8unorm, u16 as r16unorm, every other type as f32 of the upload window.
-    #[default]
-    Native,
-    /// `round(255 s)` of the normalised value s (model 2), as r8unorm: 1 byte a voxel.
-    U8,
-    /// `round(65535 s)`, as r16unorm: 2 bytes a voxel.
-    U16,
-    /// s (not clamped) rounded to IEEE half, as r16float: 2 bytes a voxel.
-    F16,
-    /// s (not clamped) in f32, as r32float: 4 bytes a voxel.
-    F32,
-}
-
-impl Precision {
-    pub const ALL: [Precision; 5] = [Precision::Native, Precision::U8, Precision::U16, Precision::F16, Precision::F32];
-    pub fn name(self) -> &'static str {
-        match self {
-            Precision::Native => "native",
-            Precision::U8 => "u8",
-            Precision::U16 => "u16",
-            Precision::F16 => "f16",
-            Precision::F32 => "f32",
-        }
-    }
-}
+/// The stored precision is the volume's own property (volume/precision.rs); scenes name it.
+pub use crate::volume::precision::Precision;
 
 /// Jitter of sample positions (docs/ACCURACY.md section 3): each pixel's samples sit at
 /// `ta + u (tb - ta)` of their segment `[ta, tb]` instead of its midpoint, with `u` in [0, 1)

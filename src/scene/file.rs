@@ -166,7 +166,7 @@ pub struct ImageSection {
     pub background: Option<[f64; 3]>,
 }
 
-#[derive(Debug, Clone, Deserialize, Serialize)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RenderSection {
     pub mode: Option<Mode>,
@@ -200,6 +200,12 @@ impl SceneFile {
     /// Loads the volume (relative to `dir`) and checks every value.
     pub fn resolve(&self, dir: &Path) -> Result<Scene> {
         let volume = self.volume.load(dir)?;
+        self.resolve_with(dir, volume)
+    }
+
+    /// `resolve` around a volume already loaded by `self.volume.load(dir)` (the automatic
+    /// scene reads the volume before it can write the rest of the file).
+    pub fn resolve_with(&self, dir: &Path, volume: Volume) -> Result<Scene> {
         let window = match self.volume.window {
             Some([lo, hi]) if lo.is_finite() && hi.is_finite() && hi > lo => Window { lo, hi },
             Some(w) => return Err(Error::Scene(format!("[volume] window {w:?} needs finite lo < hi"))),
@@ -254,7 +260,7 @@ impl SceneFile {
             scene.compaction = r.compaction.unwrap_or(true);
             scene.nn_build = r.nn_build.unwrap_or_default();
             scene.octant_bind = r.nn_octant_bind.unwrap_or_default();
-            scene.tile = Tile { size: r.tile.unwrap_or(crate::layout::DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };
+            scene.tile = Tile { size: r.tile.unwrap_or(DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };
             scene.layers = r.layers.unwrap_or(DEFAULT_LAYERS);
             scene.peel = r.peel.unwrap_or_default();
             if let Some(n) = r.tf_table {
@@ -355,7 +361,8 @@ impl SceneFile {
 }
 
 impl VolumeSection {
-    fn load(&self, dir: &Path) -> Result<Volume> {
+    /// The volume this section names (relative to `dir`), with its overrides applied.
+    pub fn load(&self, dir: &Path) -> Result<Volume> {
         let mut vol = match (&self.path, &self.phantom) {
             (Some(_), Some(_)) => return Err(Error::Scene("[volume] give either path or phantom, not both".into())),
             (None, None) => return Err(Error::Scene("[volume] needs path = \"...\" or phantom = \"...\"".into())),

@@ -13,8 +13,11 @@ use std::path::Path;
 use std::sync::Arc;
 
 pub mod accuracy;
+pub mod auto;
 mod file;
+pub mod input;
 pub mod lighting;
+pub mod save;
 pub use accuracy::{Integration, Jitter, Precision};
 pub use file::*;
 pub use lighting::{Gradient, IsoSurface, Light, LightFrame, LightKind, Shading, WorldLight, MAX_ISO, MAX_LIGHTS};
@@ -218,9 +221,15 @@ pub struct Tile {
 
 impl Default for Tile {
     fn default() -> Tile {
-        Tile { size: crate::layout::DEFAULT_TILE, order: PixelOrder::Tile }
+        Tile { size: DEFAULT_TILE, order: PixelOrder::Tile }
     }
 }
+
+/// Default workgroup shape of the single-pass compute ray caster (a scene's `tile` overrides
+/// it); the key passes the shape to `@workgroup_size` as override constants and the dispatch is
+/// sized from the same key, so the two cannot drift apart. 16x8 won the tile sweep on an H100
+/// (docs/BENCHMARKS.md section 5), by 1-5 % over 8x8.
+pub const DEFAULT_TILE: [u32; 2] = [16, 8];
 
 impl Tile {
     /// The shapes `volcast bench --tiles` sweeps.
@@ -236,6 +245,15 @@ impl Tile {
         };
         let (w, h) = shape.split_once(['x', 'X'])?;
         Some(Tile { size: [w.trim().parse().ok()?, h.trim().parse().ok()?], order })
+    }
+    /// `--tile` and the viewer's `set tile`: `parse` and `validate`, with a message that says
+    /// what is expected.
+    pub fn parse_arg(s: &str) -> std::result::Result<Tile, String> {
+        let orders: Vec<&str> = PixelOrder::ALL.iter().map(|o| o.name()).collect();
+        let tile = Tile::parse(s)
+            .ok_or_else(|| format!("tile {s:?}: expected WxH or WxH-ORDER ({}), e.g. 16x8-morton", orders.join(", ")))?;
+        tile.validate().map_err(|e| e.to_string())?;
+        Ok(tile)
     }
     pub fn validate(&self) -> Result<()> {
         let [w, h] = self.size;
@@ -582,9 +600,15 @@ impl Scene {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let file: SceneFile = toml::from_str(&text).map_err(|e| Error::format(path, format!("scene file: {e}")))?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        file.resolve(dir).map_err(|e| match e {
-            Error::Scene(msg) => Error::format(path, msg),
-            other => Error::InScene { scene: path.to_path_buf(), source: Box::new(other) },
-        })
+        file.resolve(dir).map_err(|e| in_scene(path, e))
+    }
+}
+
+/// An error of resolving the scene file `path`: its own messages name the file, others (a
+/// volume's, a mesh's) say which scene they came from.
+pub fn in_scene(path: &Path, e: Error) -> Error {
+    match e {
+        Error::Scene(msg) => Error::format(path, msg),
+        other => Error::InScene { scene: path.to_path_buf(), source: Box::new(other) },
     }
 }

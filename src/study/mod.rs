@@ -298,15 +298,27 @@ pub fn plan(scene: &Scene, default: &Settings, axes: &[Axis], stored: &mut Store
 /// Loads a scene file as `Scene::from_file` does, but with the volume as loaded: the file's
 /// `[render] precision` is returned apart (every configuration converts the native volume
 /// itself, and the reference renders it native). Errors name the file as `from_file`'s do.
-pub fn load_native(path: &Path, size: Option<(u32, u32)>) -> Result<(Scene, Precision)> {
+pub fn load_native(
+    path: &Path,
+    size: Option<(u32, u32)>,
+    preset: Option<crate::scene::auto::Preset>,
+) -> Result<(Scene, Precision)> {
+    if !crate::scene::input::is_scene_path(path) {
+        // A volume: its automatic scene sets no precision.
+        let opts = crate::scene::input::InputOptions { preset, size: size.map(|(w, h)| [w, h]) };
+        return Ok((crate::scene::input::load(path, &opts)?.scene, Precision::Native));
+    }
+    if preset.is_some() {
+        return Err(Error::format(
+            path,
+            "--preset is for volume files and folders (an automatic scene); a scene file gives its own [transfer]",
+        ));
+    }
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut file: SceneFile = toml::from_str(&text).map_err(|e| Error::format(path, format!("scene file: {e}")))?;
     let precision = file.render.as_mut().and_then(|r| r.precision.take()).unwrap_or_default();
     let dir = path.parent().unwrap_or(Path::new("."));
-    let mut scene = file.resolve(dir).map_err(|e| match e {
-        Error::Scene(msg) => Error::format(path, msg),
-        other => Error::InScene { scene: path.to_path_buf(), source: Box::new(other) },
-    })?;
+    let mut scene = file.resolve(dir).map_err(|e| crate::scene::in_scene(path, e))?;
     if let Some((w, h)) = size {
         scene.width = w;
         scene.height = h;

@@ -68,6 +68,8 @@ pub struct Options {
     pub axes: Vec<Axis>,
     /// Replaces every scene's image size.
     pub size: Option<(u32, u32)>,
+    /// The TF preset of a volume given instead of a scene (its automatic scene).
+    pub preset: Option<crate::scene::auto::Preset>,
     /// Timed frames per configuration.
     pub frames: usize,
     /// Untimed frames before them (at least bench::MIN_WARMUP_S of them).
@@ -162,7 +164,8 @@ pub fn run(scenes: &[PathBuf], opts: &Options, gpu: &mut Gpu, log: &mut dyn FnMu
     let mut prepared = Vec::new();
     for path in scenes {
         let name = scene_name(path);
-        let (base, precision) = load_native(path, opts.size).with_context(|| format!("study of {}", path.display()))?;
+        let (base, precision) =
+            load_native(path, opts.size, opts.preset).with_context(|| format!("study of {}", path.display()))?;
         let default = Settings::of(&base, precision);
         let ref_scene = reference::reference_scene(&base, opts.reference_step)
             .with_context(|| format!("{}: reference at step {}", path.display(), opts.reference_step))?;

@@ -103,7 +103,7 @@ pub fn run(state: ViewState, opts: WindowOptions) -> Result<()> {
         return Err(e);
     }
     if app.opts.print_camera {
-        print!("{}", super::save::camera_toml(&app.state.scene.camera));
+        print!("{}", crate::scene::save::camera_toml(&app.state.scene.camera));
     }
     Ok(())
 }
@@ -305,7 +305,7 @@ impl App {
                             println!("volcast view: window {}", path.display());
                             self.messages.push(format!("window {}", path.display()));
                         }
-                        Err(e) => self.state.error = Some(crate::cli::error_message(&e)),
+                        Err(e) => self.state.error = Some(crate::error::report(&e)),
                     }
                 }
                 if !self.first_frame_told && self.stats.last_full.is_some() {
@@ -459,7 +459,7 @@ impl ApplicationHandler<Wake> for App {
             }
             WindowEvent::RedrawRequested => {
                 if let Err(e) = self.redraw(el) {
-                    self.state.error = Some(crate::cli::error_message(&e));
+                    self.state.error = Some(crate::error::report(&e));
                 }
             }
             _ => {

@@ -9,7 +9,6 @@
 pub mod app;
 pub mod camera_control;
 pub mod keys;
-pub mod save;
 pub mod script;
 pub mod settings;
 pub mod state;

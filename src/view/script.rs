@@ -152,7 +152,7 @@ pub fn run(state: &mut ViewState, backend: &mut dyn Backend, script: &Path) -> R
                 Outcome::Nothing
             }
             Command::PrintCamera => {
-                print!("{}", super::save::camera_toml(&state.scene.camera));
+                print!("{}", crate::scene::save::camera_toml(&state.scene.camera));
                 Outcome::Nothing
             }
         };

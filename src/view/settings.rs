@@ -105,7 +105,7 @@ impl Settings {
                     _ => return Err(bad("hardware or exact")),
                 }
             }
-            "tile" => self.tile = crate::cli::values::parse_tile(value)?,
+            "tile" => self.tile = crate::scene::Tile::parse_arg(value)?,
             "samples_per_pass" => self.samples_per_pass = value.parse().map_err(|_| bad("a count"))?,
             "compaction" => self.compaction = value.parse().map_err(|_| bad("true or false"))?,
             "lit" => {

@@ -5,8 +5,8 @@
 use super::camera_control as cc;
 use super::settings::Settings;
 use super::tf_editor::{TfEditor, TfInput};
-use crate::cli::values::Size;
 use crate::error::{Error, Result};
+use crate::scene::input::{self, InputOptions, Loaded};
 use crate::scene::{Scene, SceneFile, SkipMode};
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
@@ -57,10 +57,15 @@ pub enum Outcome {
 }
 
 pub struct ViewState {
+    /// The scene file, or the volume whose automatic scene is viewed.
     pub scene_path: PathBuf,
-    size: Option<Size>,
-    /// The file as parsed (for Ctrl+S) and the scene it resolved to (for R).
+    /// `--size` and `--preset`, for every reload.
+    opts: InputOptions,
+    /// The file as parsed or as the automatic scene wrote it (for Ctrl+S), the folder its
+    /// paths are relative to, the automatic scene's notes, and the scene it resolved to (for R).
     file: SceneFile,
+    dir: PathBuf,
+    notes: Vec<String>,
     pub loaded: Scene,
     /// The scene being viewed.
     pub scene: Scene,
@@ -77,18 +82,25 @@ pub struct ViewState {
 }
 
 impl ViewState {
-    /// Loads the scene file (with the `--size` override).
-    pub fn load(path: &Path, size: Option<Size>, save_path: Option<PathBuf>, shots_dir: Option<PathBuf>) -> Result<ViewState> {
-        let (file, scene) = read_scene(path, size)?;
+    /// Loads the scene file, or the volume's automatic scene (with `--size` and `--preset`).
+    pub fn load(path: &Path, opts: InputOptions, save_path: Option<PathBuf>, shots_dir: Option<PathBuf>) -> Result<ViewState> {
+        let Loaded { file, dir: file_dir, scene, notes } = input::load(path, &opts)?;
         let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into());
-        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        // A scene's copy goes beside it; a volume's into the current folder (data folders are
+        // often read-only).
+        let dir = match notes.is_empty() {
+            true => path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")),
+            false => Path::new("."),
+        };
         let save_path = save_path.unwrap_or_else(|| dir.join(format!("{stem}.view.toml")));
         let histogram = scene.volume.histogram(scene.window, HISTOGRAM_BINS);
         Ok(ViewState {
             scene_path: path.to_path_buf(),
-            size,
+            opts,
             editor: TfEditor::new(&scene.transfer),
             file,
+            dir: file_dir,
+            notes,
             loaded: scene.clone(),
             scene,
             histogram,
@@ -179,8 +191,10 @@ impl ViewState {
 
     /// Writes the current settings as a scene file.
     pub fn save_scene(&self, path: &Path) -> Result<()> {
-        let from = self.scene_path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        super::save::write_scene(path, &self.file, from, &self.scene, &self.scene_path)
+        let loaded =
+            Loaded { file: self.file.clone(), dir: self.dir.clone(), scene: self.scene.clone(), notes: self.notes.clone() };
+        let header = loaded.header(&self.scene_path, "volcast view");
+        crate::scene::save::write_scene(path, &self.file, &self.dir, &self.scene, &header)
     }
 
     /// The next screenshot file `<stem>-<what>-NNNN.png` in the shots folder not yet taken.
@@ -204,11 +218,13 @@ impl ViewState {
             return false;
         }
         self.mtime = now;
-        match read_scene(&self.scene_path, self.size) {
-            Ok((file, scene)) => {
+        match input::load(&self.scene_path, &self.opts) {
+            Ok(Loaded { file, dir, scene, notes }) => {
                 self.histogram = scene.volume.histogram(scene.window, HISTOGRAM_BINS);
                 self.editor = TfEditor::new(&scene.transfer);
                 self.file = file;
+                self.dir = dir;
+                self.notes = notes;
                 self.loaded = scene.clone();
                 self.scene = scene;
                 self.error = None;
@@ -239,12 +255,4 @@ pub fn chain(e: &dyn std::error::Error) -> String {
 
 fn mtime(path: &Path) -> Option<SystemTime> {
     std::fs::metadata(path).and_then(|m| m.modified()).ok()
-}
-
-/// The file's sections and its resolved scene (with `size`).
-fn read_scene(path: &Path, size: Option<Size>) -> Result<(SceneFile, Scene)> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let file: SceneFile = toml::from_str(&text).map_err(|e| Error::format(path, format!("scene file: {e}")))?;
-    let scene = crate::cli::load_scene(path, size)?;
-    Ok((file, scene))
 }

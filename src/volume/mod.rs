@@ -362,7 +362,14 @@ pub struct Volume {
     pub facts: Vec<(String, String)>,
     /// Set by `precision::store`: the values are s already rounded to this format, which the
     /// GPU uploads use (f16 and f32 hold s itself; u8 and u16 are their own types).
-    pub stored_as: Option<crate::scene::Precision>,
+    pub stored_as: Option<precision::Precision>,
+    /// The display window the file itself recommends (DICOM Window Center/Width, in the values
+    /// as loaded, i.e. after Rescale Slope/Intercept); the automatic scene's first choice.
+    pub display_window: Option<Window>,
+    /// The patient direction of each index axis (columns i, j, k; unit vectors in DICOM's LPS+
+    /// frame, NIfTI's RAS+ converted) where the file gives its orientation; the automatic
+    /// scene's camera looks from anterior with superior up (docs/AUTO_SCENE.md).
+    pub patient_axes: Option<[[f64; 3]; 3]>,
 }
 
 impl Volume {
@@ -427,6 +434,8 @@ impl Volume {
             natural_window,
             facts: Vec::new(),
             stored_as: None,
+            display_window: None,
+            patient_axes: None,
         })
     }
 

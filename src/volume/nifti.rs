@@ -89,6 +89,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume> {
     let data = stream::read_voxels(path, &mut reader, src, h.endian, n, rescale, gzip)?;
     let mut vol = Volume::new_with_nan(path, dims, spacing, data, opts.nan)?;
     vol.facts = facts(&h, gzip, frames, frame, rescale, src, &vol);
+    vol.patient_axes = patient_axes(&h);
     Ok(vol)
 }
 
@@ -291,6 +292,29 @@ pub(crate) fn axis_codes(m: [[f64; 3]; 3], pos: [char; 3], neg: [char; 3]) -> St
             }
         })
         .collect()
+}
+
+/// Each index axis's direction in DICOM's LPS+ frame (NIfTI's RAS+ with x and y negated), from
+/// the sform where its code is set, else the qform, else None; columns normalised, so that
+/// pixdim scaling drops out.
+fn patient_axes(h: &Header) -> Option<[[f64; 3]; 3]> {
+    let m: [[f64; 3]; 3] = if h.sform_code > 0 {
+        std::array::from_fn(|r| std::array::from_fn(|c| h.srow[r][c]))
+    } else if h.qform_code > 0 {
+        qform_rotation(h)
+    } else {
+        return None;
+    };
+    let mut axes = [[0.0; 3]; 3];
+    for (c, axis) in axes.iter_mut().enumerate() {
+        let v = [-m[0][c], -m[1][c], m[2][c]];
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if !(n.is_finite() && n > 0.0) {
+            return None;
+        }
+        *axis = v.map(|x| x / n);
+    }
+    Some(axes)
 }
 
 /// The qform's rotation from its quaternion (b, c, d; a from the unit norm), third column times

@@ -238,3 +238,17 @@ pub const PREINT_HARD_CASES_TOL: Tolerance = Tolerance { mean: 1e-2, max: 0.1, p
 /// order (common.wgsl's setup, sample points, composite and finish), so only the compiler's
 /// freedom to contract a multiply-add differently in two shaders is left (a few ulps of 1).
 pub const LIMIT_KERNEL_RAYCAST_MAX_DIFF: f32 = 1e-6;
+
+// ------------------------------------------------------------ the automatic scene (not a tolerance)
+
+/// The least fraction of pixels an automatic scene's 8-bit image shows apart from the
+/// background (some channel more than one level away), on every readable fixture of
+/// ../shared/data/formats and the synthetic volumes of tests/auto_scene.rs. Measured on every
+/// backend (2026-12-23): at least 0.082 (the 12-bit ball, whose rim falls under Otsu's threshold;
+/// the fixtures 0.1-0.65); a render that shows nothing (the window or TF placed wrong, the camera
+/// pointing away, a slab seen edge-on: CT_small was 0.028 so) covers about 0.
+pub const AUTO_SCENE_COVERAGE_MIN: f64 = 0.05;
+/// The least mean over pixels of the largest channel of such an image (linear 0..1): what a
+/// near-black image with a few stray pixels falls below. Measured: at least 0.044 (the 12-bit
+/// ball).
+pub const AUTO_SCENE_MEAN_MIN: f64 = 0.01;

@@ -141,7 +141,7 @@ fn view_reloads_a_watched_scene_and_reports_an_invalid_edit_without_closing() {
     let d = tempfile::tempdir().unwrap();
     let scene = d.path().join("s.toml");
     std::fs::write(&scene, SCENE).unwrap();
-    let mut st = ViewState::load(&scene, None, None, None).unwrap();
+    let mut st = ViewState::load(&scene, Default::default(), None, None).unwrap();
     let touch = |text: &str, secs: u64| {
         std::fs::write(&scene, text).unwrap();
         // The watch compares modification times; make each edit's distinct.

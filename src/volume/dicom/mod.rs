@@ -10,7 +10,7 @@ mod lengths;
 mod rle;
 
 use super::stream::{rescaled_type, Builder, Rescale};
-use super::{check_dims_and_spacing, voxel_count, Endian, LoadOptions, ScalarType, Volume};
+use super::{check_dims_and_spacing, voxel_count, Endian, LoadOptions, ScalarType, Volume, Window};
 use crate::error::{Error, Result};
 use dicom_core::value::{PrimitiveValue, Value};
 use dicom_core::VR;
@@ -80,6 +80,8 @@ struct SliceHeader {
     position: Option<[f64; 3]>,
     orientation: Option<[f64; 6]>,
     pixel_spacing: Option<[f64; 2]>,
+    /// Window Center and Width (0028,1050/1051), the first pair where several are given.
+    window: Option<(f64, f64)>,
 }
 
 fn open_header(path: &Path) -> Result<DefaultDicomObject> {
@@ -156,6 +158,10 @@ fn slice_header(path: &Path, obj: &DefaultDicomObject) -> Result<SliceHeader> {
         position: fixed(numbers(obj, tags::IMAGE_POSITION_PATIENT)),
         orientation: fixed(numbers(obj, tags::IMAGE_ORIENTATION_PATIENT)),
         pixel_spacing: fixed(numbers(obj, tags::PIXEL_SPACING)),
+        window: match (number(obj, tags::WINDOW_CENTER), number(obj, tags::WINDOW_WIDTH)) {
+            (Some(c), Some(w)) if c.is_finite() && w.is_finite() && w >= 1.0 => Some((c, w)),
+            _ => None,
+        },
     })
 }
 
@@ -381,6 +387,11 @@ fn load_dir(dir: &Path, opts: &LoadOptions) -> Result<Volume> {
         ("rescale".into(), rescale_fact),
         ("orientation".into(), orientation_fact(iop, normal)),
     ];
+    vol.display_window = first.window.map(display_window);
+    vol.patient_axes = Some(patient_axes(iop, normal));
+    if let Some(w) = vol.display_window {
+        vol.facts.push(("window".into(), window_fact(first.window, w)));
+    }
     Ok(vol)
 }
 
@@ -665,9 +676,39 @@ fn load_file(path: &Path, opts: &LoadOptions) -> Result<Volume> {
     if let Some(iop) = s.orientation {
         let normal = cross([iop[0], iop[1], iop[2]], [iop[3], iop[4], iop[5]]);
         facts.push(("orientation".into(), orientation_fact(iop, normal)));
+        vol.patient_axes = Some(patient_axes(iop, normal));
+    }
+    vol.display_window = s.window.map(display_window);
+    if let Some(w) = vol.display_window {
+        facts.push(("window".into(), window_fact(s.window, w)));
     }
     vol.facts = facts;
     Ok(vol)
+}
+
+/// DICOM's linear VOI function (PS3.3 C.11.2.1.2): values at or below `c - 0.5 - (w - 1) / 2`
+/// show black, values above `c - 0.5 + (w - 1) / 2` white; that interval is the window.
+fn display_window((c, w): (f64, f64)) -> Window {
+    Window { lo: c - 0.5 - (w - 1.0) / 2.0, hi: c - 0.5 + (w - 1.0) / 2.0 }
+}
+
+fn window_fact(cw: Option<(f64, f64)>, w: Window) -> String {
+    let (c, width) = cw.unwrap_or_default();
+    format!("Window Center {c} Width {width}: {} .. {} (the automatic scene's window)", w.lo, w.hi)
+}
+
+/// The LPS+ direction of each index axis: i along a row, j down a column, k along the normal
+/// (the order slices and frames are stacked in), each normalised.
+fn patient_axes(iop: [f64; 6], normal: [f64; 3]) -> [[f64; 3]; 3] {
+    let unit = |v: [f64; 3]| {
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if n > 0.0 {
+            v.map(|x| x / n)
+        } else {
+            v
+        }
+    };
+    [unit([iop[0], iop[1], iop[2]]), unit([iop[3], iop[4], iop[5]]), unit(normal)]
 }
 
 /// The index axes' patient directions (LPS+, DICOM's convention), and the rendering policy.

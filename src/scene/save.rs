@@ -1,11 +1,12 @@
-//! Ctrl+S: the viewer's current settings written back as a scene file that `volcast render`
-//! resolves to the same `Scene`, so it renders the same image.
+//! A resolved scene written back as a scene file that `volcast render` resolves to the same
+//! `Scene`, so it renders the same image: the viewer's Ctrl+S, `--save-scene` and `volcast info
+//! VOLUME --scene`.
 //!
-//! The volume, meshes, clips and lights are the loaded file's own sections (the viewer does not
-//! edit them; their relative paths are rebased onto the new file's folder); every setting the
-//! viewer edits is written explicitly, defaults included, so a later change of a default cannot
-//! change what the saved file renders. f64 values are written in Rust's shortest round-trip
-//! form, so each parses back to the same bits.
+//! The volume, meshes, clips and lights are the loaded file's own sections (their relative paths
+//! rebased onto the new file's folder); every setting the viewer edits is written explicitly,
+//! defaults included, so a later change of a default cannot change what the saved file renders.
+//! f64 values are written in Rust's shortest round-trip form, so each parses back to the same
+//! bits.
 
 use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
@@ -120,14 +121,21 @@ fn rebase(p: &Path, from: &Path, to: &Path) -> PathBuf {
     std::fs::canonicalize(&joined).or_else(|_| std::path::absolute(&joined)).unwrap_or(joined)
 }
 
-/// Writes `sc` as a scene file at `path` (atomically: a failed write leaves no partial file).
-pub fn write_scene(path: &Path, file: &SceneFile, from_dir: &Path, sc: &Scene, source: &Path) -> Result<()> {
-    let to_dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+/// `sc` as the text of a scene file to be written into `to_dir`, after `header`'s lines as
+/// TOML comments.
+pub fn scene_text(file: &SceneFile, from_dir: &Path, to_dir: &Path, sc: &Scene, header: &[String]) -> Result<String> {
     let out = scene_file(file, from_dir, to_dir, sc);
-    let body = toml::to_string(&out).map_err(|e| Error::format(path, format!("writing the scene: {e}")))?;
-    let text = format!(
-        "# Written by `volcast view` from {}: `volcast render` of this file renders the viewer's image.\n\n{body}",
-        source.display()
-    );
+    let body = toml::to_string(&out).map_err(|e| Error::Scene(format!("writing the scene: {e}")))?;
+    let comments: String = header.iter().map(|l| format!("# {l}\n")).collect();
+    Ok(format!("{comments}\n{body}"))
+}
+
+/// Writes `sc` as a scene file at `path` (atomically: a failed write leaves no partial file).
+pub fn write_scene(path: &Path, file: &SceneFile, from_dir: &Path, sc: &Scene, header: &[String]) -> Result<()> {
+    let to_dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let text = scene_text(file, from_dir, to_dir, sc, header).map_err(|e| match e {
+        Error::Scene(m) => Error::format(path, m),
+        other => other,
+    })?;
     crate::output::write_text(path, &text)
 }
