@@ -6,8 +6,9 @@
 //! geometry and their per-pixel layers), `layout` (structs shared with WGSL and OpenCL),
 //! `backend::{cpu, wgpu, opencl}` (the renderers; `wgpu::fragment` is the raster path),
 //! `compare` (image statistics), `bench` (frame timing and the benchmark camera path), `plot`
-//! (PNG charts), `output` (atomic file writes), `study` (what accuracy costs in time), and
-//! `cli`. Every backend approximates the model in `../shared/design/rendering-model.md`.
+//! (PNG charts), `output` (atomic file writes), `study` (what accuracy costs in time), `stats`
+//! (a frame's statistics as JSON: `render --stats`, the Python module), and `cli`. Every
+//! backend approximates the model in `../shared/design/rendering-model.md`.
 
 pub mod backend;
 pub mod bench;
@@ -21,6 +22,7 @@ pub mod output;
 pub mod plot;
 pub mod scene;
 pub mod skip;
+pub mod stats;
 pub mod study;
 pub mod transfer;
 pub mod view;

@@ -135,6 +135,12 @@ pub struct Frame {
     /// Host wall time of `render`. A backend's first frame of a volume includes its upload
     /// and pipeline builds (wgpu) or excludes them (OpenCL); later frames reuse both.
     pub wall_time_ms: f64,
+    /// Device buffers, textures and pipelines this frame created (wgpu and fragment: counted by
+    /// `wgpu::context::Create`); 0 on the CPU reference, which has none; None where a backend
+    /// does not count them (OpenCL). A backend kept across frames of one volume creates them
+    /// on its first frame and on what a scene changes (image size, a new skip structure), not
+    /// per frame.
+    pub resources_created: Option<u64>,
 }
 
 impl Frame {
@@ -154,6 +160,7 @@ impl Frame {
             depth: None,
             gpu_time_ms: None,
             wall_time_ms: 0.0,
+            resources_created: None,
         }
     }
 

@@ -215,7 +215,7 @@ pub fn window(vol: &Volume) -> (Window, String) {
 /// data's range; a constant volume `v` gets [v - 1, v], every voxel at s = 1.
 pub fn percentile_window(vol: &Volume) -> Window {
     let [min, max] = vol.range;
-    if !(max > min) {
+    if max <= min {
         return Window { lo: min - 1.0, hi: min };
     }
     let range = Window { lo: min, hi: max };
@@ -280,7 +280,7 @@ pub fn iso_value(hist: &[u64]) -> f64 {
         .collect();
     let (lmin, lmax) = l.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     let major = 0.1 * (lmax - lmin);
-    if !(major > 0.0) {
+    if major <= 0.0 {
         return otsu(hist);
     }
     // Past the first peak: climb while the histogram rises.

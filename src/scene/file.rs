@@ -206,12 +206,20 @@ impl SceneFile {
     /// `resolve` around a volume already loaded by `self.volume.load(dir)` (the automatic
     /// scene reads the volume before it can write the rest of the file).
     pub fn resolve_with(&self, dir: &Path, volume: Volume) -> Result<Scene> {
+        self.resolve_onto(dir, Scene::new(volume))
+    }
+
+    /// `resolve` onto `base`, a `Scene::new` of a volume already loaded (`VolumeSection::load`)
+    /// or made in code (the Python module's arrays, its `Arc` shared by every scene of a loop
+    /// over cameras): every section but the volume's own keys is applied and checked as
+    /// `resolve` does; of `[volume]`, `window` only (the rest shapes the volume when it loads).
+    pub fn resolve_onto(&self, dir: &Path, base: Scene) -> Result<Scene> {
         let window = match self.volume.window {
             Some([lo, hi]) if lo.is_finite() && hi.is_finite() && hi > lo => Window { lo, hi },
             Some(w) => return Err(Error::Scene(format!("[volume] window {w:?} needs finite lo < hi"))),
-            None => volume.natural_window,
+            None => base.volume.natural_window,
         };
-        let mut scene = Scene::new(volume);
+        let mut scene = base;
         scene.window = window;
         if let Some(t) = &self.transfer {
             scene.transfer = TransferFunction::new(t.points.clone())?;

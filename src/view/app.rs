@@ -7,6 +7,10 @@
 //! lost or outdated surface is configured again; a window of zero size draws nothing until it
 //! has a size again; closing the window ends the loop.
 
+// The window's own readback texture and buffer (F12) are not the ray caster's: not counted
+// by `context::Create`.
+#![allow(clippy::disallowed_methods)]
+
 use super::state::{Input, Outcome, ViewState};
 use super::stats::{preview_divisor, Stats, SETTLE_MS};
 use super::worker::{Done, Job, Worker};

@@ -117,6 +117,8 @@ impl Backend for CpuBackend {
             depth: (scene.mode == Mode::Iso).then_some(depth),
             gpu_time_ms: None,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
+            // Host memory only: no device resources.
+            resources_created: Some(0),
         })
     }
 }

@@ -348,6 +348,8 @@ impl Backend for OpenClBackend {
             depth,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
+            // Not counted here (OpenCL buffers, images and kernels).
+            resources_created: None,
         })
     }
 }

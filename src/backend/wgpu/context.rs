@@ -5,7 +5,64 @@
 //! own limits, so the 3-D texture limit checked at upload is the real one.
 
 use crate::error::{Error, Result};
+use std::cell::Cell;
 use std::sync::{Arc, Mutex, OnceLock};
+
+thread_local! {
+    /// Buffers, textures and pipelines this thread has created through `Create`. Per thread, not
+    /// per device: a backend issues every wgpu call of its frame on the thread that renders it
+    /// (rayon runs only CPU-side skip computations), so the difference around a frame is that
+    /// frame's own creations, whatever other threads render meanwhile.
+    static CREATED: Cell<u64> = const { Cell::new(0) };
+}
+
+/// Resources (buffers, textures, compute and render pipelines) created on this thread so far;
+/// `Frame::resources_created` is its difference across a frame. Bind groups, views and
+/// samplers are not counted: a bind group is a few descriptors, made per frame by design.
+pub fn resources_created() -> u64 {
+    CREATED.with(|c| c.get())
+}
+
+fn count() {
+    CREATED.with(|c| c.set(c.get() + 1));
+}
+
+/// The device's creation calls the backends make, counted (`resources_created`): every buffer,
+/// texture and pipeline of the wgpu backends is made through these, so a frame that makes none
+/// is seen to make none (the Python module's `Renderer` loop test). Clippy's
+/// `disallowed-methods` (clippy.toml) keeps the uncounted calls out of src/backend/wgpu.
+pub trait Create {
+    fn make_buffer(&self, desc: &wgpu::BufferDescriptor) -> wgpu::Buffer;
+    fn make_buffer_init(&self, desc: &wgpu::util::BufferInitDescriptor) -> wgpu::Buffer;
+    fn make_texture(&self, desc: &wgpu::TextureDescriptor) -> wgpu::Texture;
+    fn make_compute_pipeline(&self, desc: &wgpu::ComputePipelineDescriptor) -> wgpu::ComputePipeline;
+    fn make_render_pipeline(&self, desc: &wgpu::RenderPipelineDescriptor) -> wgpu::RenderPipeline;
+}
+
+#[allow(clippy::disallowed_methods)]
+impl Create for wgpu::Device {
+    fn make_buffer(&self, desc: &wgpu::BufferDescriptor) -> wgpu::Buffer {
+        count();
+        self.create_buffer(desc)
+    }
+    fn make_buffer_init(&self, desc: &wgpu::util::BufferInitDescriptor) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        count();
+        self.create_buffer_init(desc)
+    }
+    fn make_texture(&self, desc: &wgpu::TextureDescriptor) -> wgpu::Texture {
+        count();
+        self.create_texture(desc)
+    }
+    fn make_compute_pipeline(&self, desc: &wgpu::ComputePipelineDescriptor) -> wgpu::ComputePipeline {
+        count();
+        self.create_compute_pipeline(desc)
+    }
+    fn make_render_pipeline(&self, desc: &wgpu::RenderPipelineDescriptor) -> wgpu::RenderPipeline {
+        count();
+        self.create_render_pipeline(desc)
+    }
+}
 
 pub struct GpuContext {
     pub adapter: wgpu::Adapter,

@@ -7,6 +7,7 @@ use super::bindings as bind;
 use super::context::GpuContext;
 use super::shaders::compose;
 use super::upload::VolumeTexture;
+use crate::backend::wgpu::context::Create;
 use crate::error::Result;
 use crate::volume::{Volume, Window};
 use bytemuck::{Pod, Zeroable};
@@ -44,7 +45,7 @@ impl GradientResources {
     pub fn new(ctx: &GpuContext) -> GradientResources {
         let device = &ctx.device;
         let dummy = device
-            .create_texture(&wgpu::TextureDescriptor {
+            .make_texture(&wgpu::TextureDescriptor {
                 label: Some("gradient.dummy"),
                 size: wgpu::Extent3d { width: 1, height: 1, depth_or_array_layers: 1 },
                 mip_level_count: 1,
@@ -97,7 +98,7 @@ impl GradientResources {
                 bind_group_layouts: &[Some(&self.layout)],
                 immediate_size: 0,
             });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            device.make_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("gradient"),
                 layout: Some(&layout),
                 module: &module,
@@ -107,7 +108,7 @@ impl GradientResources {
             })
         });
         let [nx, ny, nz] = tex.source.dims;
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
+        let texture = device.make_texture(&wgpu::TextureDescriptor {
             label: Some("gradient.texture"),
             size: wgpu::Extent3d { width: nx, height: ny, depth_or_array_layers: nz },
             mip_level_count: 1,
@@ -119,7 +120,7 @@ impl GradientResources {
         });
         let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("gradient.view"), ..Default::default() });
         let params = GradientParams { dims: [nx, ny, nz, 0], norm };
-        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+        let uniform = device.make_buffer(&wgpu::BufferDescriptor {
             label: Some("gradient.params"),
             size: std::mem::size_of::<GradientParams>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,

@@ -9,6 +9,7 @@
 use super::bindings as bind;
 use super::context::GpuContext;
 use super::shaders::{PipelineCache, Stage};
+use crate::backend::wgpu::context::Create;
 use crate::backend::IsoCounts;
 use crate::error::{Error, Result};
 use crate::layout::FeatureKey;
@@ -55,7 +56,7 @@ pub struct IsoResources {
 }
 
 fn buffer(ctx: &GpuContext, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
-    ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+    ctx.device.make_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
 }
 
 impl IsoResources {

@@ -4,6 +4,10 @@
 //! back up to the ray caster's loop, and the memory bandwidth of a plain copy
 //! (wgsl/limit_copy.wgsl). Timed by timestamp queries around the one dispatch.
 
+// Benchmark kernels (`volcast bench --limit`), never part of a frame: their resources are not
+// counted by `context::Create`.
+#![allow(clippy::disallowed_methods)]
+
 use super::bindings as bind;
 use super::context::GpuContext;
 use super::shaders::compose;

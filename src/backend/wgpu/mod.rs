@@ -24,6 +24,7 @@ pub mod skip_res;
 pub mod upload;
 
 use super::{Backend, Counters, Frame};
+use crate::backend::wgpu::context::Create;
 use crate::error::{Error, Result};
 use crate::layout::{FeatureKey, OctantLookup, RaycastParams, ShadeParams, WgCounters};
 use crate::scene::{Filter, Gradient, Mode, Passes, Scene};
@@ -155,13 +156,13 @@ impl WgpuBackend {
         }
         let skip = SkipResources::new(&ctx)?;
         let peel = peel::PeelResources::new(&ctx, &group0, &group_skip, &group_state);
-        let params = device.create_buffer(&wgpu::BufferDescriptor {
+        let params = device.make_buffer(&wgpu::BufferDescriptor {
             label: Some("raycast.params"),
             size: std::mem::size_of::<RaycastParams>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let shade = device.create_buffer(&wgpu::BufferDescriptor {
+        let shade = device.make_buffer(&wgpu::BufferDescriptor {
             label: Some("raycast.shade"),
             size: std::mem::size_of::<ShadeParams>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -187,13 +188,13 @@ impl WgpuBackend {
                 ty: wgpu::QueryType::Timestamp,
                 count: 2 * MAX_BATCHES,
             }),
-            resolve: device.create_buffer(&wgpu::BufferDescriptor {
+            resolve: device.make_buffer(&wgpu::BufferDescriptor {
                 label: Some("raycast.timestamps.resolve"),
                 size: 16 * MAX_BATCHES as u64,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             }),
-            read: device.create_buffer(&wgpu::BufferDescriptor {
+            read: device.make_buffer(&wgpu::BufferDescriptor {
                 label: Some("raycast.timestamps.read"),
                 size: 16 * MAX_BATCHES as u64,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
@@ -259,7 +260,10 @@ impl WgpuBackend {
             self.volume = Some(upload::upload_volume_for(&self.ctx, &scene.volume, scene.window)?);
         }
         if !matches!(&self.tf, Some(t) if t.source == scene.transfer) {
-            self.tf = Some(upload::upload_transfer(&self.ctx, &scene.transfer)?);
+            let rewritten = self.tf.as_mut().is_some_and(|t| upload::rewrite_transfer(&self.ctx, t, &scene.transfer));
+            if !rewritten {
+                self.tf = Some(upload::upload_transfer(&self.ctx, &scene.transfer)?);
+            }
         }
         Ok(())
     }
@@ -282,7 +286,7 @@ impl WgpuBackend {
         let counter_size = (w as u64 * h as u64).div_ceil(64).max(1) * std::mem::size_of::<WgCounters>() as u64;
         let d = &self.ctx.device;
         let buf = |label, size, usage| {
-            d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+            d.make_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         use wgpu::BufferUsages as U;
         self.frame = Some(FrameBuffers {
@@ -407,13 +411,13 @@ impl WgpuBackend {
         }
         let d = &self.ctx.device;
         use wgpu::BufferUsages as U;
-        frame.counters = d.create_buffer(&wgpu::BufferDescriptor {
+        frame.counters = d.make_buffer(&wgpu::BufferDescriptor {
             label: Some("raycast.counters"),
             size: need,
             usage: U::STORAGE | U::COPY_SRC | U::COPY_DST,
             mapped_at_creation: false,
         });
-        frame.counters_read = d.create_buffer(&wgpu::BufferDescriptor {
+        frame.counters_read = d.make_buffer(&wgpu::BufferDescriptor {
             label: Some("raycast.counters.read"),
             size: need,
             usage: U::MAP_READ | U::COPY_DST,
@@ -424,8 +428,15 @@ impl WgpuBackend {
 
     /// Renders one frame; `readback` says whether the image comes back.
     pub fn render_with(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        let before = context::resources_created();
+        let mut f = self.render_frame(scene, readback)?;
+        f.resources_created = Some(context::resources_created() - before);
+        Ok(f)
+    }
+
+    fn render_frame(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
         if let Some(long) = crate::backend::long_ray_schedule(scene) {
-            let mut f = self.render_with(&long, readback)?;
+            let mut f = self.render_frame(&long, readback)?;
             (f.passes, f.layers) = (Vec::new(), Vec::new());
             return Ok(f);
         }
@@ -574,6 +585,7 @@ impl WgpuBackend {
             depth,
             gpu_time_ms,
             wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
+            resources_created: None,
         })
     }
 }

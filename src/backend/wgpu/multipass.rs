@@ -16,11 +16,11 @@
 
 use super::bindings as bind;
 use super::context::GpuContext;
+use crate::backend::wgpu::context::Create;
 use crate::backend::{LayerCounts, PassCounts};
 use crate::error::{Error, Result};
 use crate::layout::{PassFrame, RayState, LINEAR_WORKGROUP};
 use crate::scene::Scene;
-use wgpu::util::DeviceExt;
 
 /// Layer sections the section counters hold: `geometry::MAX_LAYERS + 1` (MAX_SECTIONS in
 /// wgsl/multipass.wgsl).
@@ -119,7 +119,7 @@ impl MultiPassBuffers {
         }
         use wgpu::BufferUsages as U;
         let buf = |label, size, usage| {
-            d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+            d.make_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         let states = buf("multipass.states", state_size, U::STORAGE);
         let lists = buf("multipass.lists", list_size, U::STORAGE);
@@ -137,7 +137,7 @@ impl MultiPassBuffers {
         for k in 0..passes as usize {
             ctl[k * ctl_words] = k as u32;
         }
-        let pass_ctl = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        let pass_ctl = d.make_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("multipass.pass_ctl"),
             contents: bytemuck::cast_slice(&ctl),
             usage: U::UNIFORM,

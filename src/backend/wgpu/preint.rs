@@ -7,6 +7,7 @@ use super::bindings as bind;
 use super::context::GpuContext;
 use super::shaders::compose;
 use super::upload::TfTexture;
+use crate::backend::wgpu::context::Create;
 use crate::error::Result;
 use crate::transfer::preint::{PREINT_BUILD_SUBSTEPS, PREINT_SIDE};
 use crate::transfer::TransferFunction;
@@ -44,7 +45,7 @@ pub struct PreintResources {
 }
 
 fn table_texture(device: &wgpu::Device, label: &str, side: u32, usage: wgpu::TextureUsages) -> wgpu::Texture {
-    device.create_texture(&wgpu::TextureDescriptor {
+    device.make_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size: wgpu::Extent3d { width: side, height: side, depth_or_array_layers: 1 },
         mip_level_count: 1,
@@ -103,7 +104,7 @@ impl PreintResources {
                 bind_group_layouts: &[Some(&self.layout)],
                 immediate_size: 0,
             });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            device.make_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("preint.build"),
                 layout: Some(&layout),
                 module: &module,
@@ -122,7 +123,7 @@ impl PreintResources {
         let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("preint.table.view"), ..Default::default() });
         let params =
             PreintParams { info: [rel_step as f32, tf_tex.size as f32, 0.0, 0.0], side: [side, PREINT_BUILD_SUBSTEPS, 0, 0] };
-        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+        let uniform = device.make_buffer(&wgpu::BufferDescriptor {
             label: Some("preint.params"),
             size: std::mem::size_of::<PreintParams>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -159,7 +160,7 @@ impl PreintResources {
         let side = PREINT_SIDE as u32;
         // 16 bytes a texel: a row of 256 is 4096 bytes, a multiple of the 256-byte row alignment.
         let row = (side * 16).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
-        let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        let buf = ctx.device.make_buffer(&wgpu::BufferDescriptor {
             label: Some("preint.readback"),
             size: row as u64 * side as u64,
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,

@@ -9,6 +9,7 @@
 //! plain scene constant-folds to the plain loop. `tests/shaders.rs` validates every
 //! composition with naga under every key, and checks each module's declared overrides.
 
+use crate::backend::wgpu::context::Create;
 use crate::layout::FeatureKey;
 use std::collections::HashMap;
 
@@ -269,7 +270,7 @@ impl PipelineCache {
             });
             let constants = comp.constants(&key);
             let label = format!("{}.{}", stage.entry_point(), key.label());
-            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            let pipeline = device.make_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&label),
                 layout: Some(layout),
                 module,

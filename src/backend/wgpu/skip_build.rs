@@ -47,6 +47,7 @@
 
 use super::bindings as bind;
 use super::context::GpuContext;
+use crate::backend::wgpu::context::Create;
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SkipMode};
 use crate::skip::classify::{classify_with, VisibleRule};
@@ -159,7 +160,7 @@ pub struct GpuSkipBuilder {
 }
 
 fn storage(device: &wgpu::Device, label: &str, size: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
-    device.create_buffer(&wgpu::BufferDescriptor {
+    device.make_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size: size.max(4).next_multiple_of(4),
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | extra,
@@ -204,7 +205,7 @@ fn compiled(ctx: &GpuContext) -> Arc<Compiled> {
                 label: Some(&comp.name()),
                 source: wgpu::ShaderSource::Wgsl(comp.source.into()),
             });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            device.make_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(stage),
                 layout: Some(&pl),
                 module: &module,
@@ -224,7 +225,7 @@ impl GpuSkipBuilder {
         let device = &ctx.device;
         let stride = (std::mem::size_of::<SkipBuildParams>() as u64)
             .next_multiple_of(ctx.limits.min_uniform_buffer_offset_alignment as u64);
-        let params = device.create_buffer(&wgpu::BufferDescriptor {
+        let params = device.make_buffer(&wgpu::BufferDescriptor {
             label: Some("skip_build.params"),
             size: stride * SLOTS,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -236,13 +237,13 @@ impl GpuSkipBuilder {
                 ty: wgpu::QueryType::Timestamp,
                 count: 2,
             }),
-            resolve: device.create_buffer(&wgpu::BufferDescriptor {
+            resolve: device.make_buffer(&wgpu::BufferDescriptor {
                 label: Some("skip_build.timestamps.resolve"),
                 size: 16,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             }),
-            read: device.create_buffer(&wgpu::BufferDescriptor {
+            read: device.make_buffer(&wgpu::BufferDescriptor {
                 label: Some("skip_build.timestamps.read"),
                 size: 16,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
@@ -643,7 +644,7 @@ fn edt_groups(cells: [u32; 3], axis: u32) -> [u32; 3] {
 }
 
 fn copy_out(ctx: &GpuContext, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
-    let read = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+    let read = ctx.device.make_buffer(&wgpu::BufferDescriptor {
         label: Some("skip_build.read"),
         size,
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
@@ -660,7 +661,7 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> Result<(wgpu::Te
     if dims.iter().any(|&d| d > max) {
         return Err(Error::DeviceLimit(format!("{label} {dims:?} exceeds the 3-D texture limit {max}")));
     }
-    let tex = ctx.device.create_texture(&wgpu::TextureDescriptor {
+    let tex = ctx.device.make_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size: wgpu::Extent3d { width: dims[0], height: dims[1], depth_or_array_layers: dims[2] },
         mip_level_count: 1,

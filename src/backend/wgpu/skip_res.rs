@@ -7,6 +7,7 @@
 
 use super::context::GpuContext;
 use super::skip_build::GpuSkipBuilder;
+use crate::backend::wgpu::context::Create;
 use crate::error::{Error, Result};
 use crate::layout::SkipParams;
 use crate::scene::{NnBuild, Scene};
@@ -56,7 +57,7 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Re
     if dims.iter().any(|&d| d > max) {
         return Err(Error::DeviceLimit(format!("{label} {dims:?} exceeds the 3-D texture limit {max}")));
     }
-    let tex = ctx.device.create_texture(&wgpu::TextureDescriptor {
+    let tex = ctx.device.make_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size: wgpu::Extent3d { width: dims[0], height: dims[1], depth_or_array_layers: dims[2] },
         mip_level_count: 1,
@@ -85,7 +86,7 @@ impl SkipResources {
         let dummy = r8_texture(ctx, "skip.dummy", [1, 1, 1], &[0])?;
         Ok(SkipResources {
             key: None,
-            params: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            params: ctx.device.make_buffer(&wgpu::BufferDescriptor {
                 label: Some("skip.params"),
                 size: std::mem::size_of::<SkipParams>() as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,

@@ -11,6 +11,7 @@
 //! image).
 
 use super::context::GpuContext;
+use crate::backend::wgpu::context::Create;
 use crate::error::{Error, Result};
 use crate::transfer::TransferFunction;
 use crate::volume::{TexelMap, Volume, VoxelData, Window};
@@ -94,7 +95,7 @@ pub fn upload_volume_for(ctx: &GpuContext, vol: &Arc<Volume>, window: Window) ->
         _ => true,
     };
     let size = wgpu::Extent3d { width: nx, height: ny, depth_or_array_layers: nz };
-    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+    let texture = ctx.device.make_texture(&wgpu::TextureDescriptor {
         label: Some("raycast.volume"),
         size,
         mip_level_count: 1,
@@ -148,7 +149,7 @@ pub fn upload_transfer(ctx: &GpuContext, tf: &TransferFunction) -> Result<TfText
         )));
     }
     let table = tf.bake();
-    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+    let texture = ctx.device.make_texture(&wgpu::TextureDescriptor {
         label: Some("raycast.transfer"),
         size: wgpu::Extent3d { width: table.len() as u32, height: 1, depth_or_array_layers: 1 },
         mip_level_count: 1,
@@ -158,17 +159,31 @@ pub fn upload_transfer(ctx: &GpuContext, tf: &TransferFunction) -> Result<TfText
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
+    write_table(ctx, &texture, &table);
+    let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("raycast.transfer.view"), ..Default::default() });
+    Ok(TfTexture { source: tf.clone(), texture, view, size: table.len() })
+}
+
+/// A new TF into `t`'s texture when its table has `t`'s size (a loop over TFs then creates no
+/// texture per frame); false, with `t` unchanged, when the size differs.
+pub fn rewrite_transfer(ctx: &GpuContext, t: &mut TfTexture, tf: &TransferFunction) -> bool {
+    if tf.table_size() != t.size {
+        return false;
+    }
+    let table = tf.bake();
+    if table.len() != t.size {
+        return false;
+    }
+    write_table(ctx, &t.texture, &table);
+    t.source = tf.clone();
+    true
+}
+
+fn write_table(ctx: &GpuContext, texture: &wgpu::Texture, table: &[[f32; 4]]) {
     ctx.queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture: &texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        bytemuck::cast_slice(&table),
+        wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+        bytemuck::cast_slice(table),
         wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(16 * table.len() as u32), rows_per_image: Some(1) },
         wgpu::Extent3d { width: table.len() as u32, height: 1, depth_or_array_layers: 1 },
     );
-    let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("raycast.transfer.view"), ..Default::default() });
-    Ok(TfTexture { source: tf.clone(), texture, view, size: table.len() })
 }

@@ -95,9 +95,16 @@ fn eye_inside(scene: &Scene, margin: f64) -> bool {
 impl WgpuBackend {
     /// Renders one frame on the raster pipeline (see the module docs).
     pub fn render_fragment(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
+        let before = super::context::resources_created();
+        let mut f = self.render_fragment_frame(scene, readback)?;
+        f.resources_created = Some(super::context::resources_created() - before);
+        Ok(f)
+    }
+
+    fn render_fragment_frame(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
         // Rays longer than one invocation may march run as passes (crate::backend).
         if let Some(long) = crate::backend::long_ray_schedule(scene) {
-            let mut f = self.render_fragment(&long, readback)?;
+            let mut f = self.render_fragment_frame(&long, readback)?;
             f.passes = Vec::new();
             return Ok(f);
         }
@@ -240,6 +247,7 @@ impl WgpuBackend {
             depth,
             gpu_time_ms,
             wall_time_ms: 0.0,
+            resources_created: None,
         })
     }
 
@@ -410,6 +418,7 @@ impl WgpuBackend {
             depth,
             gpu_time_ms,
             wall_time_ms: 0.0,
+            resources_created: None,
         })
     }
 }

@@ -5,6 +5,7 @@
 
 use super::{constants, source, FragStage};
 use crate::backend::wgpu::bindings as bind;
+use crate::backend::wgpu::context::Create;
 use crate::backend::wgpu::context::GpuContext;
 use crate::backend::wgpu::{bind_group_layout, skip_group_layout};
 use crate::error::{Error, Result};
@@ -154,7 +155,7 @@ impl FragmentResources {
                     _ => Some(wgpu::Face::Back),
                 };
                 let label = format!("{}.{}{}", stage.label(), key.label(), if back_faces { ".back" } else { "" });
-                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                device.make_render_pipeline(&wgpu::RenderPipelineDescriptor {
                     label: Some(&label),
                     layout: Some(layout),
                     vertex: wgpu::VertexState {
@@ -205,11 +206,11 @@ impl FragmentResources {
         }
         let device = &ctx.device;
         let buf = |label, size, usage| {
-            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+            device.make_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         use wgpu::BufferUsages as U;
         let tex = |label, format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
+            device.make_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
                 size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
                 mip_level_count: 1,

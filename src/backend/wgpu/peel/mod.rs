@@ -13,6 +13,7 @@
 
 use super::bindings as bind;
 use super::context::GpuContext;
+use crate::backend::wgpu::context::Create;
 use crate::error::{Error, Result};
 use crate::geometry::flat::FlatGeometry;
 use crate::geometry::{Geometry, GpuLayers};
@@ -148,7 +149,7 @@ impl PeelResources {
             [0, 1].map(|f| pipeline_layout(d, CAST[f], &[Some(&group0[f]), Some(group_skip), None, Some(&bgl_cast)]));
         let multi_layouts = [0, 1]
             .map(|f| pipeline_layout(d, MULTI[f], &[Some(&group0[f]), Some(group_skip), Some(group_state), Some(&bgl_cast)]));
-        let params = d.create_buffer(&wgpu::BufferDescriptor {
+        let params = d.make_buffer(&wgpu::BufferDescriptor {
             label: Some("peel.params"),
             size: std::mem::size_of::<PeelParams>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -185,7 +186,7 @@ impl PeelResources {
             )));
         }
         let texture = |label: &str, format: wgpu::TextureFormat, layers: u32, texel: u32| {
-            let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            let texture = ctx.device.make_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
                 size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: layers },
                 mip_level_count: 1,
@@ -219,7 +220,7 @@ impl PeelResources {
             texture("peel.rgba", RGBA_FORMAT, n + 1, 16),
             texture("peel.clip", DEPTH_FORMAT, n, 4),
         );
-        let opaque = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        let opaque = ctx.device.make_buffer(&wgpu::BufferDescriptor {
             label: Some("peel.opaque"),
             size: (4 * plane).max(16),
             usage: wgpu::BufferUsages::STORAGE,
@@ -268,7 +269,7 @@ impl PeelResources {
                     ctx.info.name
                 )));
             }
-            let b = d.create_buffer(&wgpu::BufferDescriptor {
+            let b = d.make_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size: bytes.len() as u64,
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
@@ -377,7 +378,7 @@ impl PeelResources {
             |t: &LayerTexture| (w * t.texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let staging = |label, t: &LayerTexture, enc: &mut wgpu::CommandEncoder| {
             let layers = t.texture.depth_or_array_layers();
-            let b = d.create_buffer(&wgpu::BufferDescriptor {
+            let b = d.make_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size: padded(t) as u64 * h as u64 * layers as u64,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,

@@ -6,6 +6,7 @@
 
 use super::{pipeline_layout, PeelResources, PEEL_WORKGROUP};
 use crate::backend::wgpu::bindings as bind;
+use crate::backend::wgpu::context::Create;
 use crate::backend::wgpu::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::layout::{PeelParams, RasterPass};
@@ -54,7 +55,7 @@ impl PeelResources {
         let raster_layout = pipeline_layout(d, "peel.raster.layout", &[Some(&bgl_frame), Some(&bgl_raster)]);
         let resolve_layout =
             pipeline_layout(d, "peel.resolve.layout", &[Some(&bgl_frame), Some(&bgl_raster), Some(&self.bgl_layers)]);
-        let pipeline = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        let pipeline = d.make_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("peel.raster"),
             layout: Some(&raster_layout),
             vertex: wgpu::VertexState {
@@ -83,7 +84,7 @@ impl PeelResources {
             multiview_mask: None,
             cache: None,
         });
-        let resolve = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        let resolve = d.make_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("peel.resolve"),
             layout: Some(&resolve_layout),
             module: &module,
@@ -92,7 +93,7 @@ impl PeelResources {
             cache: None,
         });
         let buf = |label, size, usage| {
-            d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+            d.make_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         use wgpu::BufferUsages as U;
         Raster {
@@ -149,7 +150,7 @@ impl PeelResources {
             )));
         }
         let upload = |label, bytes: &[u8], usage| {
-            let b = d.create_buffer(&wgpu::BufferDescriptor {
+            let b = d.make_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size: bytes.len() as u64,
                 usage,
@@ -161,13 +162,13 @@ impl PeelResources {
         use wgpu::BufferUsages as U;
         let corner_buf = upload("peel.vertices", bytemuck::cast_slice(&corners), U::STORAGE | U::COPY_DST);
         let color_buf = upload("peel.raster.colors", bytemuck::cast_slice(&colors), U::STORAGE | U::COPY_DST);
-        let keys = d.create_buffer(&wgpu::BufferDescriptor {
+        let keys = d.make_buffer(&wgpu::BufferDescriptor {
             label: Some("peel.layers.keys"),
             size: key_bytes,
             usage: U::STORAGE | U::COPY_DST,
             mapped_at_creation: false,
         });
-        let depth_tex = d.create_texture(&wgpu::TextureDescriptor {
+        let depth_tex = d.make_texture(&wgpu::TextureDescriptor {
             label: Some("peel.raster.depth"),
             size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
             mip_level_count: 1,
