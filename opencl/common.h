@@ -30,29 +30,6 @@
 #error "SKIP_MODE must be given: -D SKIP_MODE=<0..5> (0 none, 1 ert, 2 block, 3 nn-omni, 4 nn-octant, 5 nn-view; SkipMode::id)"
 #endif
 
-// Twin of layout::RaycastParams (Rust) and Params in wgsl/common.wgsl: ten 16-byte vectors,
-// so OpenCL, std140 and std430 agree with no padding (tests/opencl_backend.rs checks offsets).
-struct Params {
-    float4 focus;      // xyz q = eye + D f, w D
-    float4 right;      // xyz r, w tan_x
-    float4 up;         // xyz u, w tan_y
-    float4 forward;    // xyz f, w 1 = orthographic
-    float4 box_min;    // xyz, w world step dt
-    float4 box_max;    // xyz, w reference length dref
-    float4 background; // rgb, w termination threshold
-    float4 norm;       // s = clamp(texel * x + y, 0, 1); z TF table size
-    uint4 dims;
-    uint4 image;
-};
-
-// Twin of layout::WgCounters. The kernel writes one per pixel as a uint4 in this field order.
-struct WgCounters {
-    uint rays;
-    uint hits;
-    uint samples;
-    uint terminated;
-};
-
 #if EXACT_FILTER
 // Texel values (the wgpu upload's, as f32), x fastest; blended by texel_exact.
 #define VOLUME_T __global const float*
@@ -107,17 +84,17 @@ float point_in(float ta, float tb, float u) {
 struct Ray setup_ray(const struct Params* params, uint px, uint py) {
     float w = (float)params->image.x;
     float h = (float)params->image.y;
-    float x = (2.0f * ((float)px + 0.5f) / w - 1.0f) * params->right.w;
-    float y = (1.0f - 2.0f * ((float)py + 0.5f) / h) * params->up.w;
+    float x = (2.0f * ((float)px + 0.5f) / w - 1.0f) * PARAMS_TAN_X(params);
+    float y = (1.0f - 2.0f * ((float)py + 0.5f) / h) * PARAMS_TAN_Y(params);
     float3 lateral = x * params->right.xyz + y * params->up.xyz;
-    float d = params->focus.w;
+    float d = PARAMS_FOCUS_DIST(params);
     struct Ray ray;
 #if JITTER
-    ray.jitter_u = (float)(jitter_hash(px, py, params->image.z) >> 8u) * (1.0f / 16777216.0f);
+    ray.jitter_u = (float)(jitter_hash(px, py, params->jitter_seed) >> 8u) * (1.0f / 16777216.0f);
 #else
     ray.jitter_u = 0.5f;
 #endif
-    if (params->forward.w > 0.5f) {
+    if (PARAMS_ORTHO(params) > 0.5f) {
         ray.origin = params->focus.xyz + lateral;
         ray.dir = params->forward.xyz;
         ray.t_eye = -d;
@@ -163,7 +140,7 @@ uint march_count(const struct Params* params, float2 span) {
     if (!(span.y > span.x)) {
         return 0u;
     }
-    return (uint)ceil((span.y - span.x) / params->box_min.w);
+    return (uint)ceil((span.y - span.x) / PARAMS_DT(params));
 }
 
 // ---- march ---------------------------------------------------------------------------------
@@ -206,12 +183,12 @@ float march_sample(const struct Params* params, VOLUME_T volume, float3 p) {
 #else
     float v = read_imagef(volume, volume_sampler, (float4)(uvw, 0.0f)).x;
 #endif
-    return clamp(v * params->norm.x + params->norm.y, 0.0f, 1.0f);
+    return clamp(v * params->norm_scale + params->norm_offset, 0.0f, 1.0f);
 }
 
 // TF(s) from the baked table, interpolated between entries.
 float4 transfer(const struct Params* params, __global const float4* tf, float s) {
-    float last = params->norm.z - 1.0f;
+    float last = params->tf_size - 1.0f;
     float x = s * last;
     uint i0 = min((uint)x, (uint)last - 1u);
     float f = x - (float)i0;
@@ -232,7 +209,7 @@ struct Accum {
 struct Accum composite_init(void) {
     struct Accum acc;
     acc.rgb = (float3)(0.0f);
-    acc.trans = MODE == 2 ? 0.0f : 1.0f;
+    acc.trans = MODE == MODE_XRAY ? 0.0f : 1.0f;
     acc.max_s = -1.0f;
     acc.done = false;
     return acc;
@@ -243,26 +220,26 @@ float slab_alpha(const struct Params* params, float a, float seg) {
     if (a >= 1.0f) {
         return 1.0f;
     }
-    return 1.0f - exp2(log2(1.0f - a) * (seg / params->box_max.w));
+    return 1.0f - exp2(log2(1.0f - a) * (seg / PARAMS_DREF(params)));
 }
 
 // Folds one sample (scalar s over a segment of length seg) into the accumulator; returns
 // whether the sample was invisible (opacity 0), which tells the skipping code to probe.
 bool composite_sample(const struct Params* params, __global const float4* tf, struct Accum* acc, float s, float seg) {
-#if MODE == 1
+#if MODE == MODE_MIP
     acc->max_s = fmax(acc->max_s, s);
     return false;
 #else
     float4 c = transfer(params, tf, s);
-#if MODE == 2
-    float tau = -log(1.0f - fmin(c.w, XRAY_ALPHA_MAX)) * (seg / params->box_max.w);
+#if MODE == MODE_XRAY
+    float tau = -log(1.0f - fmin(c.w, XRAY_ALPHA_MAX)) * (seg / PARAMS_DREF(params));
     acc->trans += tau;
     acc->rgb += tau * c.xyz;
 #else
     float alpha = slab_alpha(params, c.w, seg);
     acc->rgb += acc->trans * alpha * c.xyz;
     acc->trans *= 1.0f - alpha;
-    if (1.0f - acc->trans >= params->background.w) {
+    if (1.0f - acc->trans >= PARAMS_TERMINATION(params)) {
         acc->done = true;
     }
 #endif
@@ -274,13 +251,13 @@ bool composite_sample(const struct Params* params, __global const float4* tf, st
 
 float3 finish(const struct Params* params, __global const float4* tf, struct Accum acc) {
     float3 bg = params->background.xyz;
-#if MODE == 1
+#if MODE == MODE_MIP
     if (acc.max_s < 0.0f) {
         return bg;
     }
     float4 c = transfer(params, tf, acc.max_s);
     return c.w * c.xyz + (1.0f - c.w) * bg;
-#elif MODE == 2
+#elif MODE == MODE_XRAY
     float tr = exp(-acc.trans);
     float3 mean_rgb = (float3)(0.0f);
     if (acc.trans > 0.0f) {

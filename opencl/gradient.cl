@@ -6,7 +6,7 @@
 //! whose gradient is 0), in s per index step. shade.h's gradient_precomputed interpolates them
 //! and divides by the world size of an index step. Needs common.h and shade.h in front.
 
-#if LIT && GRADIENT == 1
+#if LIT && GRADIENT == GRADIENT_PRECOMPUTED
 
 #if GRAD_HALF
 #define GRAD_OUT_T __global half*
@@ -28,7 +28,7 @@ float voxel_s(const struct Params* params, VOLUME_T volume, int3 c) {
 #else
     float v = read_imagef(volume, voxel_sampler, (int4)(c, 0)).x;
 #endif
-    return clamp(v * params->norm.x + params->norm.y, 0.0f, 1.0f);
+    return clamp(v * params->norm_scale + params->norm_offset, 0.0f, 1.0f);
 }
 
 // One axis of the gradient at voxel c: (s[hi] - s[lo]) / (hi - lo), lo / hi the clamped

@@ -44,7 +44,7 @@ float seg_boundary(float t0, float dt, uint i) {
 void composite_layer(const struct Params* params, struct Accum* acc, float4 c) {
     acc->rgb += acc->trans * c.w * c.xyz;
     acc->trans *= 1.0f - c.w;
-    if (1.0f - acc->trans >= params->background.w) {
+    if (1.0f - acc->trans >= PARAMS_TERMINATION(params)) {
         acc->done = true;
     }
 }
@@ -97,7 +97,7 @@ struct GeoRay {
     // Iso mode keeps s of the last sample taken in acc.max_s (unused there): the left end of
     // the next bracket, whose side after a skip is that of every skipped sample.
     struct Accum acc;
-#if MODE == 3
+#if MODE == MODE_ISO
     // The surface that ends the ray (hit_k = NO_HIT: none yet), lit by iso_shade, and the
     // surfaces this march composited (that one included).
     float hit_t;
@@ -154,7 +154,7 @@ struct GeoRay geo_begin(const struct Params* params, struct Ray ray, float2 span
     g.span = span;
     g.n = n;
     g.acc = composite_init();
-#if MODE == 3
+#if MODE == MODE_ISO
     g.hit_t = 0.0f;
     g.hit_k = NO_HIT;
     g.surfaces = 0u;
@@ -172,14 +172,14 @@ struct GeoRay geo_begin(const struct Params* params, struct Ray ray, float2 span
     g.next_l = layer_at(&g, 0u);
     g.next_f = flip_at(&g, 0u);
     g.t_end = g.depth[(size_t)n_layers * g.plane + idx];
-    g.n = n > 0u ? first_at_or_after(span.x, params->box_min.w, n, g.t_end) : 0u;
+    g.n = n > 0u ? first_at_or_after(span.x, PARAMS_DT(params), n, g.t_end) : 0u;
 #endif
     return g;
 }
 
 // Mode none keeps marching a saturated ray (the cost early termination saves).
 bool stops(const struct GeoRay* g) {
-    return g->acc.done && SKIP_MODE != 0;
+    return g->acc.done && SKIP_MODE != SKIP_NONE;
 }
 
 #if GEOMETRY
@@ -233,7 +233,7 @@ uint skip_from(
         return i;
     }
 #endif
-#if MODE == 3
+#if MODE == MODE_ISO
     // Asked at the last sample taken (i - 1; docs/LIGHTING.md section 3): the samples it lets
     // the ray jump over lie, with it, in cells holding no iso value, so on its side of every
     // v_k, and the bracket ending at the segment it lands on starts on that side. Segment 0 is
@@ -251,14 +251,14 @@ uint skip_from(
     }
     // A layer behind the span's end is passed after the march, whatever the skip.
     float l = g->next_l;
-    uint cap = l < g->span.y ? segment_of(g->span.x, params->box_min.w, g->n, l) : g->n;
+    uint cap = l < g->span.y ? segment_of(g->span.x, PARAMS_DT(params), g->n, l) : g->n;
     return max(min(j, cap), i);
 #else
     return j;
 #endif
 }
 
-#if MODE == 3
+#if MODE == MODE_ISO
 
 // Iso mode: the sample at t0 that opens the first bracket (model section 9), taken by setup
 // for a ray that hits the box; it counts as a sample.
@@ -279,9 +279,9 @@ void iso_bracket(const struct Params* params, VOLUME_T volume SHADE_FN_PARAMS, s
     float ht[8];
     uint hk[8];
     uint nh = 0u;
-    uint count = min(shp->counts.y, 8u);
+    uint count = min(shp->n_iso, 8u);
     for (uint k = 0u; k < count; k += 1u) {
-        float v = shp->iso[k].value.x;
+        float v = shp->iso[k].value;
         bool side_lo = prev >= v;
         if (side_lo != (s >= v)) {
             float th = iso_refine(params, shp, volume, g->ray, left, t, side_lo, v);
@@ -298,18 +298,19 @@ void iso_bracket(const struct Params* params, VOLUME_T volume SHADE_FN_PARAMS, s
         }
     }
     for (uint j = 0u; j < nh; j += 1u) {
-        float4 c = shp->iso[hk[j]].color;
+        __constant const struct GpuIso* iso = &shp->iso[hk[j]];
+        float a = GPU_ISO_OPACITY(iso);
         g->surfaces += 1u;
-        float trans = g->acc.trans * (1.0f - c.w);
-        if (c.w >= 1.0f || 1.0f - trans >= params->background.w) {
+        float trans = g->acc.trans * (1.0f - a);
+        if (a >= 1.0f || 1.0f - trans >= PARAMS_TERMINATION(params)) {
             g->hit_t = ht[j];
             g->hit_k = hk[j];
             g->acc.done = true;
             return;
         }
         float3 x = g->ray.origin + ht[j] * g->ray.dir;
-        float3 rgb = shade(params, volume SHADE_FN_ARGS, c.xyz, x, g->ray.dir);
-        g->acc.rgb += g->acc.trans * c.w * rgb;
+        float3 rgb = shade(params, volume SHADE_FN_ARGS, iso->color.xyz, x, g->ray.dir);
+        g->acc.rgb += g->acc.trans * a * rgb;
         g->acc.trans = trans;
     }
 }
@@ -348,7 +349,7 @@ bool march_piece(
     float s = march_sample(params, volume, g->ray.origin + tm * g->ray.dir);
     *taken += 1u;
     if (!g->acc.done) {
-#if MODE == 3
+#if MODE == MODE_ISO
         // Every sample may be followed by empty cells: probe after each.
         iso_bracket(params, volume SHADE_FN_ARGS, g, i, tm, s);
         probe = true;
@@ -378,7 +379,7 @@ bool march_segment(
     uint* taken,
     uint* sections
 ) {
-    float dt = params->box_min.w;
+    float dt = PARAMS_DT(params);
     float ta = seg_boundary(g->span.x, dt, i);
     float tb = fmin(ta + dt, g->span.y);
 #if GEOMETRY
@@ -447,7 +448,7 @@ uint march_window(
     bool have_front = false;
     float s_f = 0.0f;
     while (i < end) {
-#if SKIP_MODE >= 2
+#if SKIP_MODE >= SKIP_BLOCK
         if (in_loop_skip && probe && !g->acc.done) {
             uint j = skip_from(params, skip, block_empty, dist, g, i);
             if (j > i) {
@@ -458,8 +459,8 @@ uint march_window(
             }
         }
 #endif
-        float ta = seg_boundary(g->span.x, params->box_min.w, i);
-        float tb = fmin(ta + params->box_min.w, g->span.y);
+        float ta = seg_boundary(g->span.x, PARAMS_DT(params), i);
+        float tb = fmin(ta + PARAMS_DT(params), g->span.y);
         if (!have_front) {
             s_f = march_sample(params, volume, g->ray.origin + ta * g->ray.dir);
             *taken += 1u;
@@ -482,12 +483,12 @@ uint march_window(
 #if GEOMETRY
         // Layers at a segment's start pass before the skip probe, and a probe follows a layer
         // as it follows an invisible sample.
-        probe = pass_marking(params, g, seg_boundary(g->span.x, params->box_min.w, i), probe, sections);
+        probe = pass_marking(params, g, seg_boundary(g->span.x, PARAMS_DT(params), i), probe, sections);
         if (stops(g)) {
             break;
         }
 #endif
-#if SKIP_MODE >= 2
+#if SKIP_MODE >= SKIP_BLOCK
         if (in_loop_skip && probe) {
             uint j = skip_from(params, skip, block_empty, dist, g, i);
             if (j > i) {

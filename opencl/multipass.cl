@@ -62,9 +62,6 @@
 // the layers passed (the ray's section, <= N <= 16) and bits 16..23 the flips applied (<= N).
 // The same bits as wgsl/stages.wgsl (whose bit 3 is the fragment path's), so the
 // state stays layout::RayState's 48 bytes on both.
-#define FLAG_NOT_KEPT 16u
-#define LAYER_SHIFT 8u
-#define FLIP_SHIFT 16u
 #define INDEX_MASK 0xffu
 
 // The ray `id` of a multi-pass frame from its stored state (accumulator, span, count; with
@@ -77,7 +74,7 @@ struct GeoRay geo_resume(const struct Params* params, uint id, const struct RayS
 #if GEOMETRY
     g.layer = (st->flags >> LAYER_SHIFT) & INDEX_MASK;
     g.flip = (st->flags >> FLIP_SHIFT) & INDEX_MASK;
-    g.kept = (st->flags & FLAG_NOT_KEPT) == 0u;
+    g.kept = (st->flags & FLAG_UNKEPT) == 0u;
     g.next_l = layer_at(&g, g.layer);
     g.next_f = flip_at(&g, g.flip);
 #endif
@@ -87,13 +84,11 @@ struct GeoRay geo_resume(const struct Params* params, uint id, const struct RayS
 // Stores the ray's march state into st; a ray that reached the threshold since it was loaded
 // counts one termination of the frame (wherever it happened: a sample, a layer, the surface).
 void geo_store(const struct GeoRay* g, struct RayState* st, __global struct PassFrame* frame) {
-    st->rgb[0] = g->acc.rgb.x;
-    st->rgb[1] = g->acc.rgb.y;
-    st->rgb[2] = g->acc.rgb.z;
-    st->trans = g->acc.trans;
+    st->rgb.xyz = g->acc.rgb;
+    RAY_STATE_TRANS(st) = g->acc.trans;
     st->max_s = g->acc.max_s;
 #if GEOMETRY
-    st->flags = (st->flags & (FLAG_HIT | FLAG_TERMINATED | FLAG_FINISHED)) | (g->kept ? 0u : FLAG_NOT_KEPT)
+    st->flags = (st->flags & (FLAG_HIT | FLAG_TERMINATED | FLAG_FINISHED)) | (g->kept ? 0u : FLAG_UNKEPT)
                 | ((g->layer & INDEX_MASK) << LAYER_SHIFT) | ((g->flip & INDEX_MASK) << FLIP_SHIFT);
 #endif
     if (g->acc.done && (st->flags & FLAG_TERMINATED) == 0u) {
@@ -140,7 +135,7 @@ void stage_setup(uint id, MULTIPASS_ARGS) {
     // Iso: the sample at t0 (it counts in the frame's samples, not in a pass's).
     uint taken = 0u;
     if (n > 0u) {
-#if MODE == 3
+#if MODE == MODE_ISO
         iso_begin(p, volume, &g, &taken);
 #endif
         st.flags = FLAG_HIT;
@@ -164,7 +159,7 @@ void stage_intermediate(uint id, uint pass_index, MULTIPASS_ARGS) {
 #if GEOMETRY
     // The layers at the ray's boundary pass first, so the skip is read (and counted) in the
     // section the ray is in; a ray they saturate is finished uncounted.
-    pass_to(p, &g, seg_boundary(g.span.x, p->box_min.w, st.next));
+    pass_to(p, &g, seg_boundary(g.span.x, PARAMS_DT(p), st.next));
     ends = stops(&g);
 #endif
     if (!ends) {
@@ -184,10 +179,10 @@ void stage_intermediate(uint id, uint pass_index, MULTIPASS_ARGS) {
         // The layers and flips passed above (a plain ray's state is as it was loaded).
         geo_store(&g, &st, frame);
 #endif
-        st.resume = st.next / skip.blocks.w;
+        st.resume = st.next / SKIP_PARAMS_PASS_SAMPLES(&skip);
         if (st.resume == pass_index) {
             st.main_pass = pass_index;
-            lists[skip.misc.y + atomic_inc(&frame->main_len)] = id;
+            lists[skip.rays + atomic_inc(&frame->main_len)] = id;
         }
     }
     states[id] = st;
@@ -205,10 +200,10 @@ void stage_march(uint id, uint pass_index, MULTIPASS_ARGS) {
     // The section the ray starts the pass in; march_window marks those it enters.
     sections = section_bit(g.layer);
 #endif
-    uint end = min((pass_index + 1u) * skip.blocks.w, g.n);
+    uint end = min((pass_index + 1u) * SKIP_PARAMS_PASS_SAMPLES(&skip), g.n);
     uint taken = 0u;
     uint i = march_window(p, &skip, volume, tf, block_empty, dist SHADE_FN_ARGS, &g, st.next, end, false, &taken, &sections);
-#if MODE == 3
+#if MODE == MODE_ISO
     // A surface that ended the ray in this window (found once: a saturated ray composites no
     // more), and the surfaces composited; iso_shade runs after the last pass.
     iso_record(&g, (size_t)id ISO_ARGS);
@@ -235,14 +230,14 @@ void stage_march(uint id, uint pass_index, MULTIPASS_ARGS) {
 
 // ---- kernels -------------------------------------------------------------------------------
 
-// The ray work-item k of a list stage takes: with naive dispatch (skip.misc.z = 1) ray k
+// The ray work-item k of a list stage takes: with naive dispatch (skip.naive = 1) ray k
 // itself, if it is due (main_list: its main pass is this one; else a candidate of this pass), each
 // ray checking for itself; else entry k of the pass's candidate list (lists[0, list_len)) or
 // main list (lists[rays, rays + main_len)). NO_RAY for none.
 uint stage_ray(uint k, bool main_list, uint pass_index, const struct SkipParams* skip, __global const struct RayState* states,
                __global const uint* lists, __global const struct PassFrame* frame) {
-    uint rays = skip->misc.y;
-    if (skip->misc.z == 1u) {
+    uint rays = skip->rays;
+    if (skip->naive == 1u) {
         if (k >= rays) {
             return NO_RAY;
         }
@@ -259,7 +254,7 @@ uint stage_ray(uint k, bool main_list, uint pass_index, const struct SkipParams*
 // Over every ray.
 __kernel void ray_setup(MULTIPASS_ARGS) {
     uint id = (uint)get_global_id(0);
-    if (id < skip.misc.y) {
+    if (id < skip.rays) {
         stage_setup(id, MULTIPASS_NAMES);
     }
 }
@@ -270,7 +265,7 @@ __kernel void ray_setup(MULTIPASS_ARGS) {
 // compaction only.
 __kernel void cull(MULTIPASS_ARGS) {
     uint id = (uint)get_global_id(0);
-    if (id >= skip.misc.y) {
+    if (id >= skip.rays) {
         return;
     }
     struct RayState st = states[id];

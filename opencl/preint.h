@@ -12,7 +12,7 @@
 
 // The table at (s_f, s_b), bilinear between its entries.
 float4 preint_lookup(const struct Params* params, __global const float4* tf, float s_f, float s_b) {
-    __global const float4* table = tf + (uint)params->norm.z;
+    __global const float4* table = tf + (uint)params->tf_size;
     float last = (float)(PREINT_SIDE - 1);
     float x = s_f * last;
     float y = s_b * last;
@@ -42,10 +42,10 @@ float4 preint_rescale(float4 e, float ratio) {
 // Folds the segment from s_f to s_b, `seg` long, into the accumulator; returns whether it was
 // invisible (opacity 0).
 bool composite_preint(const struct Params* params, __global const float4* tf, struct Accum* acc, float s_f, float s_b, float seg) {
-    float4 e = preint_rescale(preint_lookup(params, tf, s_f, s_b), seg / params->box_min.w);
+    float4 e = preint_rescale(preint_lookup(params, tf, s_f, s_b), seg / PARAMS_DT(params));
     acc->rgb += acc->trans * e.xyz;
     acc->trans *= 1.0f - e.w;
-    if (1.0f - acc->trans >= params->background.w) {
+    if (1.0f - acc->trans >= PARAMS_TERMINATION(params)) {
         acc->done = true;
     }
     return e.w == 0.0f;

@@ -61,7 +61,7 @@ __kernel void raycast(
     uint n = march_count(p, span);
     struct GeoRay g = geo_begin(p, ray, span, n, idx LAYER_ARGS);
     uint taken = 0u;
-#if MODE == 3
+#if MODE == MODE_ISO
     if (n > 0u) {
         iso_begin(p, volume, &g, &taken);
     }
@@ -72,13 +72,13 @@ __kernel void raycast(
     finish_layers(p, &g);
     // Iso: a pixel whose ray ended on a surface is written again by iso_shade.
     out_rgba[idx] = (float4)(finish(p, tf, g.acc), 1.0f);
-#if MODE == 3
+#if MODE == MODE_ISO
     iso_record(&g, idx ISO_ARGS);
 #endif
     counters[idx] = (uint4)(1u, n > 0u ? 1u : 0u, taken, g.acc.done ? 1u : 0u);
 }
 
-#if MODE == 3
+#if MODE == MODE_ISO
 // The deferred shading dispatch of iso mode (docs/LIGHTING.md section 4; twin of the wgpu
 // `iso_shade` stage): over the pixels the march listed (iso_counts[0] of them; the launch is
 // rounded up to whole work-groups), lights the surface that ended the ray at its hit and
@@ -103,43 +103,11 @@ __kernel void iso_shade(
     uint idx = iso_list[k];
     float4 ct = iso_hits[2u * idx];
     float4 hit = iso_hits[2u * idx + 1u];
-    float4 c = shp->iso[(uint)hit.y].color;
+    __constant const struct GpuIso* iso = &shp->iso[(uint)hit.y];
+    float a = GPU_ISO_OPACITY(iso);
     struct Ray ray = setup_ray(p, idx % p->image.x, idx / p->image.x);
     float3 x = ray.origin + hit.x * ray.dir;
-    float3 rgb = shade(p, volume SHADE_FN_ARGS, c.xyz, x, ray.dir);
-    out_rgba[idx] = (float4)(ct.xyz + ct.w * c.w * rgb + ct.w * (1.0f - c.w) * p->background.xyz, 1.0f);
+    float3 rgb = shade(p, volume SHADE_FN_ARGS, iso->color.xyz, x, ray.dir);
+    out_rgba[idx] = (float4)(ct.xyz + ct.w * a * rgb + ct.w * (1.0f - a) * p->background.xyz, 1.0f);
 }
 #endif
-
-// Writes sizeof and member offsets of the structs shared with Rust, in the order of
-// backend::opencl::LAYOUT_PROBE (one line a struct, as there); tests/opencl_backend.rs compares
-// them with offset_of!.
-#define PROBE_SIZE(type) out[k++] = (uint)sizeof(type);
-#define PROBE_OFFSET(var, member) out[k++] = (uint)((__private char*)&var.member - (__private char*)&var);
-__kernel void layout_probe(__global uint* out) {
-    if (get_global_id(0) != 0) {
-        return;
-    }
-    struct Params q;
-    struct WgCounters c;
-    struct SkipParams sk;
-    struct RayState rs;
-    struct PassFrame pf;
-    struct ShadeParams sh;
-    uint k = 0u;
-    PROBE_SIZE(struct Params) PROBE_OFFSET(q, focus) PROBE_OFFSET(q, right) PROBE_OFFSET(q, up)
-    PROBE_OFFSET(q, forward) PROBE_OFFSET(q, box_min) PROBE_OFFSET(q, box_max)
-    PROBE_OFFSET(q, background) PROBE_OFFSET(q, norm) PROBE_OFFSET(q, dims) PROBE_OFFSET(q, image)
-    PROBE_SIZE(struct WgCounters) PROBE_OFFSET(c, rays) PROBE_OFFSET(c, hits)
-    PROBE_OFFSET(c, samples) PROBE_OFFSET(c, terminated)
-    PROBE_SIZE(uint4)
-    PROBE_SIZE(struct SkipParams) PROBE_OFFSET(sk, cells) PROBE_OFFSET(sk, blocks) PROBE_OFFSET(sk, misc)
-    PROBE_SIZE(struct RayState) PROBE_OFFSET(rs, rgb) PROBE_OFFSET(rs, trans) PROBE_OFFSET(rs, span)
-    PROBE_OFFSET(rs, max_s) PROBE_OFFSET(rs, flags) PROBE_OFFSET(rs, next) PROBE_OFFSET(rs, count)
-    PROBE_OFFSET(rs, resume) PROBE_OFFSET(rs, main_pass)
-    PROBE_SIZE(struct PassFrame) PROBE_OFFSET(pf, pass_index) PROBE_OFFSET(pf, list_len)
-    PROBE_OFFSET(pf, main_len) PROBE_OFFSET(pf, terminated)
-    PROBE_SIZE(struct ShadeParams) PROBE_OFFSET(sh, material) PROBE_OFFSET(sh, grad_step) PROBE_OFFSET(sh, counts)
-    PROBE_OFFSET(sh, lights) PROBE_OFFSET(sh, iso) PROBE_SIZE(struct GpuLight) PROBE_OFFSET(sh, lights[0].color)
-    PROBE_SIZE(struct GpuIso) PROBE_OFFSET(sh, iso[0].value)
-}

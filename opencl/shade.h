@@ -15,41 +15,18 @@
 #ifndef GRADIENT
 #define GRADIENT 0
 #endif
-#if MODE == 3 && LIGHTS == 0
+#if MODE == MODE_ISO && LIGHTS == 0
 #error "iso frames are lit: -D MODE=3 needs -D LIGHTS=n with n >= 1 (FeatureKey::lights)"
 #endif
-#if MODE == 3 && GEOMETRY
+#if MODE == MODE_ISO && GEOMETRY
 #error "iso frames march no geometry layers (docs/LIGHTING.md section 1)"
 #endif
-
-// Twin of layout::GpuLight.
-struct GpuLight {
-    float4 vector; // xyz: unit direction towards the light (w 0) or its position (w 1)
-    float4 color;  // rgb: colour c; w: specular weight
-};
-
-// Twin of layout::GpuIso.
-struct GpuIso {
-    float4 color; // rgb; w: opacity a_k
-    float4 value; // x: v_k (normalised s)
-};
-
-// Twin of layout::ShadeParams (and ShadeParams in wgsl/shade.wgsl): 16-byte members only, so
-// OpenCL and Rust agree without padding (tests/opencl_backend.rs checks offsets). Passed as a
-// `__constant` buffer: 560 bytes, more than a by-value argument should carry.
-struct ShadeParams {
-    float4 material;  // ka, kd, ks, shininess
-    float4 grad_step; // xyz: h = scale * spacing per axis (world units); w: eps = 1e-3 / dref
-    uint4 counts;     // x lights, y iso-surfaces, z bisection steps of a bracket
-    struct GpuLight lights[8];
-    struct GpuIso iso[8];
-};
 
 #define LIT (LIGHTS > 0)
 
 #if LIT
 
-#if GRADIENT == 1
+#if GRADIENT == GRADIENT_PRECOMPUTED
 // The precomputed gradient (s per index step, per voxel; built by gradient.cl's `gradient`
 // kernel). The exact filter reads a float4 buffer (eight loads); the hardware one a CL_RGBA
 // image copied from the build's buffer: CL_HALF_FLOAT where the device supports that format
@@ -83,7 +60,7 @@ struct ShadeParams {
 // (C, T) and (t, k), the compacted list of those pixels, and two counters (the list's length,
 // the surfaces composited). A kernel's lighting and iso arguments come last (SHADE_PARAMS),
 // after the layer ones; backend::opencl::program sets them in this order.
-#if MODE == 3
+#if MODE == MODE_ISO
 #define ISO_PARAMS , __global float4* iso_hits, __global uint* iso_list, __global uint* iso_counts
 #define ISO_ARGS , iso_hits, iso_list, iso_counts
 #else
@@ -113,7 +90,7 @@ float3 gradient_central(const struct Params* params, VOLUME_T volume, float3 h, 
     return (float3)(gx, gy, gz);
 }
 
-#if GRADIENT == 1
+#if GRADIENT == GRADIENT_PRECOMPUTED
 #if EXACT_FILTER
 // Per-voxel gradient i of the buffer (x fastest).
 float3 grad_texel(GRADIENT_T grad, size_t i) {
@@ -166,11 +143,10 @@ float3 blinn_phong(__constant struct ShadeParams* shp, float3 rgb, float3 x, flo
     float3 diffuse = (float3)(0.0f);
     float3 specular = (float3)(0.0f);
     for (uint i = 0u; i < (uint)LIGHTS; i += 1u) {
-        float4 lv = shp->lights[i].vector;
-        float4 lc = shp->lights[i].color;
-        float3 l = lv.xyz;
-        if (lv.w > 0.5f) {
-            float3 to = lv.xyz - x;
+        __constant const struct GpuLight* light = &shp->lights[i];
+        float3 l = light->vector.xyz;
+        if (GPU_LIGHT_KIND(light) == LIGHT_POINT) {
+            float3 to = light->vector.xyz - x;
             float len = length(to);
             if (!(len > 0.0f)) {
                 continue;
@@ -179,31 +155,30 @@ float3 blinn_phong(__constant struct ShadeParams* shp, float3 rgb, float3 x, flo
         }
         float nl = dot(n, l);
         if (nl > 0.0f) {
-            diffuse += lc.xyz * nl;
+            diffuse += light->color.xyz * nl;
             // l + v is never zero here: n . l > 0 while n . v > 0.
             float3 hv = normalize(l + v);
-            specular += lc.w * lc.xyz * pow(fmax(dot(n, hv), 0.0f), shp->material.w);
+            specular += GPU_LIGHT_SPECULAR(light) * light->color.xyz * pow(fmax(dot(n, hv), 0.0f), shp->shininess);
         }
     }
-    float4 m = shp->material;
-    return rgb * ((float3)(m.x) + m.y * diffuse) + m.z * specular;
+    return rgb * ((float3)(shp->ambient) + shp->diffuse * diffuse) + shp->specular * specular;
 }
 
 // Lit colour of a sample or surface point of colour rgb at x on a ray of direction d.
 // The frame's arguments come first (OpenCL C 1.2 has no images in structs).
 float3 shade(const struct Params* params, VOLUME_T volume SHADE_FN_PARAMS, float3 rgb, float3 x, float3 d) {
     float3 h = shp->grad_step.xyz;
-#if GRADIENT == 1
+#if GRADIENT == GRADIENT_PRECOMPUTED
     float3 g = gradient_precomputed(params, grad, h, x);
 #else
     float3 g = gradient_central(params, volume, h, x);
 #endif
     float3 v = -d;
-    float3 n = shade_normal(g, v, shp->grad_step.w);
+    float3 n = shade_normal(g, v, SHADE_PARAMS_GRAD_EPS(shp));
     return blinn_phong(shp, rgb, x, n, v);
 }
 
-#if MODE == 0
+#if MODE == MODE_COMPOSITE
 // composite_sample of a lit composite frame (model section 8): the sample's colour lit at its
 // own position before it is folded in; a sample of zero opacity adds nothing, so it is not lit.
 // Returns whether the sample was invisible, as composite_sample does.
@@ -217,21 +192,21 @@ bool composite_lit(const struct Params* params, VOLUME_T volume, __global const 
     }
     acc->rgb += acc->trans * alpha * rgb;
     acc->trans *= 1.0f - alpha;
-    if (1.0f - acc->trans >= params->background.w) {
+    if (1.0f - acc->trans >= PARAMS_TERMINATION(params)) {
         acc->done = true;
     }
     return c.w == 0.0f;
 }
 #endif
 
-#if MODE == 3
+#if MODE == MODE_ISO
 // Bisection of the iso bracket [lo, hi] whose ends lie on opposite sides of `value` (side_lo:
 // s(lo) >= value): counts.z steps in f32 (GPU_ISO_REFINE_STEPS), stopping early where the
 // midpoint no longer splits the bracket; the hit is the final bracket's midpoint. Only the
 // sides of the points tried decide, so a bracket whose end a skip jumped to refines as unskipped.
 float iso_refine(const struct Params* params, __constant struct ShadeParams* shp, VOLUME_T volume, struct Ray ray,
                  float lo, float hi, bool side_lo, float value) {
-    for (uint step = 0u; step < shp->counts.z; step += 1u) {
+    for (uint step = 0u; step < shp->iso_refine; step += 1u) {
         float m = 0.5f * (lo + hi);
         if (m <= lo || m >= hi) {
             break;

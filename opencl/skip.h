@@ -14,13 +14,6 @@
 //! is 1 where an 8^3 block is empty; `dist` holds one map (nn-omni, nn-view) or the eight
 //! octant maps concatenated in `skip::octant_of` order (nn-octant), each `cells.x*y*z` bytes.
 
-// Twin of layout::SkipParams and SkipParams in wgsl/skip.wgsl: three 16-byte vectors.
-struct SkipParams {
-    uint4 cells;  // xyz cells per axis, w block edge in cells
-    uint4 blocks; // xyz blocks per axis, w samples per main pass (M)
-    uint4 misc;   // x passes, y rays, z naive (1: no compaction), w unused
-};
-
 // Safety margins: block exits are shortened by this fraction of a step, distances by this many
 // cells, so f32 rounding can only make a skip shorter (twins of the WGSL and CPU constants).
 #define SKIP_EPS_STEPS 1e-3f
@@ -29,7 +22,7 @@ struct SkipParams {
 // World position of sample i of n on span (point_in its segment: the midpoint, or at the
 // ray's jitter offset u).
 float sample_t(const struct Params* params, float2 span, uint i, float u) {
-    float dt = params->box_min.w;
+    float dt = PARAMS_DT(params);
     float ta = span.x + (float)i * dt;
     float tb = fmin(ta + dt, span.y);
     return point_in(ta, tb, u);
@@ -81,10 +74,10 @@ uint skip_to(
     uint n
 ) {
     // MIP takes the maximum of s, which an invisible sample can still hold: never skip.
-#if SKIP_MODE < 2 || MODE == 1
+#if SKIP_MODE < SKIP_BLOCK || MODE == MODE_MIP
     return i;
 #else
-    float dt = params->box_min.w;
+    float dt = PARAMS_DT(params);
     // Pre-integrated segments are asked at their front boundary (cpu: SkipData::skip_to).
 #if PREINT
     float t = span.x + (float)i * dt;
@@ -96,16 +89,16 @@ uint skip_to(
     // Grid units per unit of the ray parameter.
     float3 dg = ray.dir * convert_float3(params->dims.xyz) / (params->box_max.xyz - params->box_min.xyz);
     float more;
-#if SKIP_MODE == 2
-    uint3 b = c / skip->cells.w;
+#if SKIP_MODE == SKIP_BLOCK
+    uint3 b = c / SKIP_PARAMS_BLOCK_CELLS(skip);
     size_t bi = (size_t)b.x + (size_t)skip->blocks.x * ((size_t)b.y + (size_t)skip->blocks.y * (size_t)b.z);
     if (block_empty[bi] == 0) {
         return i;
     }
     // The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border block
     // also owns everything beyond the grid, which clamps into it.
-    float3 lo = convert_float3(b * skip->cells.w);
-    float3 hi = convert_float3(min((b + 1u) * skip->cells.w, skip->cells.xyz));
+    float3 lo = convert_float3(b * SKIP_PARAMS_BLOCK_CELLS(skip));
+    float3 hi = convert_float3(min((b + 1u) * SKIP_PARAMS_BLOCK_CELLS(skip), skip->cells.xyz));
     lo.x = b.x == 0u ? -BIG : lo.x;
     lo.y = b.y == 0u ? -BIG : lo.y;
     lo.z = b.z == 0u ? -BIG : lo.z;
@@ -118,7 +111,7 @@ uint skip_to(
     t_exit = fmin(t_exit, block_exit_axis(g.z, dg.z, lo.z, hi.z));
     more = floor(t_exit / dt - SKIP_EPS_STEPS);
 #else
-#if SKIP_MODE == 4
+#if SKIP_MODE == SKIP_NN_OCTANT
     uint slot = octant_of(ray.dir);
 #else
     uint slot = 0u;

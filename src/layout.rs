@@ -1,18 +1,12 @@
-//! `#[repr(C)]` structs shared with the shaders, and the one place their layout is written down.
-//!
-//! Twins: `RaycastParams` is `struct Params` in `wgsl/common.wgsl` and `struct Params` in
-//! `opencl/common.h`; `WgCounters` is `struct WgCounters` in both. `tests/shaders.rs` checks
-//! sizes and offsets against the WGSL (naga's struct layout) and
-//! `tests/opencl_backend.rs::opencl_layout_matches_rust` against the OpenCL compiler.
-//! `SkipParams` is twinned in `wgsl/skip.wgsl` and `opencl/skip.h`, `RayState` and `PassFrame`
-//! in `wgsl/multipass.wgsl` and `opencl/multipass.h`,
-//! `FragPass` in `wgsl/fragment.wgsl`, `PeelParams` in `wgsl/peel_params.wgsl`, `RasterPass` in `wgsl/peel_raster.wgsl`,
-//! `ShadeParams` (with `GpuLight`, `GpuIso`) in `wgsl/shade.wgsl` and `opencl/shade.h`.
-//! Members are 16-byte vectors or 4-byte scalars in groups of four, so std430, std140 and
-//! OpenCL agree without padding (RayState keeps rgb as three floats: an OpenCL float3 is 16).
+//! What the backends build a frame's GPU data from: the frame's uniforms filled from a scene
+//! (`RaycastParams::new`, `ShadeParams::new`), the feature key a pipeline is specialised on, and
+//! the launch shapes. The structs themselves are declared once, in `crate::abi`, from which the
+//! shaders' twins are generated; they are re-exported here.
 
+pub use crate::abi::{
+    FragPass, GpuIso, GpuLight, PassFrame, PeelParams, RasterPass, RayState, RaycastParams, ShadeParams, SkipParams, WgCounters,
+};
 use crate::scene::{Filter, Gradient, Mode, Scene, SkipMode, Tile, WorldLight, MAX_ISO, MAX_LIGHTS};
-use bytemuck::{Pod, Zeroable};
 
 /// Work-group shape of the OpenCL single-pass kernel.
 pub const WORKGROUP: [u32; 2] = [8, 8];
@@ -23,69 +17,6 @@ pub use crate::scene::DEFAULT_TILE;
 /// Threads per workgroup of the 1-D multi-pass stages (`LINEAR_WG` in wgsl/multipass.wgsl).
 pub const LINEAR_WORKGROUP: u32 = 64;
 
-/// Uniform parameters of one frame.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
-pub struct RaycastParams {
-    /// xyz: q = eye + D f (see `Camera::gpu_frame`); w: D.
-    pub focus: [f32; 4],
-    /// xyz: right axis r; w: tan_x (half width of the image plane at distance 1, or in world
-    /// units for orthographic).
-    pub right: [f32; 4],
-    /// xyz: up axis u; w: tan_y.
-    pub up: [f32; 4],
-    /// xyz: forward axis f; w: 1 for orthographic, 0 for perspective.
-    pub forward: [f32; 4],
-    /// xyz: box minimum corner; w: world step dt.
-    pub box_min: [f32; 4],
-    /// xyz: box maximum corner; w: reference length dref.
-    pub box_max: [f32; 4],
-    /// rgb: background; w: termination threshold on 1 - T.
-    pub background: [f32; 4],
-    /// x, y: s = clamp(texel * x + y, 0, 1); z: TF table size; w: unused.
-    pub norm: [f32; 4],
-    /// xyz: volume dims; w: unused.
-    pub dims: [u32; 4],
-    /// x, y: image width, height; z: jitter seed (`[render] jitter_seed`); w: unused.
-    pub image: [u32; 4],
-}
-
-/// One light of `ShadeParams`, in world space.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
-pub struct GpuLight {
-    /// xyz: unit direction towards the light (w = 0) or the light's position (w = 1).
-    pub vector: [f32; 4],
-    /// rgb: colour `c`; w: specular weight `w`.
-    pub color: [f32; 4],
-}
-
-/// One iso-surface of `ShadeParams`.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
-pub struct GpuIso {
-    /// rgb: colour; w: opacity `a_k`.
-    pub color: [f32; 4],
-    /// x: the value `v_k` (normalised s); yzw unused.
-    pub value: [f32; 4],
-}
-
-/// Lighting and iso-surface uniform of a frame (model sections 8 and 9): bound to every stage
-/// that samples the volume; an unlit composite frame fills it but compiles no code reading it.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
-pub struct ShadeParams {
-    /// x: ambient ka, y: diffuse kd, z: specular ks, w: shininess.
-    pub material: [f32; 4],
-    /// xyz: the central differences' half-widths `h = scale * spacing` per axis (world units);
-    /// w: `eps = 1e-3 / dref` of the normal's view bias.
-    pub grad_step: [f32; 4],
-    /// x: lights, y: iso-surfaces, z: bisection steps of an iso bracket, w: unused.
-    pub counts: [u32; 4],
-    pub lights: [GpuLight; MAX_LIGHTS],
-    pub iso: [GpuIso; MAX_ISO],
-}
-
 impl ShadeParams {
     pub fn new(scene: &Scene) -> ShadeParams {
         let sh = scene.shading_in_force().unwrap_or_default();
@@ -95,125 +26,38 @@ impl ShadeParams {
         let mut lights = [GpuLight::default(); MAX_LIGHTS];
         let world = scene.world_lights();
         for (g, l) in lights.iter_mut().zip(&world) {
-            let f = |v: glam::DVec3, w: f64| [v.x as f32, v.y as f32, v.z as f32, w as f32];
+            let f = |v: glam::DVec3| [v.x as f32, v.y as f32, v.z as f32];
             *g = match *l {
-                WorldLight::Directional { l, color, specular } => GpuLight { vector: f(l, 0.0), color: f(color, specular) },
+                WorldLight::Directional { l, color, specular } => {
+                    GpuLight { vector: f(l), kind: crate::abi::LIGHT_DIRECTIONAL, color: f(color), specular: specular as f32 }
+                }
                 WorldLight::Point { position, color, specular } => {
-                    GpuLight { vector: f(position, 1.0), color: f(color, specular) }
+                    GpuLight { vector: f(position), kind: crate::abi::LIGHT_POINT, color: f(color), specular: specular as f32 }
                 }
             };
         }
         let mut iso = [GpuIso::default(); MAX_ISO];
         for (g, s) in iso.iter_mut().zip(&scene.iso) {
-            g.color = [s.color[0] as f32, s.color[1] as f32, s.color[2] as f32, s.opacity as f32];
-            g.value = [s.value as f32, 0.0, 0.0, 0.0];
+            g.color = [s.color[0] as f32, s.color[1] as f32, s.color[2] as f32];
+            g.opacity = s.opacity as f32;
+            g.value = s.value as f32;
         }
         let sp = vol.spacing;
         ShadeParams {
-            material: [sh.ambient as f32, sh.diffuse as f32, sh.specular as f32, sh.shininess as f32],
-            grad_step: [(scale * sp[0]) as f32, (scale * sp[1]) as f32, (scale * sp[2]) as f32, (1e-3 / dref) as f32],
-            counts: [
-                world.len() as u32,
-                scene.iso.len() as u32,
-                scene.iso_refine.unwrap_or(crate::scene::lighting::GPU_ISO_REFINE_STEPS),
-                0,
-            ],
+            ambient: sh.ambient as f32,
+            diffuse: sh.diffuse as f32,
+            specular: sh.specular as f32,
+            shininess: sh.shininess as f32,
+            grad_step: [(scale * sp[0]) as f32, (scale * sp[1]) as f32, (scale * sp[2]) as f32],
+            grad_eps: (1e-3 / dref) as f32,
+            n_lights: world.len() as u32,
+            n_iso: scene.iso.len() as u32,
+            iso_refine: scene.iso_refine.unwrap_or(crate::scene::lighting::GPU_ISO_REFINE_STEPS),
+            _pad0: 0,
             lights,
             iso,
         }
     }
-}
-
-/// Per-workgroup counters, summed on the host in u64 so no global atomic can overflow.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
-pub struct WgCounters {
-    pub rays: u32,
-    pub hits: u32,
-    pub samples: u32,
-    pub terminated: u32,
-}
-
-/// Skip-structure parameters. Twin: `struct SkipParams` in wgsl/skip.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
-pub struct SkipParams {
-    /// xyz: cells per axis; w: block edge in cells.
-    pub cells: [u32; 4],
-    /// xyz: blocks per axis; w: samples per main pass (M).
-    pub blocks: [u32; 4],
-    /// x: passes; y: rays; z: 1 for naive dispatch (no compaction); w: unused.
-    pub misc: [u32; 4],
-}
-
-/// Per-ray multi-pass state. Twin: `struct RayState` in wgsl/multipass.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
-pub struct RayState {
-    pub rgb: [f32; 3],
-    pub trans: f32,
-    pub span: [f32; 2],
-    pub max_s: f32,
-    pub flags: u32,
-    pub next: u32,
-    pub count: u32,
-    pub resume: u32,
-    pub main_pass: u32,
-}
-
-/// The multi-pass frame's control block. Twin: `struct PassFrame` in wgsl/multipass.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq, Default)]
-pub struct PassFrame {
-    /// The pass being run, written by the OpenCL host (wgpu's passes read theirs from a
-    /// per-pass uniform slot and use only `terminated`: wgsl/multipass.wgsl).
-    pub pass_index: u32,
-    pub list_len: u32,
-    pub main_len: u32,
-    pub terminated: u32,
-}
-
-/// Per-pass uniform of the raster path, one 256-byte slot per pass of a dynamic-offset buffer.
-/// The geometry peel's uniform, read by the peel and by the stages that march through its
-/// layers. Twin: `struct PeelParams` in wgsl/peel_params.wgsl (one declaration for
-/// peel.wgsl, peel_raster.wgsl and layers_tex.wgsl; OpenCL passes these as kernel arguments).
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
-pub struct PeelParams {
-    pub n_layers: u32,
-    pub any_opaque: u32,
-    /// The surface hierarchy's root node, `u32::MAX` without meshes.
-    pub surface_root: u32,
-    pub n_clips: u32,
-    /// x: +inf (WGSL has no infinity literal); y: 1 when the raster peel wrote the surfaces
-    /// (the compute peel then adds only the clip flips); zw unused.
-    pub inf: [f32; 4],
-}
-
-/// One raster peel pass's uniform (backend::wgpu::peel::raster). Twin: `struct RasterPass` in
-/// wgsl/peel_raster.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Eq)]
-pub struct RasterPass {
-    /// 0: the nearest t; 1: the lowest triangle index at that t.
-    pub stage: u32,
-    /// The slice written (`n_layers`: the opaque one).
-    pub slice: u32,
-    pub n_layers: u32,
-    pub pad: u32,
-}
-
-/// Twin: `struct FragPass` in wgsl/fragment.wgsl.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq, Default)]
-pub struct FragPass {
-    /// The pass (P for the "any ray left" probe).
-    pub index: u32,
-    /// P, the frame's pass count.
-    pub passes: u32,
-    /// World-space margin the proxy box is grown by.
-    pub margin: f32,
-    pub pad: u32,
 }
 
 /// Slots each raster-path counter is spread over (`COUNTER_SLOTS` in wgsl/fragment.wgsl).
@@ -262,6 +106,14 @@ pub enum OctantLookup {
 }
 
 impl OctantLookup {
+    /// The name of its shader constant (`OCTANT_SWITCH`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            OctantLookup::Switch => "switch",
+            OctantLookup::Bound => "bound",
+            OctantLookup::Atlas => "atlas",
+        }
+    }
     pub fn id(self) -> u32 {
         match self {
             OctantLookup::Switch => 0,
@@ -397,12 +249,7 @@ impl FeatureKey {
     }
 
     pub fn mode_id(&self) -> u32 {
-        match self.mode {
-            Mode::Composite => 0,
-            Mode::Mip => 1,
-            Mode::Xray => 2,
-            Mode::Iso => 3,
-        }
+        crate::abi::mode_id(self.mode)
     }
 
     /// The key with the default tile: for the stages whose launch shape it does not set.
@@ -453,24 +300,32 @@ impl RaycastParams {
         let (wa, wb) = scene.window.affine();
         let (ta, tb) = texel_affine;
         let ortho = matches!(cam.projection, crate::camera::Projection::Orthographic { .. });
-        let v4 = |v: glam::DVec3, w: f64| [v.x as f32, v.y as f32, v.z as f32, w as f32];
+        let v3 = |v: glam::DVec3| [v.x as f32, v.y as f32, v.z as f32];
         let dims = scene.volume.dims;
         RaycastParams {
-            focus: v4(q, d),
-            right: v4(b.r, tx),
-            up: v4(b.u, ty),
-            forward: v4(b.f, if ortho { 1.0 } else { 0.0 }),
-            box_min: [bmin[0] as f32, bmin[1] as f32, bmin[2] as f32, scene.world_step() as f32],
-            box_max: [bmax[0] as f32, bmax[1] as f32, bmax[2] as f32, scene.volume.reference_length() as f32],
-            background: [
-                scene.background[0] as f32,
-                scene.background[1] as f32,
-                scene.background[2] as f32,
-                scene.termination as f32,
-            ],
-            norm: [(ta * wa) as f32, (tb * wa + wb) as f32, tf_size as f32, 0.0],
-            dims: [dims[0], dims[1], dims[2], 0],
-            image: [scene.width, scene.height, scene.jitter.seed, 0],
+            focus: v3(q),
+            focus_dist: d as f32,
+            right: v3(b.r),
+            tan_x: tx as f32,
+            up: v3(b.u),
+            tan_y: ty as f32,
+            forward: v3(b.f),
+            ortho: if ortho { 1.0 } else { 0.0 },
+            box_min: [bmin[0] as f32, bmin[1] as f32, bmin[2] as f32],
+            dt: scene.world_step() as f32,
+            box_max: [bmax[0] as f32, bmax[1] as f32, bmax[2] as f32],
+            dref: scene.volume.reference_length() as f32,
+            background: [scene.background[0] as f32, scene.background[1] as f32, scene.background[2] as f32],
+            termination: scene.termination as f32,
+            norm_scale: (ta * wa) as f32,
+            norm_offset: (tb * wa + wb) as f32,
+            tf_size: tf_size as f32,
+            _pad0: 0.0,
+            dims: [dims[0], dims[1], dims[2]],
+            _pad1: 0,
+            image: [scene.width, scene.height],
+            jitter_seed: scene.jitter.seed,
+            _pad2: 0,
         }
     }
 }

@@ -10,6 +10,7 @@
 //! (a frame's statistics as JSON: `render --stats`, the Python module), and `cli`. Every
 //! backend approximates the model in `../shared/design/rendering-model.md`.
 
+pub mod abi;
 pub mod backend;
 pub mod bench;
 pub mod camera;

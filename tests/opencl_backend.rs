@@ -16,12 +16,12 @@ use common::tolerance::{OPENCL_CPU_EXACT_TOL, OPENCL_CPU_HARDWARE_TOL};
 use glam::DVec3;
 use std::sync::Arc;
 use volcast::backend::cpu::{setup_span, CpuBackend};
-use volcast::backend::opencl::{build_options, list_devices, program_source, OpenClBackend, LAYOUT_PROBE};
+use volcast::backend::opencl::{build_options, list_devices, program_source, OpenClBackend};
 use volcast::backend::{Backend, Frame, PassCounts};
 use volcast::camera::{Camera, Projection};
 use volcast::compare::{compare, Tolerance};
 use volcast::error::Error;
-use volcast::layout::{FeatureKey, GpuIso, GpuLight, PassFrame, RayState, RaycastParams, ShadeParams, SkipParams, WgCounters};
+use volcast::layout::FeatureKey;
 use volcast::scene::{Filter, Gradient, IsoSurface, Light, LightKind, Mode, Passes, Shading, SkipMode};
 use volcast::transfer::TransferFunction;
 use volcast::volume::{procedural, Volume, VoxelData};
@@ -240,58 +240,11 @@ fn opencl_counts_equal_cpu_within_bound() {
 
 #[test]
 fn opencl_layout_matches_rust() {
-    use std::mem::{offset_of, size_of};
-    let expected: [usize; 46] = [
-        size_of::<RaycastParams>(),
-        offset_of!(RaycastParams, focus),
-        offset_of!(RaycastParams, right),
-        offset_of!(RaycastParams, up),
-        offset_of!(RaycastParams, forward),
-        offset_of!(RaycastParams, box_min),
-        offset_of!(RaycastParams, box_max),
-        offset_of!(RaycastParams, background),
-        offset_of!(RaycastParams, norm),
-        offset_of!(RaycastParams, dims),
-        offset_of!(RaycastParams, image),
-        size_of::<WgCounters>(),
-        offset_of!(WgCounters, rays),
-        offset_of!(WgCounters, hits),
-        offset_of!(WgCounters, samples),
-        offset_of!(WgCounters, terminated),
-        // The kernel writes each pixel's counters as one uint4 that the host reads as WgCounters.
-        size_of::<WgCounters>(),
-        size_of::<SkipParams>(),
-        offset_of!(SkipParams, cells),
-        offset_of!(SkipParams, blocks),
-        offset_of!(SkipParams, misc),
-        size_of::<RayState>(),
-        offset_of!(RayState, rgb),
-        offset_of!(RayState, trans),
-        offset_of!(RayState, span),
-        offset_of!(RayState, max_s),
-        offset_of!(RayState, flags),
-        offset_of!(RayState, next),
-        offset_of!(RayState, count),
-        offset_of!(RayState, resume),
-        offset_of!(RayState, main_pass),
-        size_of::<PassFrame>(),
-        offset_of!(PassFrame, pass_index),
-        offset_of!(PassFrame, list_len),
-        offset_of!(PassFrame, main_len),
-        offset_of!(PassFrame, terminated),
-        size_of::<ShadeParams>(),
-        offset_of!(ShadeParams, material),
-        offset_of!(ShadeParams, grad_step),
-        offset_of!(ShadeParams, counts),
-        offset_of!(ShadeParams, lights),
-        offset_of!(ShadeParams, iso),
-        size_of::<GpuLight>(),
-        offset_of!(ShadeParams, lights) + offset_of!(GpuLight, color),
-        size_of::<GpuIso>(),
-        offset_of!(ShadeParams, iso) + offset_of!(GpuIso, value),
-    ];
+    // Every struct of volcast::abi: its size and each OpenCL member's offset (a vec3 and the
+    // scalar packed after it are one float4), as the compiler lays out opencl/abi.h.
+    let expected: Vec<usize> = volcast::abi::emit::probe().into_iter().map(|(_, o)| o).collect();
     let got = opencl().layout_probe().unwrap();
-    assert_eq!(got.len(), LAYOUT_PROBE.len());
+    assert_eq!(got.len(), expected.len());
     let mismatches: Vec<String> = got
         .iter()
         .zip(expected)

@@ -9,7 +9,7 @@ use std::mem::{offset_of, size_of};
 use volcast::backend::wgpu::shaders::{compose, Composition, Stage, MODULES};
 use volcast::backend::wgpu::WgpuBackend;
 use volcast::backend::Backend;
-use volcast::layout::{FeatureKey, RaycastParams, WgCounters};
+use volcast::layout::FeatureKey;
 
 fn parse(stage: Stage) -> (naga::Module, naga::valid::ModuleInfo) {
     parse_source(&stage.file(), &stage.source(false))
@@ -51,42 +51,30 @@ fn wgsl_struct(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
     panic!("struct {name} not found in WGSL");
 }
 
+/// Every struct of `volcast::abi`, as naga lays out the generated wgsl/abi.wgsl, has the Rust
+/// struct's members at the Rust offsets, and its size.
 #[test]
-fn raycast_params_layout_matches_wgsl() {
-    let (module, _) = parse(Stage::Raycast);
-    let (members, span) = wgsl_struct(&module, "Params");
-    let rust = [
-        ("focus", offset_of!(RaycastParams, focus)),
-        ("right", offset_of!(RaycastParams, right)),
-        ("up", offset_of!(RaycastParams, up)),
-        ("forward", offset_of!(RaycastParams, forward)),
-        ("box_min", offset_of!(RaycastParams, box_min)),
-        ("box_max", offset_of!(RaycastParams, box_max)),
-        ("background", offset_of!(RaycastParams, background)),
-        ("norm", offset_of!(RaycastParams, norm)),
-        ("dims", offset_of!(RaycastParams, dims)),
-        ("image", offset_of!(RaycastParams, image)),
-    ];
-    let rust: Vec<(String, u32)> = rust.iter().map(|(n, o)| (n.to_string(), *o as u32)).collect();
-    assert_eq!(members, rust);
-    assert_eq!(span as usize, size_of::<RaycastParams>());
+fn every_abi_struct_matches_naga_layout() {
+    let (module, _) = parse_source("wgsl/abi.wgsl", volcast::backend::wgpu::shaders::module("abi").source);
+    for d in volcast::abi::STRUCTS {
+        let (members, span) = wgsl_struct(&module, d.gpu);
+        let rust: Vec<(String, u32)> = d.fields.iter().map(|f| (f.name.to_string(), f.offset as u32)).collect();
+        assert_eq!(members, rust, "{}", d.rust);
+        assert_eq!(span as usize, d.size, "{} size", d.rust);
+    }
 }
 
+/// The stages see the generated structs: the composed single-pass caster holds `Params` and
+/// `WgCounters` as abi.wgsl declares them.
 #[test]
-fn wg_counters_layout_matches_wgsl() {
+fn stages_compose_the_generated_structs() {
     let (module, _) = parse(Stage::Raycast);
-    let (members, span) = wgsl_struct(&module, "WgCounters");
-    let rust: Vec<(String, u32)> = [
-        ("rays", offset_of!(WgCounters, rays)),
-        ("hits", offset_of!(WgCounters, hits)),
-        ("samples", offset_of!(WgCounters, samples)),
-        ("terminated", offset_of!(WgCounters, terminated)),
-    ]
-    .iter()
-    .map(|(n, o)| (n.to_string(), *o as u32))
-    .collect();
-    assert_eq!(members, rust);
-    assert_eq!(span as usize, size_of::<WgCounters>());
+    for name in ["Params", "WgCounters", "ShadeParams"] {
+        let d = volcast::abi::STRUCTS.iter().find(|d| d.gpu == name).unwrap();
+        let (members, span) = wgsl_struct(&module, name);
+        assert_eq!(members.len(), d.fields.len(), "{name}");
+        assert_eq!(span as usize, d.size, "{name}");
+    }
 }
 
 #[test]
@@ -140,33 +128,8 @@ fn light_like(sc: &mut volcast::scene::Scene, key: &FeatureKey) {
 }
 
 #[test]
-fn shade_layouts_match_wgsl() {
+fn iso_layouts_match_wgsl() {
     use volcast::backend::wgpu::iso::{IsoHit, IsoListHeader};
-    use volcast::layout::{GpuIso, GpuLight, ShadeParams};
-    check_layout(
-        Stage::Raycast,
-        "ShadeParams",
-        &[
-            ("material", offset_of!(ShadeParams, material)),
-            ("grad_step", offset_of!(ShadeParams, grad_step)),
-            ("counts", offset_of!(ShadeParams, counts)),
-            ("lights", offset_of!(ShadeParams, lights)),
-            ("iso", offset_of!(ShadeParams, iso)),
-        ],
-        size_of::<ShadeParams>(),
-    );
-    check_layout(
-        Stage::Raycast,
-        "GpuLight",
-        &[("vector", offset_of!(GpuLight, vector)), ("color", offset_of!(GpuLight, color))],
-        size_of::<GpuLight>(),
-    );
-    check_layout(
-        Stage::Raycast,
-        "GpuIso",
-        &[("color", offset_of!(GpuIso, color)), ("value", offset_of!(GpuIso, value))],
-        size_of::<GpuIso>(),
-    );
     let hit = [
         ("rgb", offset_of!(IsoHit, rgb)),
         ("trans", offset_of!(IsoHit, trans)),
@@ -199,48 +162,6 @@ fn check_layout(stage: Stage, wgsl_name: &str, rust: &[(&str, usize)], size: usi
     let rust: Vec<(String, u32)> = rust.iter().map(|(n, o)| (n.to_string(), *o as u32)).collect();
     assert_eq!(members, rust, "{wgsl_name}");
     assert_eq!(span as usize, size, "{wgsl_name} size");
-}
-
-#[test]
-fn multipass_layouts_match_wgsl() {
-    use volcast::layout::{PassFrame, RayState, SkipParams};
-    check_layout(
-        Stage::Intermediate,
-        "SkipParams",
-        &[
-            ("cells", offset_of!(SkipParams, cells)),
-            ("blocks", offset_of!(SkipParams, blocks)),
-            ("misc", offset_of!(SkipParams, misc)),
-        ],
-        size_of::<SkipParams>(),
-    );
-    check_layout(
-        Stage::MarchPass,
-        "RayState",
-        &[
-            ("rgb", offset_of!(RayState, rgb)),
-            ("trans", offset_of!(RayState, trans)),
-            ("span", offset_of!(RayState, span)),
-            ("max_s", offset_of!(RayState, max_s)),
-            ("flags", offset_of!(RayState, flags)),
-            ("next", offset_of!(RayState, next)),
-            ("count", offset_of!(RayState, count)),
-            ("resume", offset_of!(RayState, resume)),
-            ("main_pass", offset_of!(RayState, main_pass)),
-        ],
-        size_of::<RayState>(),
-    );
-    check_layout(
-        Stage::Cull,
-        "PassFrame",
-        &[
-            ("pass_index", offset_of!(PassFrame, pass_index)),
-            ("list_len", offset_of!(PassFrame, list_len)),
-            ("main_len", offset_of!(PassFrame, main_len)),
-            ("terminated", offset_of!(PassFrame, terminated)),
-        ],
-        size_of::<PassFrame>(),
-    );
 }
 
 fn parse_source(name: &str, src: &str) -> (naga::Module, naga::valid::ModuleInfo) {
@@ -289,21 +210,7 @@ fn every_fragment_stage_permutation_validates_with_naga() {
 }
 
 #[test]
-fn frag_pass_layout_matches_wgsl() {
-    use volcast::layout::FragPass;
-    let (module, _) = parse_source("wgsl/fragment.wgsl", &volcast::backend::wgpu::fragment::source(false));
-    let (members, span) = wgsl_struct(&module, "FragPass");
-    let rust: Vec<(String, u32)> = [
-        ("index", offset_of!(FragPass, index)),
-        ("passes", offset_of!(FragPass, passes)),
-        ("margin", offset_of!(FragPass, margin)),
-        ("pad", offset_of!(FragPass, pad)),
-    ]
-    .iter()
-    .map(|(n, o)| (n.to_string(), *o as u32))
-    .collect();
-    assert_eq!(members, rust);
-    assert_eq!(span as usize, size_of::<FragPass>());
+fn frag_counter_slots_match_rust() {
     let src = volcast::backend::wgpu::fragment::source(false);
     assert!(src.contains(&format!("const COUNTER_SLOTS: u32 = {}u;", volcast::layout::FRAG_COUNTER_SLOTS)));
 }
@@ -421,25 +328,14 @@ fn each_module_declares_exactly_the_overrides_naga_finds() {
 }
 
 #[test]
-fn peel_layouts_match_wgsl() {
+fn peel_raster_composes_the_generated_peel_structs() {
     use volcast::layout::{PeelParams, RasterPass};
     let (module, _) = parse_source("wgsl/peel_raster.wgsl", &compose("peel_raster", false).source);
-    let (members, span) = wgsl_struct(&module, "RasterPass");
-    let rust: Vec<(String, u32)> = [
-        ("stage", offset_of!(RasterPass, stage)),
-        ("slice", offset_of!(RasterPass, slice)),
-        ("n_layers", offset_of!(RasterPass, n_layers)),
-        ("pad", offset_of!(RasterPass, pad)),
-    ]
-    .iter()
-    .map(|(n, o)| (n.to_string(), *o as u32))
-    .collect();
-    assert_eq!(members, rust);
-    assert_eq!(span as usize, size_of::<RasterPass>());
-    // The one PeelParams declaration reaches the raster resolve too.
-    let (members, span) = wgsl_struct(&module, "PeelParams");
-    assert_eq!(members.len(), 5);
-    assert_eq!(span as usize, size_of::<PeelParams>());
+    // The one declaration of each reaches the raster resolve.
+    for (name, size) in [("RasterPass", size_of::<RasterPass>()), ("PeelParams", size_of::<PeelParams>())] {
+        let (_, span) = wgsl_struct(&module, name);
+        assert_eq!(span as usize, size, "{name}");
+    }
 }
 
 #[test]

@@ -10,6 +10,7 @@
 #[macro_use]
 mod common;
 
+mod abi;
 mod accuracy;
 mod agreement;
 mod auto_scene;

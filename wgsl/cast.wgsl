@@ -23,7 +23,7 @@ fn cast_ray(px: u32, py: u32) -> Cast {
     var acc = composite_init();
     var g = geo_begin(py * params.image.x + px, span, count);
     var taken = 0u;
-    if (MODE == 3u && count > 0u) {
+    if (MODE == MODE_ISO && count > 0u) {
         iso_begin(ray, g, &acc);
         taken = 1u;
     }

@@ -14,28 +14,6 @@ override JITTER: bool = false;
 // true: pre-integrated segments (preint.wgsl, docs/ACCURACY.md 2; unlit composite only).
 override PREINT: bool = false;
 
-// Twin of layout::RaycastParams (Rust) and Params in opencl/common.h.
-struct Params {
-    focus: vec4<f32>,      // xyz q = eye + D f, w D
-    right: vec4<f32>,      // xyz r, w tan_x
-    up: vec4<f32>,         // xyz u, w tan_y
-    forward: vec4<f32>,    // xyz f, w 1 = orthographic
-    box_min: vec4<f32>,    // xyz, w world step dt
-    box_max: vec4<f32>,    // xyz, w reference length dref
-    background: vec4<f32>, // rgb, w termination threshold
-    norm: vec4<f32>,       // s = clamp(texel * x + y, 0, 1); z TF table size
-    dims: vec4<u32>,
-    image: vec4<u32>,
-}
-
-// Twin of layout::WgCounters.
-struct WgCounters {
-    rays: u32,
-    hits: u32,
-    samples: u32,
-    terminated: u32,
-}
-
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var volume_tex: texture_3d<f32>;
 @group(0) @binding(2) var volume_sampler: sampler;
@@ -60,7 +38,7 @@ fn jitter_hash(px: u32, py: u32, seed: u32) -> u32 {
 // The pixel's u in [0, 1): the hash's top 24 bits over 2^24, exact in f32.
 fn set_jitter(pix: vec2<i32>) {
     if (JITTER) {
-        jitter_u = f32(jitter_hash(u32(pix.x), u32(pix.y), params.image.z) >> 8u) * (1.0 / 16777216.0);
+        jitter_u = f32(jitter_hash(u32(pix.x), u32(pix.y), params.jitter_seed) >> 8u) * (1.0 / 16777216.0);
     }
 }
 
@@ -86,16 +64,16 @@ struct Ray {
 fn setup_ray(px: u32, py: u32) -> Ray {
     let w = f32(params.image.x);
     let h = f32(params.image.y);
-    let x = (2.0 * (f32(px) + 0.5) / w - 1.0) * params.right.w;
-    let y = (1.0 - 2.0 * (f32(py) + 0.5) / h) * params.up.w;
-    let lateral = x * params.right.xyz + y * params.up.xyz;
-    let d = params.focus.w;
-    if (params.forward.w > 0.5) {
-        return Ray(params.focus.xyz + lateral, params.forward.xyz, -d);
+    let x = (2.0 * (f32(px) + 0.5) / w - 1.0) * params.tan_x;
+    let y = (1.0 - 2.0 * (f32(py) + 0.5) / h) * params.tan_y;
+    let lateral = x * params.right + y * params.up;
+    let d = params.focus_dist;
+    if (params.ortho > 0.5) {
+        return Ray(params.focus + lateral, params.forward, -d);
     }
-    let dir = params.forward.xyz + lateral;
+    let dir = params.forward + lateral;
     let len = length(dir);
-    return Ray(params.focus.xyz + d * lateral, dir / len, -d * len);
+    return Ray(params.focus + d * lateral, dir / len, -d * len);
 }
 
 // Entry and exit parameters of the ray in the box (exit <= entry: miss). A direction component
@@ -128,13 +106,13 @@ fn march_count(span: vec2<f32>) -> u32 {
     if (!(span.y > span.x)) {
         return 0u;
     }
-    return u32(ceil((span.y - span.x) / params.box_min.w));
+    return u32(ceil((span.y - span.x) / params.dt));
 }
 
 // ---- march ---------------------------------------------------------------------------------
 
 fn texel_exact(uvw: vec3<f32>) -> f32 {
-    let n = vec3<i32>(params.dims.xyz);
+    let n = vec3<i32>(params.dims);
     let g = clamp(uvw * vec3<f32>(n) - 0.5, vec3<f32>(0.0), vec3<f32>(n - 1));
     let i0 = clamp(vec3<i32>(floor(g)), vec3<i32>(0), max(n - 2, vec3<i32>(0)));
     let i1 = min(i0 + 1, n - 1);
@@ -156,19 +134,19 @@ fn texel_exact(uvw: vec3<f32>) -> f32 {
 
 // Normalised scalar s in [0, 1] at world point p (model section 2).
 fn march_sample(p: vec3<f32>) -> f32 {
-    let uvw = (p - params.box_min.xyz) / (params.box_max.xyz - params.box_min.xyz);
+    let uvw = (p - params.box_min) / (params.box_max - params.box_min);
     var v: f32;
     if (EXACT_FILTER) {
         v = texel_exact(uvw);
     } else {
         v = textureSampleLevel(volume_tex, volume_sampler, uvw, 0.0).r;
     }
-    return clamp(v * params.norm.x + params.norm.y, 0.0, 1.0);
+    return clamp(v * params.norm_scale + params.norm_offset, 0.0, 1.0);
 }
 
 // TF(s) from the baked table, interpolated between entries.
 fn transfer(s: f32) -> vec4<f32> {
-    let last = params.norm.z - 1.0;
+    let last = params.tf_size - 1.0;
     let x = s * last;
     let i0 = min(u32(x), u32(last) - 1u);
     let f = x - f32(i0);
@@ -187,7 +165,7 @@ struct Accum {
 }
 
 fn composite_init() -> Accum {
-    return Accum(vec3<f32>(0.0), select(1.0, 0.0, MODE == 2u), -1.0, false);
+    return Accum(vec3<f32>(0.0), select(1.0, 0.0, MODE == MODE_XRAY), -1.0, false);
 }
 
 // Opacity of a segment of length seg from a TF opacity per dref (model 4).
@@ -195,19 +173,19 @@ fn slab_alpha(a: f32, seg: f32) -> f32 {
     if (a >= 1.0) {
         return 1.0;
     }
-    return 1.0 - exp2(log2(1.0 - a) * (seg / params.box_max.w));
+    return 1.0 - exp2(log2(1.0 - a) * (seg / params.dref));
 }
 
 // Folds one sample (scalar s over a segment of length seg) into the accumulator; returns
 // whether the sample was invisible (opacity 0), which tells the skipping code to probe.
 fn composite_sample(acc: ptr<function, Accum>, s: f32, seg: f32) -> bool {
-    if (MODE == 1u) {
+    if (MODE == MODE_MIP) {
         (*acc).max_s = max((*acc).max_s, s);
         return false;
     }
     let c = transfer(s);
-    if (MODE == 2u) {
-        let tau = -log(1.0 - min(c.a, XRAY_ALPHA_MAX)) * (seg / params.box_max.w);
+    if (MODE == MODE_XRAY) {
+        let tau = -log(1.0 - min(c.a, XRAY_ALPHA_MAX)) * (seg / params.dref);
         (*acc).trans += tau;
         (*acc).rgb += tau * c.rgb;
         return c.a == 0.0;
@@ -215,7 +193,7 @@ fn composite_sample(acc: ptr<function, Accum>, s: f32, seg: f32) -> bool {
     let alpha = slab_alpha(c.a, seg);
     (*acc).rgb += (*acc).trans * alpha * c.rgb;
     (*acc).trans *= 1.0 - alpha;
-    if (1.0 - (*acc).trans >= params.background.w) {
+    if (1.0 - (*acc).trans >= params.termination) {
         (*acc).done = true;
     }
     return c.a == 0.0;
@@ -224,15 +202,15 @@ fn composite_sample(acc: ptr<function, Accum>, s: f32, seg: f32) -> bool {
 // ---- finish --------------------------------------------------------------------------------
 
 fn finish(acc: Accum) -> vec3<f32> {
-    let bg = params.background.rgb;
-    if (MODE == 1u) {
+    let bg = params.background;
+    if (MODE == MODE_MIP) {
         if (acc.max_s < 0.0) {
             return bg;
         }
         let c = transfer(acc.max_s);
         return c.a * c.rgb + (1.0 - c.a) * bg;
     }
-    if (MODE == 2u) {
+    if (MODE == MODE_XRAY) {
         let tr = exp(-acc.trans);
         var mean_rgb = vec3<f32>(0.0);
         if (acc.trans > 0.0) {

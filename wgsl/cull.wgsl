@@ -14,7 +14,7 @@
 fn cull(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let id = linear_id(gid, nwg);
     let pass_index = pass_ctl.x;
-    if (id >= skip.misc.y) {
+    if (id >= skip.rays) {
         return;
     }
     if (eligible_flags(states[id].flags, states[id].resume, pass_index)) {

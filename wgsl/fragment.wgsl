@@ -24,18 +24,6 @@
 //!   (ert: a saturated ray finishes and is retired to depth 1; block and nn-*: the skip
 //!   structure's distance moves the resume pass ahead; none: only rays leaving the box retire).
 
-// Twin of layout::FragPass: one 256-byte slot per pass of a dynamic-offset uniform buffer.
-struct FragPass {
-    // The pass (P for the "any ray left" probe).
-    index: u32,
-    // P: passes of the frame.
-    passes: u32,
-    // World-space margin the proxy box is grown by, so rasterisation covers every hit pixel.
-    margin: f32,
-    // Unused (keeps the struct 16 bytes).
-    pad: u32,
-}
-
 // false compiles the counters out (`--no-fragment-counters`), to time the path without them.
 override FRAG_COUNTERS: bool = true;
 
@@ -59,9 +47,6 @@ const P_TERMINATED: u32 = 3u;
 const P_INTERMEDIATE_INVOCATIONS: u32 = 4u;
 const P_MAIN_INVOCATIONS: u32 = 5u;
 
-// Fragment-only state flag: the ray's depth was set to 1.0 after it finished, so no later pass
-// invokes it.
-const FLAG_RETIRED: u32 = 8u;
 
 fn slot_of(px: u32, py: u32) -> u32 {
     return (px + 7u * py) % COUNTER_SLOTS;
@@ -105,8 +90,8 @@ const BOX_CORNERS = array<u32, 36>(
 fn vs_box(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
     let c = BOX_CORNERS[vi];
     let m = vec3<f32>(frag_pass.margin);
-    let lo = params.box_min.xyz - m;
-    let hi = params.box_max.xyz + m;
+    let lo = params.box_min - m;
+    let hi = params.box_max + m;
     let p = vec3<f32>(
         select(lo.x, hi.x, (c & 1u) != 0u),
         select(lo.y, hi.y, (c & 2u) != 0u),

@@ -19,7 +19,7 @@
 // Twin of backend::wgpu::gradient::GradientParams.
 struct GradientParams {
     dims: vec4<u32>,
-    // s = clamp(texel * x + y, 0, 1), as common.wgsl's Params.norm.
+    // s = clamp(texel * x + y, 0, 1), as Params' norm_scale and norm_offset (wgsl/abi.wgsl).
     norm: vec4<f32>,
 }
 

@@ -5,7 +5,7 @@
 //! finished here.
 //!
 //! Needs stages.wgsl (the per-ray body) and finished_rays.wgsl in front. Over
-//! the pass's candidate list (`lists[0, len)`), or with naive dispatch (skip.misc.z = 1) over every ray, each checking for itself.
+//! the pass's candidate list (`lists[0, len)`), or with naive dispatch (skip.naive = 1) over every ray, each checking for itself.
 
 // The workgroup's counts, added to the pass's (pass_counts), to the frame's terminations and
 // to the finished rays once per workgroup, not once per ray.
@@ -24,8 +24,8 @@ fn intermediate(
     let k = linear_id(gid, nwg);
     let pass_index = pass_ctl.x;
     var id = 0xffffffffu;
-    if (skip.misc.z == 1u) {
-        if (k < skip.misc.y && eligible_flags(states[k].flags, states[k].resume, pass_index)) {
+    if (skip.naive == 1u) {
+        if (k < skip.rays && eligible_flags(states[k].flags, states[k].resume, pass_index)) {
             id = k;
         }
     } else if (k < atomicLoad(&pass_counts[PASS_WORDS * pass_index + 3u])) {

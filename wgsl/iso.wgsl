@@ -3,7 +3,7 @@
 //! the ray with the front-to-back state before it, and the compacted list of those pixels
 //! (docs/LIGHTING.md section 4). The brackets themselves are tested in march.wgsl.
 //!
-//! Needs common.wgsl and shade.wgsl in front. Every use is behind `MODE == 3u`.
+//! Needs common.wgsl and shade.wgsl in front. Every use is behind `MODE == MODE_ISO`.
 
 // Twin of backend::wgpu::iso::IsoHit (32 bytes): the ray of this pixel ended on surface k at t,
 // with C = rgb and T = trans in front of it.
@@ -36,7 +36,7 @@ var<private> iso_found: u32 = 0u;
 
 // Adds this invocation's surfaces to the frame's count.
 fn iso_flush_counts() {
-    if (MODE == 3u && iso_found > 0u) {
+    if (MODE == MODE_ISO && iso_found > 0u) {
         atomicAdd(&iso_list.surfaces, iso_found);
         iso_found = 0u;
     }
@@ -46,7 +46,7 @@ fn iso_flush_counts() {
 // saturates it), whose hit the march recorded; the pixel goes on the shading pass's list, which
 // overwrites whatever was written for it.
 fn iso_finish(id: u32, acc: Accum) {
-    if (MODE == 3u && acc.done) {
+    if (MODE == MODE_ISO && acc.done) {
         iso_list.ids[atomicAdd(&iso_list.len, 1u)] = id;
         iso_hits[id].listed = 1u;
     }
@@ -58,7 +58,7 @@ fn iso_shade_pixel(id: u32) -> vec3<f32> {
     let h = iso_hits[id];
     let ray = setup_ray(id % params.image.x, id / params.image.x);
     let iso = shade_params.iso[h.k];
-    let a = iso.color.w;
-    let rgb = shade(iso.color.rgb, ray.origin + h.t * ray.dir, ray.dir);
-    return h.rgb + h.trans * a * rgb + h.trans * (1.0 - a) * params.background.rgb;
+    let a = iso.opacity;
+    let rgb = shade(iso.color, ray.origin + h.t * ray.dir, ray.dir);
+    return h.rgb + h.trans * a * rgb + h.trans * (1.0 - a) * params.background;
 }

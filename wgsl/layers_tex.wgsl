@@ -17,7 +17,7 @@ override CLIPS: bool = true;
 @group(3) @binding(3) var<uniform> layer_params: PeelParams;
 
 fn layer_inf() -> f32 {
-    return layer_params.inf.x;
+    return layer_params.inf;
 }
 
 fn layer_count() -> u32 {

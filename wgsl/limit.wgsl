@@ -28,7 +28,7 @@ fn fetch_limit(
     let ray = setup_ray(px.x, px.y);
     let span = setup_span(ray);
     let n = march_count(span);
-    let dt = params.box_min.w;
+    let dt = params.dt;
     var acc = composite_init();
     var sum = 0.0;
     var taken = 0u;

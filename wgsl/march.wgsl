@@ -37,7 +37,7 @@ fn pixel_of_id(idx: u32) -> vec2<i32> {
 
 // Start of segment i: the expression every march uses for `ta`.
 fn seg_boundary(t0: f32, i: u32) -> f32 {
-    return t0 + f32(i) * params.box_min.w;
+    return t0 + f32(i) * params.dt;
 }
 
 // The first k <= n whose boundary is at or behind t (cpu/march.rs first_at_or_after).
@@ -48,7 +48,7 @@ fn first_at_or_after(t0: f32, n: u32, t: f32) -> u32 {
     if (t >= layer_inf()) {
         return n;
     }
-    var k = u32(min(max(ceil((t - t0) / params.box_min.w), 0.0), f32(n)));
+    var k = u32(min(max(ceil((t - t0) / params.dt), 0.0), f32(n)));
     // The division rounds: settle k on the boundaries the march itself computes.
     loop {
         if (k == 0u || seg_boundary(t0, k - 1u) < t) {
@@ -108,7 +108,7 @@ fn geo_resume(idx: u32, span: vec2<f32>, n: u32, layer: u32, flip: u32, kept: bo
 fn composite_layer(acc: ptr<function, Accum>, c: vec4<f32>) {
     (*acc).rgb += (*acc).trans * c.w * c.xyz;
     (*acc).trans *= 1.0 - c.w;
-    if (1.0 - (*acc).trans >= params.background.w) {
+    if (1.0 - (*acc).trans >= params.termination) {
         (*acc).done = true;
     }
 }
@@ -116,7 +116,7 @@ fn composite_layer(acc: ptr<function, Accum>, c: vec4<f32>) {
 // The ray stops marching. Mode none keeps marching a saturated ray (the cost early termination
 // saves) but composites no more.
 fn stops(acc: Accum) -> bool {
-    return acc.done && SKIP_MODE != 0u;
+    return acc.done && SKIP_MODE != SKIP_NONE;
 }
 
 // Passes every layer at or before p (compositing it unless saturated), then applies the flips
@@ -154,7 +154,7 @@ fn pass_to(g: ptr<function, GeoRay>, acc: ptr<function, Accum>, p: f32) -> bool 
 // the segment of the next layer: the skip counter restarts at every layer (thesis 6.2.3).
 fn skip_from(ray: Ray, g: GeoRay, acc: Accum, i: u32) -> u32 {
     if (!GEOMETRY) {
-        if (MODE == 3u) {
+        if (MODE == MODE_ISO) {
             // Iso (docs/LIGHTING.md 3): asked at the last sample taken (i - 1): the samples it
             // lets the ray jump over lie, with it, in cells holding no iso value, so on its
             // side of every v_k, and the bracket that ends where the ray lands starts on that
@@ -166,7 +166,7 @@ fn skip_from(ray: Ray, g: GeoRay, acc: Accum, i: u32) -> u32 {
         }
         return skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
     }
-    if (acc.done || SKIP_MODE < 2u) {
+    if (acc.done || SKIP_MODE < SKIP_BLOCK) {
         return i;
     }
     let j = skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
@@ -203,8 +203,8 @@ fn iso_bracket(ray: Ray, g: GeoRay, acc: ptr<function, Accum>, i: u32, t: f32, s
     var th: array<f32, 8>;
     var ks: array<u32, 8>;
     var n = 0u;
-    for (var k = 0u; k < shade_params.counts.y; k++) {
-        let v = shade_params.iso[k].value.x;
+    for (var k = 0u; k < shade_params.n_iso; k++) {
+        let v = shade_params.iso[k].value;
         let side_lo = prev >= v;
         if (side_lo != (s >= v)) {
             let h = iso_refine(ray, left, t, side_lo, v);
@@ -225,15 +225,15 @@ fn iso_bracket(ray: Ray, g: GeoRay, acc: ptr<function, Accum>, i: u32, t: f32, s
     }
     for (var j = 0u; j < n; j++) {
         let iso = shade_params.iso[ks[j]];
-        let a = iso.color.w;
+        let a = iso.opacity;
         iso_found += 1u;
-        if (a >= 1.0 || 1.0 - (*acc).trans * (1.0 - a) >= params.background.w) {
+        if (a >= 1.0 || 1.0 - (*acc).trans * (1.0 - a) >= params.termination) {
             let id = u32(g.pix.y) * params.image.x + u32(g.pix.x);
             iso_hits[id] = IsoHit((*acc).rgb, (*acc).trans, th[j], ks[j], 0u, 0u);
             (*acc).done = true;
             return;
         }
-        let rgb = shade(iso.color.rgb, ray.origin + th[j] * ray.dir, ray.dir);
+        let rgb = shade(iso.color, ray.origin + th[j] * ray.dir, ray.dir);
         (*acc).rgb += (*acc).trans * a * rgb;
         (*acc).trans *= 1.0 - a;
     }
@@ -251,7 +251,7 @@ struct SegmentOutcome {
 // gets bit k for every section the march enters (multi-pass counts).
 fn march_segment(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, i: u32, probe_in: bool, sections: ptr<function, u32>) -> SegmentOutcome {
     let ta = seg_boundary((*g).t0, i);
-    var tb = min(ta + params.box_min.w, (*g).t1);
+    var tb = min(ta + params.dt, (*g).t1);
     if (GEOMETRY) {
         tb = min(tb, (*g).t_end);
     }
@@ -278,7 +278,7 @@ fn march_segment(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, 
             let s = march_sample(x);
             taken += 1u;
             if (!(*acc).done) {
-                if (MODE == 3u) {
+                if (MODE == MODE_ISO) {
                     iso_bracket(ray, *g, acc, i, tm, s);
                     // Every sample may be followed by empty cells: probe after each.
                     probe = true;
@@ -335,7 +335,7 @@ fn march_window(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, s
                 break;
             }
         }
-        if (in_loop_skip && SKIP_MODE >= 2u && probe) {
+        if (in_loop_skip && SKIP_MODE >= SKIP_BLOCK && probe) {
             let j = skip_from(ray, *g, *acc, i);
             if (j > i) {
                 i = j;
@@ -369,7 +369,7 @@ fn march_window_preint(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Ac
         if (i >= end) {
             break;
         }
-        if (in_loop_skip && SKIP_MODE >= 2u && probe && !(*acc).done) {
+        if (in_loop_skip && SKIP_MODE >= SKIP_BLOCK && probe && !(*acc).done) {
             let j = skip_from(ray, *g, *acc, i);
             if (j > i) {
                 i = j;
@@ -379,7 +379,7 @@ fn march_window_preint(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Ac
             }
         }
         let ta = seg_boundary((*g).t0, i);
-        let tb = min(ta + params.box_min.w, (*g).t1);
+        let tb = min(ta + params.dt, (*g).t1);
         if (!have_front) {
             s_f = march_sample(ray.origin + ta * ray.dir);
             taken += 1u;

@@ -24,12 +24,12 @@ fn march_pass(
     let k = linear_id(gid, nwg);
     let pass_index = pass_ctl.x;
     var id = 0xffffffffu;
-    if (skip.misc.z == 1u) {
-        if (k < skip.misc.y && states[k].main_pass == pass_index && (states[k].flags & FLAG_FINISHED) == 0u) {
+    if (skip.naive == 1u) {
+        if (k < skip.rays && states[k].main_pass == pass_index && (states[k].flags & FLAG_FINISHED) == 0u) {
             id = k;
         }
     } else if (k < atomicLoad(&pass_counts[PASS_WORDS * pass_index + 4u])) {
-        id = lists[skip.misc.y + k];
+        id = lists[skip.rays + k];
     }
     if (id != 0xffffffffu) {
         let o = stage_march(id, pass_index);

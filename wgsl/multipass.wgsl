@@ -9,40 +9,8 @@
 //! dispatches (cull, intermediate, main) and a naive one two (multipass.rs).
 //!
 //! Needs common.wgsl and skip.wgsl in front; the per-ray bodies of the stages are in
-//! stages.wgsl. Twins: layout::{RayState, PassFrame}.
+//! stages.wgsl. Its structs (RayState, PassFrame) and flags are in abi.wgsl.
 
-// Twin of layout::RayState (48 bytes).
-struct RayState {
-    rgb: vec3<f32>,
-    // Composite: transparency T; X-ray: optical depth.
-    trans: f32,
-    span: vec2<f32>,
-    max_s: f32,
-    // bit 0 hit, bit 1 terminated, bit 2 finished (pixel written); bit 3 the fragment path's
-    // FLAG_RETIRED; geometry (stages.wgsl): bit 4 unkept, bits 8..15 layer, 16..23 flip.
-    flags: u32,
-    // Next sample index along the ray, and the ray's sample count.
-    next: u32,
-    count: u32,
-    // First pass in which the ray is processed again.
-    resume: u32,
-    // The pass whose main stage takes this ray (set by the intermediate stage).
-    main_pass: u32,
-}
-
-// Twin of layout::PassFrame. This path uses only `terminated` (the rays that terminated this
-// frame): its passes take their index from `pass_ctl` and keep their list lengths per pass in
-// `pass_counts`; the OpenCL host, which drives its passes itself, uses the other three.
-struct PassFrame {
-    pass_index: u32,
-    list_len: atomic<u32>,
-    main_len: atomic<u32>,
-    terminated: atomic<u32>,
-}
-
-const FLAG_HIT: u32 = 1u;
-const FLAG_TERMINATED: u32 = 2u;
-const FLAG_FINISHED: u32 = 4u;
 // Threads per workgroup of every 1-D multi-pass stage (layout::LINEAR_WORKGROUP).
 const LINEAR_WG: u32 = 64u;
 
@@ -95,7 +63,7 @@ fn eligible_flags(flags: u32, resume: u32, pass_index: u32) -> bool {
     if ((flags & FLAG_FINISHED) != 0u || resume > pass_index) {
         return false;
     }
-    return SKIP_MODE == 0u || (flags & FLAG_TERMINATED) == 0u;
+    return SKIP_MODE == SKIP_NONE || (flags & FLAG_TERMINATED) == 0u;
 }
 
 // The indirect arguments that cover list slot `slot` (x groups, folded into y past the
@@ -111,7 +79,7 @@ fn args_for_slot(slot: u32) -> vec2<u32> {
 // Appends ray `id` to pass `pass_index`'s main list (after the candidates, at [rays, 2 rays)).
 fn append_main(id: u32, pass_index: u32) {
     let slot = atomicAdd(&pass_counts[PASS_WORDS * pass_index + 4u], 1u);
-    lists[skip.misc.y + slot] = id;
+    lists[skip.rays + slot] = id;
     if (slot % LINEAR_WG == 0u) {
         let a = args_for_slot(slot);
         atomicMax(&main_args[4u * pass_index], a.x);

@@ -88,7 +88,7 @@ fn peel_inside(e: f32, sign: f32, gx: f32, gy: f32) -> bool {
 
 fn is_finite(x: f32) -> bool {
     // False for +-inf and NaN.
-    return abs(x) < peel_params.inf.x;
+    return abs(x) < peel_params.inf;
 }
 
 struct Crossing {
@@ -133,8 +133,8 @@ fn peel_intersect(r: PeelRay, a0: vec3<f32>, b0: vec3<f32>, c0: vec3<f32>) -> Cr
 // Slab test of the box (lo, hi): (t0, t1), or t0 > t1 for a miss. A zero direction component
 // is a containment test (no 0 * inf).
 fn peel_slab(r: PeelRay, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
-    var t0 = -peel_params.inf.x;
-    var t1 = peel_params.inf.x;
+    var t0 = -peel_params.inf;
+    var t1 = peel_params.inf;
     for (var k = 0u; k < 3u; k++) {
         let o = r.o[k];
         let d = r.d[k];
@@ -167,7 +167,7 @@ struct ClipScan {
 // The nearest crossing with t > t_lo (+inf if none), how many lie exactly there, and with
 // `all` how many lie beyond t_lo (odd = inside just after t_lo; needs every box on the ray).
 fn peel_clip_scan(r: PeelRay, root: u32, t_lo: f32, all: bool) -> ClipScan {
-    var s = ClipScan(peel_params.inf.x, 0u, 0u);
+    var s = ClipScan(peel_params.inf, 0u, 0u);
     if (root == PEEL_NONE) {
         return s;
     }
@@ -224,7 +224,7 @@ fn peel(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (gid.x >= w || gid.y >= h) {
         return;
     }
-    let inf = peel_params.inf.x;
+    let inf = peel_params.inf;
     let plane = w * h;
     let idx = gid.y * w + gid.x;
     let n = min(peel_params.n_layers, PEEL_MAX_LAYERS);
@@ -241,7 +241,7 @@ fn peel(@builtin(global_invocation_id) gid: vec3<u32>) {
     var op_id = PEEL_NONE;
     let any_opaque = peel_params.any_opaque != 0u;
     // inf.y = 1: the raster peel (peel_raster.wgsl) wrote the surfaces; only the flips here.
-    let raster = peel_params.inf.y != 0.0;
+    let raster = peel_params.raster_wrote != 0.0;
     if (raster) {
         t_op = raster_opaque[idx];
     }

@@ -14,16 +14,6 @@
 //! `2 * (k * plane + pixel)` holds the complement of slice k's t key, `+ 1` the complement of
 //! its index: atomicMax of a complement is the minimum, and a cleared buffer (0) means "none".
 
-// Twin of backend::wgpu::peel::RasterPass.
-struct RasterPass {
-    // 0: nearest t; 1: lowest triangle index at that t.
-    stage: u32,
-    // The slice written: 0..N layers, N the opaque one.
-    slice: u32,
-    n_layers: u32,
-    pad: u32,
-}
-
 @group(1) @binding(0) var<storage, read> corners: array<vec4<f32>>;
 @group(1) @binding(1) var<storage, read_write> keys: array<atomic<u32>>;
 @group(1) @binding(2) var<uniform> rp: RasterPass;
@@ -125,7 +115,7 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var k = 0u; k <= n; k++) {
         let s = 2u * (k * plane + idx);
         let stored = atomicLoad(&keys[s]);
-        var d = peel_params.inf.x;
+        var d = peel_params.inf;
         var c = vec4<f32>(0.0);
         if (stored != 0u) {
             d = key_t(~stored);

@@ -23,7 +23,7 @@ fn demorton(k: u32) -> vec2<u32> {
 // The pixel of invocation `lid` of workgroup `wid` (the host sizes the dispatch to match).
 fn pixel_of(wid: vec3<u32>, lid: u32, nwg: vec3<u32>) -> vec2<u32> {
     let w = params.image.x;
-    if (PIXEL_ORDER == 0u) {
+    if (PIXEL_ORDER == ORDER_LINEAR) {
         // 1-D strips, the dispatch folded into x and y like the multi-pass stages.
         let i = (wid.y * nwg.x + wid.x) * (WG_X * WG_Y) + lid;
         if (i >= w * params.image.y) {
@@ -32,7 +32,7 @@ fn pixel_of(wid: vec3<u32>, lid: u32, nwg: vec3<u32>) -> vec2<u32> {
         return vec2<u32>(i % w, i / w);
     }
     var local = vec2<u32>(lid % WG_X, lid / WG_X);
-    if (PIXEL_ORDER == 2u) {
+    if (PIXEL_ORDER == ORDER_MORTON) {
         // Z-order within squares of side s; the squares line up along the longer side.
         let s = min(WG_X, WG_Y);
         let m = demorton(lid % (s * s));

@@ -43,10 +43,10 @@ fn preint_rescale(e: vec4<f32>, ratio: f32) -> vec4<f32> {
 // Folds the segment from s_f to s_b, `seg` long, into the accumulator; returns whether it was
 // invisible (opacity 0), which tells the skipping code to probe.
 fn composite_preint(acc: ptr<function, Accum>, s_f: f32, s_b: f32, seg: f32) -> bool {
-    let e = preint_rescale(preint_lookup(s_f, s_b), seg / params.box_min.w);
+    let e = preint_rescale(preint_lookup(s_f, s_b), seg / params.dt);
     (*acc).rgb += (*acc).trans * e.rgb;
     (*acc).trans *= 1.0 - e.a;
-    if (1.0 - (*acc).trans >= params.background.w) {
+    if (1.0 - (*acc).trans >= params.termination) {
         (*acc).done = true;
     }
     return e.a == 0.0;

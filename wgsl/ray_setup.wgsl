@@ -18,7 +18,7 @@ fn ray_setup(
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
     let id = linear_id(gid, nwg);
-    if (id < skip.misc.y) {
+    if (id < skip.rays) {
         atomicAdd(&wg_rays, 1u);
         let o = stage_setup(id);
         if (o.hit) {

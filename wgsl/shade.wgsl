@@ -4,34 +4,13 @@
 //! composite sample, and the bisection of an iso bracket.
 //!
 //! Needs common.wgsl in front. Twin of backend/cpu/shade.rs (same function names) and of
-//! opencl/shade.h. Every caller is behind `LIGHTS > 0u` or `MODE == 3u`, so an unlit frame
+//! opencl/shade.h. Every caller is behind `LIGHTS > 0u` or `MODE == MODE_ISO`, so an unlit frame
 //! compiles none of it (its bindings are then unused and stripped).
 
 // Lights of a lit frame (FeatureKey::lights); 0: unlit, no gradient or lighting code.
 override LIGHTS: u32 = 0u;
 // 0 central differences (the model), 1 precomputed texture (Gradient::id).
 override GRADIENT: u32 = 0u;
-
-// Twin of layout::GpuLight.
-struct GpuLight {
-    vector: vec4<f32>, // xyz unit direction towards the light (w 0) or position (w 1)
-    color: vec4<f32>,  // rgb colour c, w specular weight
-}
-
-// Twin of layout::GpuIso.
-struct GpuIso {
-    color: vec4<f32>, // rgb colour, w opacity a_k
-    value: vec4<f32>, // x the value v_k (normalised s)
-}
-
-// Twin of layout::ShadeParams.
-struct ShadeParams {
-    material: vec4<f32>,  // ka, kd, ks, shininess
-    grad_step: vec4<f32>, // xyz half-widths h per axis (world), w eps of the normal's view bias
-    counts: vec4<u32>,    // x lights, y iso-surfaces, z bisection steps
-    lights: array<GpuLight, 8>,
-    iso: array<GpuIso, 8>,
-}
 
 @group(0) @binding(6) var<uniform> shade_params: ShadeParams;
 // Per-voxel gradients in s per index step (wgsl/gradient.wgsl builds it; a 1x1x1 dummy unless
@@ -40,7 +19,7 @@ struct ShadeParams {
 
 // Model section 8: g_a(p) = (s(p + h_a e_a) - s(p - h_a e_a)) / (2 h_a).
 fn gradient_central(p: vec3<f32>) -> vec3<f32> {
-    let h = shade_params.grad_step.xyz;
+    let h = shade_params.grad_step;
     let ex = vec3<f32>(h.x, 0.0, 0.0);
     let ey = vec3<f32>(0.0, h.y, 0.0);
     let ez = vec3<f32>(0.0, 0.0, h.z);
@@ -55,10 +34,10 @@ fn gradient_central(p: vec3<f32>) -> vec3<f32> {
 // in f32 under EXACT_FILTER, as texel_exact does the values), then divided by the world size
 // of an index step (h per axis).
 fn gradient_precomputed(p: vec3<f32>) -> vec3<f32> {
-    let uvw = (p - params.box_min.xyz) / (params.box_max.xyz - params.box_min.xyz);
+    let uvw = (p - params.box_min) / (params.box_max - params.box_min);
     var g: vec3<f32>;
     if (EXACT_FILTER) {
-        let n = vec3<i32>(params.dims.xyz);
+        let n = vec3<i32>(params.dims);
         let gc = clamp(uvw * vec3<f32>(n) - 0.5, vec3<f32>(0.0), vec3<f32>(n - 1));
         let i0 = clamp(vec3<i32>(floor(gc)), vec3<i32>(0), max(n - 2, vec3<i32>(0)));
         let i1 = min(i0 + 1, n - 1);
@@ -79,7 +58,7 @@ fn gradient_precomputed(p: vec3<f32>) -> vec3<f32> {
     } else {
         g = textureSampleLevel(gradient_tex, volume_sampler, uvw, 0.0).xyz;
     }
-    return g / shade_params.grad_step.xyz;
+    return g / shade_params.grad_step;
 }
 
 // The viewer-facing normal: m = -g, flipped to face v, then normalize(m + eps v).
@@ -88,7 +67,7 @@ fn shade_normal(g: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     if (dot(m, v) < 0.0) {
         m = -m;
     }
-    return normalize(m + shade_params.grad_step.w * v);
+    return normalize(m + shade_params.grad_eps * v);
 }
 
 // Blinn-Phong of the thesis's Cg listing over the LIGHTS lights at x (normal n, view v): a
@@ -98,9 +77,9 @@ fn blinn_phong(rgb: vec3<f32>, x: vec3<f32>, n: vec3<f32>, v: vec3<f32>) -> vec3
     var specular = vec3<f32>(0.0);
     for (var k = 0u; k < LIGHTS; k++) {
         let light = shade_params.lights[k];
-        var l = light.vector.xyz;
-        if (light.vector.w > 0.5) {
-            let to = light.vector.xyz - x;
+        var l = light.vector;
+        if (light.kind == LIGHT_POINT) {
+            let to = light.vector - x;
             let len = length(to);
             if (!(len > 0.0)) {
                 continue;
@@ -109,19 +88,19 @@ fn blinn_phong(rgb: vec3<f32>, x: vec3<f32>, n: vec3<f32>, v: vec3<f32>) -> vec3
         }
         let nl = dot(n, l);
         if (nl > 0.0) {
-            diffuse += light.color.rgb * nl;
+            diffuse += light.color * nl;
             // l + v is never zero here: n . l > 0 while n . v > 0.
             let hv = normalize(l + v);
-            specular += light.color.w * light.color.rgb * pow(max(dot(n, hv), 0.0), shade_params.material.w);
+            specular += light.specular * light.color * pow(max(dot(n, hv), 0.0), shade_params.shininess);
         }
     }
-    return rgb * (shade_params.material.x + shade_params.material.y * diffuse) + shade_params.material.z * specular;
+    return rgb * (shade_params.ambient + shade_params.diffuse * diffuse) + shade_params.specular * specular;
 }
 
 // Lit colour of a sample or surface point of colour rgb at x on a ray of direction dir.
 fn shade(rgb: vec3<f32>, x: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
     var g: vec3<f32>;
-    if (GRADIENT == 1u) {
+    if (GRADIENT == GRADIENT_PRECOMPUTED) {
         g = gradient_precomputed(x);
     } else {
         g = gradient_central(x);
@@ -134,7 +113,7 @@ fn shade(rgb: vec3<f32>, x: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
 // sample of non-zero opacity composites its lit colour (model section 8); otherwise (unlit
 // frames: the branch is constant) it is composite_sample itself.
 fn composite_sample_at(acc: ptr<function, Accum>, s: f32, seg: f32, x: vec3<f32>, dir: vec3<f32>) -> bool {
-    if (LIGHTS == 0u || MODE != 0u) {
+    if (LIGHTS == 0u || MODE != MODE_COMPOSITE) {
         return composite_sample(acc, s, seg);
     }
     let c = transfer(s);
@@ -145,19 +124,19 @@ fn composite_sample_at(acc: ptr<function, Accum>, s: f32, seg: f32, x: vec3<f32>
     }
     (*acc).rgb += (*acc).trans * alpha * rgb;
     (*acc).trans *= 1.0 - alpha;
-    if (1.0 - (*acc).trans >= params.background.w) {
+    if (1.0 - (*acc).trans >= params.termination) {
         (*acc).done = true;
     }
     return c.a == 0.0;
 }
 
 // Bisection of the iso bracket [lo, hi] whose ends lie on opposite sides of `value` (side_lo:
-// s(lo) >= value), shade_params.counts.z steps (GPU_ISO_REFINE_STEPS); the hit is the final
+// s(lo) >= value), shade_params.iso_refine steps (GPU_ISO_REFINE_STEPS); the hit is the final
 // bracket's midpoint. Only the sides of the points tried decide.
 fn iso_refine(ray: Ray, lo_in: f32, hi_in: f32, side_lo: bool, value: f32) -> f32 {
     var lo = lo_in;
     var hi = hi_in;
-    for (var k = 0u; k < shade_params.counts.z; k++) {
+    for (var k = 0u; k < shade_params.iso_refine; k++) {
         let m = 0.5 * (lo + hi);
         if (m <= lo || m >= hi) {
             break;

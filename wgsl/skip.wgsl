@@ -12,13 +12,6 @@ override SKIP_MODE: u32 = 1u;
 // map at z offset o x cells.z).
 override OCTANT_LOOKUP: u32 = 0u;
 
-// Twin of layout::SkipParams.
-struct SkipParams {
-    cells: vec4<u32>,  // xyz cells per axis, w block edge in cells
-    blocks: vec4<u32>, // xyz blocks per axis, w samples per main pass (M)
-    misc: vec4<u32>,   // x passes, y rays, z naive (1: no compaction), w unused
-}
-
 @group(1) @binding(0) var<uniform> skip: SkipParams;
 // 1 where an 8^3 block is empty.
 @group(1) @binding(1) var block_tex: texture_3d<u32>;
@@ -40,7 +33,7 @@ const SKIP_EPS_CELLS: f32 = 1e-2;
 
 // World position of sample i of n on span (the midpoint of its segment).
 fn sample_t(span: vec2<f32>, i: u32) -> f32 {
-    let dt = params.box_min.w;
+    let dt = params.dt;
     let ta = span.x + f32(i) * dt;
     let tb = min(ta + dt, span.y);
     return point_in(ta, tb);
@@ -48,12 +41,12 @@ fn sample_t(span: vec2<f32>, i: u32) -> f32 {
 
 // Continuous voxel coordinate of world point p (unclamped).
 fn to_grid(p: vec3<f32>) -> vec3<f32> {
-    return (p - params.box_min.xyz) / (params.box_max.xyz - params.box_min.xyz) * vec3<f32>(params.dims.xyz) - 0.5;
+    return (p - params.box_min) / (params.box_max - params.box_min) * vec3<f32>(params.dims) - 0.5;
 }
 
 fn cell_of(g: vec3<f32>) -> vec3<u32> {
-    let gc = clamp(g, vec3<f32>(0.0), vec3<f32>(params.dims.xyz - 1u));
-    return min(vec3<u32>(floor(gc)), skip.cells.xyz - 1u);
+    let gc = clamp(g, vec3<f32>(0.0), vec3<f32>(params.dims - 1u));
+    return min(vec3<u32>(floor(gc)), skip.cells - 1u);
 }
 
 fn dist_lookup(slot: u32, c: vec3<u32>) -> u32 {
@@ -77,10 +70,10 @@ fn octant_of(d: vec3<f32>) -> u32 {
 // skip structure, and MIP, return i.
 fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
     // MIP takes the maximum of s, which an invisible sample can still hold: never skip.
-    if (SKIP_MODE < 2u || MODE == 1u) {
+    if (SKIP_MODE < SKIP_BLOCK || MODE == MODE_MIP) {
         return i;
     }
-    let dt = params.box_min.w;
+    let dt = params.dt;
     // Pre-integrated segments are asked at their front boundary (cpu: SkipData::skip_to).
     var t = sample_t(span, i);
     if (PREINT) {
@@ -89,19 +82,19 @@ fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
     let g = to_grid(ray.origin + t * ray.dir);
     let c = cell_of(g);
     // Grid units per unit of the ray parameter.
-    let dg = ray.dir * vec3<f32>(params.dims.xyz) / (params.box_max.xyz - params.box_min.xyz);
+    let dg = ray.dir * vec3<f32>(params.dims) / (params.box_max - params.box_min);
     var more: f32;
-    if (SKIP_MODE == 2u) {
-        let b = c / skip.cells.w;
+    if (SKIP_MODE == SKIP_BLOCK) {
+        let b = c / skip.block_cells;
         if (textureLoad(block_tex, b, 0).r == 0u) {
             return i;
         }
         // The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border block
         // also owns everything beyond the grid, which clamps into it.
-        var lo = vec3<f32>(b * skip.cells.w);
-        var hi = vec3<f32>(min((b + 1u) * skip.cells.w, skip.cells.xyz));
+        var lo = vec3<f32>(b * skip.block_cells);
+        var hi = vec3<f32>(min((b + 1u) * skip.block_cells, skip.cells));
         lo = select(lo, vec3<f32>(-BIG), b == vec3<u32>(0u));
-        hi = select(hi, vec3<f32>(BIG), b + 1u >= skip.blocks.xyz);
+        hi = select(hi, vec3<f32>(BIG), b + 1u >= skip.blocks);
         var t_exit = BIG;
         for (var a = 0u; a < 3u; a++) {
             if (dg[a] > 0.0) {
@@ -113,9 +106,9 @@ fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
         more = floor(t_exit / dt - SKIP_EPS_STEPS);
     } else {
         var d: f32;
-        if (SKIP_MODE != 4u || OCTANT_LOOKUP == 1u) {
+        if (SKIP_MODE != SKIP_NN_OCTANT || OCTANT_LOOKUP == OCTANT_BOUND) {
             d = f32(textureLoad(dist0, c, 0).r);
-        } else if (OCTANT_LOOKUP == 2u) {
+        } else if (OCTANT_LOOKUP == OCTANT_ATLAS) {
             d = f32(textureLoad(dist0, vec3<u32>(c.xy, c.z + octant_of(ray.dir) * skip.cells.z), 0).r);
         } else {
             d = f32(dist_lookup(octant_of(ray.dir), c));

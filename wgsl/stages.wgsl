@@ -14,11 +14,6 @@
 const RESUME_FINISHED: u32 = 0xffffffffu;
 // Count per layer section (group 2 binding 5): geometry frames only.
 const SECTIONS: bool = GEOMETRY;
-// Bit 4 (bit 3 is the fragment path's FLAG_RETIRED): the clip state does not keep the volume.
-const FLAG_UNKEPT: u32 = 16u;
-// Bits 8..15: layers passed (the ray's section); bits 16..23: flips applied.
-const LAYER_SHIFT: u32 = 8u;
-const FLIP_SHIFT: u32 = 16u;
 
 struct MarchOutcome {
     taken: u32,
@@ -90,7 +85,7 @@ fn stage_setup(id: u32) -> SetupOutcome {
     var acc = composite_init();
     let g = geo_begin(id, span, count);
     // Iso: the sample at t0 opens the first bracket (the host counts it: one per hit ray).
-    if (MODE == 3u && count > 0u) {
+    if (MODE == MODE_ISO && count > 0u) {
         iso_begin(ray, g, &acc);
     }
     var st = RayState(acc.rgb, acc.trans, span, acc.max_s, 0u, 0u, g.n, 0u, 0xffffffffu);
@@ -133,7 +128,7 @@ fn stage_intermediate(id: u32, pass_index: u32) -> InterOutcome {
         if (st.next >= g.n) {
             finish_ray(id, &st, g, &acc);
         } else {
-            out.resume = st.next / skip.blocks.w;
+            out.resume = st.next / skip.pass_samples;
             st.resume = out.resume;
             if (out.resume == pass_index) {
                 st.main_pass = pass_index;
@@ -159,7 +154,7 @@ fn stage_march(id: u32, pass_index: u32) -> MarchOutcome {
     var g = geo_of(id, st);
     // The section the ray is in counts, whether or not the march enters another.
     let first = select(0u, 1u << g.layer, SECTIONS);
-    let end = min((pass_index + 1u) * skip.blocks.w, g.n);
+    let end = min((pass_index + 1u) * skip.pass_samples, g.n);
     let w = march_window(ray_of(id), &g, &acc, st.next, end, false);
     st.next = w.next;
     st.resume = pass_index + 1u;

@@ -46,7 +46,7 @@ mod upload;
 
 pub use device::list_devices;
 pub use program::{
-    build_options, geometry_build_options, program_source, COMMON_H, LAYOUT_PROBE, MARCH_H, MULTIPASS_CL, MULTIPASS_H, PEEL_CL,
+    build_options, geometry_build_options, program_source, ABI_H, COMMON_H, MARCH_H, MULTIPASS_CL, MULTIPASS_H, PEEL_CL,
     PROGRAM_FILES, RAYCAST_CL, SKIP_H,
 };
 
@@ -266,9 +266,14 @@ impl Backend for OpenClBackend {
         let skip = self.skip.as_ref().expect("skip structures made above");
         let frame = self.frame.as_mut().expect("frame buffers made above");
         let skip_params = SkipParams {
-            cells: [skip.cells[0], skip.cells[1], skip.cells[2], BLOCK_SIZE],
-            blocks: [skip.blocks[0], skip.blocks[1], skip.blocks[2], scene.samples_per_pass],
-            misc: [passes, rays, u32::from(multi && !scene.compaction), 0],
+            cells: [skip.cells[0], skip.cells[1], skip.cells[2]],
+            block_cells: BLOCK_SIZE,
+            blocks: [skip.blocks[0], skip.blocks[1], skip.blocks[2]],
+            pass_samples: scene.samples_per_pass,
+            passes,
+            rays,
+            naive: u32::from(multi && !scene.compaction),
+            _pad0: 0,
         };
         let args = FrameArgs {
             program: &program,

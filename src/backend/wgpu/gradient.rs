@@ -19,7 +19,7 @@ use std::sync::Arc;
 pub struct GradientParams {
     /// xyz: volume dims.
     pub dims: [u32; 4],
-    /// x, y: s = clamp(texel * x + y, 0, 1) (`RaycastParams::norm`).
+    /// x, y: s = clamp(texel * x + y, 0, 1) (`RaycastParams::norm_scale`, `norm_offset`).
     pub norm: [f32; 4],
 }
 
@@ -78,7 +78,7 @@ impl GradientResources {
     }
 
     /// Builds the texture for `vol` under `window` unless the cached one is for them;
-    /// `norm` is the frame's `RaycastParams::norm` (the texel-to-s map of this upload).
+    /// `norm` is the frame's `RaycastParams::{norm_scale, norm_offset, tf_size}` (the texel-to-s map of this upload).
     pub fn ensure(&mut self, ctx: &GpuContext, tex: &VolumeTexture, window: Window, norm: [f32; 4]) -> Result<()> {
         self.last_build_ms = None;
         if matches!(&self.built, Some(b) if Arc::ptr_eq(&b.source, &tex.source) && b.window == window) {

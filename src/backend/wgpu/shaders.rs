@@ -41,7 +41,8 @@ macro_rules! module {
 
 /// Every WGSL module. Order does not matter: `compose` orders by imports.
 pub const MODULES: &[Module] = &[
-    module!("common", [], ["MODE", "EXACT_FILTER", "JITTER", "PREINT"]),
+    module!("abi", [], []),
+    module!("common", ["abi"], ["MODE", "EXACT_FILTER", "JITTER", "PREINT"]),
     module!("skip", ["common"], ["SKIP_MODE", "OCTANT_LOOKUP"]),
     module!("layers_none", ["common"], []),
     module!("layers_tex", ["common", "peel_params"], ["CLIPS"]),
@@ -73,7 +74,7 @@ pub const MODULES: &[Module] = &[
     module!("fragment", ["cast", "stages", "project"], ["FRAG_COUNTERS"]),
     module!("fragment_march", ["fragment"], []),
     module!("fragment_march_early", ["fragment"], []),
-    module!("peel_params", [], []),
+    module!("peel_params", ["abi"], []),
     module!("peel", ["common", "peel_params"], []),
     module!("peel_raster", ["common", "project", "peel_params"], []),
     module!("limit", ["common", "pixel_order"], ["LIMIT_STAGE"]),

@@ -187,9 +187,14 @@ impl SkipResources {
 
     pub fn params(&self, scene: &Scene, passes: u32, naive: bool) -> SkipParams {
         SkipParams {
-            cells: [self.cells[0], self.cells[1], self.cells[2], BLOCK_SIZE],
-            blocks: [self.blocks[0], self.blocks[1], self.blocks[2], scene.samples_per_pass],
-            misc: [passes, scene.width * scene.height, naive as u32, 0],
+            cells: [self.cells[0], self.cells[1], self.cells[2]],
+            block_cells: BLOCK_SIZE,
+            blocks: [self.blocks[0], self.blocks[1], self.blocks[2]],
+            pass_samples: scene.samples_per_pass,
+            passes,
+            rays: scene.width * scene.height,
+            naive: naive as u32,
+            _pad0: 0,
         }
     }
 }

@@ -132,7 +132,7 @@ impl WgpuBackend {
             let stride = bufs.uniform_stride as usize;
             let mut slots = vec![0u8; stride * (passes as usize + 1)];
             for p in 0..=passes {
-                let slot = FragPass { index: p, passes, margin: margin as f32, pad: 0 };
+                let slot = FragPass { index: p, passes, margin: margin as f32, _pad0: 0 };
                 let at = p as usize * stride;
                 slots[at..at + std::mem::size_of::<FragPass>()].copy_from_slice(bytemuck::bytes_of(&slot));
             }

@@ -335,7 +335,10 @@ impl PeelResources {
             any_opaque: u32::from(g.any_opaque),
             surface_root: g.surface_root,
             n_clips: g.clip_count,
-            inf: [f32::INFINITY, if raster { 1.0 } else { 0.0 }, 0.0, 0.0],
+            inf: f32::INFINITY,
+            raster_wrote: if raster { 1.0 } else { 0.0 },
+            _pad0: 0.0,
+            _pad1: 0.0,
         };
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&pp));
         let d = &ctx.device;

@@ -238,21 +238,30 @@ impl PeelResources {
         };
         let mut peeled = 0;
         if tris > 0 {
-            run(RasterPass { stage: 0, slice: n, n_layers: n, pad: 0 }, false)?;
-            run(RasterPass { stage: 1, slice: n, n_layers: n, pad: 0 }, false)?;
+            run(RasterPass { stage: 0, slice: n, n_layers: n, _pad0: 0 }, false)?;
+            run(RasterPass { stage: 1, slice: n, n_layers: n, _pad0: 0 }, false)?;
             for k in 0..n {
                 // Stop early when a pass peels nothing: the layers behind stay empty.
-                if run(RasterPass { stage: 0, slice: k, n_layers: n, pad: 0 }, true)? == 0 {
+                if run(RasterPass { stage: 0, slice: k, n_layers: n, _pad0: 0 }, true)? == 0 {
                     break;
                 }
-                run(RasterPass { stage: 1, slice: k, n_layers: n, pad: 0 }, false)?;
+                run(RasterPass { stage: 1, slice: k, n_layers: n, _pad0: 0 }, false)?;
                 peeled += 1;
             }
         }
         self.last_raster_layers = Some(peeled);
         // The resolve reads slice n's RasterPass.n_layers.
-        ctx.queue.write_buffer(&r.pass, 0, bytemuck::bytes_of(&RasterPass { stage: 0, slice: n, n_layers: n, pad: 0 }));
-        let pp = PeelParams { n_layers: n, any_opaque: 0, surface_root: 0, n_clips: 0, inf: [f32::INFINITY, 1.0, 0.0, 0.0] };
+        ctx.queue.write_buffer(&r.pass, 0, bytemuck::bytes_of(&RasterPass { stage: 0, slice: n, n_layers: n, _pad0: 0 }));
+        let pp = PeelParams {
+            n_layers: n,
+            any_opaque: 0,
+            surface_root: 0,
+            n_clips: 0,
+            inf: f32::INFINITY,
+            raster_wrote: 1.0,
+            _pad0: 0.0,
+            _pad1: 0.0,
+        };
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&pp));
         let bind_layers = &out.write_group;
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("peel.resolve") });
