@@ -31,6 +31,7 @@ mod iso;
 mod known_answers;
 mod lighting;
 mod long_rays;
+mod march_shape;
 mod opencl_backend;
 mod opencl_geometry;
 mod proptest_parsers;
