@@ -218,7 +218,7 @@ struct FragPass {
 #define GRADIENT_CENTRAL 0u
 #define GRADIENT_PRECOMPUTED 1u
 
-// Values of OCTANT_LOOKUP (layout::OctantLookup::id).
+// Values of OCTANT_LOOKUP (abi::OctantLookup::id).
 #define OCTANT_SWITCH 0u
 #define OCTANT_BOUND 1u
 #define OCTANT_ATLAS 2u

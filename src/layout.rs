@@ -4,7 +4,8 @@
 //! shaders' twins are generated; they are re-exported here.
 
 pub use crate::abi::{
-    FragPass, GpuIso, GpuLight, PassFrame, PeelParams, RasterPass, RayState, RaycastParams, ShadeParams, SkipParams, WgCounters,
+    FragPass, GpuIso, GpuLight, OctantLookup, PassFrame, PeelParams, RasterPass, RayState, RaycastParams, ShadeParams,
+    SkipParams, WgCounters,
 };
 use crate::scene::{Filter, Gradient, Mode, Scene, SkipMode, Tile, WorldLight, MAX_ISO, MAX_LIGHTS};
 
@@ -90,37 +91,6 @@ pub struct FeatureKey {
     pub preint: bool,
     /// How nn-octant's maps are read (override `OCTANT_LOOKUP`; `scene::OctantBind`).
     pub octant: OctantLookup,
-}
-
-/// How a probe reads nn-octant's map (`OCTANT_LOOKUP` in wgsl/skip.wgsl; `scene::OctantBind`
-/// chooses, the backend falls back to `Switch` where the others cannot serve the frame).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum OctantLookup {
-    /// One of the 8 maps bound in slots 0..8, picked per probe.
-    #[default]
-    Switch,
-    /// The frame's octant map bound in slot 0 (every ray has that octant).
-    Bound,
-    /// The 8 maps stacked along z in one texture in slot 0.
-    Atlas,
-}
-
-impl OctantLookup {
-    /// The name of its shader constant (`OCTANT_SWITCH`, ...).
-    pub fn name(self) -> &'static str {
-        match self {
-            OctantLookup::Switch => "switch",
-            OctantLookup::Bound => "bound",
-            OctantLookup::Atlas => "atlas",
-        }
-    }
-    pub fn id(self) -> u32 {
-        match self {
-            OctantLookup::Switch => 0,
-            OctantLookup::Bound => 1,
-            OctantLookup::Atlas => 2,
-        }
-    }
 }
 
 impl FeatureKey {

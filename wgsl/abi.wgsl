@@ -217,7 +217,7 @@ const SKIP_NN_VIEW: u32 = 5u;
 const GRADIENT_CENTRAL: u32 = 0u;
 const GRADIENT_PRECOMPUTED: u32 = 1u;
 
-// Values of OCTANT_LOOKUP (layout::OctantLookup::id).
+// Values of OCTANT_LOOKUP (abi::OctantLookup::id).
 const OCTANT_SWITCH: u32 = 0u;
 const OCTANT_BOUND: u32 = 1u;
 const OCTANT_ATLAS: u32 = 2u;

@@ -395,6 +395,37 @@ pub const FLIP_SHIFT: u32 = 16;
 pub const LIGHT_DIRECTIONAL: f32 = 0.0;
 pub const LIGHT_POINT: f32 = 1.0;
 
+/// How a probe reads nn-octant's map (`OCTANT_LOOKUP` in wgsl/skip.wgsl; re-exported by `layout`; `scene::OctantBind`
+/// chooses, the backend falls back to `Switch` where the others cannot serve the frame).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum OctantLookup {
+    /// One of the 8 maps bound in slots 0..8, picked per probe.
+    #[default]
+    Switch,
+    /// The frame's octant map bound in slot 0 (every ray has that octant).
+    Bound,
+    /// The 8 maps stacked along z in one texture in slot 0.
+    Atlas,
+}
+
+impl OctantLookup {
+    /// The name of its shader constant (`OCTANT_SWITCH`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            OctantLookup::Switch => "switch",
+            OctantLookup::Bound => "bound",
+            OctantLookup::Atlas => "atlas",
+        }
+    }
+    pub fn id(self) -> u32 {
+        match self {
+            OctantLookup::Switch => 0,
+            OctantLookup::Bound => 1,
+            OctantLookup::Atlas => 2,
+        }
+    }
+}
+
 /// The shader id of a mode (`MODE` override, OpenCL `-D MODE`).
 pub fn mode_id(m: Mode) -> u32 {
     match m {
@@ -427,7 +458,7 @@ fn upper(s: &str) -> String {
 /// and names) and the bits of `RayState::flags`.
 pub fn constants() -> Vec<ConstGroup> {
     let c = |name: String, value: u32| Constant { name, value };
-    let octants = [crate::layout::OctantLookup::Switch, crate::layout::OctantLookup::Bound, crate::layout::OctantLookup::Atlas];
+    let octants = [OctantLookup::Switch, OctantLookup::Bound, OctantLookup::Atlas];
     vec![
         ConstGroup {
             doc: "Values of MODE (layout::FeatureKey::mode).",
@@ -445,7 +476,7 @@ pub fn constants() -> Vec<ConstGroup> {
                 .collect(),
         },
         ConstGroup {
-            doc: "Values of OCTANT_LOOKUP (layout::OctantLookup::id).",
+            doc: "Values of OCTANT_LOOKUP (abi::OctantLookup::id).",
             items: octants.iter().map(|o| c(format!("OCTANT_{}", upper(o.name())), o.id())).collect(),
         },
         ConstGroup {
