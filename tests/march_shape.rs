@@ -1,6 +1,6 @@
 //! The three marches have the same shape: the functions of the ray march in WGSL
 //! (wgsl/march.wgsl with its layer source wgsl/layers_tex.wgsl), OpenCL (opencl/march.h) and
-//! the CPU reference (src/backend/cpu/march.rs) are the same list of names, and each calls the
+//! the CPU reference (crates/volcast-core/src/backend/cpu/march.rs) are the same list of names, and each calls the
 //! same march functions (its stages). A function or a stage added in one language and not the
 //! others fails here with the missing names, unless `HELPERS` says why that language alone
 //! needs it.
@@ -14,7 +14,7 @@ use std::collections::{BTreeMap, BTreeSet};
 const LANGS: [(&str, &[&str]); 3] = [
     ("WGSL", &["wgsl/march.wgsl", "wgsl/layers_tex.wgsl"]),
     ("OpenCL", &["opencl/march.h"]),
-    ("CPU", &["src/backend/cpu/march.rs"]),
+    ("CPU", &["crates/volcast-core/src/backend/cpu/march.rs"]),
 ];
 
 /// Functions only one or two languages have, and why: they are expanded into their callers and
