@@ -16,6 +16,7 @@
 use crate::common;
 use crate::common::hostile;
 
+use common::tolerance::{GPU_CPU_EXACT_TOL, RESCALE_CPU_TOL, RESCALE_GPU_TOL};
 use common::*;
 use hostile::*;
 use std::path::{Path, PathBuf};
@@ -722,15 +723,6 @@ fn volume_api_refuses_huge_dims_without_panicking() {
 
 // ------------------------------------------------------------------ renders
 
-/// Two CPU renders of the same values, one scaled by 1e308: only f64 rounding differs, then
-/// the f32 of the frame.
-const RESCALE_CPU_TOL: Tolerance = Tolerance { mean: 1e-7, max: 1e-6, p99: 1e-6 };
-/// Two GPU renders of the same values, one scaled by 1e308: f32 texels of the data's halves
-/// against the plain ones, a few f32 ulps of s.
-const RESCALE_GPU_TOL: Tolerance = Tolerance { mean: 1e-5, max: 1e-4, p99: 5e-5 };
-/// GPU against the CPU reference with the exact filter (tests/agreement.rs's EXACT_TOL).
-const EXACT_TOL: Tolerance = Tolerance { mean: 2e-6, max: 1e-4, p99: 2e-5 };
-
 const SIZE: u32 = 16;
 const N: u32 = 12;
 
@@ -813,7 +805,7 @@ fn pm1e308_renders_like_its_rescaled_copy(kind: BackendKind) {
     let tol = if kind == BackendKind::Cpu { RESCALE_CPU_TOL } else { RESCALE_GPU_TOL };
     assert_close(&fa, &fb, tol, ("pm1e308", "rescaled"), &format!("pm1e308-{}", kind.name()));
     if kind != BackendKind::Cpu {
-        assert_close(&fa, &cpu(&a), EXACT_TOL, (kind.name(), "cpu"), &format!("pm1e308-{}-vs-cpu", kind.name()));
+        assert_close(&fa, &cpu(&a), GPU_CPU_EXACT_TOL, (kind.name(), "cpu"), &format!("pm1e308-{}-vs-cpu", kind.name()));
     }
 }
 
@@ -866,7 +858,7 @@ fn replaced_inf_above_renders_like_cpu(kind: BackendKind) {
     let reference = cpu(&sc);
     assert_not_blank(&reference, "cpu");
     let got = guarded_render(kind, &sc);
-    assert_close(&got, &reference, EXACT_TOL, (kind.name(), "cpu"), &format!("inf-above-{}", kind.name()));
+    assert_close(&got, &reference, GPU_CPU_EXACT_TOL, (kind.name(), "cpu"), &format!("inf-above-{}", kind.name()));
 }
 
 fn replaced_inf_below_renders_like_cpu(kind: BackendKind) {
@@ -874,7 +866,7 @@ fn replaced_inf_below_renders_like_cpu(kind: BackendKind) {
     let reference = cpu(&sc);
     assert_not_blank(&reference, "cpu");
     let got = guarded_render(kind, &sc);
-    assert_close(&got, &reference, EXACT_TOL, (kind.name(), "cpu"), &format!("inf-below-{}", kind.name()));
+    assert_close(&got, &reference, GPU_CPU_EXACT_TOL, (kind.name(), "cpu"), &format!("inf-below-{}", kind.name()));
 }
 
 mod cpu {

@@ -4,17 +4,12 @@
 //! end of the box; a march cut short shows in the samples counted and in the X-ray image.
 
 use crate::common;
+use common::tolerance::LONG_RAY_TOL;
 use common::*;
 use volcast::backend::BackendKind;
-use volcast::compare::{compare, counters_within_bound, Tolerance};
+use volcast::compare::{compare, counters_within_bound};
 use volcast::scene::{Filter, Mode};
 use volcast::volume::procedural;
-
-/// Exact filter against the f64 reference over ~130,000 samples a ray: f32 sample positions
-/// along a ray of that length drift by ~1e-7 world units, and the X-ray sum adds as many f32
-/// terms (PoCL: 3.4e-5 mean, 6.9e-5 max), so about 1e-4 of the 0..1 value; a ray cut at half
-/// its samples is off by > 1e-2.
-const LONG_RAY_TOL: Tolerance = Tolerance { mean: 1e-4, max: 5e-4, p99: 5e-4 };
 
 /// A ray along the view through a 128^3 phantom at the smallest step: 128,000 samples a side.
 const STEP: f64 = volcast::scene::MIN_STEP;

@@ -62,6 +62,12 @@ pub const OPENCL_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-4, max: 5e-3
 /// volcast's `CROSSCHECK_HARDWARE_TOL`).
 pub const WGPU_GEOMETRY_HARDWARE_TOL: Tolerance = Tolerance { mean: 2e-3, max: 5e-2, p99: 1e-2 };
 
+/// Any GPU backend against the CPU reference, exact filter, on rays of ~130,000 samples
+/// (long_rays.rs): f32 sample positions along a ray of that length drift by ~1e-7 world units,
+/// and the X-ray sum adds as many f32 terms (PoCL: 3.4e-5 mean, 6.9e-5 max), so about 1e-4 of
+/// the 0..1 value; a ray cut at half its samples is off by > 1e-2.
+pub const LONG_RAY_TOL: Tolerance = Tolerance { mean: 1e-4, max: 5e-4, p99: 5e-4 };
+
 // ------------------------------------------------------------ two GPU paths, or one path twice
 
 /// wgpu against OpenCL through geometry, exact filter (gpu_geometry.rs): each is within
@@ -113,6 +119,14 @@ pub const VIEW_MAP_GPU_ABOVE_CPU_FRACTION: f64 = 6e-3;
 /// rounding of the two kernels differs, ~1e-6 at a pixel.
 pub const OPENCL_MULTI_VS_SINGLE_GEOMETRY_TOL: Tolerance = Tolerance { mean: 1e-7, max: 1e-6, p99: 1e-6 };
 
+/// Two CPU renders of the same values, one scaled by 1e308 (hostile_values.rs): only f64
+/// rounding differs, then the f32 of the frame.
+pub const RESCALE_CPU_TOL: Tolerance = Tolerance { mean: 1e-7, max: 1e-6, p99: 1e-6 };
+
+/// Two GPU renders of the same values, one scaled by 1e308 (hostile_values.rs): f32 texels of
+/// the data's halves against the plain ones, a few f32 ulps of s.
+pub const RESCALE_GPU_TOL: Tolerance = Tolerance { mean: 1e-5, max: 1e-4, p99: 5e-5 };
+
 // ------------------------------------------------------------ the CPU against closed forms
 
 /// A CPU image against a closed form evaluated in f64 (geometry.rs): the reference's f64
@@ -155,19 +169,27 @@ pub const LIT_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 5e-5, max: 1e-3, 
 /// image: max 1.2e-2 at one pixel).
 pub const LIT_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 1e-3, max: 5e-2, p99: 1e-2 };
 
-/// An iso frame of a GPU backend against the CPU, exact filter (iso.rs): colours. Away from
-/// silhouettes the hit moves by the f32 bisection's rounding (~1e-7) and the normal by the
-/// gradient's f32 rounding (as `LIT_GPU_CPU_EXACT_TOL`). Measured on lavapipe and PoCL (the
-/// hard cases and four shared volumes at 40^2): mean <= 1.2e-5, p99 <= 8.8e-5, max <= 1.9e-4.
-/// `max` allows a ray tangent to a surface to find it in one backend only (a whole colour
-/// step); such hits are bounded separately by `compare::hit_mismatch_bound`.
-pub const ISO_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 1e-4, max: 0.5, p99: 1e-3 };
+/// An iso frame of a GPU backend against the CPU, exact filter (iso.rs, accuracy.rs): colours.
+/// Away from silhouettes the hit moves by the f32 bisection's rounding (~1e-7) and the normal by
+/// the gradient's f32 rounding (as `LIT_GPU_CPU_EXACT_TOL`). Measured on lavapipe (compute and
+/// fragment) and PoCL (the hard cases and four shared volumes at 40^2, accuracy.rs's jittered
+/// and coarse-refinement spheres): mean <= 1.2e-5, p99 <= 8.8e-5, max <= 1.9e-4 (bucky, wgpu's
+/// f16 precomputed gradients, as `LIT_GPU_CPU_EXACT_TOL`'s worst case); the tangent-ray case's
+/// max is 2e-6, as no ray finds a surface in one backend only. `max` bounds every pixel: ~5x the
+/// f16 gradients' worst, the bound `LIT_GPU_CPU_EXACT_TOL` gives the same store. A device on
+/// which a tangent ray does flip exceeds it by a whole colour step and needs its own constant
+/// (such hits' depths are bounded by `compare::hit_mismatch_bound`).
+pub const ISO_GPU_CPU_EXACT_TOL: Tolerance = Tolerance { mean: 1e-4, max: 1e-3, p99: 1e-3 };
 
 /// The same, hardware filter: the fixed-point filter moves the field by up to 1/512 voxel of
 /// its local change, the hit by as much over the field's slope along the ray, and the normal by
-/// a few degrees where the field curves; a silhouette pixel can flip (measured on lavapipe:
-/// mean 8.1e-4, p99 7.7e-3, max 0.30 at one flipped pixel).
-pub const ISO_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 3e-3, max: 1.0, p99: 3e-2 };
+/// a few degrees where the field curves; a silhouette pixel can flip, i.e. find the surface in
+/// one backend and what lies behind it in the other. Measured on lavapipe (compute and
+/// fragment alike): mean 8.1e-4, p99 7.7e-3, max 0.30 (engine; bucky 0.26), each max one
+/// flipped pixel; PoCL, which blends in f32, max 1.9e-5. `max` bounds such a flip by the
+/// contrast of these scenes' lit surfaces against what lies behind them (0.30 at most here):
+/// 0.4, where a wrong normal or a hit far off at a flip would reach the full 0..1 range.
+pub const ISO_GPU_CPU_HARDWARE_TOL: Tolerance = Tolerance { mean: 3e-3, max: 0.4, p99: 3e-2 };
 
 /// Iso hit depth against the sphere phantom's analytic chord, world units (iso.rs), at 64^3,
 /// within 0.8 R of the centre: trilinear interpolation of the cone field 1 - r / 0.9
