@@ -14,7 +14,7 @@
 //! Filter paths on PoCL 3.1 (pthread device, 2 shared cores of a Xeon with AVX-512), 256x256
 //! image of the 128^3 f32 shepp-logan phantom, composite, step 0.5, kernel time from event
 //! profiling, median of 12 frames alternating the two paths, two runs under load from other
-//! work (tests/opencl_backend.rs::filter_paths_timing):
+//! work (benches/filter_paths.rs):
 //!   EXACT_FILTER=1 (f32 buffer, eight loads blended here):          1.2 s, 1.5 s
 //!   EXACT_FILTER=0 (image3d_t, read_imagef with CLK_FILTER_LINEAR): 1.6 s, 2.1 s
 //! so the buffer path is 1.35-1.4x faster on PoCL. PoCL has no texture unit: its read_imagef is a

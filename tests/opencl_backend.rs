@@ -732,52 +732,6 @@ fn opencl_gpu_time_sums_the_frame_kernels() {
     }
 }
 
-// ---------------------------------------------------------------- timing (not a check)
-
-/// Kernel time of both filter paths on a 128^3 phantom at 256x256, for the note at the top of
-/// opencl/raycast.cl; rounds alternate the filters so that load from other processes hits both.
-/// `VOLCAST_TIMING=<pixels>,<voxels>` changes the sizes (e.g. `1024,256` for a GPU).
-/// `cargo test --test opencl_backend -- --ignored --nocapture filter_paths`.
-#[test]
-#[ignore = "a measurement, not a check"]
-fn filter_paths_timing() {
-    const ROUNDS: usize = 4;
-    const FRAMES: usize = 3;
-    let sizes = std::env::var("VOLCAST_TIMING").unwrap_or_else(|_| "256,128".into());
-    let (px, vx) = sizes.split_once(',').expect("VOLCAST_TIMING=<pixels>,<voxels>");
-    let (px, vx): (u32, u32) = (px.trim().parse().unwrap(), vx.trim().parse().unwrap());
-    let mut cl = opencl();
-    let mut sc = Scene::new(procedural::phantom("shepp-logan", [vx; 3]).unwrap());
-    sc.width = px;
-    sc.height = px;
-    sc.transfer = tf();
-    let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    for round in 0..ROUNDS {
-        for (i, filter) in [Filter::Exact, Filter::Hardware].into_iter().enumerate() {
-            sc.filter = filter;
-            if round == 0 {
-                render(&mut cl, &sc); // program build and upload
-            }
-            for _ in 0..FRAMES {
-                let f = render(&mut cl, &sc);
-                times[i].push(f.gpu_time_ms.unwrap_or(f64::NAN));
-            }
-        }
-    }
-    for (i, name) in ["exact (buffer)", "hardware (image)"].into_iter().enumerate() {
-        let t = &mut times[i];
-        t.sort_by(f64::total_cmp);
-        eprintln!(
-            "{name}, {px}x{px} of {vx}^3 on {}: kernel ms median {:.3} (min {:.3}, max {:.3}, {} frames)",
-            cl.device_name(),
-            t[t.len() / 2],
-            t[0],
-            t[t.len() - 1],
-            t.len()
-        );
-    }
-}
-
 // ---------------------------------------------------------------- lighting and iso-surfaces
 
 /// The sparse scene lit (composite) or as two iso-surfaces (iso: a transparent one at 0.6 in

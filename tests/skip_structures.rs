@@ -710,27 +710,3 @@ fn build_times_on_marschner_lobb_128() {
         assert!(omni.dist[i] <= view.dist[i], "cell {c:?}");
     }
 }
-
-/// `cargo test --release --test skip_structures -- --ignored --nocapture` for the 256^3 numbers.
-#[test]
-#[ignore = "slow in debug; run with --release --ignored"]
-fn build_times_on_marschner_lobb_256() {
-    let _serial = serial();
-    let vol = volcast::volume::procedural::phantom("marschner-lobb", [256; 3]).unwrap();
-    let vis = classify(&vol, UNIT_WINDOW, &threshold_tf(0.6));
-    let axis = normalize([0.3, -0.4, 0.85]);
-    let omni = DistanceMap::omni(&vis);
-    let exact = DistanceMap::octants_exact(&vis);
-    let view = DistanceMap::view_from(&omni, Some(&exact), axis, 0.1);
-    let omni_kd = DistanceMap::omni_kd(&vis);
-    assert_eq!(omni.dist, omni_kd.dist);
-    eprintln!(
-        "skip structures, marschner-lobb 256^3, alpha 0 below s = 0.6 ({:.0}% of cells visible), {} build:",
-        100.0 * vis.visible_count() as f64 / vis.cell_count() as f64,
-        if cfg!(debug_assertions) { "debug" } else { "release" },
-    );
-    eprintln!("  omni (transform)          {:9.1} ms", omni.build_ms);
-    eprintln!("  omni (k-d tree)           {:9.1} ms", omni_kd.build_ms);
-    eprintln!("  octants exact (all 8)     {:9.1} ms", exact[0].build_ms);
-    eprintln!("  view, march + octant      {:9.1} ms", view.build_ms);
-}
