@@ -1,7 +1,9 @@
-//! The OpenCL backend against the float64 CPU reference and the wgpu backend: images per mode
-//! and filter, counters, skip modes and multi-pass (images against mode none, per-pass counts
-//! against wgpu, the skip-structure cache, GPU time), the struct layout the OpenCL compiler sees,
-//! device selection and its errors.
+//! The OpenCL backend against the float64 CPU reference and the wgpu backend: integer volumes'
+//! image formats, cached uploads, counters, skip modes and multi-pass (images against mode none,
+//! per-pass counts against wgpu, the skip-structure cache, GPU time), the struct layout the
+//! OpenCL compiler sees, device selection and its errors. The claims every GPU backend shares
+//! (each mode and filter against the CPU: agreement.rs; skip modes: skip_safety.rs; lighting,
+//! iso) run on OpenCL through the backend macros (tests/common), not here.
 //!
 //! Needs an OpenCL platform (PoCL is enough); the wgpu comparisons pass with a note where no wgpu
 //! adapter exists. Scenes are small (<= 64x64 pixels, volumes <= 48^3) so the suite stays fast
@@ -103,21 +105,6 @@ fn check_against_cpu(name: &str, sc: &Scene) {
 }
 
 // ---------------------------------------------------------------- images
-
-#[test]
-fn opencl_matches_cpu_on_sphere_phantom_composite() {
-    check_against_cpu("sphere_composite", &sphere(Mode::Composite, Filter::Exact));
-}
-
-#[test]
-fn opencl_matches_cpu_on_sphere_phantom_mip() {
-    check_against_cpu("sphere_mip", &sphere(Mode::Mip, Filter::Exact));
-}
-
-#[test]
-fn opencl_matches_cpu_on_sphere_phantom_xray() {
-    check_against_cpu("sphere_xray", &sphere(Mode::Xray, Filter::Exact));
-}
 
 /// u8 and u16 volumes take the unorm image formats and their texel affine; a mistake there
 /// (e.g. normalising twice) shows as a factor-of-255 error, far outside the tolerance.
