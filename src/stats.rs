@@ -1,7 +1,7 @@
 //! The statistics of one rendered frame as JSON: what `volcast render --stats` writes and what
 //! the Python module's `render` returns as a dict, from one function so both have the same keys.
 
-use crate::backend::{Backend, Frame};
+use crate::backend::{Backend, Frame, SkipBuiltOn};
 use crate::scene::Scene;
 
 fn byte_map<S: ToString>(v: Vec<(S, u64)>) -> serde_json::Value {
@@ -14,7 +14,7 @@ pub fn frame_stats(sc: &Scene, b: &dyn Backend, f: &Frame) -> serde_json::Value 
     // 32-bit keys (u32, i32, f32 volumes whose classification ran on the device) take wider
     // min/max buffers.
     let wide = crate::skip::gpu_build::KeyKind::of(&sc.volume.data).is_some_and(|k| k.wide())
-        && b.skip_built_on().as_deref() == Some("gpu");
+        && b.skip_built_on() == Some(SkipBuiltOn::Gpu);
     serde_json::json!({
         "backend": b.name(),
         "adapter": b.device_name(),
@@ -58,10 +58,10 @@ pub fn frame_stats(sc: &Scene, b: &dyn Backend, f: &Frame) -> serde_json::Value 
         "skip_build_ms": f.skip_build_ms,
         "skip_built_on": b.skip_built_on(),
         "skip_structure_bytes": byte_map(crate::skip::structure_bytes(sc.volume.dims, sc.skip)),
-        "skip_gpu_build_bytes": b.skip_built_on().is_some_and(|w| w.starts_with("gpu")).then(|| byte_map(if b.name() == "opencl" {
-            crate::backend::opencl::skip_build::memory(sc.volume.dims, sc.skip, wide)
-        } else {
-            crate::backend::wgpu::skip_build::memory(sc.volume.dims, sc.skip, wide)
-        })),
+        "skip_gpu_build_bytes": b
+            .skip_built_on()
+            .is_some_and(|w| w.on_gpu())
+            .then(|| b.skip_gpu_build_bytes(sc.volume.dims, sc.skip, wide).map(byte_map))
+            .flatten(),
     })
 }

@@ -131,10 +131,7 @@ fn section_counts_add_up_to_the_pass_counts(kind: BackendKind) {
     for skip in SkipMode::ALL {
         let f = frame_of(kind, &sc, skip, Passes::Multi);
         assert_eq!(f.layers.len(), sc.layers as usize + 1, "{}: one entry per section", skip.name());
-        let sum = f.layers.iter().fold(LayerCounts::default(), |mut a, b| {
-            a.add(b);
-            a
-        });
+        let sum: LayerCounts = f.layers.iter().sum();
         let inter: u64 = f.passes.iter().map(|p| p.intermediate).sum();
         let main: u64 = f.passes.iter().map(|p| p.main).sum();
         let samples: u64 = f.passes.iter().map(|p| p.samples).sum();

@@ -21,7 +21,7 @@ use common::tolerance::{
 };
 use common::*;
 use std::path::Path;
-use volcast::backend::BackendKind;
+use volcast::backend::{BackendKind, SkipBuiltOn};
 use volcast::scene::{Mode, NnBuild, SkipMode};
 use volcast::skip::block::BlockGrid;
 use volcast::skip::classify::{classify_with, VisibleRule};
@@ -376,7 +376,7 @@ fn stats_say_where_built(kind: BackendKind) {
     for skip in GPU_MODES {
         sc.skip = skip;
         let f = b.render(&sc).unwrap();
-        assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{} {}", kind.name(), skip.name());
+        assert_eq!(b.skip_built_on(), Some(SkipBuiltOn::Gpu), "{} {}", kind.name(), skip.name());
         assert!(f.skip_build_ms.is_some_and(|ms| ms >= 0.0), "{} {}: {:?}", kind.name(), skip.name(), f.skip_build_ms);
     }
     let mut phantom = sparse_scene();
@@ -384,16 +384,18 @@ fn stats_say_where_built(kind: BackendKind) {
     phantom.height = 16;
     phantom.skip = SkipMode::NnOmni;
     b.render(&phantom).unwrap();
-    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{} f32", kind.name());
+    assert_eq!(b.skip_built_on(), Some(SkipBuiltOn::Gpu), "{} f32", kind.name());
     let mut f64_scene = phantom.clone();
     f64_scene.volume = std::sync::Arc::new(blobs_of_type([12, 11, 10], "f64"));
     f64_scene.window = f64_scene.volume.natural_window;
     b.render(&f64_scene).unwrap();
-    let on = b.skip_built_on().unwrap_or_default();
-    assert!(on.starts_with("gpu (CPU classification: f64"), "{} f64: {on}", kind.name());
+    let on = b.skip_built_on();
+    assert!(matches!(&on, Some(SkipBuiltOn::GpuCpuClassified { why }) if why.starts_with("f64")), "{} f64: {on:?}", kind.name());
+    // --stats writes it as before the enum.
+    assert!(on.unwrap().to_string().starts_with("gpu (CPU classification: f64"), "{} f64", kind.name());
     sc.skip = SkipMode::NnView;
     let f = b.render(&sc).unwrap();
-    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{} nn-view", kind.name());
+    assert_eq!(b.skip_built_on(), Some(SkipBuiltOn::Gpu), "{} nn-view", kind.name());
     assert!(f.skip_build_ms.is_some_and(|ms| ms >= 0.0), "{} nn-view: {:?}", kind.name(), f.skip_build_ms);
 }
 
@@ -523,7 +525,7 @@ fn view_map_kept_for_a_small_turn(kind: BackendKind) {
     let mut none_backend = backend(kind);
     let k = kind.name();
     assert!(b.render(&sc).unwrap().skip_build_ms.is_some(), "{k}: the first frame builds");
-    assert_eq!(b.skip_built_on().as_deref(), Some("gpu"), "{k}");
+    assert_eq!(b.skip_built_on(), Some(SkipBuiltOn::Gpu), "{k}");
     // 1 degree stays inside the 3-degree margin; 30 leaves it (both from the built view).
     for (turn, rebuilt) in [(1.0, false), (30.0, true)] {
         let mut s = sc.clone();

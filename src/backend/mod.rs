@@ -24,13 +24,55 @@ pub struct Counters {
     pub terminated: u64,
 }
 
-impl Counters {
-    pub fn add(&mut self, o: &Counters) {
-        self.rays += o.rays;
-        self.hits += o.hits;
-        self.samples += o.samples;
-        self.terminated += o.terminated;
+/// The one sum of each count struct, field by field: `a += &b`, `a += b` and `.sum()` over
+/// values or references, so no caller adds the fields by hand (and a new field is summed
+/// everywhere once it is listed here).
+macro_rules! fieldwise_sum {
+    ($($t:ident { $($f:ident),* })*) => {$(
+        impl std::ops::AddAssign<&$t> for $t {
+            fn add_assign(&mut self, o: &$t) {
+                $(self.$f += o.$f;)*
+            }
+        }
+        impl std::ops::AddAssign for $t {
+            fn add_assign(&mut self, o: $t) {
+                *self += &o;
+            }
+        }
+        impl<'a> std::iter::Sum<&'a $t> for $t {
+            fn sum<I: Iterator<Item = &'a $t>>(it: I) -> $t {
+                it.fold($t::default(), |mut a, b| {
+                    a += b;
+                    a
+                })
+            }
+        }
+        impl std::iter::Sum for $t {
+            fn sum<I: Iterator<Item = $t>>(it: I) -> $t {
+                it.fold($t::default(), |mut a, b| {
+                    a += &b;
+                    a
+                })
+            }
+        }
+    )*};
+}
+
+fieldwise_sum! {
+    Counters { rays, hits, samples, terminated }
+    PassCounts { intermediate, main, samples }
+    LayerCounts { intermediate, main }
+    IsoCounts { surfaces, shaded }
+}
+
+/// A work-group's u32 counters as the GPUs write them (`WgCounters`, wgpu and OpenCL alike).
+impl From<&crate::layout::WgCounters> for Counters {
+    fn from(c: &crate::layout::WgCounters) -> Counters {
+        Counters { rays: c.rays.into(), hits: c.hits.into(), samples: c.samples.into(), terminated: c.terminated.into() }
     }
+}
+
+impl Counters {
     /// `(name, value)` pairs, in a fixed order, for tables.
     pub fn fields(&self) -> [(&'static str, u64); 4] {
         [("rays", self.rays), ("hits", self.hits), ("samples", self.samples), ("terminated", self.terminated)]
@@ -61,13 +103,6 @@ pub struct LayerCounts {
     pub main: u64,
 }
 
-impl LayerCounts {
-    pub fn add(&mut self, o: &LayerCounts) {
-        self.intermediate += o.intermediate;
-        self.main += o.main;
-    }
-}
-
 /// What an iso frame's surfaces cost (model section 9): counted apart from `Counters` so that
 /// every other frame's counts stay as they were.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
@@ -76,13 +111,6 @@ pub struct IsoCounts {
     pub surfaces: u64,
     /// Pixels whose ray ended on a surface: the GPUs' deferred shading pass shades these.
     pub shaded: u64,
-}
-
-impl IsoCounts {
-    pub fn add(&mut self, o: &IsoCounts) {
-        self.surfaces += o.surfaces;
-        self.shaded += o.shaded;
-    }
 }
 
 /// What only the raster (fragment) path counts: fragment-shader invocations of each stage, as
@@ -203,15 +231,60 @@ pub trait Backend {
     fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
         Ok(None)
     }
-    /// Where the cached skip structures were built ("gpu", "gpu (CPU classification)", or
-    /// "cpu" with why a GPU build was refused); None where the backend builds only on the CPU.
-    fn skip_built_on(&self) -> Option<String> {
+    /// Where the cached skip structures were built; None where the backend builds only on the
+    /// CPU (or has built none yet).
+    fn skip_built_on(&self) -> Option<SkipBuiltOn> {
+        None
+    }
+    /// The bytes of the buffers this backend's GPU skip-structure build takes for `dims` and
+    /// `mode` (`wide`: 32-bit min/max keys), by buffer name, for `--stats`; None where the
+    /// backend has no GPU build.
+    fn skip_gpu_build_bytes(&self, _dims: [u32; 3], _mode: crate::scene::SkipMode, _wide: bool) -> Option<Vec<(String, u64)>> {
         None
     }
     /// The feature key the last frame ran with (after the backend's fallbacks), where the
     /// backend specialises pipelines on one.
     fn last_feature_key(&self) -> Option<crate::layout::FeatureKey> {
         None
+    }
+}
+
+/// Where a GPU backend's cached skip structures were built (`--stats`'s `skip_built_on`, whose
+/// strings `Display` and `Serialize` write: "gpu", "gpu (CPU classification: why)", "cpu",
+/// "cpu (why)").
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SkipBuiltOn {
+    /// On the device, the classification too.
+    Gpu,
+    /// On the device, from a classification the CPU made (`why`: e.g. f64 voxels).
+    GpuCpuClassified { why: String },
+    /// On the CPU, as the scene asked (`nn_build = "cpu"`) or with no structure to build.
+    Cpu,
+    /// On the CPU although the scene asked for the GPU: `why` the device build was refused.
+    CpuFallback { why: String },
+}
+
+impl SkipBuiltOn {
+    /// Whether the device built the structures (and its build buffers were taken).
+    pub fn on_gpu(&self) -> bool {
+        matches!(self, SkipBuiltOn::Gpu | SkipBuiltOn::GpuCpuClassified { .. })
+    }
+}
+
+impl std::fmt::Display for SkipBuiltOn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SkipBuiltOn::Gpu => f.write_str("gpu"),
+            SkipBuiltOn::GpuCpuClassified { why } => write!(f, "gpu (CPU classification: {why})"),
+            SkipBuiltOn::Cpu => f.write_str("cpu"),
+            SkipBuiltOn::CpuFallback { why } => write!(f, "cpu ({why})"),
+        }
+    }
+}
+
+impl serde::Serialize for SkipBuiltOn {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.collect_str(self)
     }
 }
 

@@ -142,9 +142,7 @@ fn csv(cols: &[CountColumn], modes: &[SkipMode]) -> String {
             let mut total = PassCounts::default();
             for (pi, pc) in c.rows[mi].iter().enumerate() {
                 let _ = writeln!(out, "{},{},{pi},{},{},{},", c.name, m.name(), pc.intermediate, pc.main, pc.samples);
-                total.intermediate += pc.intermediate;
-                total.main += pc.main;
-                total.samples += pc.samples;
+                total += pc;
             }
             let shaded = c.shaded[mi].map_or_else(String::new, |v| v.to_string());
             let _ =

@@ -90,15 +90,13 @@ impl Backend for CpuBackend {
         for (row, c, pc, lc, ic) in rows {
             rgb.extend(row.iter().map(|p| p.0));
             depth.extend(row.iter().map(|p| p.1));
-            counters.add(&c);
-            iso.add(&ic);
+            counters += c;
+            iso += ic;
             for (a, b) in passes.iter_mut().zip(&pc) {
-                a.intermediate += b.intermediate;
-                a.main += b.main;
-                a.samples += b.samples;
+                *a += b;
             }
             for (a, b) in layers.iter_mut().zip(&lc) {
-                a.add(b);
+                *a += b;
             }
         }
         while passes.last().is_some_and(|p| *p == PassCounts::default()) {
@@ -234,7 +232,7 @@ impl<'a> Context<'a> {
             }
         }
         // A ray that misses the box is finished by setup: its layers and surface, no pass.
-        iso.add(&ray.iso);
+        *iso += &ray.iso;
         let t = ray.hit_t;
         (ray.finish_layers(c), t)
     }

@@ -50,7 +50,7 @@ pub use program::{
     PROGRAM_FILES, RAYCAST_CL, SKIP_H,
 };
 
-use super::{Backend, Counters, Frame};
+use super::{Backend, Counters, Frame, SkipBuiltOn};
 use crate::error::{Error, Result};
 use crate::geometry::GpuLayers;
 use crate::layout::{FeatureKey, RaycastParams, SkipParams, WgCounters, WORKGROUP};
@@ -100,7 +100,7 @@ pub struct OpenClBackend {
     view_margin: f64,
     /// Where the cached skip structures were built, for `--stats` (as on wgpu): "gpu",
     /// "gpu (CPU classification)", or "cpu" with why the device build was refused.
-    skip_built_on: String,
+    skip_built_on: Option<SkipBuiltOn>,
     mp: Option<MultiPassBuffers>,
     /// The flattened geometry last uploaded, by `FlatGeometry::fingerprint`: frames that move
     /// only the camera reuse it instead of rebuilding the hierarchies.
@@ -138,7 +138,7 @@ impl OpenClBackend {
             skip_build_ms: None,
             skip_builder: Default::default(),
             view_margin: crate::skip::VIEW_CONE_MARGIN,
-            skip_built_on: String::new(),
+            skip_built_on: None,
             mp: None,
             geometry_upload: None,
             last_key: None,
@@ -199,8 +199,11 @@ impl Backend for OpenClBackend {
         OpenClBackend::last_layers(self)
     }
 
-    fn skip_built_on(&self) -> Option<String> {
-        (!self.skip_built_on.is_empty()).then(|| self.skip_built_on.clone())
+    fn skip_built_on(&self) -> Option<SkipBuiltOn> {
+        self.skip_built_on.clone()
+    }
+    fn skip_gpu_build_bytes(&self, dims: [u32; 3], mode: crate::scene::SkipMode, wide: bool) -> Option<Vec<(String, u64)>> {
+        Some(skip_build::memory(dims, mode, wide))
     }
 
     /// Single pass: one kernel launch. Multi-pass: see `render_multipass`. With geometry the
@@ -317,13 +320,8 @@ impl Backend for OpenClBackend {
         let gpu_time_ms = kernel_time_ms(&events);
         // The peel, when there is one, is the frame's first kernel.
         self.last_peel_ms = if geometry { kernel_time_ms(&events[..1]) } else { None };
-        let mut counters = Counters::default();
-        for c in bytemuck::cast_slice::<u32, WgCounters>(&frame.host_counters) {
-            counters.rays += c.rays as u64;
-            counters.hits += c.hits as u64;
-            counters.samples += c.samples as u64;
-            counters.terminated += c.terminated as u64;
-        }
+        let mut counters: Counters =
+            bytemuck::cast_slice::<u32, WgCounters>(&frame.host_counters).iter().map(Counters::from).sum();
         let mut pass_counts = Vec::new();
         let mut layer_counts = Vec::new();
         if let Some((pc, terminated, sections)) = multi_result {

@@ -5,6 +5,7 @@
 
 use super::device::cl_err;
 use super::OpenClBackend;
+use crate::backend::SkipBuiltOn;
 use crate::error::{Error, Result};
 use crate::scene::{Filter, Scene};
 use crate::skip::{SkipData, SkipKey, BLOCK_SIZE};
@@ -308,10 +309,10 @@ impl OpenClBackend {
             let built = builder.build(self, scene, self.view_margin);
             self.skip_builder = builder;
             if let Some(b) = built? {
-                self.skip_built_on = match &b.cpu_classified_why {
-                    None => "gpu".into(),
-                    Some(why) => format!("gpu (CPU classification: {why})"),
-                };
+                self.skip_built_on = Some(match &b.cpu_classified_why {
+                    None => SkipBuiltOn::Gpu,
+                    Some(why) => SkipBuiltOn::GpuCpuClassified { why: why.clone() },
+                });
                 self.skip_build_ms = Some(b.gpu_ms.unwrap_or(b.wall_ms));
                 // nn-view: keyed by the cone the map was built for, so it serves every view
                 // whose cone stays inside (`SkipKey::same`), as on wgpu.
@@ -325,10 +326,12 @@ impl OpenClBackend {
             }
         }
         let data = SkipData::build(scene);
-        self.skip_built_on = match (&self.skip_builder.fallback, scene.nn_build) {
-            (Some(why), crate::scene::NnBuild::Gpu) if data.structure_build_ms().is_some() => format!("cpu ({why})"),
-            _ => "cpu".into(),
-        };
+        self.skip_built_on = Some(match (&self.skip_builder.fallback, scene.nn_build) {
+            (Some(why), crate::scene::NnBuild::Gpu) if data.structure_build_ms().is_some() => {
+                SkipBuiltOn::CpuFallback { why: why.clone() }
+            }
+            _ => SkipBuiltOn::Cpu,
+        });
         let mut blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));
         let block_bytes: Vec<u8> = match &data.block {
             Some(bg) => {

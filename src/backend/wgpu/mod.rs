@@ -23,15 +23,14 @@ pub mod skip_build;
 pub mod skip_res;
 pub mod upload;
 
-use super::{Backend, Counters, Frame};
+use super::{Backend, Frame, SkipBuiltOn};
 use crate::backend::wgpu::context::Create;
 use crate::error::{Error, Result};
 use crate::layout::{FeatureKey, OctantLookup, RaycastParams, ShadeParams, WgCounters};
 use crate::scene::{Filter, Gradient, Mode, Passes, Scene};
 use bindings as bind;
 use context::GpuContext;
-use frame::{encode_multi, encode_single, FramePlan, Spans};
-use shaders::{PipelineCache, Stage};
+use shaders::PipelineCache;
 use skip_res::SkipResources;
 use std::sync::Arc;
 use upload::{TfTexture, VolumeTexture};
@@ -433,161 +432,6 @@ impl WgpuBackend {
         f.resources_created = Some(context::resources_created() - before);
         Ok(f)
     }
-
-    fn render_frame(&mut self, scene: &Scene, readback: Readback) -> Result<Frame> {
-        if let Some(long) = crate::backend::long_ray_schedule(scene) {
-            let mut f = self.render_frame(&long, readback)?;
-            (f.passes, f.layers) = (Vec::new(), Vec::new());
-            return Ok(f);
-        }
-        let start = std::time::Instant::now();
-        self.peel.fresh = false;
-        let Prepared { key, filterable, multi, passes } = self.prepare(scene, !scene.compaction)?;
-        let groups = dispatch_groups(&self.ctx, scene.width, scene.height, key.tile)?;
-        self.ensure_counter_slots(groups[0] as u64 * groups[1] as u64)?;
-        let (bind0, bind1) = self.frame_bind_groups(&self.group0[filterable as usize], &self.group_skip, filterable);
-        let device = &self.ctx.device;
-        let frame = self.frame.as_ref().expect("frame buffers made above");
-
-        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("raycast.frame") });
-        // Single pass fills one slot per 2-D workgroup, multi-pass setup one per 1-D workgroup:
-        // a slot the other structure wrote in an earlier frame must not be counted again.
-        enc.clear_buffer(&frame.counters, 0, None);
-        let iso = key.mode == Mode::Iso;
-        if iso {
-            self.iso.reset(&mut enc);
-            // The naive shading pass reads every pixel's `listed` flag.
-            if !scene.compaction {
-                self.iso.reset_hits(&mut enc);
-            }
-        }
-        let plan = FramePlan::of(&key, multi);
-        let mut spans = Spans { timer: self.timer.as_ref(), used: 0 };
-        // Geometry: the peel runs first (its own span), the ray caster reads its output.
-        let layers = if plan.peels() {
-            let raster = self.raster_peel || scene.peel == crate::scene::Peel::Raster;
-            let peel_pipeline = self.pipelines.get(device, Stage::Peel, key.untiled(), false, &self.peel.peel_layout).clone();
-            Some(self.peel.encode(&self.ctx, scene, &self.params, &peel_pipeline, &mut enc, spans.next(), raster)?)
-        } else {
-            None
-        };
-        match plan {
-            FramePlan::Multi { .. } => {
-                let rays = scene.width * scene.height;
-                if !matches!(&self.mp, Some(m) if m.fits(rays, passes)) {
-                    self.mp =
-                        Some(multipass::MultiPassBuffers::new(&self.ctx, rays, passes, &self.group_state, &self.group_args)?);
-                }
-                let mp = self.mp.as_ref().expect("made above");
-                mp.reset(&mut enc);
-                let layouts = &self.pipeline_layouts;
-                let geo_layout = &self.peel.multi_layouts[filterable as usize];
-                // A geometry frame's setup / intermediate / main stages march through the layers
-                // (group 3); the key's geometry flag composes them with layers_tex.wgsl.
-                let geo = layers.is_some();
-                let mut pipe = |stage: Stage| -> wgpu::ComputePipeline {
-                    let pl = if geo && stage.marches() { geo_layout } else { &layouts[&(filterable, stage.group_count())] };
-                    self.pipelines.get(device, stage, key.untiled(), filterable, pl).clone()
-                };
-                let stages = multipass::Pipelines {
-                    setup: pipe(Stage::RaySetup),
-                    cull: pipe(Stage::Cull),
-                    intermediate: pipe(Stage::Intermediate),
-                    march: pipe(Stage::MarchPass),
-                };
-                let binds = [&bind0, &bind1];
-                enc = encode_multi(
-                    &self.ctx,
-                    mp,
-                    &stages,
-                    enc,
-                    &mut spans,
-                    binds,
-                    layers.as_ref(),
-                    rays,
-                    passes,
-                    scene.compaction,
-                )?;
-            }
-            FramePlan::SingleLayers => {
-                let pl = &self.peel.cast_layouts[filterable as usize];
-                let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
-                let layers = layers.as_ref().expect("the plan peeled");
-                let binds = [(0, &bind0), (1, &bind1), (3, layers)];
-                encode_single(&mut enc, "raycast.layers.dispatch", pipeline, &binds, spans.next(), groups);
-            }
-            FramePlan::Single => {
-                let pl = &self.pipeline_layouts[&(filterable, Stage::Raycast.group_count())];
-                let pipeline = self.pipelines.get(device, Stage::Raycast, key, filterable, pl);
-                encode_single(&mut enc, "raycast.dispatch", pipeline, &[(0, &bind0), (1, &bind1)], spans.next(), groups);
-            }
-        }
-        // Iso: the deferred shading pass lights the pixels whose ray ended on a surface.
-        if iso {
-            let every_pixel = (!scene.compaction).then_some(scene.width * scene.height);
-            self.iso.encode(device, &mut self.pipelines, key, filterable, &mut enc, &bind0, spans.next(), every_pixel);
-        }
-        if readback == Readback::Full {
-            enc.copy_buffer_to_buffer(&frame.out, 0, &frame.out_read, 0, frame.out.size());
-        }
-        enc.copy_buffer_to_buffer(&frame.counters, 0, &frame.counters_read, 0, frame.counters.size());
-        spans.resolve(&mut enc);
-        if multi {
-            self.mp.as_ref().expect("made above").copy_results(&mut enc);
-        }
-        self.ctx.queue.submit([enc.finish()]);
-
-        let counter_bytes = self.ctx.read_buffer(&frame.counters_read)?;
-        let mut counters = Counters::default();
-        for c in bytemuck::cast_slice::<u8, WgCounters>(&counter_bytes) {
-            counters.rays += c.rays as u64;
-            counters.hits += c.hits as u64;
-            counters.samples += c.samples as u64;
-            counters.terminated += c.terminated as u64;
-        }
-        let mut pass_counts = Vec::new();
-        let mut sections = Vec::new();
-        if multi {
-            let mp = self.mp.as_ref().expect("made above");
-            let (pc, terminated) = mp.read_results(&self.ctx, passes)?;
-            counters.samples = pc.iter().map(|p| p.samples).sum();
-            // Iso: setup's sample at t0, one per ray that hits the box (not a pass's).
-            if iso {
-                counters.samples += counters.hits;
-            }
-            counters.terminated = terminated;
-            pass_counts = pc;
-            if key.geometry {
-                sections = mp.read_sections(&self.ctx, scene.layers + 1)?;
-            }
-        }
-        let gpu_time_ms = match &self.timer {
-            // The sum of the spans the plan used (multi-pass: one per batch of passes).
-            Some(t) => Some(self.ctx.read_timestamp_spans(&t.read, spans.used)?),
-            None => None,
-        };
-        let rgb = if readback == Readback::Full { self.ctx.read_rgb(&frame.out_read)? } else { Vec::new() };
-        let iso_counts = if iso { Some(self.iso.read_counts(&self.ctx)?) } else { None };
-        let depth = match (&iso_counts, readback == Readback::Full) {
-            (Some(c), true) => Some(self.iso.read_depths(&self.ctx, scene, c.shaded)?),
-            _ => None,
-        };
-        Ok(Frame {
-            width: scene.width,
-            height: scene.height,
-            rgb,
-            counters,
-            passes: pass_counts,
-            layers: sections,
-            skip_build_ms: self.skip.last_build_ms,
-            fragment: None,
-            iso: iso_counts,
-            depth,
-            gpu_time_ms,
-            wall_time_ms: start.elapsed().as_secs_f64() * 1e3,
-            resources_created: None,
-        })
-    }
 }
 
 /// Workgroups of the single-pass dispatch for `tile`, with the device's limits checked: the
@@ -641,8 +485,11 @@ impl Backend for WgpuBackend {
     fn last_layers(&self) -> Result<Option<crate::geometry::GpuLayers>> {
         WgpuBackend::last_layers(self)
     }
-    fn skip_built_on(&self) -> Option<String> {
-        (!self.skip.built_on.is_empty()).then(|| self.skip.built_on.clone())
+    fn skip_built_on(&self) -> Option<SkipBuiltOn> {
+        self.skip.built_on.clone()
+    }
+    fn skip_gpu_build_bytes(&self, dims: [u32; 3], mode: crate::scene::SkipMode, wide: bool) -> Option<Vec<(String, u64)>> {
+        Some(skip_build::memory(dims, mode, wide))
     }
     fn last_feature_key(&self) -> Option<FeatureKey> {
         self.last_key

@@ -8,6 +8,7 @@
 use super::context::GpuContext;
 use super::skip_build::GpuSkipBuilder;
 use crate::backend::wgpu::context::Create;
+use crate::backend::SkipBuiltOn;
 use crate::error::{Error, Result};
 use crate::layout::SkipParams;
 use crate::scene::{NnBuild, Scene};
@@ -32,7 +33,7 @@ pub struct SkipResources {
     pub builder: GpuSkipBuilder,
     /// Where the cached structures were built, for `--stats`: "gpu", "gpu (CPU classification)"
     /// or "cpu" with the reason a GPU build was refused.
-    pub built_on: String,
+    pub built_on: Option<SkipBuiltOn>,
     /// nn-octant's 8 maps are one atlas texture (slot 2), octant o at z offset o x cells.
     pub atlas: bool,
     /// Whether the cached structures were built for a scene asking for the atlas (a change
@@ -100,7 +101,7 @@ impl SkipResources {
             data: None,
             has_block: false,
             builder: GpuSkipBuilder::new(ctx),
-            built_on: String::new(),
+            built_on: None,
             atlas: false,
             atlas_asked: false,
             view_margin: crate::skip::VIEW_CONE_MARGIN,
@@ -131,10 +132,10 @@ impl SkipResources {
                 self.atlas = built.atlas;
                 self.views.extend(built.maps);
                 self.last_build_ms = Some(built.gpu_ms.unwrap_or(built.wall_ms));
-                self.built_on = match &built.cpu_classified_why {
-                    None => "gpu".into(),
-                    Some(why) => format!("gpu (CPU classification: {why})"),
-                };
+                self.built_on = Some(match &built.cpu_classified_why {
+                    None => SkipBuiltOn::Gpu,
+                    Some(why) => SkipBuiltOn::GpuCpuClassified { why: why.clone() },
+                });
                 self.data = None;
                 self.key = Some(match built.cone {
                     Some(cone) => key.with_built_cone(cone),
@@ -144,10 +145,10 @@ impl SkipResources {
             }
         }
         let data = SkipData::build(scene);
-        self.built_on = match (&self.builder.fallback, scene.nn_build) {
-            (Some(why), NnBuild::Gpu) if data.structure_build_ms().is_some() => format!("cpu ({why})"),
-            _ => "cpu".into(),
-        };
+        self.built_on = Some(match (&self.builder.fallback, scene.nn_build) {
+            (Some(why), NnBuild::Gpu) if data.structure_build_ms().is_some() => SkipBuiltOn::CpuFallback { why: why.clone() },
+            _ => SkipBuiltOn::Cpu,
+        });
         self.has_block = data.block.is_some();
         self.cells = data.cells;
         self.blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));

@@ -479,8 +479,11 @@ impl Backend for FragmentBackend {
     fn render(&mut self, scene: &Scene) -> Result<Frame> {
         self.inner.render_fragment(scene, Readback::Full)
     }
-    fn skip_built_on(&self) -> Option<String> {
+    fn skip_built_on(&self) -> Option<crate::backend::SkipBuiltOn> {
         self.inner.skip_built_on()
+    }
+    fn skip_gpu_build_bytes(&self, dims: [u32; 3], mode: crate::scene::SkipMode, wide: bool) -> Option<Vec<(String, u64)>> {
+        self.inner.skip_gpu_build_bytes(dims, mode, wide)
     }
 }
 
