@@ -1,7 +1,10 @@
 //! The one error type of the library: every failure names the file or the limit it is about.
 //!
-//! Loaders, scene parsing and the backends all return `Result<T, Error>`; the CLI prints the
-//! chain through anyhow. Nothing in the library panics on bad input.
+//! Loaders, scene parsing and the backends all return `Result<T, Error>`. Each error's message
+//! says only its own level and `source()` gives the cause (`Io`'s "path", its `io::Error`), so
+//! a chain is printed once, level by level: `report` (the CLI, the viewer) and `chain` (one
+//! error, e.g. as a Python exception's text) join the levels with ": ". Nothing in the library
+//! panics on bad input.
 
 use std::path::{Path, PathBuf};
 
@@ -9,8 +12,8 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The file could not be opened or read at all.
-    #[error("{path}: {source}")]
+    /// The file could not be opened or read at all (why: `source`).
+    #[error("{path}")]
     Io {
         path: PathBuf,
         #[source]
@@ -25,8 +28,8 @@ pub enum Error {
     /// The device cannot take this work (texture size, buffer size, missing feature).
     #[error("device limit: {0}")]
     DeviceLimit(String),
-    /// An error in a file a scene refers to, with the scene named too.
-    #[error("{scene}: {source}")]
+    /// An error in a file a scene refers to (`source`), with the scene named too.
+    #[error("{scene}")]
     InScene {
         scene: PathBuf,
         #[source]
@@ -46,21 +49,22 @@ impl Error {
     }
 }
 
-/// An error and its causes, each said once, as the command line and the viewer print them: the
-/// library's errors already print their source in their own message (`Error::Io`'s "path:
-/// reason"), so a cause that the message so far ends with is left out rather than repeated as
-/// anyhow's `{:#}` would.
+/// An anyhow error and its causes, each said once, as the command line and the viewer print
+/// them: every level's own message, ": "-joined (anyhow's `{:#}` does the same).
 pub fn report(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for cause in e.chain() {
-        let s = cause.to_string();
-        if out.ends_with(&s) {
-            continue;
-        }
-        if !out.is_empty() {
-            out.push_str(": ");
-        }
-        out.push_str(&s);
+    e.chain().map(|c| c.to_string()).collect::<Vec<_>>().join(": ")
+}
+
+/// One error and its sources, ": "-joined: the whole message of a library error (`Io`'s
+/// "path: reason") where it is shown without anyhow, and of third-party errors that keep their
+/// cause in `source()` (dicom-rs).
+pub fn chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        out.push_str(": ");
+        out.push_str(&c.to_string());
+        cur = c.source();
     }
     out
 }

@@ -292,7 +292,7 @@ fn accuracy_keys_outside_their_rules_are_errors_naming_the_key() {
     ] {
         let path = dir.path().join("s.toml");
         std::fs::write(&path, format!("{head}{body}")).unwrap();
-        let msg = format!("{:#}", Scene::from_file(&path).expect_err(body));
+        let msg = volcast::error::chain(&Scene::from_file(&path).expect_err(body));
         assert!(msg.contains(want), "{body}: {msg}");
         assert!(msg.contains("s.toml"), "{msg} should name the file");
     }

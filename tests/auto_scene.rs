@@ -278,7 +278,7 @@ fn a_ct_preset_on_values_that_are_not_hounsfield_units_names_the_range() {
     let d = tempfile::tempdir().unwrap();
     // Every value at most 100 "HU": ct-bone (from 150 HU) would show nothing.
     let path = ct_nrrd(d.path(), 100.0);
-    let e = input::load(&path, &InputOptions { preset: Some(Preset::CtBone), size: None }).unwrap_err().to_string();
+    let e = volcast::error::chain(&input::load(&path, &InputOptions { preset: Some(Preset::CtBone), size: None }).unwrap_err());
     assert!(e.contains("ct-bone") && e.contains("150") && e.contains("-1000 .. 100"), "{e}");
 }
 

@@ -36,7 +36,7 @@ fn atomic_write_replaces_the_target_and_leaves_no_temporary_file() {
 fn failed_write_leaves_neither_the_target_nor_a_temporary_file() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path().join("out.csv");
-    let e = write_atomic(&p, failing).unwrap_err().to_string();
+    let e = volcast::error::chain(&write_atomic(&p, failing).unwrap_err());
     assert!(!p.exists());
     assert_eq!(entries(d.path()), Vec::<String>::new());
     // The error names the user's file and the cause, never the temporary file.
@@ -74,11 +74,11 @@ fn failed_rename_and_missing_directory_name_the_target() {
     // A directory where the file should go: the write succeeds, the rename cannot.
     let p = d.path().join("out.png");
     std::fs::create_dir(&p).unwrap();
-    let e = write_text(&p, "x").unwrap_err().to_string();
+    let e = volcast::error::chain(&write_text(&p, "x").unwrap_err());
     assert!(e.contains(&p.display().to_string()) && !e.contains("partial"), "{e}");
     assert_eq!(entries(d.path()), ["out.png"]);
     let missing = d.path().join("no/such/dir/out.png");
-    let e = write_text(&missing, "x").unwrap_err().to_string();
+    let e = volcast::error::chain(&write_text(&missing, "x").unwrap_err());
     assert!(e.contains("no/such/dir/out.png") && !e.contains("partial"), "{e}");
 }
 

@@ -39,7 +39,7 @@ fn open(path: &Path, opts: &LoadOptions) -> Volume {
 fn open_err(path: &Path, opts: &LoadOptions) -> String {
     match volume::open(path, opts) {
         Ok(v) => panic!("{} opened ({:?}) but should have been refused", path.display(), v.dims),
-        Err(e) => e.to_string(),
+        Err(e) => volcast::error::chain(&e),
     }
 }
 
@@ -407,7 +407,7 @@ fn tiff_stacks_written_by_tifffile_read_back() {
 fn scene_in(dir: &Path, volume: &str) -> Result<volcast::Scene, String> {
     let p = dir.join("scene.toml");
     std::fs::write(&p, format!("[volume]\n{volume}\n")).unwrap();
-    volcast::Scene::from_file(&p).map_err(|e| format!("{e:#}"))
+    volcast::Scene::from_file(&p).map_err(|e| volcast::error::chain(&e))
 }
 
 #[test]

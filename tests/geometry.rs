@@ -199,17 +199,20 @@ fn materials_give_kd_and_dissolve_and_files_with_normals_keep_them() {
 #[test]
 fn missing_material_library_is_an_error_only_without_a_color() {
     let Some(dir) = shared_meshes() else { return };
-    let e = geometry::load_obj(&dir.join("tube.obj"), None, None).expect_err("tube.obj's fat_pipe.mtl is missing").to_string();
+    let e = volcast::error::chain(
+        &geometry::load_obj(&dir.join("tube.obj"), None, None).expect_err("tube.obj's fat_pipe.mtl is missing"),
+    );
     assert!(e.contains("tube.obj") && e.contains("fat_pipe.mtl") && e.contains("color"), "{e}");
     assert!(geometry::load_obj(&dir.join("tube.obj"), Some([1.0, 0.0, 0.0, 0.5]), None).is_ok());
-    let e = geometry::load_obj(&dir.join("teapot.obj"), None, None).expect_err("teapot.obj has no material").to_string();
+    let e =
+        volcast::error::chain(&geometry::load_obj(&dir.join("teapot.obj"), None, None).expect_err("teapot.obj has no material"));
     assert!(e.contains("teapot.obj") && e.contains("no colour"), "{e}");
 }
 
 #[test]
 fn missing_obj_file_is_an_error_naming_it() {
     let d = tempfile::tempdir().unwrap();
-    let e = geometry::load_obj(&d.path().join("nope.obj"), Some([1.0; 4]), None).unwrap_err().to_string();
+    let e = volcast::error::chain(&geometry::load_obj(&d.path().join("nope.obj"), Some([1.0; 4]), None).unwrap_err());
     assert!(e.contains("nope.obj") && e.contains("not found"), "{e}");
 }
 
@@ -222,7 +225,7 @@ fn broken_obj_is_an_error_with_the_parser_message() {
         ("vertex.obj", "v 0 zero 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "position"),
     ] {
         let p = write(d.path(), name, text);
-        let e = geometry::load_obj(&p, Some([1.0; 4]), None).expect_err(name).to_string();
+        let e = volcast::error::chain(&geometry::load_obj(&p, Some([1.0; 4]), None).expect_err(name));
         assert!(e.contains(name) && e.contains("cannot parse OBJ") && e.to_lowercase().contains(why), "{name}: {e}");
     }
 }
@@ -237,7 +240,7 @@ fn obj_without_triangles_is_an_error() {
         ("binary.obj", "\u{1}\u{2}garbage\n"),
     ] {
         let p = write(d.path(), name, text);
-        let e = geometry::load_obj(&p, Some([1.0; 4]), None).expect_err(name).to_string();
+        let e = volcast::error::chain(&geometry::load_obj(&p, Some([1.0; 4]), None).expect_err(name));
         assert!(e.contains(name) && e.contains("no triangles"), "{name}: {e}");
     }
 }
@@ -247,7 +250,7 @@ fn non_finite_vertices_are_errors() {
     let d = tempfile::tempdir().unwrap();
     for (name, v) in [("nan.obj", "nan 0 0"), ("inf.obj", "0 1e999 0")] {
         let p = write(d.path(), name, &format!("v {v}\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"));
-        let e = geometry::load_obj(&p, Some([1.0; 4]), None).expect_err(name).to_string();
+        let e = volcast::error::chain(&geometry::load_obj(&p, Some([1.0; 4]), None).expect_err(name));
         assert!(e.contains(name) && e.contains("not finite"), "{name}: {e}");
     }
 }
@@ -278,7 +281,7 @@ fn transform_scales_then_rotates_then_translates() {
 fn degenerate_transform_is_an_error() {
     let m = Mesh::new("tri", vec![DVec3::ZERO, DVec3::X, DVec3::Y], vec![[0, 1, 2]], [1.0; 4], None).unwrap();
     let flat = Transform { scale: v3([1.0, 0.0, 1.0]), ..Transform::IDENTITY };
-    let e = m.clone().transformed(&flat).unwrap_err().to_string();
+    let e = volcast::error::chain(&m.clone().transformed(&flat).unwrap_err());
     assert!(e.contains("tri") && e.contains("degenerate"), "{e}");
     let nan = Transform { translate: v3([f64::NAN, 0.0, 0.0]), ..Transform::IDENTITY };
     assert!(m.transformed(&nan).is_err());
@@ -364,7 +367,7 @@ fn scene_file_geometry_mistakes_are_errors_naming_the_file() {
         let p = write(d.path(), "bad.toml", &format!("{SCENE_HEAD}{body}"));
         let e = match Scene::from_file(&p) {
             Ok(_) => panic!("case {i} must be refused:\n{body}"),
-            Err(e) => e.to_string(),
+            Err(e) => volcast::error::chain(&e),
         };
         assert!(e.contains("bad.toml"), "case {i}: the error must name the scene: {e}");
         assert!(e.contains(want), "case {i}: expected {want:?} in: {e}");

@@ -250,7 +250,7 @@ fn too_many_clips_are_refused_with_a_message(kind: BackendKind) {
         let mut sc = volume_scene(8);
         sc.passes = passes;
         sc.clips = (0..17).map(|i| Clip::plane([0.0, 0.0, 1.0, 10.0 + i as f64], Keep::Outside).unwrap()).collect();
-        let e = backend(kind).render(&sc).expect_err("17 clips").to_string();
+        let e = volcast::error::chain(&backend(kind).render(&sc).expect_err("17 clips"));
         assert!(e.contains("17 clips") && e.contains("16") && e.contains(kind.name()), "{passes:?}: {e}");
     }
 }

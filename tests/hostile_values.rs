@@ -615,7 +615,7 @@ fn run_class(class: Class) {
         }
         let scene = dir.path().join("scene.toml");
         std::fs::write(&scene, &case.scene).unwrap();
-        let outcome = guarded(LOAD_LIMIT, move || Scene::from_file(&scene).map_err(|e| e.to_string()));
+        let outcome = guarded(LOAD_LIMIT, move || Scene::from_file(&scene).map_err(|e| volcast::error::chain(&e)));
         let verdict = match (outcome, &case.expect) {
             (Outcome::Panicked(p), _) => Err(format!("panicked: {p}")),
             (Outcome::Hung, _) => Err(format!("still running after {LOAD_LIMIT:?}")),

@@ -345,7 +345,7 @@ fn lighting_and_iso_errors_name_the_key() {
         std::fs::write(&path, format!("{head}{body}")).unwrap();
         let msg = match volcast::Scene::from_file(&path) {
             Ok(_) => panic!("case {i} ({body:?}) was accepted"),
-            Err(e) => format!("{e:#}"),
+            Err(e) => volcast::error::chain(&e),
         };
         assert!(msg.contains(expect), "case {i}: {msg:?} should contain {expect:?}");
         assert!(msg.contains(&format!("case{i}.toml")), "case {i}: {msg:?} should name the file");
@@ -353,6 +353,6 @@ fn lighting_and_iso_errors_name_the_key() {
     let lights: String = (0..9).map(|_| "[[light]]\ndirection = [0, 0, 1]\n").collect();
     let path = dir.path().join("nine.toml");
     std::fs::write(&path, format!("{head}[shading]\n{lights}")).unwrap();
-    let msg = format!("{:#}", volcast::Scene::from_file(&path).unwrap_err());
+    let msg = volcast::error::chain(&volcast::Scene::from_file(&path).unwrap_err());
     assert!(msg.contains("at most 8"), "{msg}");
 }

@@ -15,7 +15,7 @@ fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
 
 fn err(dir: &Path, text: &str) -> String {
     let p = write(dir, "bad.toml", text);
-    let e = Scene::from_file(&p).expect_err("scene must be refused").to_string();
+    let e = volcast::error::chain(&Scene::from_file(&p).expect_err("scene must be refused"));
     assert!(e.contains("bad.toml"), "error must name the file: {e}");
     e
 }

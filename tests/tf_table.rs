@@ -145,13 +145,13 @@ fn tf_table_outside_its_range_is_an_error_naming_the_key() {
     for n in ["255", "16385", "0"] {
         let path = dir.path().join(format!("t{n}.toml"));
         std::fs::write(&path, format!("{head}tf_table = {n}\n")).unwrap();
-        let msg = format!("{:#}", Scene::from_file(&path).expect_err(n));
+        let msg = volcast::error::chain(&Scene::from_file(&path).expect_err(n));
         assert!(msg.contains(&format!("tf_table = {n}")) && msg.contains("256 to 16384"), "{msg}");
         assert!(msg.contains(&format!("t{n}.toml")), "{msg} should name the file");
     }
     let path = dir.path().join("neg.toml");
     std::fs::write(&path, format!("{head}tf_table = -4\n")).unwrap();
-    let msg = format!("{:#}", Scene::from_file(&path).expect_err("negative"));
+    let msg = volcast::error::chain(&Scene::from_file(&path).expect_err("negative"));
     assert!(msg.contains("tf_table"), "{msg}");
     let path = dir.path().join("ok.toml");
     std::fs::write(&path, format!("{head}tf_table = 1024\n")).unwrap();

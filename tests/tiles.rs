@@ -77,9 +77,9 @@ fn scene_file_sets_the_tile_and_rejects_bad_ones() {
     let sc = write("tile = [32, 4]\npixel_order = \"morton\"").unwrap();
     assert_eq!(sc.tile, Tile { size: [32, 4], order: PixelOrder::Morton });
     assert_eq!(write("").unwrap().tile, Tile::default());
-    let err = write("tile = [12, 8]").unwrap_err().to_string();
+    let err = volcast::error::chain(&write("tile = [12, 8]").unwrap_err());
     assert!(err.contains("tile 12x8") && err.contains("powers of two"), "{err}");
-    let err = write("pixel_order = \"hilbert\"").unwrap_err().to_string();
+    let err = volcast::error::chain(&write("pixel_order = \"hilbert\"").unwrap_err());
     assert!(err.contains("hilbert"), "{err}");
     assert_eq!(Tile::parse("16x8-linear"), Some(Tile { size: [16, 8], order: PixelOrder::Linear }));
     assert_eq!(Tile::parse("16x8"), Some(Tile { size: [16, 8], order: PixelOrder::Tile }));

@@ -106,7 +106,7 @@ fn fragment_geometry_is_refused_with_a_message() {
     // (Multi-pass geometry renders: tests/geometry_passes.rs; too many clips for the compute
     // peel: tests/gpu_geometry.rs.)
     let sc = around_scene();
-    let e = wgpu().render_fragment(&sc, Readback::Full).expect_err("the fragment path has no layers yet").to_string();
+    let e = volcast::error::chain(&wgpu().render_fragment(&sc, Readback::Full).expect_err("the fragment path has no layers yet"));
     assert!(e.contains("fragment") && e.contains("geometry"), "{e}");
 }
 
@@ -240,6 +240,6 @@ fn scene_file_peel_raster_selects_the_raster_peel_on_wgpu() {
     frame_on(&mut b, &sc);
     assert_eq!(b.last_raster_layers(), None);
     std::fs::write(&p, text("scanline")).unwrap();
-    let e = Scene::from_file(&p).expect_err("unknown peel").to_string();
+    let e = volcast::error::chain(&Scene::from_file(&p).expect_err("unknown peel"));
     assert!(e.contains("s.toml") && e.contains("scanline"), "{e}");
 }

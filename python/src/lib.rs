@@ -33,7 +33,7 @@ use volcast::volume::{ScalarType, Volume, VoxelData};
 /// and work past a device's limits are ValueError; no device is RuntimeError.
 fn to_py(e: volcast::Error) -> PyErr {
     use volcast::Error as E;
-    let msg = e.to_string();
+    let msg = volcast::error::chain(&e);
     let mut inner = &e;
     while let E::InScene { source, .. } = inner {
         inner = source;

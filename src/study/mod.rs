@@ -289,7 +289,7 @@ pub fn plan(scene: &Scene, default: &Settings, axes: &[Axis], stored: &mut Store
         let label = settings.label_against(default);
         match settings.apply(scene, stored) {
             Ok(_) => out.push(Planned { settings, is_default: origin == "default", origin, label }),
-            Err(e) => notes.push(format!("{label} skipped: {e}")),
+            Err(e) => notes.push(format!("{label} skipped: {}", crate::error::chain(&e))),
         }
     }
     (out, notes)

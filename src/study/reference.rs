@@ -113,7 +113,7 @@ pub fn obtain(scene: &Scene, cache_dir: &Path) -> Result<Reference> {
         .map_err(|e| Error::io(cache_dir, e))
         .and_then(|()| crate::output::write_atomic(&path, |w| w.write_all(&encode(&frame, &key, render_ms))))
         .err()
-        .map(|e| e.to_string());
+        .map(|e| crate::error::chain(&e));
     Ok(Reference { frame, source, path, render_ms, write_error })
 }
 

@@ -240,17 +240,7 @@ impl ViewState {
 
 /// The error and its causes, `: `-separated (as the command line prints them).
 pub fn chain(e: &dyn std::error::Error) -> String {
-    let mut msg = e.to_string();
-    let mut src = e.source();
-    while let Some(s) = src {
-        let text = s.to_string();
-        if !msg.contains(&text) {
-            msg += ": ";
-            msg += &text;
-        }
-        src = s.source();
-    }
-    msg
+    crate::error::chain(e)
 }
 
 fn mtime(path: &Path) -> Option<SystemTime> {

@@ -491,13 +491,7 @@ fn check_syntax(path: &Path, obj: &DefaultDicomObject) -> Result<Syntax> {
 
 /// An error and its sources, `: `-joined (dicom-rs puts the cause in the sources).
 fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cur = e.source();
-    while let Some(c) = cur {
-        s += &format!(": {c}");
-        cur = c.source();
-    }
-    s
+    crate::error::chain(e)
 }
 
 /// Undoes a big-endian OW parse for samples that are not 16 bits: in native (little-endian)
