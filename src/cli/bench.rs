@@ -449,41 +449,60 @@ fn print_table(args: &BenchArgs, device: &str, rs: &[Result1], limit: &dyn Fn(&s
 }
 
 fn csv(rs: &[Result1], device: &str, limit: &dyn Fn(&str) -> Option<f64>) -> String {
-    let mut s = String::from(
-        "scene,path,passes,skip,tile,lighting,compaction,gpu_ms_median,gpu_ms_p90,wall_ms_median,wall_ms_p90,frames,samples_per_frame,\
-build_ms_median,width,height,error_mean,error_max,error_p99,g_samples_per_s,of_limit,device\n",
-    );
+    let header = [
+        "scene",
+        "path",
+        "passes",
+        "skip",
+        "tile",
+        "lighting",
+        "compaction",
+        "gpu_ms_median",
+        "gpu_ms_p90",
+        "wall_ms_median",
+        "wall_ms_p90",
+        "frames",
+        "samples_per_frame",
+        "build_ms_median",
+        "width",
+        "height",
+        "error_mean",
+        "error_max",
+        "error_p99",
+        "g_samples_per_s",
+        "of_limit",
+        "device",
+    ];
     let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
+    let mut rows = Vec::new();
     for r in rs {
         let e = |f: fn(&DiffStats) -> f64| r.error.as_ref().map(|d| format!("{:.3e}", f(d))).unwrap_or_default();
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{:.0},{},{},{},{},{},{},{},{},\"{}\"",
-            r.scene,
-            r.config.path.name(),
-            passes_name(r.config.passes),
-            r.config.skip.name(),
+        rows.push(vec![
+            r.scene.clone(),
+            r.config.path.name().to_string(),
+            passes_name(r.config.passes).to_string(),
+            r.config.skip.name().to_string(),
             r.config.tile.label(),
-            r.config.lighting.name(),
-            r.config.compaction.map_or("scene", |c| if c { "true" } else { "false" }),
+            r.config.lighting.name().to_string(),
+            r.config.compaction.map_or("scene", |c| if c { "true" } else { "false" }).to_string(),
             opt(r.timing.gpu_median()),
             opt(r.timing.gpu_p90()),
             opt(r.timing.wall_median()),
             opt(r.timing.wall_p90()),
-            r.timing.wall_ms.len(),
-            r.timing.mean_samples(),
+            r.timing.wall_ms.len().to_string(),
+            format!("{:.0}", r.timing.mean_samples()),
             opt(bench::percentile(&r.timing.build_ms, 50.0)),
-            r.last.width,
-            r.last.height,
+            r.last.width.to_string(),
+            r.last.height.to_string(),
             e(|d| d.mean),
             e(|d| d.max),
             e(|d| d.p99),
             opt(rate(r, limit(&r.scene)).0),
             opt(rate(r, limit(&r.scene)).1),
-            device.replace('"', "'")
-        );
+            device.to_string(),
+        ]);
     }
-    s
+    super::table::csv_text(&header, rows)
 }
 
 fn chart(rs: &[Result1], device: &str, args: &BenchArgs) -> crate::plot::BarChart {

@@ -11,7 +11,6 @@ use crate::bench::{self, Path as GpuPath, Timing};
 use crate::compare::{counters_within_bound, diff, DiffStats, CROSSCHECK_EXACT_TOL, CROSSCHECK_HARDWARE_TOL};
 use crate::scene::{Filter, Passes, Scene, SkipMode};
 use anyhow::{Context, Result};
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// What `compare` was asked for.
@@ -190,10 +189,29 @@ fn print_table(args: &CompareArgs, device: &str, rows: &[Row]) {
 }
 
 fn csv(rows: &[Row], device: &str) -> String {
-    let mut s = String::from(
-        "skip,passes,path,gpu_ms_median,gpu_ms_p90,wall_ms_median,frames,diff_mean,diff_max,diff_p99,rays,hits,samples,terminated,\
-intermediate_rays,main_rays,intermediate_invocations,main_invocations,passes_run,device\n",
-    );
+    let header = [
+        "skip",
+        "passes",
+        "path",
+        "gpu_ms_median",
+        "gpu_ms_p90",
+        "wall_ms_median",
+        "frames",
+        "diff_mean",
+        "diff_max",
+        "diff_p99",
+        "rays",
+        "hits",
+        "samples",
+        "terminated",
+        "intermediate_rays",
+        "main_rays",
+        "intermediate_invocations",
+        "main_invocations",
+        "passes_run",
+        "device",
+    ];
+    let mut out = Vec::new();
     for r in rows {
         for (i, path) in ["compute", "fragment"].iter().enumerate() {
             let f = &r.frames[i];
@@ -208,33 +226,31 @@ intermediate_rays,main_rays,intermediate_invocations,main_invocations,passes_run
                 None => (String::new(), String::new(), String::new()),
             };
             let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{},{},{:.3e},{:.3e},{:.3e},{},{},{},{},{},{},{},{},{},\"{}\"",
-                r.mode.name(),
-                passes_name(r.passes),
-                path,
+            out.push(vec![
+                r.mode.name().to_string(),
+                passes_name(r.passes).to_string(),
+                path.to_string(),
                 opt(t.gpu_median()),
                 opt(t.gpu_p90()),
                 opt(t.wall_median()),
-                t.wall_ms.len(),
-                r.diff.mean,
-                r.diff.max,
-                r.diff.p99,
-                f.counters.rays,
-                f.counters.hits,
-                f.counters.samples,
-                f.counters.terminated,
-                inter,
-                main,
+                t.wall_ms.len().to_string(),
+                format!("{:.3e}", r.diff.mean),
+                format!("{:.3e}", r.diff.max),
+                format!("{:.3e}", r.diff.p99),
+                f.counters.rays.to_string(),
+                f.counters.hits.to_string(),
+                f.counters.samples.to_string(),
+                f.counters.terminated.to_string(),
+                inter.to_string(),
+                main.to_string(),
                 ii,
                 mi,
                 runs,
-                device.replace('"', "'")
-            );
+                device.to_string(),
+            ]);
         }
     }
-    s
+    super::table::csv_text(&header, out)
 }
 
 fn chart(rows: &[Row], device: &str, args: &CompareArgs) -> crate::plot::BarChart {

@@ -8,7 +8,6 @@ use super::values::Size;
 use crate::backend::{Backend, LayerCounts, PassCounts};
 use crate::scene::{Passes, SkipMode};
 use anyhow::{Context, Result};
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// What `counts` was asked for.
@@ -136,25 +135,38 @@ pub fn run(args: &CountsArgs, b: &mut dyn Backend) -> Result<()> {
 
 /// Every count per pass and in total, and per layer section for geometry scenes.
 fn csv(cols: &[CountColumn], modes: &[SkipMode]) -> String {
-    let mut out = String::from("scene,skip,pass,intermediate,main,samples,shaded\n");
+    let mut rows = Vec::new();
     for c in cols {
         for (mi, m) in modes.iter().enumerate() {
+            let row = |pass: String, cells: [String; 4]| {
+                let mut r = vec![c.name.to_string(), m.name().to_string(), pass];
+                r.extend(cells);
+                r
+            };
             let mut total = PassCounts::default();
             for (pi, pc) in c.rows[mi].iter().enumerate() {
-                let _ = writeln!(out, "{},{},{pi},{},{},{},", c.name, m.name(), pc.intermediate, pc.main, pc.samples);
+                rows.push(row(
+                    pi.to_string(),
+                    [pc.intermediate.to_string(), pc.main.to_string(), pc.samples.to_string(), String::new()],
+                ));
                 total += pc;
             }
             let shaded = c.shaded[mi].map_or_else(String::new, |v| v.to_string());
-            let _ =
-                writeln!(out, "{},{},total,{},{},{},{shaded}", c.name, m.name(), total.intermediate, total.main, total.samples);
+            rows.push(row(
+                "total".into(),
+                [total.intermediate.to_string(), total.main.to_string(), total.samples.to_string(), shaded],
+            ));
             // Geometry: one row per layer section (no samples column: a section's samples
             // are not counted apart).
             for (k, l) in c.sections[mi].iter().enumerate() {
-                let _ = writeln!(out, "{},{},layer{k},{},{},,", c.name, m.name(), l.intermediate, l.main);
+                rows.push(row(
+                    format!("layer{k}"),
+                    [l.intermediate.to_string(), l.main.to_string(), String::new(), String::new()],
+                ));
             }
         }
     }
-    out
+    super::table::csv_text(&["scene", "skip", "pass", "intermediate", "main", "samples", "shaded"], rows)
 }
 
 /// The thesis's chapter 6 tables for one scene with geometry: rows are skip modes, columns the

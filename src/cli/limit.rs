@@ -8,7 +8,6 @@ use crate::backend::wgpu::limit::{copy_bandwidth, run_limit, Bandwidth, Fetch, L
 use crate::bench::{self, protocol_cameras};
 use crate::scene::{Filter, Precision, Scene};
 use anyhow::{Context, Result};
-use std::fmt::Write as _;
 
 /// Timed copies (`--limit-copy-mib`, default 1 GiB: milliseconds on an HBM card, far past any
 /// cache).
@@ -156,37 +155,52 @@ pub fn print(device: &str, frames: usize, limits: &[SceneLimit], bw: Option<&Ban
 
 /// The limit rows as CSV (one per run, then one `copy` row).
 pub fn csv(device: &str, limits: &[SceneLimit], bw: Option<&Bandwidth>) -> String {
-    let mut s = String::from(
-        "scene,precision,format,fetch,stage,samples_per_frame,gpu_ms_median,gpu_ms_p90,g_fetch_per_s,copy_gb_per_s,device\n",
-    );
+    let header = [
+        "scene",
+        "precision",
+        "format",
+        "fetch",
+        "stage",
+        "samples_per_frame",
+        "gpu_ms_median",
+        "gpu_ms_p90",
+        "g_fetch_per_s",
+        "copy_gb_per_s",
+        "device",
+    ];
     let o = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
-    let dev = device.replace('"', "'");
+    let mut rows = Vec::new();
     for l in limits {
         for (p, r) in &l.runs {
-            let _ = writeln!(
-                s,
-                "{},{},{:?},{},{},{:.0},{},{},{},,\"{dev}\"",
-                l.scene,
-                p.name(),
-                r.format,
-                r.fetch.name(),
-                r.stage.name(),
-                r.mean_samples(),
+            rows.push(vec![
+                l.scene.to_string(),
+                p.name().into(),
+                format!("{:?}", r.format),
+                r.fetch.name().into(),
+                r.stage.name().into(),
+                format!("{:.0}", r.mean_samples()),
                 o(bench::percentile(&r.gpu_ms, 50.0)),
                 o(bench::percentile(&r.gpu_ms, 90.0)),
                 o(r.g_per_s()),
-            );
+                String::new(),
+                device.into(),
+            ]);
         }
     }
     if let Some(b) = bw {
-        let _ = writeln!(
-            s,
-            "copy,,{} bytes,,copy,,{},{},,{},\"{dev}\"",
-            b.bytes,
+        rows.push(vec![
+            "copy".into(),
+            String::new(),
+            format!("{} bytes", b.bytes),
+            String::new(),
+            "copy".into(),
+            String::new(),
             o(bench::percentile(&b.gpu_ms, 50.0)),
             o(bench::percentile(&b.gpu_ms, 90.0)),
-            o(b.gb_per_s())
-        );
+            String::new(),
+            o(b.gb_per_s()),
+            device.into(),
+        ]);
     }
-    s
+    super::table::csv_text(&header, rows)
 }

@@ -7,7 +7,6 @@ use crate::backend::BackendKind;
 use crate::study::run::{self, Clock, Gpu, Options, Row, SceneStudy};
 use crate::study::{Axis, DEFAULT_REFERENCE_STEP};
 use anyhow::Result;
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 /// Every axis, `--axes`'s default.
@@ -200,15 +199,14 @@ fn verdict(s: &SceneStudy) -> Option<String> {
 }
 
 fn csv(studies: &[SceneStudy], opts: &Options, backend: &str, device: &str) -> String {
-    let mut out = String::from(CSV_HEADER);
-    out.push('\n');
+    let mut rows = Vec::new();
     let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map(f).unwrap_or_default();
     for s in studies {
         for r in &s.rows {
             let (st, e) = (&r.planned.settings, &r.error);
             let cells: Vec<String> = vec![
                 s.name.clone(),
-                format!("\"{}\"", r.planned.label.replace('"', "'")),
+                r.planned.label.clone(),
                 r.planned.origin.clone(),
                 r.planned.is_default.to_string(),
                 r.pareto.to_string(),
@@ -243,12 +241,12 @@ fn csv(studies: &[SceneStudy], opts: &Options, backend: &str, device: &str) -> S
                 format!("{}", opts.reference_step),
                 format!("{:.1}", s.reference_ms),
                 backend.into(),
-                format!("\"{}\"", device.replace('"', "'")),
+                device.to_string(),
             ];
-            let _ = writeln!(out, "{}", cells.join(","));
+            rows.push(cells);
         }
     }
-    out
+    super::table::csv_text(&CSV_HEADER.split(',').collect::<Vec<_>>(), rows)
 }
 
 /// Smallest RMSE drawn: a configuration that matches the reference exactly sits on this floor.

@@ -4,6 +4,8 @@
 //!
 //! A cell wider than its column widens only its own row, as `format!("{:>10}")` does; a column
 //! of width 0 takes its cells as they are (the last, free-text column of a table).
+//!
+//! `csv_text`: the same commands' CSV files.
 
 use std::fmt::Write as _;
 
@@ -104,4 +106,22 @@ impl Table {
     pub fn print<S: AsRef<str>>(&self, rows: &[Vec<S>]) {
         print!("{}", self.render(rows));
     }
+}
+
+/// A CSV file's text: `header`, then one line per row, each `\n`-terminated. Quoting is the csv
+/// crate's (RFC 4180): a field is quoted only where it holds a comma, a quote or a line break,
+/// and a quote inside is doubled, so a device or label is written as it is.
+pub fn csv_text<R, F>(header: &[&str], rows: R) -> String
+where
+    R: IntoIterator<Item = Vec<F>>,
+    F: AsRef<[u8]>,
+{
+    // `flexible`: the writer never refuses a record, so writing into memory cannot fail.
+    let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).flexible(true).from_writer(Vec::new());
+    let _ = w.write_record(header);
+    for row in rows {
+        let _ = w.write_record(&row);
+    }
+    let bytes = w.into_inner().map_err(|e| e.into_inner().get_ref().clone()).unwrap_or_else(|bytes| bytes);
+    String::from_utf8_lossy(&bytes).into_owned()
 }
