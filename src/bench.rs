@@ -12,7 +12,8 @@ use crate::scene::Scene;
 use crate::transfer::TransferFunction;
 
 /// Which wgpu pipeline renders: the compute ray caster or the raster (fragment) one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum Path {
     Compute,
@@ -21,10 +22,7 @@ pub enum Path {
 
 impl Path {
     pub fn name(self) -> &'static str {
-        match self {
-            Path::Compute => "compute",
-            Path::Fragment => "fragment",
-        }
+        self.into()
     }
 }
 

@@ -273,3 +273,36 @@ fn value_axis_ticks_are_1_2_5_and_cover_the_range() {
     assert!(d.iter().all(|t| (t.log10() - t.log10().round()).abs() < 1e-9));
     assert!(log_ticks(1e-300, 1e300, 4).len() <= 5);
 }
+
+/// Every enum's name (`name()`, derived by strum) is the one it had when each was a hand-written
+/// table, and the one clap parses on the command line where the enum is a `ValueEnum`: the
+/// CLI, the scene file's messages, the CSVs and `--stats` keep their words.
+#[test]
+fn enum_names_are_the_words_the_cli_parses() {
+    use clap::ValueEnum;
+    macro_rules! names_are {
+        (clap $t:ty: $($v:ident = $n:literal),*) => {
+            $(
+                assert_eq!(<$t>::$v.name(), $n);
+                assert_eq!(<$t>::$v.to_possible_value().expect("not skipped").get_name(), $n);
+            )*
+        };
+        ($t:ty: $($v:ident = $n:literal),*) => {
+            $( assert_eq!(<$t>::$v.name(), $n); )*
+        };
+    }
+    use volcast::scene::{Gradient, Integration, Mode, NnBuild, OctantBind, PixelOrder, Precision, SkipMode};
+    names_are!(clap Mode: Composite = "composite", Mip = "mip", Xray = "xray", Iso = "iso");
+    names_are!(clap SkipMode: None = "none", Ert = "ert", Block = "block", NnOmni = "nn-omni", NnOctant = "nn-octant", NnView = "nn-view");
+    names_are!(clap NnBuild: Fast = "fast", Thesis = "thesis", Gpu = "gpu");
+    names_are!(clap OctantBind: Atlas = "atlas", Frame = "frame", Ray = "ray");
+    names_are!(clap PixelOrder: Linear = "linear", Tile = "tile", Morton = "morton");
+    names_are!(clap Gradient: Central = "central", Precomputed = "precomputed");
+    names_are!(clap Integration: Midpoint = "midpoint", Preintegrated = "preintegrated");
+    names_are!(clap volcast::scene::auto::Preset: CtBone = "ct-bone", CtSoftTissue = "ct-soft-tissue", MrDefault = "mr-default", Mip = "mip", Iso = "iso");
+    names_are!(clap volcast::backend::BackendKind: Cpu = "cpu", Wgpu = "wgpu", Fragment = "fragment", Opencl = "opencl");
+    names_are!(clap Precision: Native = "native", U8 = "u8", U16 = "u16", F16 = "f16", F32 = "f32");
+    names_are!(volcast::volume::ScalarType: U8 = "u8", I8 = "i8", U16 = "u16", I16 = "i16", U32 = "u32", I32 = "i32", F32 = "f32", F64 = "f64");
+    names_are!(volcast::bench::Path: Compute = "compute", Fragment = "fragment");
+    names_are!(volcast::study::run::Clock: Gpu = "gpu", Wall = "wall");
+}

@@ -328,7 +328,8 @@ pub fn long_ray_schedule(scene: &Scene) -> Option<Scene> {
 }
 
 /// Backends by name, for the CLI and tests.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
     Cpu,
@@ -340,12 +341,7 @@ pub enum BackendKind {
 
 impl BackendKind {
     pub fn name(self) -> &'static str {
-        match self {
-            BackendKind::Cpu => "cpu",
-            BackendKind::Wgpu => "wgpu",
-            BackendKind::Fragment => "fragment",
-            BackendKind::Opencl => "opencl",
-        }
+        self.into()
     }
 }
 

@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// How a segment's contribution is computed (docs/ACCURACY.md section 2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum Integration {
     /// One sample at the segment's midpoint, opacity-corrected for its length (model 4).
@@ -25,10 +26,7 @@ pub enum Integration {
 impl Integration {
     pub const ALL: [Integration; 2] = [Integration::Midpoint, Integration::Preintegrated];
     pub fn name(self) -> &'static str {
-        match self {
-            Integration::Midpoint => "midpoint",
-            Integration::Preintegrated => "preintegrated",
-        }
+        self.into()
     }
 }
 

@@ -35,7 +35,8 @@ pub const RAMP_OPACITY: f64 = 0.95;
 pub const CT_WINDOW: [f64; 2] = [-1024.0, 3071.0];
 
 /// A named TF (and mode) for `--preset` (docs/AUTO_SCENE.md lists each one's points).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 pub enum Preset {
     /// CT in Hounsfield units: bone, lit.
     CtBone,
@@ -51,13 +52,7 @@ pub enum Preset {
 
 impl Preset {
     pub fn name(self) -> &'static str {
-        match self {
-            Preset::CtBone => "ct-bone",
-            Preset::CtSoftTissue => "ct-soft-tissue",
-            Preset::MrDefault => "mr-default",
-            Preset::Mip => "mip",
-            Preset::Iso => "iso",
-        }
+        self.into()
     }
 }
 

@@ -26,7 +26,8 @@ pub const ISO_TOLERANCE: f64 = 1e-9;
 pub const GPU_ISO_REFINE_STEPS: u32 = 20;
 
 /// How the gradient of model section 8 is evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum Gradient {
     /// Central differences of the reconstructed field, one voxel wide (the model): six
@@ -40,10 +41,7 @@ pub enum Gradient {
 
 impl Gradient {
     pub fn name(self) -> &'static str {
-        match self {
-            Gradient::Central => "central",
-            Gradient::Precomputed => "precomputed",
-        }
+        self.into()
     }
     /// Shader id (`GRADIENT` override, OpenCL `-D GRADIENT`).
     pub fn id(self) -> u32 {

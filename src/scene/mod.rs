@@ -23,7 +23,8 @@ pub use file::*;
 pub use lighting::{Gradient, IsoSurface, Light, LightFrame, LightKind, Shading, WorldLight, MAX_ISO, MAX_LIGHTS};
 
 /// How samples along a ray become a pixel (README "Render modes" gives the formulas).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     #[default]
@@ -38,12 +39,7 @@ pub enum Mode {
 impl Mode {
     pub const ALL: [Mode; 4] = [Mode::Composite, Mode::Mip, Mode::Xray, Mode::Iso];
     pub fn name(self) -> &'static str {
-        match self {
-            Mode::Composite => "composite",
-            Mode::Mip => "mip",
-            Mode::Xray => "xray",
-            Mode::Iso => "iso",
-        }
+        self.into()
     }
     /// Whether the mode may be lit (composite with `[shading]`; iso always is).
     pub fn can_be_lit(self) -> bool {
@@ -63,7 +59,8 @@ pub enum Filter {
 }
 
 /// What the ray caster culls or skips (README "Skip modes"). Every mode gives the same image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "kebab-case")]
 pub enum SkipMode {
     /// Nothing is culled: saturated rays are marched to the end of the box (not composited).
@@ -85,14 +82,7 @@ impl SkipMode {
     pub const ALL: [SkipMode; 6] =
         [SkipMode::None, SkipMode::Ert, SkipMode::Block, SkipMode::NnOmni, SkipMode::NnOctant, SkipMode::NnView];
     pub fn name(self) -> &'static str {
-        match self {
-            SkipMode::None => "none",
-            SkipMode::Ert => "ert",
-            SkipMode::Block => "block",
-            SkipMode::NnOmni => "nn-omni",
-            SkipMode::NnOctant => "nn-octant",
-            SkipMode::NnView => "nn-view",
-        }
+        self.into()
     }
     pub fn parse(s: &str) -> Option<SkipMode> {
         SkipMode::ALL.into_iter().find(|m| m.name() == s)
@@ -109,7 +99,8 @@ impl SkipMode {
 /// much slower at 256^3; `gpu` (the default) builds classification, blocks and the omni and
 /// octant maps on the device (compute shaders on wgpu, kernels on OpenCL) with `fast`'s values
 /// exactly, and is `fast` on the CPU reference and for nn-view's cone march.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum NnBuild {
     Fast,
@@ -120,11 +111,7 @@ pub enum NnBuild {
 
 impl NnBuild {
     pub fn name(self) -> &'static str {
-        match self {
-            NnBuild::Fast => "fast",
-            NnBuild::Thesis => "thesis",
-            NnBuild::Gpu => "gpu",
-        }
+        self.into()
     }
 }
 
@@ -135,7 +122,8 @@ impl NnBuild {
 /// view, when every ray of the frame has that octant (`Scene::frame_octant`; else `ray`).
 /// `ray`: the 8 maps bound apart and one picked per probe (a switch). All three read the same
 /// values, so the image and counts are the same.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum OctantBind {
     #[default]
@@ -147,11 +135,7 @@ pub enum OctantBind {
 impl OctantBind {
     pub const ALL: [OctantBind; 3] = [OctantBind::Atlas, OctantBind::Frame, OctantBind::Ray];
     pub fn name(self) -> &'static str {
-        match self {
-            OctantBind::Atlas => "atlas",
-            OctantBind::Frame => "frame",
-            OctantBind::Ray => "ray",
-        }
+        self.into()
     }
 }
 
@@ -178,7 +162,8 @@ pub enum Peel {
 }
 
 /// How the single-pass compute ray caster maps pixels to invocations (`volcast bench --tiles`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum PixelOrder {
     /// Workgroups take consecutive runs of `w * h` pixels of the image in row-major order
@@ -195,11 +180,7 @@ pub enum PixelOrder {
 impl PixelOrder {
     pub const ALL: [PixelOrder; 3] = [PixelOrder::Linear, PixelOrder::Tile, PixelOrder::Morton];
     pub fn name(self) -> &'static str {
-        match self {
-            PixelOrder::Linear => "linear",
-            PixelOrder::Tile => "tile",
-            PixelOrder::Morton => "morton",
-        }
+        self.into()
     }
     pub fn parse(s: &str) -> Option<PixelOrder> {
         PixelOrder::ALL.into_iter().find(|m| m.name() == s)

@@ -79,7 +79,8 @@ pub struct Options {
 }
 
 /// Which clock a row's times come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 pub enum Clock {
     /// Timestamp queries (wgpu) or kernel event profiling (OpenCL).
     Gpu,
@@ -89,10 +90,7 @@ pub enum Clock {
 
 impl Clock {
     pub fn name(self) -> &'static str {
-        match self {
-            Clock::Gpu => "gpu",
-            Clock::Wall => "wall",
-        }
+        self.into()
     }
 }
 

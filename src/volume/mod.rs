@@ -34,7 +34,8 @@ pub const MAX_VOXELS: u64 = 1 << 40;
 pub const MAX_VOLUME_BYTES: u64 = MAX_VOXELS * 8;
 
 /// Voxel element type, as named in NRRD headers and scene files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum ScalarType {
     U8,
@@ -57,16 +58,7 @@ impl ScalarType {
         }
     }
     pub fn name(self) -> &'static str {
-        match self {
-            ScalarType::U8 => "u8",
-            ScalarType::I8 => "i8",
-            ScalarType::U16 => "u16",
-            ScalarType::I16 => "i16",
-            ScalarType::U32 => "u32",
-            ScalarType::I32 => "i32",
-            ScalarType::F32 => "f32",
-            ScalarType::F64 => "f64",
-        }
+        self.into()
     }
     /// The smallest and largest finite value the type holds, as f64 (exact for every type).
     pub fn value_range(self) -> (f64, f64) {

@@ -13,7 +13,8 @@ use std::path::Path;
 
 /// The format the volume is stored in on the GPU (and, for the reference, the values it holds):
 /// docs/ACCURACY.md section 4.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     /// As loaded: u8 as r8unorm, u16 as r16unorm, every other type as f32 of the upload window.
@@ -32,13 +33,7 @@ pub enum Precision {
 impl Precision {
     pub const ALL: [Precision; 5] = [Precision::Native, Precision::U8, Precision::U16, Precision::F16, Precision::F32];
     pub fn name(self) -> &'static str {
-        match self {
-            Precision::Native => "native",
-            Precision::U8 => "u8",
-            Precision::U16 => "u16",
-            Precision::F16 => "f16",
-            Precision::F32 => "f32",
-        }
+        self.into()
     }
 }
 
