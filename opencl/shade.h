@@ -3,7 +3,7 @@
 //! precomputed per-voxel image), the viewer-facing normal, Blinn-Phong over the frame's lights,
 //! the lit composite of one sample, and the bisection of an iso bracket. Needs common.h in front.
 //!
-//! Twin of `src/backend/cpu/shade.rs` (the f64 reference; same function names, in f32) and of
+//! Twin of `crates/volcast-core/src/backend/cpu/shade.rs` (the f64 reference; same function names, in f32) and of
 //! wgsl/shade.wgsl. Compiled in only where the key asks: `-D LIGHTS=n` (n > 0: a lit frame with
 //! n lights; 0 compiles none of the functions below) and `-D GRADIENT=<0|1>` (central,
 //! precomputed; `Gradient::id`); iso frames (`-D MODE=3`) are always lit. The structs are always

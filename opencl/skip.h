@@ -4,7 +4,7 @@
 //! Twin of wgsl/skip.wgsl (same names, same f32 operations in the same order, so both paths
 //! skip to the same sample) and of `skip::SkipData::skip_to` on the CPU. Needs common.h in
 //! front. Every decision is conservative: a sample is skipped only if its cell (or block)
-//! cannot give a non-zero opacity (src/skip/mod.rs has the cell convention and the distance
+//! cannot give a non-zero opacity (crates/volcast-core/src/skip/mod.rs has the cell convention and the distance
 //! semantics). Limits: OpenCL C 1.2 has no dynamic vector indexing, so the WGSL loops over the
 //! three axes are written out per axis; min() is exact, so the order of the axes changes nothing.
 //!

@@ -1,8 +1,8 @@
 //! skip_build.cl: the GPU build of the skip structures on OpenCL (`nn_build = "gpu"`,
-//! src/backend/opencl/skip_build.rs), twin of wgsl/skip_{minmax,classify,blocks,edt,pack,view}.wgsl
+//! crates/volcast-opencl/src/skip_build.rs), twin of wgsl/skip_{minmax,classify,blocks,edt,pack,view}.wgsl
 //! kernel for kernel: the same integer algorithms, so the maps equal the CPU's `nn_build =
 //! "fast"` value for value (the exactness argument is backend/wgpu/skip_build.rs's module doc),
-//! and nn-view's cone march in f32, the WGSL's operation for operation (src/skip/gpu_view.rs
+//! and nn-view's cone march in f32, the WGSL's operation for operation (crates/volcast-core/src/skip/gpu_view.rs
 //! sizes its margins). A program of its own (no `-D` options; it needs none of common.h; no
 //! fast-math options either, and contraction off below, so no float step is fused or relaxed).
 //! Cells are x fastest, as in src/skip. Differences from the WGSL that change no value: keys are
@@ -11,7 +11,7 @@
 //! opencl/skip.h reads (no padded rows).
 
 // Contraction to fma would round the view march differently from the WGSL and from the margins
-// src/skip/gpu_view.rs sizes (clang's OpenCL default allows it).
+// crates/volcast-core/src/skip/gpu_view.rs sizes (clang's OpenCL default allows it).
 #pragma OPENCL FP_CONTRACT OFF
 
 // 255^2: every squared distance at or above it stores 255, so the transforms saturate there.
@@ -106,7 +106,7 @@ __kernel void skip_classify(__global const uint* minmax, __global const uint* th
     vis[c] = (t != NEVER && b >= t) ? 0u : CAP;
 }
 
-// The empty-block grid of src/skip/block.rs: a block of 8^3 cells (fewer at the far faces) is
+// The empty-block grid of crates/volcast-core/src/skip/block.rs: a block of 8^3 cells (fewer at the far faces) is
 // empty (1) iff none of its cells is visible. Global size: blocks per axis.
 __kernel void skip_blocks(__global const uint* vis, __global uchar* block_empty, uint cx, uint cy, uint cz, uint bx,
                           uint by, uint bz) {
@@ -207,7 +207,7 @@ uint value_at(const struct Line* l, uint c, uint e) {
     return min(d * d + g_of(l, u), CAP);
 }
 
-// One separable pass of the exact squared box-distance transform of src/skip/transform.rs,
+// One separable pass of the exact squared box-distance transform of crates/volcast-core/src/skip/transform.rs,
 // one work-item per line along `axis`: the min filter, then the lower envelope of the parabolas
 // `(c - u)^2 + g[u]` (Felzenszwalb and Huttenlocher), saturating at CAP. `back` runs the line
 // backwards (the octant maps' local coordinates), `one_sided` is the octant transform. Global
@@ -320,7 +320,7 @@ float box_dist(const float* x, const float* b0, const float* b1) {
     return len3(d[0], d[1], d[2]);
 }
 
-// The cone march of src/skip/distance.rs (`cone_march`) from cell c over the omni map's squared
+// The cone march of crates/volcast-core/src/skip/distance.rs (`cone_march`) from cell c over the omni map's squared
 // distances, twin of skip_view.wgsl's `cone_march` step for step (the margin mu wherever a
 // rounding could lengthen a step; that file's doc says where).
 uint cone_march(__global const uint* omni, const uint* n, const uint* c, const float* a, float kappa, float mu, uint own) {
@@ -401,7 +401,7 @@ uint cone_march(__global const uint* omni, const uint* n, const uint* c, const f
 // nn-view's map, one work-item per cell (twin of skip_view.wgsl): the cone march over the omni
 // map's squared distances, raised to the cone's octant map when `raise` (the cone lies in one
 // octant), stored as the map's bytes. The cone is (ax, ay, az) with kappa, mu its margin, all
-// rounded by src/skip/gpu_view.rs's `ViewStage`.
+// rounded by crates/volcast-core/src/skip/gpu_view.rs's `ViewStage`.
 __kernel void skip_view(__global const uint* omni, __global const uint* octant, __global uchar* dist, uint cx, uint cy,
                         uint cz, uint total, float ax, float ay, float az, float kappa, float mu, uint raise) {
     uint i = get_global_id(0);

@@ -2,7 +2,7 @@
 //! what `volcast::abi::emit` writes from the Rust structs and enums, and every shared struct
 //! lays out in the shaders where Rust has it.
 //!
-//! `VOLCAST_BLESS=1 cargo test --test suite abi::` rewrites the files after a change to `src/abi/`.
+//! `VOLCAST_BLESS=1 cargo test --test suite abi::` rewrites the files after a change to `crates/volcast-core/src/abi/`.
 
 use volcast::abi::emit;
 
@@ -21,7 +21,7 @@ fn check_generated(path: &str, text: &str) {
             .position(|(a, b)| a != b)
             .map_or_else(|| on_disk.lines().count().min(text.lines().count()) + 1, |i| i + 1);
         panic!(
-            "{path} differs from what src/abi/ generates (first at line {line}): rerun with \
+            "{path} differs from what crates/volcast-core/src/abi/ generates (first at line {line}): rerun with \
              VOLCAST_BLESS=1 cargo test --test suite abi::, and commit both"
         );
     }

@@ -1,7 +1,9 @@
-//! The OpenCL backend against the float64 CPU reference and the wgpu backend: images per mode
-//! and filter, counters, skip modes and multi-pass (images against mode none, per-pass counts
-//! against wgpu, the skip-structure cache, GPU time), the struct layout the OpenCL compiler sees,
-//! device selection and its errors.
+//! The OpenCL backend against the float64 CPU reference and the wgpu backend: integer volumes'
+//! image formats, cached uploads, counters, skip modes and multi-pass (images against mode none,
+//! per-pass counts against wgpu, the skip-structure cache, GPU time), the struct layout the
+//! OpenCL compiler sees, device selection and its errors. The claims every GPU backend shares
+//! (each mode and filter against the CPU: agreement.rs; skip modes: skip_safety.rs; lighting,
+//! iso) run on OpenCL through the backend macros (tests/common), not here.
 //!
 //! Needs an OpenCL platform (PoCL is enough); the wgpu comparisons pass with a note where no wgpu
 //! adapter exists. Scenes are small (<= 64x64 pixels, volumes <= 48^3) so the suite stays fast
@@ -103,21 +105,6 @@ fn check_against_cpu(name: &str, sc: &Scene) {
 }
 
 // ---------------------------------------------------------------- images
-
-#[test]
-fn opencl_matches_cpu_on_sphere_phantom_composite() {
-    check_against_cpu("sphere_composite", &sphere(Mode::Composite, Filter::Exact));
-}
-
-#[test]
-fn opencl_matches_cpu_on_sphere_phantom_mip() {
-    check_against_cpu("sphere_mip", &sphere(Mode::Mip, Filter::Exact));
-}
-
-#[test]
-fn opencl_matches_cpu_on_sphere_phantom_xray() {
-    check_against_cpu("sphere_xray", &sphere(Mode::Xray, Filter::Exact));
-}
 
 /// u8 and u16 volumes take the unorm image formats and their texel affine; a mistake there
 /// (e.g. normalising twice) shows as a factor-of-255 error, far outside the tolerance.
@@ -682,52 +669,6 @@ fn opencl_gpu_time_sums_the_frame_kernels() {
         let gpu = f.gpu_time_ms.unwrap_or_else(|| panic!("{sched:?}: no kernel profiling time"));
         eprintln!("{sched:?}: gpu {gpu:.3} ms, wall {:.3} ms", f.wall_time_ms);
         assert!(gpu > 0.0 && gpu <= f.wall_time_ms, "{sched:?}: gpu {gpu} ms vs wall {} ms", f.wall_time_ms);
-    }
-}
-
-// ---------------------------------------------------------------- timing (not a check)
-
-/// Kernel time of both filter paths on a 128^3 phantom at 256x256, for the note at the top of
-/// opencl/raycast.cl; rounds alternate the filters so that load from other processes hits both.
-/// `VOLCAST_TIMING=<pixels>,<voxels>` changes the sizes (e.g. `1024,256` for a GPU).
-/// `cargo test --test opencl_backend -- --ignored --nocapture filter_paths`.
-#[test]
-#[ignore = "a measurement, not a check"]
-fn filter_paths_timing() {
-    const ROUNDS: usize = 4;
-    const FRAMES: usize = 3;
-    let sizes = std::env::var("VOLCAST_TIMING").unwrap_or_else(|_| "256,128".into());
-    let (px, vx) = sizes.split_once(',').expect("VOLCAST_TIMING=<pixels>,<voxels>");
-    let (px, vx): (u32, u32) = (px.trim().parse().unwrap(), vx.trim().parse().unwrap());
-    let mut cl = opencl();
-    let mut sc = Scene::new(procedural::phantom("shepp-logan", [vx; 3]).unwrap());
-    sc.width = px;
-    sc.height = px;
-    sc.transfer = tf();
-    let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    for round in 0..ROUNDS {
-        for (i, filter) in [Filter::Exact, Filter::Hardware].into_iter().enumerate() {
-            sc.filter = filter;
-            if round == 0 {
-                render(&mut cl, &sc); // program build and upload
-            }
-            for _ in 0..FRAMES {
-                let f = render(&mut cl, &sc);
-                times[i].push(f.gpu_time_ms.unwrap_or(f64::NAN));
-            }
-        }
-    }
-    for (i, name) in ["exact (buffer)", "hardware (image)"].into_iter().enumerate() {
-        let t = &mut times[i];
-        t.sort_by(f64::total_cmp);
-        eprintln!(
-            "{name}, {px}x{px} of {vx}^3 on {}: kernel ms median {:.3} (min {:.3}, max {:.3}, {} frames)",
-            cl.device_name(),
-            t[t.len() / 2],
-            t[0],
-            t[t.len() - 1],
-            t.len()
-        );
     }
 }
 

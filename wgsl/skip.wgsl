@@ -3,7 +3,7 @@
 //!
 //! Needs common.wgsl in front. Twin of `skip::SkipLookup` on the CPU and opencl/skip.h. All
 //! decisions are conservative: a sample is skipped only if its cell (or block) cannot give a
-//! non-zero opacity (see src/skip/mod.rs for the cell convention and distance semantics).
+//! non-zero opacity (see crates/volcast-core/src/skip/mod.rs for the cell convention and distance semantics).
 
 // 0 none, 1 ert, 2 block, 3 nn-omni, 4 nn-octant, 5 nn-view (layout::SkipMode ids).
 override SKIP_MODE: u32 = 1u;

@@ -1,4 +1,4 @@
-//! skip_blocks.wgsl: the empty-block grid of src/skip/block.rs: a block of 8^3 cells (fewer at
+//! skip_blocks.wgsl: the empty-block grid of crates/volcast-core/src/skip/block.rs: a block of 8^3 cells (fewer at
 //! the far faces) is empty iff none of its cells is visible. One invocation per block.
 
 @compute @workgroup_size(4, 4, 4)

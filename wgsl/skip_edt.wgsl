@@ -1,5 +1,5 @@
 //! skip_edt.wgsl: one separable pass of the exact squared box-distance transform of
-//! src/skip/transform.rs, one invocation per line of cells along `pass_info.x`: the min filter
+//! crates/volcast-core/src/skip/transform.rs, one invocation per line of cells along `pass_info.x`: the min filter
 //! over {v - 1, v, v + 1} (one-sided: {v - 1, v} in the line's own order), then the lower
 //! envelope of the parabolas `(c - u)^2 + g[u]` (Felzenszwalb and Huttenlocher). The octant
 //! maps run a line backwards where the CPU flips the axis into the octant's local coordinates.

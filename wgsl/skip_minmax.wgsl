@@ -1,5 +1,5 @@
 //! skip_minmax.wgsl: per cell, the min and max key over its eight corner voxels (indices clamped
-//! to the grid, so a one-voxel axis has one cell using voxel 0), as src/skip/classify.rs takes
+//! to the grid, so a one-voxel axis has one cell using voxel 0), as crates/volcast-core/src/skip/classify.rs takes
 //! them; once per volume, one z slab of voxel keys at a time. 16-bit keys pack into one word a
 //! cell (min | max << 16); 32-bit keys (bp.extra.w = 1) take two (min, max).
 
