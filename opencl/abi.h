@@ -243,102 +243,21 @@ struct FragPass {
 
 // Writes the size and member offsets of every struct above as this compiler lays them out, in
 // the order of `abi::emit::probe()`; tests/opencl_backend.rs compares them with Rust's.
+#define ABI_OFFSET(s, m) out[k++] = (uint)((__private char*)&s.m - (__private char*)&s);
 __kernel void abi_layout_probe(__global uint* out) {
     if (get_global_id(0) != 0) {
         return;
     }
     uint k = 0u;
-    struct Params probe_params;
-    out[k++] = (uint)sizeof(struct Params);
-    out[k++] = (uint)((__private char*)&probe_params.focus - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.right - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.up - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.forward - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.box_min - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.box_max - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.background - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.norm_scale - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.norm_offset - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.tf_size - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params._pad0 - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.dims - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.image - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params.jitter_seed - (__private char*)&probe_params);
-    out[k++] = (uint)((__private char*)&probe_params._pad2 - (__private char*)&probe_params);
-    struct WgCounters probe_wgcounters;
-    out[k++] = (uint)sizeof(struct WgCounters);
-    out[k++] = (uint)((__private char*)&probe_wgcounters.rays - (__private char*)&probe_wgcounters);
-    out[k++] = (uint)((__private char*)&probe_wgcounters.hits - (__private char*)&probe_wgcounters);
-    out[k++] = (uint)((__private char*)&probe_wgcounters.samples - (__private char*)&probe_wgcounters);
-    out[k++] = (uint)((__private char*)&probe_wgcounters.terminated - (__private char*)&probe_wgcounters);
-    struct GpuLight probe_gpulight;
-    out[k++] = (uint)sizeof(struct GpuLight);
-    out[k++] = (uint)((__private char*)&probe_gpulight.vector - (__private char*)&probe_gpulight);
-    out[k++] = (uint)((__private char*)&probe_gpulight.color - (__private char*)&probe_gpulight);
-    struct GpuIso probe_gpuiso;
-    out[k++] = (uint)sizeof(struct GpuIso);
-    out[k++] = (uint)((__private char*)&probe_gpuiso.color - (__private char*)&probe_gpuiso);
-    out[k++] = (uint)((__private char*)&probe_gpuiso.value - (__private char*)&probe_gpuiso);
-    out[k++] = (uint)((__private char*)&probe_gpuiso._pad0 - (__private char*)&probe_gpuiso);
-    out[k++] = (uint)((__private char*)&probe_gpuiso._pad1 - (__private char*)&probe_gpuiso);
-    out[k++] = (uint)((__private char*)&probe_gpuiso._pad2 - (__private char*)&probe_gpuiso);
-    struct ShadeParams probe_shadeparams;
-    out[k++] = (uint)sizeof(struct ShadeParams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.ambient - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.diffuse - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.specular - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.shininess - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.grad_step - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.n_lights - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.n_iso - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.iso_refine - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams._pad0 - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.lights - (__private char*)&probe_shadeparams);
-    out[k++] = (uint)((__private char*)&probe_shadeparams.iso - (__private char*)&probe_shadeparams);
-    struct SkipParams probe_skipparams;
-    out[k++] = (uint)sizeof(struct SkipParams);
-    out[k++] = (uint)((__private char*)&probe_skipparams.cells - (__private char*)&probe_skipparams);
-    out[k++] = (uint)((__private char*)&probe_skipparams.blocks - (__private char*)&probe_skipparams);
-    out[k++] = (uint)((__private char*)&probe_skipparams.passes - (__private char*)&probe_skipparams);
-    out[k++] = (uint)((__private char*)&probe_skipparams.rays - (__private char*)&probe_skipparams);
-    out[k++] = (uint)((__private char*)&probe_skipparams.naive - (__private char*)&probe_skipparams);
-    out[k++] = (uint)((__private char*)&probe_skipparams._pad0 - (__private char*)&probe_skipparams);
-    struct RayState probe_raystate;
-    out[k++] = (uint)sizeof(struct RayState);
-    out[k++] = (uint)((__private char*)&probe_raystate.rgb - (__private char*)&probe_raystate);
-    out[k++] = (uint)((__private char*)&probe_raystate.span - (__private char*)&probe_raystate);
-    out[k++] = (uint)((__private char*)&probe_raystate.max_s - (__private char*)&probe_raystate);
-    out[k++] = (uint)((__private char*)&probe_raystate.flags - (__private char*)&probe_raystate);
-    out[k++] = (uint)((__private char*)&probe_raystate.next - (__private char*)&probe_raystate);
-    out[k++] = (uint)((__private char*)&probe_raystate.count - (__private char*)&probe_raystate);
-    out[k++] = (uint)((__private char*)&probe_raystate.resume - (__private char*)&probe_raystate);
-    out[k++] = (uint)((__private char*)&probe_raystate.main_pass - (__private char*)&probe_raystate);
-    struct PassFrame probe_passframe;
-    out[k++] = (uint)sizeof(struct PassFrame);
-    out[k++] = (uint)((__private char*)&probe_passframe.pass_index - (__private char*)&probe_passframe);
-    out[k++] = (uint)((__private char*)&probe_passframe.list_len - (__private char*)&probe_passframe);
-    out[k++] = (uint)((__private char*)&probe_passframe.main_len - (__private char*)&probe_passframe);
-    out[k++] = (uint)((__private char*)&probe_passframe.terminated - (__private char*)&probe_passframe);
-    struct PeelParams probe_peelparams;
-    out[k++] = (uint)sizeof(struct PeelParams);
-    out[k++] = (uint)((__private char*)&probe_peelparams.n_layers - (__private char*)&probe_peelparams);
-    out[k++] = (uint)((__private char*)&probe_peelparams.any_opaque - (__private char*)&probe_peelparams);
-    out[k++] = (uint)((__private char*)&probe_peelparams.surface_root - (__private char*)&probe_peelparams);
-    out[k++] = (uint)((__private char*)&probe_peelparams.n_clips - (__private char*)&probe_peelparams);
-    out[k++] = (uint)((__private char*)&probe_peelparams.inf - (__private char*)&probe_peelparams);
-    out[k++] = (uint)((__private char*)&probe_peelparams.raster_wrote - (__private char*)&probe_peelparams);
-    out[k++] = (uint)((__private char*)&probe_peelparams._pad0 - (__private char*)&probe_peelparams);
-    out[k++] = (uint)((__private char*)&probe_peelparams._pad1 - (__private char*)&probe_peelparams);
-    struct RasterPass probe_rasterpass;
-    out[k++] = (uint)sizeof(struct RasterPass);
-    out[k++] = (uint)((__private char*)&probe_rasterpass.stage - (__private char*)&probe_rasterpass);
-    out[k++] = (uint)((__private char*)&probe_rasterpass.slice - (__private char*)&probe_rasterpass);
-    out[k++] = (uint)((__private char*)&probe_rasterpass.n_layers - (__private char*)&probe_rasterpass);
-    out[k++] = (uint)((__private char*)&probe_rasterpass._pad0 - (__private char*)&probe_rasterpass);
-    struct FragPass probe_fragpass;
-    out[k++] = (uint)sizeof(struct FragPass);
-    out[k++] = (uint)((__private char*)&probe_fragpass.index - (__private char*)&probe_fragpass);
-    out[k++] = (uint)((__private char*)&probe_fragpass.passes - (__private char*)&probe_fragpass);
-    out[k++] = (uint)((__private char*)&probe_fragpass.margin - (__private char*)&probe_fragpass);
-    out[k++] = (uint)((__private char*)&probe_fragpass._pad0 - (__private char*)&probe_fragpass);
+    struct Params probe_params; out[k++] = (uint)sizeof(struct Params); ABI_OFFSET(probe_params, focus) ABI_OFFSET(probe_params, right) ABI_OFFSET(probe_params, up) ABI_OFFSET(probe_params, forward) ABI_OFFSET(probe_params, box_min) ABI_OFFSET(probe_params, box_max) ABI_OFFSET(probe_params, background) ABI_OFFSET(probe_params, norm_scale) ABI_OFFSET(probe_params, norm_offset) ABI_OFFSET(probe_params, tf_size) ABI_OFFSET(probe_params, _pad0) ABI_OFFSET(probe_params, dims) ABI_OFFSET(probe_params, image) ABI_OFFSET(probe_params, jitter_seed) ABI_OFFSET(probe_params, _pad2)
+    struct WgCounters probe_wgcounters; out[k++] = (uint)sizeof(struct WgCounters); ABI_OFFSET(probe_wgcounters, rays) ABI_OFFSET(probe_wgcounters, hits) ABI_OFFSET(probe_wgcounters, samples) ABI_OFFSET(probe_wgcounters, terminated)
+    struct GpuLight probe_gpulight; out[k++] = (uint)sizeof(struct GpuLight); ABI_OFFSET(probe_gpulight, vector) ABI_OFFSET(probe_gpulight, color)
+    struct GpuIso probe_gpuiso; out[k++] = (uint)sizeof(struct GpuIso); ABI_OFFSET(probe_gpuiso, color) ABI_OFFSET(probe_gpuiso, value) ABI_OFFSET(probe_gpuiso, _pad0) ABI_OFFSET(probe_gpuiso, _pad1) ABI_OFFSET(probe_gpuiso, _pad2)
+    struct ShadeParams probe_shadeparams; out[k++] = (uint)sizeof(struct ShadeParams); ABI_OFFSET(probe_shadeparams, ambient) ABI_OFFSET(probe_shadeparams, diffuse) ABI_OFFSET(probe_shadeparams, specular) ABI_OFFSET(probe_shadeparams, shininess) ABI_OFFSET(probe_shadeparams, grad_step) ABI_OFFSET(probe_shadeparams, n_lights) ABI_OFFSET(probe_shadeparams, n_iso) ABI_OFFSET(probe_shadeparams, iso_refine) ABI_OFFSET(probe_shadeparams, _pad0) ABI_OFFSET(probe_shadeparams, lights) ABI_OFFSET(probe_shadeparams, iso)
+    struct SkipParams probe_skipparams; out[k++] = (uint)sizeof(struct SkipParams); ABI_OFFSET(probe_skipparams, cells) ABI_OFFSET(probe_skipparams, blocks) ABI_OFFSET(probe_skipparams, passes) ABI_OFFSET(probe_skipparams, rays) ABI_OFFSET(probe_skipparams, naive) ABI_OFFSET(probe_skipparams, _pad0)
+    struct RayState probe_raystate; out[k++] = (uint)sizeof(struct RayState); ABI_OFFSET(probe_raystate, rgb) ABI_OFFSET(probe_raystate, span) ABI_OFFSET(probe_raystate, max_s) ABI_OFFSET(probe_raystate, flags) ABI_OFFSET(probe_raystate, next) ABI_OFFSET(probe_raystate, count) ABI_OFFSET(probe_raystate, resume) ABI_OFFSET(probe_raystate, main_pass)
+    struct PassFrame probe_passframe; out[k++] = (uint)sizeof(struct PassFrame); ABI_OFFSET(probe_passframe, pass_index) ABI_OFFSET(probe_passframe, list_len) ABI_OFFSET(probe_passframe, main_len) ABI_OFFSET(probe_passframe, terminated)
+    struct PeelParams probe_peelparams; out[k++] = (uint)sizeof(struct PeelParams); ABI_OFFSET(probe_peelparams, n_layers) ABI_OFFSET(probe_peelparams, any_opaque) ABI_OFFSET(probe_peelparams, surface_root) ABI_OFFSET(probe_peelparams, n_clips) ABI_OFFSET(probe_peelparams, inf) ABI_OFFSET(probe_peelparams, raster_wrote) ABI_OFFSET(probe_peelparams, _pad0) ABI_OFFSET(probe_peelparams, _pad1)
+    struct RasterPass probe_rasterpass; out[k++] = (uint)sizeof(struct RasterPass); ABI_OFFSET(probe_rasterpass, stage) ABI_OFFSET(probe_rasterpass, slice) ABI_OFFSET(probe_rasterpass, n_layers) ABI_OFFSET(probe_rasterpass, _pad0)
+    struct FragPass probe_fragpass; out[k++] = (uint)sizeof(struct FragPass); ABI_OFFSET(probe_fragpass, index) ABI_OFFSET(probe_fragpass, passes) ABI_OFFSET(probe_fragpass, margin) ABI_OFFSET(probe_fragpass, _pad0)
 }

@@ -80,21 +80,31 @@ fn every_readable_fixture_renders_visibly_through_its_automatic_scene(kind: Back
 /// A u16 volume of 12-bit values (0..4095, as CT series are stored): a ball of a radial ramp in
 /// a background of 0, as an attached NRRD in `dir`.
 fn twelve_bit_nrrd(dir: &Path) -> PathBuf {
-    let n = 24u32;
+    let values = radial(|r| if r < 0.4 { (4095.0 * (1.0 - r / 0.4)).round() } else { 0.0 });
+    let n = RADIAL_N;
+    let path = dir.join("ct12.nrrd");
+    let fields = format!("type: ushort\ndimension: 3\nsizes: {n} {n} {n}\nendian: little\nencoding: raw");
+    std::fs::write(&path, nrrd_attached(&fields, &bytes_of(ScalarType::U16, Endian::Little, &values))).unwrap();
+    path
+}
+
+/// Edge of the radial test volumes.
+const RADIAL_N: u32 = 24;
+
+/// A `RADIAL_N`^3 volume whose voxel values are `f(r)`, r the voxel centre's distance from the
+/// centre of the unit box, x fastest.
+fn radial(f: impl Fn(f64) -> f64) -> Vec<f64> {
+    let n = RADIAL_N;
     let mut values = Vec::new();
     for k in 0..n {
         for j in 0..n {
             for i in 0..n {
                 let d = [i, j, k].map(|a| (a as f64 + 0.5) / n as f64 - 0.5);
-                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                values.push(if r < 0.4 { (4095.0 * (1.0 - r / 0.4)).round() } else { 0.0 });
+                values.push(f((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()));
             }
         }
     }
-    let path = dir.join("ct12.nrrd");
-    let fields = format!("type: ushort\ndimension: 3\nsizes: {n} {n} {n}\nendian: little\nencoding: raw");
-    std::fs::write(&path, nrrd_attached(&fields, &bytes_of(ScalarType::U16, Endian::Little, &values))).unwrap();
-    path
+    values
 }
 
 fn twelve_bit_volume_renders_visibly_with_the_default_scene(kind: BackendKind) {
@@ -236,23 +246,16 @@ fn the_automatic_camera_frames_the_whole_box() {
 /// A CT-like i16 volume in Hounsfield units: air (-1000), a shell of soft tissue (40) around a
 /// ball of bone (`bone`).
 fn ct_nrrd(dir: &Path, bone: f64) -> PathBuf {
-    let n = 24u32;
-    let mut values = Vec::new();
-    for k in 0..n {
-        for j in 0..n {
-            for i in 0..n {
-                let d = [i, j, k].map(|a| (a as f64 + 0.5) / n as f64 - 0.5);
-                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                values.push(if r < 0.3 {
-                    bone
-                } else if r < 0.42 {
-                    40.0
-                } else {
-                    -1000.0
-                });
-            }
+    let values = radial(|r| {
+        if r < 0.3 {
+            bone
+        } else if r < 0.42 {
+            40.0
+        } else {
+            -1000.0
         }
-    }
+    });
+    let n = RADIAL_N;
     let path = dir.join(format!("ct{bone}.nrrd"));
     let fields = format!("type: short\ndimension: 3\nsizes: {n} {n} {n}\nendian: little\nencoding: raw");
     std::fs::write(&path, nrrd_attached(&fields, &bytes_of(ScalarType::I16, Endian::Little, &values))).unwrap();

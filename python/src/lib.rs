@@ -299,25 +299,16 @@ fn dtype_of(arr: &Bound<'_, PyUntypedArray>) -> Option<ScalarType> {
     let d = arr.dtype();
     let py = arr.py();
     let is = |t: Bound<'_, numpy::PyArrayDescr>| d.is_equiv_to(&t);
-    Some(if is(u8::get_dtype(py)) {
-        ScalarType::U8
-    } else if is(i8::get_dtype(py)) {
-        ScalarType::I8
-    } else if is(u16::get_dtype(py)) {
-        ScalarType::U16
-    } else if is(i16::get_dtype(py)) {
-        ScalarType::I16
-    } else if is(u32::get_dtype(py)) {
-        ScalarType::U32
-    } else if is(i32::get_dtype(py)) {
-        ScalarType::I32
-    } else if is(f32::get_dtype(py)) {
-        ScalarType::F32
-    } else if is(f64::get_dtype(py)) {
-        ScalarType::F64
-    } else {
-        return None;
-    })
+    // The first numpy dtype `d` is equivalent to, of the types volcast reads.
+    macro_rules! first {
+        ($($t:ty => $s:ident),*) => {
+            $(if is(<$t>::get_dtype(py)) {
+                return Some(ScalarType::$s);
+            })*
+        };
+    }
+    first!(u8 => U8, i8 => I8, u16 => U16, i16 => I16, u32 => U32, i32 => I32, f32 => F32, f64 => F64);
+    None
 }
 
 fn array_of<'py, T: Element>(py: Python<'py>, v: Vec<T>, shape: [usize; 3]) -> PyResult<Bound<'py, PyAny>> {

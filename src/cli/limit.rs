@@ -107,6 +107,19 @@ pub fn sig3(v: Option<f64>) -> String {
     }
 }
 
+/// The words that name a run in the table and the CSV: scene, precision, format, fetch, stage
+/// and samples per frame.
+fn run_words(scene: &str, p: Precision, r: &LimitRun) -> Vec<String> {
+    vec![
+        scene.to_string(),
+        p.name().to_string(),
+        format!("{:?}", r.format),
+        r.fetch.name().to_string(),
+        r.stage.name().to_string(),
+        format!("{:.0}", r.mean_samples()),
+    ]
+}
+
 /// The roofline table, then the copy's bandwidth.
 pub fn print(device: &str, frames: usize, limits: &[SceneLimit], bw: Option<&Bandwidth>) {
     println!(
@@ -130,17 +143,13 @@ pub fn print(device: &str, frames: usize, limits: &[SceneLimit], bw: Option<&Ban
     table.print_header();
     for l in limits {
         for (p, r) in &l.runs {
-            table.print_row(&[
-                l.scene.clone(),
-                p.name().to_string(),
-                format!("{:?}", r.format),
-                r.fetch.name().to_string(),
-                r.stage.name().to_string(),
-                format!("{:.0}", r.mean_samples()),
+            let mut row = run_words(&l.scene, *p, r);
+            row.extend([
                 opt(bench::percentile(&r.gpu_ms, 50.0), 3),
                 opt(bench::percentile(&r.gpu_ms, 90.0), 3),
                 sig3(r.g_per_s()),
             ]);
+            table.print_row(&row);
         }
     }
     if let Some(b) = bw {
@@ -172,19 +181,15 @@ pub fn csv(device: &str, limits: &[SceneLimit], bw: Option<&Bandwidth>) -> Strin
     let mut rows = Vec::new();
     for l in limits {
         for (p, r) in &l.runs {
-            rows.push(vec![
-                l.scene.to_string(),
-                p.name().into(),
-                format!("{:?}", r.format),
-                r.fetch.name().into(),
-                r.stage.name().into(),
-                format!("{:.0}", r.mean_samples()),
+            let mut row = run_words(&l.scene, *p, r);
+            row.extend([
                 o(bench::percentile(&r.gpu_ms, 50.0)),
                 o(bench::percentile(&r.gpu_ms, 90.0)),
                 o(r.g_per_s()),
                 String::new(),
                 device.into(),
             ]);
+            rows.push(row);
         }
     }
     if let Some(b) = bw {

@@ -64,7 +64,7 @@ use volcast_core::backend::{Backend, Counters, Frame, SkipBuiltOn};
 use volcast_core::error::{Error, Result};
 use volcast_core::geometry::GpuLayers;
 use volcast_core::layout::{FeatureKey, RaycastParams, SkipParams, WgCounters, WORKGROUP};
-use volcast_core::scene::{Filter, Gradient, Mode, Passes, Scene};
+use volcast_core::scene::{Filter, Gradient, Mode, Passes, Scene, SkipMode};
 use volcast_core::skip::BLOCK_SIZE;
 
 /// The OpenCL renderer: one device with its context and profiling queue, the programs built so
@@ -202,12 +202,7 @@ impl Backend for OpenClBackend {
     fn skip_built_on(&self) -> Option<SkipBuiltOn> {
         self.skip_built_on.clone()
     }
-    fn skip_gpu_build_bytes(
-        &self,
-        dims: [u32; 3],
-        mode: volcast_core::scene::SkipMode,
-        wide: bool,
-    ) -> Option<Vec<(String, u64)>> {
+    fn skip_gpu_build_bytes(&self, dims: [u32; 3], mode: SkipMode, wide: bool) -> Option<Vec<(String, u64)>> {
         Some(skip_build::memory(dims, mode, wide))
     }
 

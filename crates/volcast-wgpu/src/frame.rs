@@ -257,11 +257,7 @@ impl WgpuBackend {
             None => None,
         };
         let rgb = if readback == Readback::Full { self.ctx.read_rgb(&frame.out_read)? } else { Vec::new() };
-        let iso_counts = if iso { Some(self.iso.read_counts(&self.ctx)?) } else { None };
-        let depth = match (&iso_counts, readback == Readback::Full) {
-            (Some(c), true) => Some(self.iso.read_depths(&self.ctx, scene, c.shaded)?),
-            _ => None,
-        };
+        let (iso_counts, depth) = self.iso.read_back(&self.ctx, scene, iso, readback == Readback::Full)?;
         Ok(Frame {
             width: scene.width,
             height: scene.height,

@@ -208,6 +208,23 @@ impl IsoResources {
         ))
     }
 
+    /// What an iso frame reads back after its march: its counts, and with a full readback
+    /// the depths of its hits (`Frame::depth`); nothing for a frame of another mode.
+    pub fn read_back(
+        &self,
+        ctx: &GpuContext,
+        scene: &volcast_core::scene::Scene,
+        iso: bool,
+        full: bool,
+    ) -> Result<(Option<IsoCounts>, Option<Vec<f32>>)> {
+        if !iso {
+            return Ok((None, None));
+        }
+        let counts = self.read_counts(ctx)?;
+        let depth = if full { Some(self.read_depths(ctx, scene, counts.shaded)?) } else { None };
+        Ok((Some(counts), depth))
+    }
+
     pub fn read_counts(&self, ctx: &GpuContext) -> Result<IsoCounts> {
         let bytes = ctx.read_buffer(&self.header_read)?;
         let h: IsoListHeader = bytemuck::pod_read_unaligned(&bytes[..HEADER as usize]);

@@ -33,7 +33,7 @@ use upload::{TfTexture, VolumeTexture};
 use volcast_core::backend::{Backend, Frame, SkipBuiltOn};
 use volcast_core::error::{Error, Result};
 use volcast_core::layout::{FeatureKey, OctantLookup, RaycastParams, ShadeParams, WgCounters};
-use volcast_core::scene::{Filter, Gradient, Mode, Passes, Scene};
+use volcast_core::scene::{Filter, Gradient, Mode, Passes, Scene, SkipMode};
 
 /// What `render_with` reads back.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -493,12 +493,7 @@ impl Backend for WgpuBackend {
     fn skip_built_on(&self) -> Option<SkipBuiltOn> {
         self.skip.built_on.clone()
     }
-    fn skip_gpu_build_bytes(
-        &self,
-        dims: [u32; 3],
-        mode: volcast_core::scene::SkipMode,
-        wide: bool,
-    ) -> Option<Vec<(String, u64)>> {
+    fn skip_gpu_build_bytes(&self, dims: [u32; 3], mode: SkipMode, wide: bool) -> Option<Vec<(String, u64)>> {
         Some(skip_build::memory(dims, mode, wide))
     }
     fn last_feature_key(&self) -> Option<FeatureKey> {

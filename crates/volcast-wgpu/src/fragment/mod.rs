@@ -17,7 +17,7 @@ use resources::{probe_every, read_counter_rows, read_timestamps};
 use volcast_core::backend::{Backend, Counters, FragmentStats, Frame, PassCounts};
 use volcast_core::error::Result;
 use volcast_core::layout::{FeatureKey, FragPass};
-use volcast_core::scene::Scene;
+use volcast_core::scene::{Scene, SkipMode};
 
 mod resources;
 
@@ -229,11 +229,7 @@ impl WgpuBackend {
         } else {
             Vec::new()
         };
-        let iso_counts = if iso { Some(self.iso.read_counts(ctx)?) } else { None };
-        let depth = match (&iso_counts, readback == Readback::Full) {
-            (Some(c), true) => Some(self.iso.read_depths(ctx, scene, c.shaded)?),
-            _ => None,
-        };
+        let (iso_counts, depth) = self.iso.read_back(ctx, scene, iso, readback == Readback::Full)?;
         Ok(Frame {
             width: w,
             height: h,
@@ -393,11 +389,7 @@ impl WgpuBackend {
         } else {
             Vec::new()
         };
-        let iso_counts = if iso { Some(self.iso.read_counts(ctx)?) } else { None };
-        let depth = match (&iso_counts, readback == Readback::Full) {
-            (Some(c), true) => Some(self.iso.read_depths(ctx, scene, c.shaded)?),
-            _ => None,
-        };
+        let (iso_counts, depth) = self.iso.read_back(ctx, scene, iso, readback == Readback::Full)?;
         Ok(Frame {
             width: scene.width,
             height: scene.height,
@@ -482,12 +474,7 @@ impl Backend for FragmentBackend {
     fn skip_built_on(&self) -> Option<volcast_core::backend::SkipBuiltOn> {
         self.inner.skip_built_on()
     }
-    fn skip_gpu_build_bytes(
-        &self,
-        dims: [u32; 3],
-        mode: volcast_core::scene::SkipMode,
-        wide: bool,
-    ) -> Option<Vec<(String, u64)>> {
+    fn skip_gpu_build_bytes(&self, dims: [u32; 3], mode: SkipMode, wide: bool) -> Option<Vec<(String, u64)>> {
         self.inner.skip_gpu_build_bytes(dims, mode, wide)
     }
 }
