@@ -59,23 +59,19 @@ fn geometry_stages_validate_with_naga_for_every_geometry_key() {
     assert!(Stage::Raycast.composition(true).declares("CLIPS"));
 }
 
+/// The peel stage composes the generated PeelParams: naga's members and offsets are those of
+/// `volcast::abi::PeelParams`.
 #[test]
-fn peel_params_layout_matches_wgsl() {
-    use std::mem::{offset_of, size_of};
-    use volcast::layout::PeelParams;
+fn peel_stage_composes_the_generated_peel_params() {
+    use volcast::abi::AbiStruct;
     let module = naga::front::wgsl::parse_str(&Stage::Peel.source(true)).unwrap();
     let ty = module.types.iter().find(|(_, t)| t.name.as_deref() == Some("PeelParams")).expect("PeelParams in peel.wgsl").1;
     let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("PeelParams is a struct") };
     let got: Vec<(String, u32)> = members.iter().map(|m| (m.name.clone().unwrap(), m.offset)).collect();
-    let want = [
-        ("n_layers", offset_of!(PeelParams, n_layers)),
-        ("any_opaque", offset_of!(PeelParams, any_opaque)),
-        ("surface_root", offset_of!(PeelParams, surface_root)),
-        ("n_clips", offset_of!(PeelParams, n_clips)),
-        ("inf", offset_of!(PeelParams, inf)),
-    ];
-    assert_eq!(got, want.iter().map(|(n, o)| (n.to_string(), *o as u32)).collect::<Vec<_>>());
-    assert_eq!(*span as usize, size_of::<PeelParams>());
+    let d = volcast::abi::PeelParams::DEF;
+    let want: Vec<(String, u32)> = d.fields.iter().map(|f| (f.name.to_string(), f.offset as u32)).collect();
+    assert_eq!(got, want);
+    assert_eq!(*span as usize, d.size);
 }
 
 // ---------------------------------------------------------------- what stays as it was
