@@ -46,6 +46,11 @@ const ACCESSORS: &[&str] = &["layer_at", "flip_at"];
 /// The same function under another name in one language.
 const ALIASES: &[(&str, &str, &str)] = &[("CPU", "new", "geo_begin")];
 
+/// `name` as the other languages call it (`ALIASES`).
+fn alias<'a>(lang: &str, name: &'a str) -> &'a str {
+    ALIASES.iter().find(|(l, from, _)| *l == lang && *from == name).map_or(name, |(_, _, to)| to)
+}
+
 fn strip_comments(src: &str) -> String {
     src.lines().map(|l| l.split("//").next().unwrap_or("")).collect::<Vec<_>>().join("\n")
 }
@@ -114,7 +119,7 @@ fn functions(lang: &str, src: &str) -> BTreeMap<String, Vec<String>> {
         if lang == "OpenCL" && semi.is_some_and(|sc| sc < open) {
             continue;
         }
-        let name = ALIASES.iter().find(|(l, from, _)| *l == lang && *from == name).map_or(name, |(_, _, to)| to);
+        let name = alias(lang, name);
         out.entry(name.to_string()).or_default().push(body_at(&s, start + paren + open).to_string());
     }
     out
@@ -133,7 +138,7 @@ fn calls(lang: &str, body: &str) -> Vec<String> {
         if before.ends_with("::") || before.ends_with("fn ") {
             continue;
         }
-        let name = ALIASES.iter().find(|(l, from, _)| *l == lang && *from == name).map_or(name, |(_, _, to)| to);
+        let name = alias(lang, name);
         v.push(name.to_string());
     }
     v

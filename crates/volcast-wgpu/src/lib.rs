@@ -325,12 +325,7 @@ impl WgpuBackend {
         self.ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
         self.ctx.queue.write_buffer(&self.shade, 0, bytemuck::bytes_of(&ShadeParams::new(scene)));
         if key.lights > 0 && key.gradient == Gradient::Precomputed {
-            self.gradient.ensure(
-                &self.ctx,
-                vol,
-                scene.window,
-                [params.norm_scale, params.norm_offset, params.tf_size, params._pad0],
-            )?;
+            self.gradient.ensure(&self.ctx, vol, scene.window, [params.norm_scale, params.norm_offset, params.tf_size, 0.0])?;
         }
         if key.preint {
             // dt / dref is the step itself (in voxels of the finest axis).

@@ -397,7 +397,8 @@ pub const LIGHT_POINT: f32 = 1.0;
 
 /// How a probe reads nn-octant's map (`OCTANT_LOOKUP` in wgsl/skip.wgsl; re-exported by `layout`; `scene::OctantBind`
 /// chooses, the backend falls back to `Switch` where the others cannot serve the frame).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, strum::IntoStaticStr)]
+#[strum(serialize_all = "kebab-case")]
 pub enum OctantLookup {
     /// One of the 8 maps bound in slots 0..8, picked per probe.
     #[default]
@@ -411,11 +412,7 @@ pub enum OctantLookup {
 impl OctantLookup {
     /// The name of its shader constant (`OCTANT_SWITCH`, ...).
     pub fn name(self) -> &'static str {
-        match self {
-            OctantLookup::Switch => "switch",
-            OctantLookup::Bound => "bound",
-            OctantLookup::Atlas => "atlas",
-        }
+        self.into()
     }
     pub fn id(self) -> u32 {
         match self {
