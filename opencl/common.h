@@ -224,11 +224,13 @@ float slab_alpha(const struct Params* params, float a, float seg) {
 }
 
 // Folds one sample (scalar s over a segment of length seg) into the accumulator; returns
-// whether the sample was invisible (opacity 0), which tells the skipping code to probe.
+// whether the sample was invisible (opacity 0), which tells the skipping code to probe. MIP:
+// whether it did not raise the maximum (inside a block that does, the next sample likely does).
 bool composite_sample(const struct Params* params, __global const float4* tf, struct Accum* acc, float s, float seg) {
 #if MODE == MODE_MIP
+    bool raised = s > acc->max_s;
     acc->max_s = fmax(acc->max_s, s);
-    return false;
+    return !raised;
 #else
     float4 c = transfer(params, tf, s);
 #if MODE == MODE_XRAY

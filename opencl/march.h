@@ -241,9 +241,9 @@ uint skip_from(
     if (i == 0u) {
         return 0u;
     }
-    return max(skip_to(params, skip, block_empty, dist, g->ray, g->span, i - 1u, g->n), i);
+    return max(skip_to(params, skip, block_empty, dist, g->ray, g->span, i - 1u, g->n, g->acc.max_s), i);
 #endif
-    uint j = skip_to(params, skip, block_empty, dist, g->ray, g->span, i, g->n);
+    uint j = skip_to(params, skip, block_empty, dist, g->ray, g->span, i, g->n, g->acc.max_s);
 #if GEOMETRY
     // Most probes find no skip: leave before the cap's segment search.
     if (j <= i) {

@@ -4,7 +4,7 @@
 //! Twin of wgsl/skip.wgsl (same names, same f32 operations in the same order, so both paths
 //! skip to the same sample) and of `skip::SkipData::skip_to` on the CPU. Needs common.h in
 //! front. Every decision is conservative: a sample is skipped only if its cell (or block)
-//! cannot give a non-zero opacity (crates/volcast-core/src/skip/mod.rs has the cell convention and the distance
+//! cannot give a non-zero opacity, in MIP only if its block cannot raise the ray's maximum (crates/volcast-core/src/skip/mod.rs has the cell convention and the distance
 //! semantics). Limits: OpenCL C 1.2 has no dynamic vector indexing, so the WGSL loops over the
 //! three axes are written out per axis; min() is exact, so the order of the axes changes nothing.
 //!
@@ -61,8 +61,29 @@ float block_exit_axis(float g, float dg, float lo, float hi) {
     return BIG;
 }
 
-// The index (>= i, <= n) of the first sample from i on that may be visible. Modes without a
-// skip structure, and MIP, return i.
+// Samples from grid point g (moving dg grid units per unit of t) to the exit of block b,
+// rounded down. The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border
+// block also owns everything beyond the grid, which clamps into it.
+float block_exit_steps(const struct Params* params, const struct SkipParams* skip, float3 g, float3 dg, uint3 b) {
+    float3 lo = convert_float3(b * SKIP_PARAMS_BLOCK_CELLS(skip));
+    float3 hi = convert_float3(min((b + 1u) * SKIP_PARAMS_BLOCK_CELLS(skip), skip->cells.xyz));
+    lo.x = b.x == 0u ? -BIG : lo.x;
+    lo.y = b.y == 0u ? -BIG : lo.y;
+    lo.z = b.z == 0u ? -BIG : lo.z;
+    hi.x = b.x + 1u >= skip->blocks.x ? BIG : hi.x;
+    hi.y = b.y + 1u >= skip->blocks.y ? BIG : hi.y;
+    hi.z = b.z + 1u >= skip->blocks.z ? BIG : hi.z;
+    float t_exit = BIG;
+    t_exit = fmin(t_exit, block_exit_axis(g.x, dg.x, lo.x, hi.x));
+    t_exit = fmin(t_exit, block_exit_axis(g.y, dg.y, lo.y, hi.y));
+    t_exit = fmin(t_exit, block_exit_axis(g.z, dg.z, lo.z, hi.z));
+    return floor(t_exit / PARAMS_DT(params) - SKIP_EPS_STEPS);
+}
+
+// The index (>= i, <= n) of the first sample from i on that may be visible (MIP: that may
+// raise the running maximum max_s, -1 before the first sample). Modes without a skip
+// structure return i. MIP's `block_empty` holds each block's bound on s as a float
+// (skip::BlockMax, 4 bytes a block, little-endian as the host wrote it).
 uint skip_to(
     const struct Params* params,
     const struct SkipParams* skip,
@@ -71,10 +92,10 @@ uint skip_to(
     struct Ray ray,
     float2 span,
     uint i,
-    uint n
+    uint n,
+    float max_s
 ) {
-    // MIP takes the maximum of s, which an invisible sample can still hold: never skip.
-#if SKIP_MODE < SKIP_BLOCK || MODE == MODE_MIP
+#if SKIP_MODE < SKIP_BLOCK
     return i;
 #else
     float dt = PARAMS_DT(params);
@@ -89,27 +110,21 @@ uint skip_to(
     // Grid units per unit of the ray parameter.
     float3 dg = ray.dir * convert_float3(params->dims.xyz) / (params->box_max.xyz - params->box_min.xyz);
     float more;
-#if SKIP_MODE == SKIP_BLOCK
+#if MODE == MODE_MIP
+    // A block's samples cannot raise a maximum at or above its bound (every skip mode).
+    uint3 b = c / SKIP_PARAMS_BLOCK_CELLS(skip);
+    size_t bi = (size_t)b.x + (size_t)skip->blocks.x * ((size_t)b.y + (size_t)skip->blocks.y * (size_t)b.z);
+    if (max_s < ((__global const float*)block_empty)[bi]) {
+        return i;
+    }
+    more = block_exit_steps(params, skip, g, dg, b);
+#elif SKIP_MODE == SKIP_BLOCK
     uint3 b = c / SKIP_PARAMS_BLOCK_CELLS(skip);
     size_t bi = (size_t)b.x + (size_t)skip->blocks.x * ((size_t)b.y + (size_t)skip->blocks.y * (size_t)b.z);
     if (block_empty[bi] == 0) {
         return i;
     }
-    // The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border block
-    // also owns everything beyond the grid, which clamps into it.
-    float3 lo = convert_float3(b * SKIP_PARAMS_BLOCK_CELLS(skip));
-    float3 hi = convert_float3(min((b + 1u) * SKIP_PARAMS_BLOCK_CELLS(skip), skip->cells.xyz));
-    lo.x = b.x == 0u ? -BIG : lo.x;
-    lo.y = b.y == 0u ? -BIG : lo.y;
-    lo.z = b.z == 0u ? -BIG : lo.z;
-    hi.x = b.x + 1u >= skip->blocks.x ? BIG : hi.x;
-    hi.y = b.y + 1u >= skip->blocks.y ? BIG : hi.y;
-    hi.z = b.z + 1u >= skip->blocks.z ? BIG : hi.z;
-    float t_exit = BIG;
-    t_exit = fmin(t_exit, block_exit_axis(g.x, dg.x, lo.x, hi.x));
-    t_exit = fmin(t_exit, block_exit_axis(g.y, dg.y, lo.y, hi.y));
-    t_exit = fmin(t_exit, block_exit_axis(g.z, dg.z, lo.z, hi.z));
-    more = floor(t_exit / dt - SKIP_EPS_STEPS);
+    more = block_exit_steps(params, skip, g, dg, b);
 #else
 #if SKIP_MODE == SKIP_NN_OCTANT
     uint slot = octant_of(ray.dir);

@@ -313,6 +313,7 @@ fn no_visible_sample_skipped(kind: BackendKind) {
         let data = SkipData {
             mode: skip,
             cells,
+            mip_max: None,
             block: gpu.block.map(|b| BlockGrid {
                 blocks: cells.map(|c| c.div_ceil(volcast::skip::BLOCK_SIZE)),
                 empty: b.iter().map(|&x| x != 0).collect(),
@@ -443,6 +444,7 @@ fn assert_view_map_agrees_with_cpu(kind: BackendKind, what: &str, sc: &Scene) ->
         mode: SkipMode::NnView,
         cells,
         block: None,
+        mip_max: None,
         maps: vec![DistanceMap { cells, dist: g.clone(), build_ms: 0.0 }],
         build_ms: 0.0,
     };
@@ -502,6 +504,7 @@ fn no_visible_sample_skipped_over_view_maps(kind: BackendKind) {
             mode: SkipMode::NnView,
             cells,
             block: None,
+            mip_max: None,
             maps: gpu.maps.into_iter().map(|dist| DistanceMap { cells, dist, build_ms: 0.0 }).collect(),
             build_ms: 0.0,
         };

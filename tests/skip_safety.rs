@@ -74,9 +74,77 @@ fn multipass_counts_match_cpu(kind: BackendKind) {
     }
 }
 
+/// A MIP scene where skipping pays: the Shepp-Logan head, whose skull (s = 1) is brighter than
+/// everything inside it, so a ray that has crossed the skull holds a maximum that no inner
+/// block's bound reaches.
+fn mip_head() -> Scene {
+    let vol = volcast::volume::procedural::phantom("shepp-logan", [48, 48, 48]).unwrap();
+    let mut sc = scene(vol, look_from([1.1, 0.7, 1.4], 40.0), 40);
+    sc.mode = volcast::scene::Mode::Mip;
+    sc
+}
+
+/// MIP skipping (skip::BlockMax): every skip mode from block on renders MIP's `none` image to
+/// the bit, single and multi-pass (a skipped sample is at most the running maximum, so the
+/// maximum, and its TF colour, are the same numbers), and takes under MIP_SKIP_SAMPLES of
+/// ert's samples on the head (MIP never terminates early: ert takes every sample).
+fn mip_skipping_renders_the_none_image_with_fewer_samples(kind: BackendKind) {
+    let sc = mip_head();
+    for passes in [Passes::Single, Passes::Multi] {
+        let none = frame_of(kind, &sc, SkipMode::None, passes, true);
+        let ert = frame_of(kind, &sc, SkipMode::Ert, passes, true);
+        assert!(ert.rgb == none.rgb, "{} {passes:?}: ert differs from none", kind.name());
+        for skip in [SkipMode::Block, SkipMode::NnOmni, SkipMode::NnOctant, SkipMode::NnView] {
+            let f = frame_of(kind, &sc, skip, passes, true);
+            let ratio = f.counters.samples as f64 / ert.counters.samples as f64;
+            eprintln!(
+                "{} {passes:?} {}: samples {} of ert's {} ({ratio:.3})",
+                kind.name(),
+                skip.name(),
+                f.counters.samples,
+                ert.counters.samples
+            );
+            assert!(f.rgb == none.rgb, "{} {passes:?} {}: MIP image differs from none", kind.name(), skip.name());
+            assert_eq!(f.counters.hits, none.counters.hits);
+            assert!(ratio < MIP_SKIP_SAMPLES, "{} {passes:?} {}: {ratio:.3} of ert's samples", kind.name(), skip.name());
+        }
+    }
+}
+
+/// The most of ert's samples MIP skipping may take on `mip_head`. Measured 0.801 single pass
+/// and 0.886 multi-pass (which asks only between passes), the same on lavapipe, the fragment
+/// path and PoCL; a skip that never fired reads 1.0. The samples a ray takes in front of the
+/// skull stay: its maximum there is the background's, which no block's bound is below.
+const MIP_SKIP_SAMPLES: f64 = 0.9;
+
 for_each_gpu_backend! {
     every_skip_mode_matches_none => every_skip_mode_matches_none;
     multipass_counts_match_cpu => multipass_counts_match_cpu;
+    mip_skipping_renders_the_none_image_with_fewer_samples => mip_skipping_renders_the_none_image_with_fewer_samples;
+}
+
+/// The CPU twin of MIP skipping skips only samples that cannot raise the maximum (audited at
+/// every sample of every ray), skips a good share, and renders the `none` image.
+#[test]
+fn mip_skips_only_samples_that_cannot_raise_the_maximum() {
+    let sc = mip_head();
+    let none = frame_of(BackendKind::Cpu, &sc, SkipMode::None, Passes::Single, true);
+    for skip in [SkipMode::Block, SkipMode::NnOctant] {
+        let mut s = sc.clone();
+        s.skip = skip;
+        let a = volcast::backend::cpu::audit_skips(&s);
+        assert!(a.skipped > 1000, "{}: MIP must skip something ({a:?})", skip.name());
+        assert_eq!(a.visible_skipped, 0, "{}: skipped samples above the running maximum ({a:?})", skip.name());
+        let f = frame_of(BackendKind::Cpu, &sc, skip, Passes::Single, true);
+        assert!(f.rgb == none.rgb, "{}: the CPU's MIP image differs from none", skip.name());
+        assert!(
+            f.counters.samples < none.counters.samples,
+            "{}: {} samples, none {}",
+            skip.name(),
+            f.counters.samples,
+            none.counters.samples
+        );
+    }
 }
 
 #[test]

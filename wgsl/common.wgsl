@@ -177,11 +177,13 @@ fn slab_alpha(a: f32, seg: f32) -> f32 {
 }
 
 // Folds one sample (scalar s over a segment of length seg) into the accumulator; returns
-// whether the sample was invisible (opacity 0), which tells the skipping code to probe.
+// whether the sample was invisible (opacity 0), which tells the skipping code to probe. MIP:
+// whether it did not raise the maximum (inside a block that does, the next sample likely does).
 fn composite_sample(acc: ptr<function, Accum>, s: f32, seg: f32) -> bool {
     if (MODE == MODE_MIP) {
+        let raised = s > (*acc).max_s;
         (*acc).max_s = max((*acc).max_s, s);
-        return false;
+        return !raised;
     }
     let c = transfer(s);
     if (MODE == MODE_XRAY) {

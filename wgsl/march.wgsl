@@ -162,14 +162,14 @@ fn skip_from(ray: Ray, g: GeoRay, acc: Accum, i: u32) -> u32 {
             if (i == 0u) {
                 return 0u;
             }
-            return max(skip_to(ray, vec2<f32>(g.t0, g.t1), i - 1u, g.n), i);
+            return max(skip_to(ray, vec2<f32>(g.t0, g.t1), i - 1u, g.n, acc.max_s), i);
         }
-        return skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
+        return skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n, acc.max_s);
     }
     if (acc.done || SKIP_MODE < SKIP_BLOCK) {
         return i;
     }
-    let j = skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n);
+    let j = skip_to(ray, vec2<f32>(g.t0, g.t1), i, g.n, acc.max_s);
     // Most probes find no skip: leave before the cap's segment search.
     if (j <= i) {
         return i;

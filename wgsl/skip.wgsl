@@ -3,7 +3,7 @@
 //!
 //! Needs common.wgsl in front. Twin of `skip::SkipLookup` on the CPU and opencl/skip.h. All
 //! decisions are conservative: a sample is skipped only if its cell (or block) cannot give a
-//! non-zero opacity (see crates/volcast-core/src/skip/mod.rs for the cell convention and distance semantics).
+//! non-zero opacity, in MIP only if its block cannot raise the ray's maximum (see crates/volcast-core/src/skip/mod.rs for the cell convention and distance semantics).
 
 // 0 none, 1 ert, 2 block, 3 nn-omni, 4 nn-octant, 5 nn-view (layout::SkipMode ids).
 override SKIP_MODE: u32 = 1u;
@@ -13,7 +13,7 @@ override SKIP_MODE: u32 = 1u;
 override OCTANT_LOOKUP: u32 = 0u;
 
 @group(1) @binding(0) var<uniform> skip: SkipParams;
-// 1 where an 8^3 block is empty.
+// 1 where an 8^3 block is empty; MIP: the block's bound on s as f32 bits (skip::BlockMax).
 @group(1) @binding(1) var block_tex: texture_3d<u32>;
 // Distance maps (u8 cell units): slot 0 holds omni / view (nn-octant: the frame's map or the
 // atlas, by OCTANT_LOOKUP); else octant o uses slot o.
@@ -66,11 +66,30 @@ fn octant_of(d: vec3<f32>) -> u32 {
     return select(0u, 1u, d.x < 0.0) | select(0u, 2u, d.y < 0.0) | select(0u, 4u, d.z < 0.0);
 }
 
-// The index (>= i, <= n) of the first sample from i on that may be visible. Modes without a
-// skip structure, and MIP, return i.
-fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
-    // MIP takes the maximum of s, which an invisible sample can still hold: never skip.
-    if (SKIP_MODE < SKIP_BLOCK || MODE == MODE_MIP) {
+// Samples from grid point g (moving dg grid units per unit of t) to the exit of block b,
+// rounded down. The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border
+// block also owns everything beyond the grid, which clamps into it.
+fn block_exit_steps(g: vec3<f32>, dg: vec3<f32>, b: vec3<u32>) -> f32 {
+    var lo = vec3<f32>(b * skip.block_cells);
+    var hi = vec3<f32>(min((b + 1u) * skip.block_cells, skip.cells));
+    lo = select(lo, vec3<f32>(-BIG), b == vec3<u32>(0u));
+    hi = select(hi, vec3<f32>(BIG), b + 1u >= skip.blocks);
+    var t_exit = BIG;
+    for (var a = 0u; a < 3u; a++) {
+        if (dg[a] > 0.0) {
+            t_exit = min(t_exit, (hi[a] - g[a]) / dg[a]);
+        } else if (dg[a] < 0.0) {
+            t_exit = min(t_exit, (lo[a] - g[a]) / dg[a]);
+        }
+    }
+    return floor(t_exit / params.dt - SKIP_EPS_STEPS);
+}
+
+// The index (>= i, <= n) of the first sample from i on that may be visible (MIP: that may
+// raise the running maximum max_s, -1 before the first sample). Modes without a skip
+// structure return i.
+fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32, max_s: f32) -> u32 {
+    if (SKIP_MODE < SKIP_BLOCK) {
         return i;
     }
     let dt = params.dt;
@@ -84,26 +103,19 @@ fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32) -> u32 {
     // Grid units per unit of the ray parameter.
     let dg = ray.dir * vec3<f32>(params.dims) / (params.box_max - params.box_min);
     var more: f32;
-    if (SKIP_MODE == SKIP_BLOCK) {
+    if (MODE == MODE_MIP) {
+        // A block's samples cannot raise a maximum at or above its bound (every skip mode).
+        let b = c / skip.block_cells;
+        if (max_s < bitcast<f32>(textureLoad(block_tex, b, 0).r)) {
+            return i;
+        }
+        more = block_exit_steps(g, dg, b);
+    } else if (SKIP_MODE == SKIP_BLOCK) {
         let b = c / skip.block_cells;
         if (textureLoad(block_tex, b, 0).r == 0u) {
             return i;
         }
-        // The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border block
-        // also owns everything beyond the grid, which clamps into it.
-        var lo = vec3<f32>(b * skip.block_cells);
-        var hi = vec3<f32>(min((b + 1u) * skip.block_cells, skip.cells));
-        lo = select(lo, vec3<f32>(-BIG), b == vec3<u32>(0u));
-        hi = select(hi, vec3<f32>(BIG), b + 1u >= skip.blocks);
-        var t_exit = BIG;
-        for (var a = 0u; a < 3u; a++) {
-            if (dg[a] > 0.0) {
-                t_exit = min(t_exit, (hi[a] - g[a]) / dg[a]);
-            } else if (dg[a] < 0.0) {
-                t_exit = min(t_exit, (lo[a] - g[a]) / dg[a]);
-            }
-        }
-        more = floor(t_exit / dt - SKIP_EPS_STEPS);
+        more = block_exit_steps(g, dg, b);
     } else {
         var d: f32;
         if (SKIP_MODE != SKIP_NN_OCTANT || OCTANT_LOOKUP == OCTANT_BOUND) {

@@ -107,6 +107,8 @@ impl FeatureKey {
             jitter: scene.jitter.on,
             preint: scene.integration == crate::scene::Integration::Preintegrated,
             octant: match (scene.skip, scene.octant_bind) {
+                // MIP reads its block bounds, no octant map (skip::BlockMax).
+                _ if scene.mode == Mode::Mip => OctantLookup::Switch,
                 (SkipMode::NnOctant, crate::scene::OctantBind::Atlas) => OctantLookup::Atlas,
                 (SkipMode::NnOctant, crate::scene::OctantBind::Frame) if scene.frame_octant().is_some() => OctantLookup::Bound,
                 _ => OctantLookup::Switch,
@@ -158,7 +160,7 @@ impl FeatureKey {
                     if mode == Mode::Composite {
                         v.push(FeatureKey { preint: true, ..k });
                     }
-                    if skip == SkipMode::NnOctant {
+                    if skip == SkipMode::NnOctant && mode != Mode::Mip {
                         for octant in [OctantLookup::Bound, OctantLookup::Atlas] {
                             v.push(FeatureKey { octant, ..k });
                         }

@@ -65,7 +65,6 @@ use volcast_core::error::{Error, Result};
 use volcast_core::geometry::GpuLayers;
 use volcast_core::layout::{FeatureKey, RaycastParams, SkipParams, WgCounters, WORKGROUP};
 use volcast_core::scene::{Filter, Gradient, Mode, Passes, Scene, SkipMode};
-use volcast_core::skip::BLOCK_SIZE;
 
 /// The OpenCL renderer: one device with its context and profiling queue, the programs built so
 /// far, and the uploads of the scenes it last rendered.
@@ -270,7 +269,7 @@ impl Backend for OpenClBackend {
         let frame = self.frame.as_mut().expect("frame buffers made above");
         let skip_params = SkipParams {
             cells: [skip.cells[0], skip.cells[1], skip.cells[2]],
-            block_cells: BLOCK_SIZE,
+            block_cells: skip.block_cells,
             blocks: [skip.blocks[0], skip.blocks[1], skip.blocks[2]],
             pass_samples: scene.samples_per_pass,
             passes,

@@ -63,8 +63,11 @@ pub(super) struct SkipUpload {
     iso: Option<Vec<u64>>,
     pub(super) cells: [u32; 3],
     pub(super) blocks: [u32; 3],
-    /// 1 per empty 8^3 block, x fastest; one 0 byte when the mode has no block grid (OpenCL
-    /// has no zero-sized buffers, and every kernel takes the argument).
+    /// Edge of a block in cells: BLOCK_SIZE, or MIP_BLOCK_CELLS for MIP's bounds.
+    pub(super) block_cells: u32,
+    /// 1 per empty 8^3 block, x fastest (MIP: each block's bound on s, an f32); one 0 byte
+    /// when the mode has no block grid (OpenCL has no zero-sized buffers, and every kernel
+    /// takes the argument).
     pub(super) block_empty: Buffer<u8>,
     /// The mode's distance maps concatenated (octant: eight, in `skip::octant_of` order); one 0
     /// byte when it has none.
@@ -304,7 +307,8 @@ impl OpenClBackend {
             return Ok(());
         }
         self.skip = None;
-        if scene.nn_build == volcast_core::scene::NnBuild::Gpu {
+        // MIP's block bounds are built on the CPU (skip::BlockMax, one pass over the cells).
+        if scene.nn_build == volcast_core::scene::NnBuild::Gpu && scene.mode != volcast_core::scene::Mode::Mip {
             let mut builder = std::mem::take(&mut self.skip_builder);
             let built = builder.build(self, scene, self.view_margin);
             self.skip_builder = builder;
@@ -321,7 +325,8 @@ impl OpenClBackend {
                     None => key,
                 };
                 let (block_empty, dist) = (b.block_empty, b.dist);
-                self.skip = Some(SkipUpload { key, iso, cells: b.cells, blocks: b.blocks, block_empty, dist });
+                self.skip =
+                    Some(SkipUpload { key, iso, cells: b.cells, blocks: b.blocks, block_cells: BLOCK_SIZE, block_empty, dist });
                 return Ok(());
             }
         }
@@ -333,12 +338,19 @@ impl OpenClBackend {
             _ => SkipBuiltOn::Cpu,
         });
         let mut blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));
-        let block_bytes: Vec<u8> = match &data.block {
-            Some(bg) => {
+        let mut block_cells = BLOCK_SIZE;
+        let block_bytes: Vec<u8> = match (&data.block, &data.mip_max) {
+            (Some(bg), _) => {
                 blocks = bg.blocks;
                 bg.empty.iter().map(|&e| e as u8).collect()
             }
-            None => vec![0],
+            // MIP: the blocks' bounds as little-endian f32 (skip.h reads them as float).
+            (None, Some(bm)) => {
+                blocks = bm.blocks;
+                block_cells = volcast_core::skip::MIP_BLOCK_CELLS;
+                bm.max.iter().flat_map(|m| m.to_le_bytes()).collect()
+            }
+            (None, None) => vec![0],
         };
         let mut dist_bytes = Vec::new();
         for (i, m) in data.maps.iter().enumerate() {
@@ -356,7 +368,7 @@ impl OpenClBackend {
         }
         let block_empty = self.byte_buffer("skip block grid upload", &block_bytes)?;
         let dist = self.byte_buffer(&format!("skip distance maps upload ({} maps)", data.maps.len()), &dist_bytes)?;
-        self.skip = Some(SkipUpload { key, iso, cells: data.cells, blocks, block_empty, dist });
+        self.skip = Some(SkipUpload { key, iso, cells: data.cells, blocks, block_cells, block_empty, dist });
         self.skip_build_ms = data.structure_build_ms();
         Ok(())
     }

@@ -23,6 +23,8 @@ pub struct SkipResources {
     dummy: wgpu::TextureView,
     pub cells: [u32; 3],
     pub blocks: [u32; 3],
+    /// Edge of a block in cells: BLOCK_SIZE, or MIP_BLOCK_CELLS for MIP's bounds.
+    block_cells: u32,
     /// Build time of the structures now cached (None when the cache was reused): GPU time
     /// (timestamps) for a GPU build, host time for a CPU one.
     pub last_build_ms: Option<f64>,
@@ -54,6 +56,18 @@ pub fn wants_atlas(ctx: &GpuContext, scene: &Scene) -> bool {
 }
 
 fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Result<wgpu::TextureView> {
+    uint_texture(ctx, label, dims, wgpu::TextureFormat::R8Uint, bytes)
+}
+
+/// A 3-D texture of one u8 (R8Uint) or u32 (R32Uint) per texel, `bytes` x fastest.
+fn uint_texture(
+    ctx: &GpuContext,
+    label: &str,
+    dims: [u32; 3],
+    format: wgpu::TextureFormat,
+    bytes: &[u8],
+) -> Result<wgpu::TextureView> {
+    let texel = format.block_copy_size(None).unwrap_or(1);
     let max = ctx.limits.max_texture_dimension_3d;
     if dims.iter().any(|&d| d > max) {
         return Err(Error::DeviceLimit(format!("{label} {dims:?} exceeds the 3-D texture limit {max}")));
@@ -64,7 +78,7 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Re
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D3,
-        format: wgpu::TextureFormat::R8Uint,
+        format,
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
@@ -76,7 +90,7 @@ fn r8_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], bytes: &[u8]) -> Re
             aspect: wgpu::TextureAspect::All,
         },
         bytes,
-        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(dims[0]), rows_per_image: Some(dims[1]) },
+        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(dims[0] * texel), rows_per_image: Some(dims[1]) },
         wgpu::Extent3d { width: dims[0], height: dims[1], depth_or_array_layers: dims[2] },
     );
     Ok(tex.create_view(&wgpu::TextureViewDescriptor { label: Some(label), ..Default::default() }))
@@ -97,6 +111,7 @@ impl SkipResources {
             dummy,
             cells: [1; 3],
             blocks: [1; 3],
+            block_cells: BLOCK_SIZE,
             last_build_ms: None,
             data: None,
             has_block: false,
@@ -120,9 +135,11 @@ impl SkipResources {
         self.key = None;
         self.cells = volcast_core::skip::cell_dims(scene.volume.dims);
         self.blocks = self.cells.map(|c| c.div_ceil(BLOCK_SIZE));
+        self.block_cells = BLOCK_SIZE;
         self.atlas = atlas;
         self.atlas_asked = atlas;
-        if scene.nn_build == NnBuild::Gpu {
+        // MIP's block bounds are built on the CPU (skip::BlockMax, one pass over the cells).
+        if scene.nn_build == NnBuild::Gpu && scene.mode != volcast_core::scene::Mode::Mip {
             if let Some(built) = self.builder.build(ctx, scene, atlas, self.view_margin)? {
                 self.has_block = built.block.is_some();
                 if let Some((view, blocks)) = built.block {
@@ -149,13 +166,20 @@ impl SkipResources {
             (Some(why), NnBuild::Gpu) if data.structure_build_ms().is_some() => SkipBuiltOn::CpuFallback { why: why.clone() },
             _ => SkipBuiltOn::Cpu,
         });
-        self.has_block = data.block.is_some();
+        self.has_block = data.block.is_some() || data.mip_max.is_some();
         self.cells = data.cells;
         self.blocks = data.cells.map(|c| c.div_ceil(BLOCK_SIZE));
         if let Some(bg) = &data.block {
             let bytes: Vec<u8> = bg.empty.iter().map(|&e| e as u8).collect();
             self.blocks = bg.blocks;
             self.views.push(r8_texture(ctx, "skip.blocks", bg.blocks, &bytes)?);
+        }
+        if let Some(bm) = &data.mip_max {
+            // f32 bits in a u32 texel: skip.wgsl bitcasts them back.
+            let bytes: Vec<u8> = bm.max.iter().flat_map(|m| m.to_bits().to_le_bytes()).collect();
+            self.blocks = bm.blocks;
+            self.block_cells = volcast_core::skip::MIP_BLOCK_CELLS;
+            self.views.push(uint_texture(ctx, "skip.block_max", bm.blocks, wgpu::TextureFormat::R32Uint, &bytes)?);
         }
         if atlas && data.maps.len() == 8 {
             // z-major bytes: the 8 maps one after another are the atlas's bytes.
@@ -189,7 +213,7 @@ impl SkipResources {
     pub fn params(&self, scene: &Scene, passes: u32, naive: bool) -> SkipParams {
         SkipParams {
             cells: [self.cells[0], self.cells[1], self.cells[2]],
-            block_cells: BLOCK_SIZE,
+            block_cells: self.block_cells,
             blocks: [self.blocks[0], self.blocks[1], self.blocks[2]],
             pass_samples: scene.samples_per_pass,
             passes,

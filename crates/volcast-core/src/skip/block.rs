@@ -4,6 +4,7 @@
 //! thesis keeps per-block min/max plus a 2-D lookup instead; a cell classification is as cheap
 //! and exact per cell). A block is only as fine as 8 cells: one visible cell keeps all 512 busy.
 
+use super::classify::S_MARGIN;
 use super::{Visibility, BLOCK_SIZE};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -53,5 +54,55 @@ impl BlockGrid {
 
     pub fn empty_count(&self) -> usize {
         self.empty.iter().filter(|&&e| e).count()
+    }
+}
+
+/// Edge of MIP's blocks, in cells. Finer than the empty-block grid's 8: a block is skipped only
+/// when all of it lies below the ray's maximum, and a bright shell (a skull) keeps every block
+/// it touches: on the 48^3 Shepp-Logan head single pass takes 0.80 of ert's samples with 4^3
+/// blocks, 0.90 with 8^3 (tests/skip_safety.rs). 4 bytes a block: 1/16 of a u8 volume's bytes.
+pub const MIP_BLOCK_CELLS: u32 = 4;
+
+/// MIP's skip structure: per block of [`MIP_BLOCK_CELLS`]^3 cells, an upper bound on
+/// the normalised s of any sample in it: the largest of its cells' `hi` (each sample is a convex
+/// combination of its cell's voxels) plus [`S_MARGIN`], the GPUs' f32 window map's error. A sample there cannot raise a
+/// running maximum at or above the bound, so a MIP ray whose maximum has reached it skips the
+/// block, and the image is the one without skipping. TF-independent; a window change rebuilds.
+#[derive(Debug, Clone)]
+pub struct BlockMax {
+    /// Blocks per axis, `ceil(cells / MIP_BLOCK_CELLS)`.
+    pub blocks: [u32; 3],
+    /// x fastest, as `BlockGrid::empty`.
+    pub max: Vec<f32>,
+}
+
+impl BlockMax {
+    pub fn build(vis: &Visibility) -> BlockMax {
+        let blocks = vis.cells.map(|c| c.div_ceil(MIP_BLOCK_CELLS));
+        let [bx, by, bz] = blocks.map(|b| b as usize);
+        let [cx, cy, cz] = vis.cells.map(|c| c as usize);
+        let bs = MIP_BLOCK_CELLS as usize;
+        let max: Vec<f32> = (0..bx * by * bz)
+            .into_par_iter()
+            .map(|b| {
+                let (i, j, k) = (b % bx, (b / bx) % by, b / (bx * by));
+                let xr = i * bs..((i + 1) * bs).min(cx);
+                let mut m = f32::NEG_INFINITY;
+                for z in k * bs..((k + 1) * bs).min(cz) {
+                    for y in j * bs..((j + 1) * bs).min(cy) {
+                        let row = cx * (y + cy * z);
+                        m = vis.hi[row + xr.start..row + xr.end].iter().fold(m, |a, &h| a.max(h));
+                    }
+                }
+                m + S_MARGIN as f32
+            })
+            .collect();
+        BlockMax { blocks, max }
+    }
+
+    #[inline]
+    pub fn at(&self, b: [u32; 3]) -> f32 {
+        let [bx, by, _] = self.blocks;
+        self.max[b[0] as usize + bx as usize * (b[1] as usize + by as usize * b[2] as usize)]
     }
 }

@@ -23,7 +23,7 @@ pub mod gpu_build;
 pub mod gpu_view;
 mod transform;
 
-pub use block::BlockGrid;
+pub use block::{BlockGrid, BlockMax, MIP_BLOCK_CELLS};
 pub use classify::Visibility;
 pub use distance::DistanceMap;
 
@@ -50,6 +50,9 @@ pub struct SkipData {
     pub mode: SkipMode,
     pub cells: [u32; 3],
     pub block: Option<BlockGrid>,
+    /// MIP with any mode from block on: the per-block bound on s (`BlockMax`) in place of the
+    /// TF's structures, which say nothing of a maximum.
+    pub mip_max: Option<BlockMax>,
     /// Omni and view: one map; octant: eight, indexed by `octant_of`.
     pub maps: Vec<DistanceMap>,
     /// Wall time of classification plus the structure's build.
@@ -60,10 +63,15 @@ impl SkipData {
     pub fn build(scene: &Scene) -> SkipData {
         let start = std::time::Instant::now();
         let cells = cell_dims(scene.volume.dims);
-        let mut data = SkipData { mode: scene.skip, cells, block: None, maps: Vec::new(), build_ms: 0.0 };
+        let mut data = SkipData { mode: scene.skip, cells, block: None, mip_max: None, maps: Vec::new(), build_ms: 0.0 };
         let needs = matches!(scene.skip, SkipMode::Block | SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView);
         if needs {
             let vis = classify::classify_with(&scene.volume, scene.window, &classify::VisibleRule::of(scene));
+            if scene.mode == crate::scene::Mode::Mip {
+                data.mip_max = Some(BlockMax::build(&vis));
+                data.build_ms = start.elapsed().as_secs_f64() * 1e3;
+                return data;
+            }
             match scene.skip {
                 SkipMode::Block => data.block = Some(BlockGrid::build(&vis)),
                 SkipMode::NnOmni => data.maps.push(match scene.nn_build {
@@ -87,17 +95,30 @@ impl SkipData {
 
     /// Build time, for modes that have a structure to build (None for none / ert).
     pub fn structure_build_ms(&self) -> Option<f64> {
-        (self.block.is_some() || !self.maps.is_empty()).then_some(self.build_ms)
+        (self.block.is_some() || self.mip_max.is_some() || !self.maps.is_empty()).then_some(self.build_ms)
     }
 
     /// CPU twin of `skip_to` in wgsl/skip.wgsl: the first sample index >= i that may be
     /// visible, for a ray `o + t d` (world) whose sample i sits at world `p`. (The arguments
     /// are the WGSL function's, one for one, so the twins read alike.) Pre-integrated scenes
     /// ask at segment i's front boundary instead (`p` is there): the structure then clears the
-    /// `more` whole segments from p on, not sample i itself and `more` behind it.
+    /// `more` whole segments from p on, not sample i itself and `more` behind it. MIP skips
+    /// a block only where the ray's running maximum `max_s` (None: no sample yet) is at or above
+    /// the block's bound (`BlockMax`): the samples there cannot raise it.
     #[allow(clippy::too_many_arguments)]
-    pub fn skip_to(&self, scene: &Scene, bmin: DVec3, bmax: DVec3, d: DVec3, p: DVec3, i: u64, n: u64, dt: f64) -> u64 {
-        if scene.mode == crate::scene::Mode::Mip {
+    pub fn skip_to(
+        &self,
+        scene: &Scene,
+        bmin: DVec3,
+        bmax: DVec3,
+        d: DVec3,
+        p: DVec3,
+        i: u64,
+        n: u64,
+        dt: f64,
+        max_s: Option<f64>,
+    ) -> u64 {
+        if scene.mode == crate::scene::Mode::Mip && (self.mip_max.is_none() || max_s.is_none()) {
             return i;
         }
         let dims = scene.volume.dims;
@@ -110,28 +131,35 @@ impl SkipData {
             c[a] = (gc.floor() as u32).min(self.cells[a] - 1);
         }
         let dg = d * nd / size;
+        // Samples to the exit of the block of edge `e` cells holding c (of `blocks` per axis), past
+        // sample i.
+        let block_exit = |e: u32, blocks: [u32; 3]| {
+            let b = c.map(|x| x / e);
+            let mut t_exit = f64::INFINITY;
+            for a in 0..3 {
+                let lo = if b[a] == 0 { f64::NEG_INFINITY } else { (b[a] * e) as f64 };
+                let hi = if b[a] + 1 >= blocks[a] { f64::INFINITY } else { ((b[a] + 1) * e).min(self.cells[a]) as f64 };
+                if dg[a] > 0.0 {
+                    t_exit = t_exit.min((hi - g[a]) / dg[a]);
+                } else if dg[a] < 0.0 {
+                    t_exit = t_exit.min((lo - g[a]) / dg[a]);
+                }
+            }
+            (t_exit / dt - SKIP_EPS_STEPS).floor()
+        };
+        if let (Some(bm), Some(m)) = (&self.mip_max, max_s) {
+            if m < bm.at(c.map(|x| x / MIP_BLOCK_CELLS)) as f64 {
+                return i;
+            }
+            return ((i as f64 + 1.0 + block_exit(MIP_BLOCK_CELLS, bm.blocks).max(0.0)).min(n as f64)) as u64;
+        }
         let more = match self.mode {
             SkipMode::Block => {
                 let Some(bg) = &self.block else { return i };
-                let b = c.map(|x| x / BLOCK_SIZE);
-                if !bg.is_empty(b) {
+                if !bg.is_empty(c.map(|x| x / BLOCK_SIZE)) {
                     return i;
                 }
-                let mut t_exit = f64::INFINITY;
-                for a in 0..3 {
-                    let lo = if b[a] == 0 { f64::NEG_INFINITY } else { (b[a] * BLOCK_SIZE) as f64 };
-                    let hi = if b[a] + 1 >= bg.blocks[a] {
-                        f64::INFINITY
-                    } else {
-                        ((b[a] + 1) * BLOCK_SIZE).min(self.cells[a]) as f64
-                    };
-                    if dg[a] > 0.0 {
-                        t_exit = t_exit.min((hi - g[a]) / dg[a]);
-                    } else if dg[a] < 0.0 {
-                        t_exit = t_exit.min((lo - g[a]) / dg[a]);
-                    }
-                }
-                (t_exit / dt - SKIP_EPS_STEPS).floor()
+                block_exit(BLOCK_SIZE, bg.blocks)
             }
             SkipMode::NnOmni | SkipMode::NnOctant | SkipMode::NnView => {
                 let slot = if self.mode == SkipMode::NnOctant { octant_of(d.to_array()) } else { 0 };
@@ -184,6 +212,8 @@ pub struct SkipKey {
     iso: Option<Vec<u64>>,
     /// Pre-integrated: classified on the pre-integration table's grid (classify::OpacityBound).
     preint: bool,
+    /// MIP: the per-block bound on s (`BlockMax`), not the TF's structures.
+    mip: bool,
 }
 
 impl SkipKey {
@@ -198,6 +228,7 @@ impl SkipKey {
             view,
             iso: (scene.mode == crate::scene::Mode::Iso).then(|| scene.iso.iter().map(|s| s.value.to_bits()).collect()),
             preint: scene.integration == crate::scene::Integration::Preintegrated,
+            mip: scene.mode == crate::scene::Mode::Mip,
         }
     }
 
@@ -224,6 +255,7 @@ impl SkipKey {
             && view
             && self.iso == o.iso
             && self.preint == o.preint
+            && self.mip == o.mip
     }
 }
 

@@ -212,9 +212,9 @@ impl<'a, 'c> GeoRay<'a, 'c> {
             if i == 0 {
                 return 0;
             }
-            return self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i - 1, self.n, self.u).max(i);
+            return self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i - 1, self.n, self.u, None).max(i);
         }
-        let j = self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i, self.n, self.u);
+        let j = self.ctx.skip_to(self.o, self.d, self.t0, self.t1, i, self.n, self.u, self.acc.max_s);
         // A layer behind the span's end is passed after the march, whatever the skip.
         let l = self.layer_at(self.layer);
         let cap = if l < self.t1 { segment_of(self.t0, self.ctx.dt, self.n, l) } else { self.n };

@@ -152,11 +152,13 @@ impl<'a> Context<'a> {
     }
 
     /// The first sample index >= i that may be visible (i itself without a skip structure);
-    /// `u` is the ray's jitter offset (`jitter_of`).
+    /// `u` is the ray's jitter offset (`jitter_of`), `max_s` MIP's running maximum.
     #[allow(clippy::too_many_arguments)]
-    fn skip_to(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64, n: u64, u: f64) -> u64 {
+    fn skip_to(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, i: u64, n: u64, u: f64, max_s: Option<f64>) -> u64 {
         match &self.skip {
-            Some(sk) => sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * self.sample_t(t0, t1, i, u), i, n, self.dt),
+            Some(sk) => {
+                sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * self.sample_t(t0, t1, i, u), i, n, self.dt, max_s)
+            }
             None => i,
         }
     }
@@ -166,7 +168,7 @@ impl<'a> Context<'a> {
     fn skip_to_boundary(&self, o: DVec3, d: DVec3, t0: f64, i: u64, n: u64) -> u64 {
         match &self.skip {
             Some(sk) => {
-                sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * march::seg_boundary(t0, self.dt, i), i, n, self.dt)
+                sk.skip_to(self.scene, self.bmin, self.bmax, d, o + d * march::seg_boundary(t0, self.dt, i), i, n, self.dt, None)
             }
             None => i,
         }
@@ -314,13 +316,16 @@ impl Accum {
     }
 
     /// composite: folds sample `s` over a segment `rel_len` reference lengths long; returns
-    /// (the ray reached the termination threshold, the sample was invisible).
+    /// (the ray reached the termination threshold, the sample was invisible: the skip
+    /// structure is worth a probe). MIP: the sample did not raise the maximum (inside a block
+    /// that does, the next sample likely does too).
     fn composite(&mut self, ctx: &Context, s: f64, rel_len: f64, x: DVec3, d: DVec3) -> (bool, bool) {
         let scene = ctx.scene;
         match scene.mode {
             Mode::Mip => {
+                let raised = self.max_s.is_none_or(|m| s > m);
                 self.max_s = Some(self.max_s.map_or(s, |m| m.max(s)));
-                (false, false)
+                (false, !raised)
             }
             Mode::Xray => {
                 let c = scene.transfer.eval(s);
@@ -423,7 +428,7 @@ impl Context<'_> {
         let values: Vec<f64> = self.scene.iso.iter().map(|s| s.value).collect();
         let sides = |s: f64| values.iter().map(|&v| s >= v).collect::<Vec<_>>();
         for i in 0..n {
-            let j = self.skip_to(o, d, t0, t1, i, n, u);
+            let j = self.skip_to(o, d, t0, t1, i, n, u, None);
             if j <= i + 1 {
                 continue;
             }
@@ -436,6 +441,30 @@ impl Context<'_> {
                     a.visible_skipped += 1;
                 }
             }
+        }
+        a
+    }
+}
+
+impl Context<'_> {
+    /// MIP's audit of one ray: at every sample i, with the maximum of samples 0..i as the
+    /// march would hold it, the skip may jump over samples that cannot raise it: each must be
+    /// at most that maximum.
+    #[allow(clippy::too_many_arguments)]
+    fn audit_mip_ray(&self, o: DVec3, d: DVec3, t0: f64, t1: f64, n: u64, u: f64) -> SkipAudit {
+        let mut a = SkipAudit::default();
+        let s = |k: u64| self.march_sample(o + d * self.sample_t(t0, t1, k, u));
+        let mut max_s: Option<f64> = None;
+        for i in 0..n {
+            let j = self.skip_to(o, d, t0, t1, i, n, u, max_s);
+            for k in i..j {
+                a.skipped += 1;
+                if max_s.is_none_or(|m| s(k) > m) {
+                    a.visible_skipped += 1;
+                }
+            }
+            let v = s(i);
+            max_s = Some(max_s.map_or(v, |m| m.max(v)));
         }
         a
     }
@@ -512,8 +541,12 @@ pub fn audit_skips_with(scene: &Scene, skip: Option<SkipData>) -> SkipAudit {
                     a.add(&ctx.audit_iso_ray(o, d, t0, t1, n, u));
                     continue;
                 }
+                if scene.mode == Mode::Mip {
+                    a.add(&ctx.audit_mip_ray(o, d, t0, t1, n, u));
+                    continue;
+                }
                 for i in 0..n {
-                    let j = ctx.skip_to(o, d, t0, t1, i, n, u);
+                    let j = ctx.skip_to(o, d, t0, t1, i, n, u, None);
                     for k in i..j {
                         let v = ctx.march_sample(o + d * ctx.sample_t(t0, t1, k, u));
                         a.skipped += 1;
