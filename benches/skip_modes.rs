@@ -83,7 +83,7 @@ fn bench(c: &mut Criterion) {
                 let mut sc = base.clone();
                 sc.skip = skip;
                 sc.passes = passes;
-                sc.compaction = compaction;
+                sc.compaction = Some(compaction);
                 // The first frame builds (or reuses) the skip structure; its time is reported apart.
                 let first = b.render_with(&sc, Readback::CountersOnly).expect("frame");
                 let config = format!("{}/{tag}", skip.name());

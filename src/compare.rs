@@ -328,7 +328,9 @@ mod tests {
 
 /// `volcast crosscheck`'s bound on two iso frames' hit depths, exact filter, in **world units**
 /// of |depth difference| over the pixels where both rays ended on a surface: an f32 march and
-/// f32 bisection (20 steps) against the f64 reference's (to 1e-9), i.e. f32 rounding of the O(1)
+/// f32 bisection against the f64 reference's, the same number of steps on both sides
+/// (`Scene::with_pinned_iso_refine`; measured with 20 on the GPUs and the CPU to 1e-9 before
+/// the GPUs' default became 8), i.e. f32 rounding of the O(1)
 /// t (~1e-7; measured on lavapipe, the engine at 40^2: mean 3.7e-8, p99 2.4e-7) and the
 /// reconstruction's rounding over the field's slope along the ray, which grows at grazing
 /// incidence (`max`). A surface found in the wrong bracket is off by a step (~2e-3 at 256^3).

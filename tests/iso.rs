@@ -125,8 +125,10 @@ for_each_backend! {
     iso_value_outside_the_data_gives_the_background => iso_value_outside_the_data_gives_the_background;
 }
 
-/// A GPU iso frame against the CPU's: colours, hit depths per pixel, counts.
+/// A GPU iso frame against the CPU's: colours, hit depths per pixel, counts, with the same
+/// bisection steps on both (Scene::with_pinned_iso_refine, as `volcast crosscheck`).
 fn check_against_cpu(kind: BackendKind, sc: &Scene, what: &str) -> Frame {
+    let sc = &sc.with_pinned_iso_refine();
     let a = cpu(sc);
     let b = render(kind, sc);
     assert_finite(&b, what);
@@ -207,7 +209,7 @@ fn iso_skip_modes_render_the_none_image(kind: BackendKind) {
             let mut s = sc.clone();
             s.skip = skip;
             s.passes = passes;
-            s.compaction = compaction;
+            s.compaction = Some(compaction);
             let f = render(kind, &s);
             let d = diff(&f, &reference, &SKIP_VS_NONE_TOL);
             assert!(d.within(&SKIP_VS_NONE_TOL), "{} {} {passes:?} compaction {compaction}: {d:?}", kind.name(), skip.name());

@@ -423,7 +423,7 @@ fn with(sc: &Scene, mode: Mode, skip: SkipMode, (passes, compaction): (Passes, b
     s.mode = mode;
     s.skip = skip;
     s.passes = passes;
-    s.compaction = compaction;
+    s.compaction = Some(compaction);
     s
 }
 
@@ -714,7 +714,8 @@ fn opencl_lit_frames_match_cpu_with_both_gradients_and_filters() {
     );
     for mode in [Mode::Composite, Mode::Iso] {
         for gradient in [Gradient::Central, Gradient::Precomputed] {
-            let sc = lit_scene(mode, gradient);
+            // One bisection on both sides in iso mode (Scene::with_pinned_iso_refine).
+            let sc = lit_scene(mode, gradient).with_pinned_iso_refine();
             let cpu = render(&mut CpuBackend::new(), &sc);
             for filter in [Filter::Exact, Filter::Hardware] {
                 let sc = Scene { filter, ..sc.clone() };

@@ -73,9 +73,9 @@ fn multi_pass_geometry_renders_the_single_pass_image_naive_or_compacted() {
         let single = cl.render(&sc).unwrap();
         assert!(single.layers.is_empty(), "{}: a single-pass frame has no section counts", skip.name());
         sc.passes = Passes::Multi;
-        sc.compaction = true;
+        sc.compaction = Some(true);
         let compacted = cl.render(&sc).unwrap();
-        sc.compaction = false;
+        sc.compaction = Some(false);
         let naive = cl.render(&sc).unwrap();
         let what = format!("multi-pass {}", skip.name());
         assert_finite(&compacted, &what);

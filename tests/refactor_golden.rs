@@ -154,7 +154,7 @@ fn test_scenes() -> Vec<(String, Scene)> {
     for skip in [SkipMode::Ert, SkipMode::NnOctant] {
         out.push((
             format!("ml-{}-multi-naive", skip.name()),
-            with(&ml, |s| (s.skip, s.passes, s.compaction) = (skip, Passes::Multi, false)),
+            with(&ml, |s| (s.skip, s.passes, s.compaction) = (skip, Passes::Multi, Some(false))),
         ));
     }
     let sphere = scene(phantom("sphere", 24), look_from([0.9, 1.0, 1.2], 45.0), WIDTH);

@@ -62,6 +62,22 @@ filter = "exact"
     assert!(matches!(s.camera.projection, volcast::camera::Projection::Orthographic { half_height } if half_height == 0.7));
 }
 
+/// `[render] compaction` unset is None, which the backends resolve by device: compacted on a
+/// CPU device, every ray launched on a GPU (Scene::compaction_on; README "multi-pass"); a set
+/// value holds on both.
+#[test]
+fn unset_compaction_follows_the_device_and_a_set_one_holds() {
+    let d = tempfile::tempdir().unwrap();
+    let base = "[volume]\nphantom = \"sphere\"\nsize = [8, 8, 8]\n[transfer]\npoints = [[0.0, 0, 0, 0, 0], [1.0, 1, 1, 1, 1]]\n";
+    let unset = Scene::from_file(&write(d.path(), "a.toml", base)).unwrap();
+    assert_eq!(unset.compaction, None);
+    assert_eq!((unset.compaction_on(true), unset.compaction_on(false)), (true, false));
+    let off = Scene::from_file(&write(d.path(), "b.toml", &format!("{base}[render]\ncompaction = false\n"))).unwrap();
+    assert_eq!((off.compaction_on(true), off.compaction_on(false)), (false, false));
+    let on = Scene::from_file(&write(d.path(), "c.toml", &format!("{base}[render]\ncompaction = true\n"))).unwrap();
+    assert_eq!((on.compaction_on(true), on.compaction_on(false)), (true, true));
+}
+
 #[test]
 fn raw_volume_path_is_relative_to_the_scene_file() {
     let d = tempfile::tempdir().unwrap();

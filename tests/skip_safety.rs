@@ -14,7 +14,7 @@ fn frame_of(kind: BackendKind, sc: &Scene, skip: SkipMode, passes: Passes, compa
     let mut s = sc.clone();
     s.skip = skip;
     s.passes = passes;
-    s.compaction = compaction;
+    s.compaction = Some(compaction);
     render(kind, &s)
 }
 

@@ -300,7 +300,7 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Result1>> {
                 s.tile = config.tile;
                 config.lighting.apply(&mut s).with_context(|| path.display().to_string())?;
                 if let Some(c) = config.compaction {
-                    s.compaction = c;
+                    s.compaction = Some(c);
                 }
                 Ok((config, s))
             })

@@ -69,6 +69,8 @@ fn crosscheck(
     backends: &mut [(BackendKind, Box<dyn backend::Backend>)],
     save: Option<&Path>,
 ) -> Result<bool> {
+    // Every backend takes the same bisection steps (Scene::with_pinned_iso_refine).
+    let sc = &sc.with_pinned_iso_refine();
     println!(
         "crosscheck {} ({}x{}, {}, step {}, filter {:?}, volume {})",
         path.display(),

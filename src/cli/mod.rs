@@ -255,7 +255,7 @@ pub enum Command {
     ///   precision    native, u8, u16, f16, f32 (the volume as stored on the GPU)
     ///   integration  midpoint, preintegrated (composite, no geometry or lighting)
     ///   jitter       off, on
-    ///   termination  0.9, 0.95, 0.99, 0.999 (composite and iso)
+    ///   termination  0.9, 0.95, 0.99, 0.999, 0.9999 (composite and iso)
     ///   tf_table     256, 1024, 4096, 16384 entries (not iso)
     ///   gradient     central, precomputed (lit scenes)
     ///   refine       2, 4, 8, 12, 20 bisection steps (iso scenes)

@@ -23,7 +23,7 @@ use std::sync::Arc;
 /// The steps the `step` axis sweeps, as factors of the scene's own step.
 pub const STEP_FACTORS: [f64; 5] = [0.25, 0.5, 1.0, 2.0, 4.0];
 /// The early-termination thresholds the `termination` axis sweeps.
-pub const TERMINATIONS: [f64; 4] = [0.9, 0.95, 0.99, 0.999];
+pub const TERMINATIONS: [f64; 5] = [0.9, 0.95, 0.99, 0.999, 0.9999];
 /// The TF table sizes the `tf_table` axis sweeps (crate::transfer::TF_TABLE_SIZES bounds them).
 pub const TF_TABLES: [usize; 4] = [256, 1024, 4096, 16384];
 /// The bisection steps per bracket the `refine` axis sweeps (iso scenes).
@@ -45,7 +45,7 @@ pub enum Axis {
     Integration,
     /// [render] jitter: off and on (the scene's jitter_seed).
     Jitter,
-    /// [render] termination: 0.9, 0.95, 0.99 and 0.999 (composite and iso scenes).
+    /// [render] termination: 0.9, 0.95, 0.99, 0.999 (the default) and 0.9999 (composite and iso scenes).
     Termination,
     /// [render] tf_table: 256, 1024, 4096 and 16384 entries (not iso scenes: they show no TF).
     #[value(name = "tf_table", alias = "tf-table")]

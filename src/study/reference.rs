@@ -212,7 +212,7 @@ pub fn key(scene: &Scene) -> [u8; 32] {
     } = scene;
     let text = format!(
         "{window:?}|{transfer:?}|{camera:?}|{width}x{height}|{background:?}|{mode:?}|{step:?}|{termination:?}|{filter:?}|\
-         {skip:?}|{passes:?}|{samples_per_pass}|{compaction}|{nn_build:?}|{layers}|{shading:?}|{lights:?}|{iso:?}|\
+         {skip:?}|{passes:?}|{samples_per_pass}|{compaction:?}|{nn_build:?}|{layers}|{shading:?}|{lights:?}|{iso:?}|\
          {integration:?}|{jitter:?}|{precision:?}|{iso_refine:?}|{} meshes|{} clips",
         meshes.len(),
         clips.len()

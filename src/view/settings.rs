@@ -14,7 +14,8 @@ pub struct Settings {
     pub filter: Filter,
     pub tile: Tile,
     pub samples_per_pass: u32,
-    pub compaction: bool,
+    /// None: the backend decides by its device (`Scene::compaction_on`).
+    pub compaction: Option<bool>,
     pub nn_build: NnBuild,
     pub background: [f64; 3],
     /// `[shading]` (composite: lit per sample when Some; iso: always Some).
@@ -107,7 +108,12 @@ impl Settings {
             }
             "tile" => self.tile = crate::scene::Tile::parse_arg(value)?,
             "samples_per_pass" => self.samples_per_pass = value.parse().map_err(|_| bad("a count"))?,
-            "compaction" => self.compaction = value.parse().map_err(|_| bad("true or false"))?,
+            "compaction" => {
+                self.compaction = match value {
+                    "auto" => None,
+                    v => Some(v.parse().map_err(|_| bad("auto, true or false"))?),
+                }
+            }
             "lit" => {
                 let on: bool = value.parse().map_err(|_| bad("true or false"))?;
                 self.shading = if on { Some(self.shading.unwrap_or_default()) } else { None };

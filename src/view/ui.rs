@@ -195,7 +195,11 @@ fn render_controls(ui: &mut egui::Ui, s: &mut Settings) {
     ui.add(egui::Slider::new(&mut s.termination, 0.5..=1.0).text("termination"));
     if s.passes == Passes::Multi {
         ui.add(egui::Slider::new(&mut s.samples_per_pass, 1..=64).text("samples / pass"));
-        ui.checkbox(&mut s.compaction, "compaction");
+        combo(ui, "compaction", &mut s.compaction, &[None, Some(true), Some(false)], |c| match c {
+            None => "auto (by device)".into(),
+            Some(true) => "compacted".into(),
+            Some(false) => "every ray".into(),
+        });
     }
 }
 

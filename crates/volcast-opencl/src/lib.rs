@@ -69,6 +69,8 @@ use volcast_core::scene::{Filter, Gradient, Mode, Passes, Scene, SkipMode};
 /// The OpenCL renderer: one device with its context and profiling queue, the programs built so
 /// far, and the uploads of the scenes it last rendered.
 pub struct OpenClBackend {
+    /// A CPU device (PoCL): the default compaction follows it (`Scene::compaction_on`).
+    cpu: bool,
     device: Device,
     context: Context,
     queue: Queue,
@@ -117,7 +119,9 @@ impl OpenClBackend {
     /// first GPU, else on the first device of any type.
     pub fn new(cl_device: Option<&str>) -> Result<OpenClBackend> {
         let d = device::open(cl_device)?;
+        let cpu = matches!(d.device.info(ocl::enums::DeviceInfo::Type), Ok(ocl::enums::DeviceInfoResult::Type(t)) if t.contains(ocl::flags::DeviceType::CPU));
         Ok(OpenClBackend {
+            cpu,
             device: d.device,
             context: d.context,
             queue: d.queue,
@@ -267,6 +271,7 @@ impl Backend for OpenClBackend {
         let tf = self.tf.as_ref().expect("tf uploaded above");
         let skip = self.skip.as_ref().expect("skip structures made above");
         let frame = self.frame.as_mut().expect("frame buffers made above");
+        let compaction = scene.compaction_on(self.cpu);
         let skip_params = SkipParams {
             cells: [skip.cells[0], skip.cells[1], skip.cells[2]],
             block_cells: skip.block_cells,
@@ -274,7 +279,7 @@ impl Backend for OpenClBackend {
             pass_samples: scene.samples_per_pass,
             passes,
             rays,
-            naive: u32::from(multi && !scene.compaction),
+            naive: u32::from(multi && !compaction),
             _pad0: 0,
         };
         let args = FrameArgs {
@@ -304,7 +309,7 @@ impl Backend for OpenClBackend {
         if multi {
             // With geometry the multi-pass kernels read the peel's layers (FrameArgs::layers).
             let mp = self.mp.as_ref().expect("multi-pass buffers made above");
-            multi_result = Some(render_multipass(&args, mp, scene.compaction, &mut events)?);
+            multi_result = Some(render_multipass(&args, mp, compaction, &mut events)?);
         } else {
             let kernel = args.kernel("raycast", None)?;
             launch(&kernel, gws, lws, &mut events, "raycast")?;

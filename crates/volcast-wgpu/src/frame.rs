@@ -138,7 +138,9 @@ impl WgpuBackend {
         }
         let start = std::time::Instant::now();
         self.peel.fresh = false;
-        let Prepared { key, filterable, multi, passes } = self.prepare(scene, !scene.compaction)?;
+        // The default follows the adapter: compacted on a CPU (lavapipe), naive on a GPU.
+        let compaction = scene.compaction_on(self.ctx.info.device_type == wgpu::DeviceType::Cpu);
+        let Prepared { key, filterable, multi, passes } = self.prepare(scene, !compaction)?;
         let groups = dispatch_groups(&self.ctx, scene.width, scene.height, key.tile)?;
         self.ensure_counter_slots(groups[0] as u64 * groups[1] as u64)?;
         let (bind0, bind1) = self.frame_bind_groups(&self.group0[filterable as usize], &self.group_skip, filterable);
@@ -153,7 +155,7 @@ impl WgpuBackend {
         if iso {
             self.iso.reset(&mut enc);
             // The naive shading pass reads every pixel's `listed` flag.
-            if !scene.compaction {
+            if !compaction {
                 self.iso.reset_hits(&mut enc);
             }
         }
@@ -192,18 +194,7 @@ impl WgpuBackend {
                     march: pipe(Stage::MarchPass),
                 };
                 let binds = [&bind0, &bind1];
-                enc = encode_multi(
-                    &self.ctx,
-                    mp,
-                    &stages,
-                    enc,
-                    &mut spans,
-                    binds,
-                    layers.as_ref(),
-                    rays,
-                    passes,
-                    scene.compaction,
-                )?;
+                enc = encode_multi(&self.ctx, mp, &stages, enc, &mut spans, binds, layers.as_ref(), rays, passes, compaction)?;
             }
             FramePlan::SingleLayers => {
                 let pl = &self.peel.cast_layouts[filterable as usize];
@@ -220,7 +211,7 @@ impl WgpuBackend {
         }
         // Iso: the deferred shading pass lights the pixels whose ray ended on a surface.
         if iso {
-            let every_pixel = (!scene.compaction).then_some(scene.width * scene.height);
+            let every_pixel = (!compaction).then_some(scene.width * scene.height);
             self.iso.encode(device, &mut self.pipelines, key, filterable, &mut enc, &bind0, spans.next(), every_pixel);
         }
         if readback == Readback::Full {

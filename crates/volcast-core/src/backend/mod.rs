@@ -323,7 +323,7 @@ pub fn long_ray_schedule(scene: &Scene) -> Option<Scene> {
     let mut s = scene.clone();
     s.passes = crate::scene::Passes::Multi;
     s.samples_per_pass = LONG_RAY_SAMPLES_PER_PASS;
-    s.compaction = true;
+    s.compaction = Some(true);
     Some(s)
 }
 

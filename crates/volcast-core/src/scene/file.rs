@@ -265,7 +265,7 @@ impl SceneFile {
             scene.skip = r.skip.unwrap_or_default();
             scene.passes = r.passes.unwrap_or_default();
             scene.samples_per_pass = r.samples_per_pass.unwrap_or(DEFAULT_SAMPLES_PER_PASS);
-            scene.compaction = r.compaction.unwrap_or(true);
+            scene.compaction = r.compaction;
             scene.nn_build = r.nn_build.unwrap_or_default();
             scene.octant_bind = r.nn_octant_bind.unwrap_or_default();
             scene.tile = Tile { size: r.tile.unwrap_or(DEFAULT_TILE), order: r.pixel_order.unwrap_or_default() };

@@ -22,8 +22,11 @@ pub const MAX_LIGHT_INTENSITY: f64 = 1e3;
 /// world units (the volume is 1 across); the hit is the final bracket's midpoint.
 pub const ISO_TOLERANCE: f64 = 1e-9;
 /// Bisection steps the GPU backends take in an iso bracket (f32): the bracket, one step `dt`
-/// wide, shrinks by 2^20, below f32's resolution of `t` for any step a scene may ask for.
-pub const GPU_ISO_REFINE_STEPS: u32 = 20;
+/// wide, shrinks by 2^8 (1/512 of a voxel at the default step). Chosen from `volcast study` of
+/// engine_iso on the H100 (docs/ACCURACY.md 6.2): 8 steps give 20's RMSE (5.83e-3) and hit depth
+/// error (7.4e-5 against 7.3e-5 mean) 1.19x faster; the sampling of thin parts, not the
+/// bisection, is the depth error past 4 steps. Was 20 (below f32's resolution of `t`).
+pub const GPU_ISO_REFINE_STEPS: u32 = 8;
 
 /// How the gradient of model section 8 is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum, strum::IntoStaticStr)]

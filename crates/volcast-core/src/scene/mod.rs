@@ -275,8 +275,10 @@ pub const DEFAULT_SAMPLES_PER_PASS: u32 = 8;
 
 /// The default sampling step, in voxels of the finest axis.
 pub const DEFAULT_STEP: f64 = 0.5;
-/// The default early-termination threshold on accumulated opacity `1 - T`.
-pub const DEFAULT_TERMINATION: f64 = 0.99;
+/// The default early-termination threshold on accumulated opacity `1 - T`. 0.999, from `volcast
+/// study` on the H100 (docs/ACCURACY.md 6.2): on the front of every composite study scene, its
+/// RMSE 1.9-7.9x lower than 0.99's for 1-7 % more time. Was 0.99.
+pub const DEFAULT_TERMINATION: f64 = 0.999;
 /// Smallest step a scene may ask for: below it a 256^3 volume needs > 10^5 samples a ray.
 pub const MIN_STEP: f64 = 1e-3;
 /// Largest image side: 32768, twice the 2-D texture limit of today's GPUs, so for the paths
@@ -312,9 +314,10 @@ pub struct Scene {
     pub passes: Passes,
     /// Samples each ray advances per main pass (multi-pass only).
     pub samples_per_pass: u32,
-    /// Multi-pass: dispatch over compacted lists of active rays (true) or launch every ray and
-    /// let culled ones return at once (false, the naive variant).
-    pub compaction: bool,
+    /// Multi-pass (and iso's shading pass): dispatch over compacted lists of active rays (true)
+    /// or launch every ray and let culled ones return at once (false, the naive variant). None,
+    /// the default: the backend decides by its device ([`Scene::compaction_on`]).
+    pub compaction: Option<bool>,
     /// How near-neighbour distance maps are built.
     pub nn_build: NnBuild,
     /// How the GPU ray caster picks nn-octant's map (`nn_octant_bind`).
@@ -348,6 +351,28 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Whether a backend on a CPU device (`cpu_device`: lavapipe, PoCL) or a GPU compacts: as
+    /// the scene asks, else compacted on a CPU and naive on a GPU. Measured (docs/BENCHMARKS.md
+    /// section 11): on the H100 launching every ray is 1.10-1.48x faster than the compacted
+    /// schedule (its cull and argument dispatches cost more than a culled ray's early return),
+    /// on lavapipe the compacted schedule is 1.4-6x faster (a culled ray's launch costs what
+    /// a CPU thread's work does). The images and counts are the same either way.
+    /// The scene with `iso_refine` pinned to the GPUs' bisection steps where it is unset: then
+    /// the GPUs bisect GPU_ISO_REFINE_STEPS times and the CPU to ISO_TOLERANCE, two answers to
+    /// one question; pinned, every backend runs one algorithm, which is what a crosscheck of
+    /// backends compares (the study measures the steps' own error against the exact CPU).
+    pub fn with_pinned_iso_refine(&self) -> Scene {
+        let mut s = self.clone();
+        if s.mode == Mode::Iso && s.iso_refine.is_none() {
+            s.iso_refine = Some(lighting::GPU_ISO_REFINE_STEPS);
+        }
+        s
+    }
+
+    pub fn compaction_on(&self, cpu_device: bool) -> bool {
+        self.compaction.unwrap_or(cpu_device)
+    }
+
     /// The direction octant every ray of the frame shares (bit 0: x < 0, bit 1: y < 0, bit 2:
     /// z < 0, as wgsl/skip.wgsl's `octant_of`), or None when the image's rays span octants.
     /// Directions are linear in the image plane, so the four corner pixels bound every ray's;
@@ -386,7 +411,7 @@ impl Scene {
             skip: SkipMode::Ert,
             passes: Passes::Single,
             samples_per_pass: DEFAULT_SAMPLES_PER_PASS,
-            compaction: true,
+            compaction: None,
             nn_build: NnBuild::default(),
             octant_bind: OctantBind::default(),
             tile: Tile::default(),

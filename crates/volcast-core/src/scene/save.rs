@@ -62,7 +62,7 @@ pub fn scene_file(file: &SceneFile, from_dir: &Path, to_dir: &Path, sc: &Scene) 
         skip: Some(sc.skip),
         passes: Some(sc.passes),
         samples_per_pass: Some(sc.samples_per_pass),
-        compaction: Some(sc.compaction),
+        compaction: sc.compaction,
         nn_build: Some(sc.nn_build),
         nn_octant_bind: Some(sc.octant_bind),
         tile: Some(sc.tile.size),
