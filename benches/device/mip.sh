@@ -25,6 +25,11 @@ FRAMES=${VOLCAST_FRAMES:-30}
     date -u +%Y-%m-%dT%H:%MZ
     cat .device/commit.txt
 } | tee "$res/gpu.txt"
+# A machine whose Vulkan does not start (docs/BENCHMARKS.md) fails every run: say so once.
+if ! .device/bin/volcast-base render .device/scenes/engine.toml --size 16x16 -o /tmp/preflight.png > "$res/preflight.txt" 2>&1; then
+    echo "no adapter: $(tail -1 "$res/preflight.txt")"
+    exit 2
+fi
 for r in $(seq 1 "$rounds"); do
     # ab_summary.py compares the binaries it finds as "base" and "head": the new one is head.
     for b in base head; do
