@@ -237,6 +237,13 @@ struct FragPass {
 #define LAYER_SHIFT 8u
 #define FLIP_SHIFT 16u
 
+// Edges of skip blocks, in cells (skip::BLOCK_SIZE, skip::MIP_BLOCK_CELLS): constants, so a block index is a shift, not a division per probe.
+#define BLOCK_CELLS 8u
+#define MIP_BLOCK_CELLS 4u
+
+// MIP's probe period in segments (skip::MIP_PROBE_EVERY).
+#define MIP_PROBE_EVERY 4u
+
 // Values of GpuLight.kind.
 #define LIGHT_DIRECTIONAL 0.0f
 #define LIGHT_POINT 1.0f

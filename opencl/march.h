@@ -359,6 +359,9 @@ bool march_piece(
 #else
         probe = composite_sample(params, tf, &g->acc, s, pb - pa);
 #endif
+#if MODE == MODE_MIP
+        probe = probe && (i & (MIP_PROBE_EVERY - 1u)) == MIP_PROBE_EVERY - 1u;
+#endif
     }
     return probe;
 }

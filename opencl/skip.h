@@ -18,6 +18,16 @@
 // cells, so f32 rounding can only make a skip shorter (twins of the WGSL and CPU constants).
 #define SKIP_EPS_STEPS 1e-3f
 #define SKIP_EPS_CELLS 1e-2f
+// MIP probes its block bounds after a sample that did not raise the maximum, at most every
+// MIP_PROBE_EVERY segments (abi.h: skip::MIP_PROBE_EVERY says why).
+
+// Edge of a block in cells, a constant (so the block index is a shift; wgsl/skip.wgsl's
+// block_edge says why): MIP's bounds or the empty-block grid.
+#if MODE == MODE_MIP
+#define BLOCK_EDGE MIP_BLOCK_CELLS
+#else
+#define BLOCK_EDGE BLOCK_CELLS
+#endif
 
 // World position of sample i of n on span (point_in its segment: the midpoint, or at the
 // ray's jitter offset u).
@@ -65,8 +75,8 @@ float block_exit_axis(float g, float dg, float lo, float hi) {
 // rounded down. The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border
 // block also owns everything beyond the grid, which clamps into it.
 float block_exit_steps(const struct Params* params, const struct SkipParams* skip, float3 g, float3 dg, uint3 b) {
-    float3 lo = convert_float3(b * SKIP_PARAMS_BLOCK_CELLS(skip));
-    float3 hi = convert_float3(min((b + 1u) * SKIP_PARAMS_BLOCK_CELLS(skip), skip->cells.xyz));
+    float3 lo = convert_float3(b * BLOCK_EDGE);
+    float3 hi = convert_float3(min((b + 1u) * BLOCK_EDGE, skip->cells.xyz));
     lo.x = b.x == 0u ? -BIG : lo.x;
     lo.y = b.y == 0u ? -BIG : lo.y;
     lo.z = b.z == 0u ? -BIG : lo.z;
@@ -112,14 +122,14 @@ uint skip_to(
     float more;
 #if MODE == MODE_MIP
     // A block's samples cannot raise a maximum at or above its bound (every skip mode).
-    uint3 b = c / SKIP_PARAMS_BLOCK_CELLS(skip);
+    uint3 b = c / BLOCK_EDGE;
     size_t bi = (size_t)b.x + (size_t)skip->blocks.x * ((size_t)b.y + (size_t)skip->blocks.y * (size_t)b.z);
     if (max_s < ((__global const float*)block_empty)[bi]) {
         return i;
     }
     more = block_exit_steps(params, skip, g, dg, b);
 #elif SKIP_MODE == SKIP_BLOCK
-    uint3 b = c / SKIP_PARAMS_BLOCK_CELLS(skip);
+    uint3 b = c / BLOCK_EDGE;
     size_t bi = (size_t)b.x + (size_t)skip->blocks.x * ((size_t)b.y + (size_t)skip->blocks.y * (size_t)b.z);
     if (block_empty[bi] == 0) {
         return i;

@@ -111,9 +111,10 @@ fn mip_skipping_renders_the_none_image_with_fewer_samples(kind: BackendKind) {
     }
 }
 
-/// The most of ert's samples MIP skipping may take on `mip_head`. Measured 0.801 single pass
-/// and 0.886 multi-pass (which asks only between passes), the same on lavapipe, the fragment
-/// path and PoCL; a skip that never fired reads 1.0. The samples a ray takes in front of the
+/// The most of ert's samples MIP skipping may take on `mip_head`. Measured 0.846 single pass
+/// (probing every skip::MIP_PROBE_EVERY segments; 0.801 probing after every sample) and 0.886
+/// multi-pass (which asks only between passes), the same on lavapipe, the fragment path and
+/// PoCL; a skip that never fired reads 1.0. The samples a ray takes in front of the
 /// skull stay: its maximum there is the background's, which no block's bound is below.
 const MIP_SKIP_SAMPLES: f64 = 0.9;
 

@@ -236,6 +236,13 @@ const FLAG_UNKEPT: u32 = 16u;
 const LAYER_SHIFT: u32 = 8u;
 const FLIP_SHIFT: u32 = 16u;
 
+// Edges of skip blocks, in cells (skip::BLOCK_SIZE, skip::MIP_BLOCK_CELLS): constants, so a block index is a shift, not a division per probe.
+const BLOCK_CELLS: u32 = 8u;
+const MIP_BLOCK_CELLS: u32 = 4u;
+
+// MIP's probe period in segments (skip::MIP_PROBE_EVERY).
+const MIP_PROBE_EVERY: u32 = 4u;
+
 // Values of GpuLight.kind.
 const LIGHT_DIRECTIONAL: f32 = 0.0;
 const LIGHT_POINT: f32 = 1.0;

@@ -284,6 +284,9 @@ fn march_segment(ray: Ray, g: ptr<function, GeoRay>, acc: ptr<function, Accum>, 
                     probe = true;
                 } else {
                     probe = composite_sample_at(acc, s, pb - pa, x, ray.dir);
+                    if (MODE == MODE_MIP) {
+                        probe = probe && (i & (MIP_PROBE_EVERY - 1u)) == MIP_PROBE_EVERY - 1u;
+                    }
                 }
             }
             if (stops(*acc)) {

@@ -30,6 +30,15 @@ override OCTANT_LOOKUP: u32 = 0u;
 // many cells, so f32 rounding can only make a skip shorter.
 const SKIP_EPS_STEPS: f32 = 1e-3;
 const SKIP_EPS_CELLS: f32 = 1e-2;
+// MIP probes its block bounds after a sample that did not raise the maximum, at most every
+// MIP_PROBE_EVERY segments (abi.wgsl: skip::MIP_PROBE_EVERY says why).
+
+// Edge of a block in cells: MIP's bounds or the empty-block grid. A constant (MODE is an
+// override), so the block index is a shift: a division per probe, by the uniform's value, was
+// the most of a failed probe's cost on lavapipe, where a SIMD group pays every lane's probe.
+fn block_edge() -> u32 {
+    return select(BLOCK_CELLS, MIP_BLOCK_CELLS, MODE == MODE_MIP);
+}
 
 // World position of sample i of n on span (the midpoint of its segment).
 fn sample_t(span: vec2<f32>, i: u32) -> f32 {
@@ -70,8 +79,8 @@ fn octant_of(d: vec3<f32>) -> u32 {
 // rounded down. The block's cells span [b * B, min((b + 1) * B, cells)] in grid space; a border
 // block also owns everything beyond the grid, which clamps into it.
 fn block_exit_steps(g: vec3<f32>, dg: vec3<f32>, b: vec3<u32>) -> f32 {
-    var lo = vec3<f32>(b * skip.block_cells);
-    var hi = vec3<f32>(min((b + 1u) * skip.block_cells, skip.cells));
+    var lo = vec3<f32>(b * block_edge());
+    var hi = vec3<f32>(min((b + 1u) * block_edge(), skip.cells));
     lo = select(lo, vec3<f32>(-BIG), b == vec3<u32>(0u));
     hi = select(hi, vec3<f32>(BIG), b + 1u >= skip.blocks);
     var t_exit = BIG;
@@ -105,13 +114,13 @@ fn skip_to(ray: Ray, span: vec2<f32>, i: u32, n: u32, max_s: f32) -> u32 {
     var more: f32;
     if (MODE == MODE_MIP) {
         // A block's samples cannot raise a maximum at or above its bound (every skip mode).
-        let b = c / skip.block_cells;
+        let b = c / block_edge();
         if (max_s < bitcast<f32>(textureLoad(block_tex, b, 0).r)) {
             return i;
         }
         more = block_exit_steps(g, dg, b);
     } else if (SKIP_MODE == SKIP_BLOCK) {
-        let b = c / skip.block_cells;
+        let b = c / block_edge();
         if (textureLoad(block_tex, b, 0).r == 0u) {
             return i;
         }

@@ -492,6 +492,18 @@ pub fn constants() -> Vec<ConstGroup> {
                 c("FLIP_SHIFT".into(), FLIP_SHIFT),
             ],
         },
+        ConstGroup {
+            doc: "Edges of skip blocks, in cells (skip::BLOCK_SIZE, skip::MIP_BLOCK_CELLS): constants, so a \
+                  block index is a shift, not a division per probe.",
+            items: vec![
+                c("BLOCK_CELLS".into(), crate::skip::BLOCK_SIZE),
+                c("MIP_BLOCK_CELLS".into(), crate::skip::MIP_BLOCK_CELLS),
+            ],
+        },
+        ConstGroup {
+            doc: "MIP's probe period in segments (skip::MIP_PROBE_EVERY).",
+            items: vec![c("MIP_PROBE_EVERY".into(), crate::skip::MIP_PROBE_EVERY as u32)],
+        },
     ]
 }
 

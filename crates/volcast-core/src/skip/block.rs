@@ -59,8 +59,8 @@ impl BlockGrid {
 
 /// Edge of MIP's blocks, in cells. Finer than the empty-block grid's 8: a block is skipped only
 /// when all of it lies below the ray's maximum, and a bright shell (a skull) keeps every block
-/// it touches: on the 48^3 Shepp-Logan head single pass takes 0.80 of ert's samples with 4^3
-/// blocks, 0.90 with 8^3 (tests/skip_safety.rs). 4 bytes a block: 1/16 of a u8 volume's bytes.
+/// it touches: on the 48^3 Shepp-Logan head single pass took 0.80 of ert's samples with 4^3
+/// blocks, 0.90 with 8^3 (tests/skip_safety.rs, probing after every sample). 4 bytes a block: 1/16 of a u8 volume's bytes.
 pub const MIP_BLOCK_CELLS: u32 = 4;
 
 /// MIP's skip structure: per block of [`MIP_BLOCK_CELLS`]^3 cells, an upper bound on

@@ -264,6 +264,13 @@ impl SkipKey {
 pub const SKIP_EPS_STEPS: f64 = 1e-3;
 pub const SKIP_EPS_CELLS: f64 = 1e-2;
 
+/// MIP probes its block bounds after a sample that did not raise the maximum, at most every
+/// this many segments (segment i with `i % MIP_PROBE_EVERY == MIP_PROBE_EVERY - 1`; twin of the
+/// WGSL and OpenCL constants). Nearly every sample of a MIP ray leaves the maximum as it was,
+/// and a probe costs a texel load and the block's exit. (On lavapipe, MIP with block skipping
+/// is 2x slower than without whatever the period, 4 or 1024: the README's "MIP skipping".)
+pub const MIP_PROBE_EVERY: u64 = 4;
+
 /// How much wider than the view's own cone the GPU builders (wgpu, OpenCL) build nn-view's map,
 /// in radians of half-angle (3 degrees): the map then serves every view whose cone stays inside
 /// the built one (a camera turn of up to about 3 degrees for an unchanged field of view) without

@@ -257,6 +257,9 @@ impl<'a, 'c> GeoRay<'a, 'c> {
                     } else {
                         let (term, invisible) = self.acc.composite(self.ctx, v, (pb - pa) / self.ctx.dref, x, self.d);
                         probe = invisible;
+                        if self.ctx.scene.mode == Mode::Mip {
+                            probe &= i % crate::skip::MIP_PROBE_EVERY == crate::skip::MIP_PROBE_EVERY - 1;
+                        }
                         if term {
                             self.done = true;
                             c.terminated += 1;
