@@ -6,26 +6,13 @@
 #   bash benches/device/ab.sh [ROUNDS]
 set -uo pipefail
 rounds=${1:-3}
-for f in .gl/*.deb; do dpkg -x "$f" /; done
-ldconfig
-export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
 out=${OUT:-/tmp/out}
 res=$out/res
-mkdir -p "$res"
 S=.device/scenes/counts
 G=.device/scenes/geometry_engine.toml
 SIZE=${VOLCAST_SIZE:-1024x1024}
 FRAMES=${VOLCAST_FRAMES:-40}
-{
-    nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
-    date -u +%Y-%m-%dT%H:%MZ
-    cat .device/commit.txt
-} | tee "$res/gpu.txt"
-# A machine whose Vulkan does not start (docs/BENCHMARKS.md) fails every run: say so once.
-if ! .device/bin/volcast-base render .device/scenes/engine.toml --size 16x16 -o /tmp/preflight.png > "$res/preflight.txt" 2>&1; then
-    echo "no adapter: $(tail -1 "$res/preflight.txt")"
-    exit 2
-fi
+source benches/device/ab_env.sh
 for r in $(seq 1 "$rounds"); do
     for b in base head; do
         V=.device/bin/volcast-$b

@@ -249,7 +249,8 @@ impl SkipKey {
         };
         std::sync::Arc::ptr_eq(&self.volume, &o.volume)
             && self.window == o.window
-            && self.tf == o.tf
+            // MIP's block bounds do not depend on the TF: a TF edit keeps them.
+            && (self.tf == o.tf || (self.mip && o.mip))
             && self.mode == o.mode
             && self.build == o.build
             && view
